@@ -1,0 +1,42 @@
+"""Argument checks shared by the input records: clear errors naming the argument."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def as_float_array(
+    name: str,
+    value: object,
+    shape: tuple[int | None, ...],
+    *,
+    nonnegative: bool = False,
+    dtype: type = np.float64,
+) -> np.ndarray:
+    """Convert ``value`` to a C-contiguous float array of ``shape`` (``None`` = any length).
+
+    Raises ``TypeError`` for non-numeric input and ``ValueError`` for a wrong shape,
+    NaN/Inf, or (with ``nonnegative``) negative entries.
+    """
+    arr = np.asarray(value)
+    if arr.dtype == object or not (
+        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
+    ):
+        raise TypeError(f"{name} must be a real numeric array, got dtype {arr.dtype}")
+    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+    arr = np.ascontiguousarray(arr, dtype=dtype)
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise ValueError(f"{name} contains NaN or Inf (first at index {tuple(int(i) for i in bad)})")
+    if nonnegative and np.any(arr < 0):
+        bad = np.argwhere(arr < 0)[0]
+        idx = tuple(int(i) for i in bad)
+        raise ValueError(f"{name} must be >= 0, got {arr[idx]!r} at index {idx}")
+    return arr
+
+
+def as_rgb(name: str, value: object, *, nonnegative: bool = True) -> np.ndarray:
+    """A length-3 float64 colour."""
+    return as_float_array(name, value, (3,), nonnegative=nonnegative)
