@@ -1,0 +1,100 @@
+"""Host ↔ kernel data layout: the one place that packs records for the kernels.
+
+Mirrors ``kernels/layout.h`` (``tests/test_layout.py`` checks both agree). Packing
+does the shared float64 preparation of :mod:`manylights.shading_inputs` first and
+rounds to the kernel precision last.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .conventions import ATTENUATION_CODES, SPECULAR_CODES
+from .records import GBuffer, Lights, Materials
+from .shading_inputs import eye_relative_light_vectors, normalize_or_zero
+
+LIGHT_STRIDE = 8
+LIGHT_X, LIGHT_Y, LIGHT_Z = 0, 1, 2
+LIGHT_R, LIGHT_G, LIGHT_B = 4, 5, 6
+LIGHT_INV_RADIUS = 7
+
+MATERIAL_STRIDE = 12
+MATERIAL_AMBIENT_R, MATERIAL_AMBIENT_G, MATERIAL_AMBIENT_B = 0, 1, 2
+MATERIAL_DIFFUSE_R, MATERIAL_DIFFUSE_G, MATERIAL_DIFFUSE_B = 3, 4, 5
+MATERIAL_SPECULAR_R, MATERIAL_SPECULAR_G, MATERIAL_SPECULAR_B = 6, 7, 8
+MATERIAL_SHININESS = 9
+
+#: ``-D`` codes, named as in layout.h (``ATTENUATION_INVERSE_SQUARE`` etc.).
+OPTION_CODES: dict[str, int] = {
+    **{f"ATTENUATION_{k.upper()}": v for k, v in ATTENUATION_CODES.items()},
+    **{f"SPECULAR_{k.upper().replace('-', '_')}": v for k, v in SPECULAR_CODES.items()},
+}
+
+
+@dataclass(frozen=True)
+class PackedLights:
+    """Point and directional light records, ``(n, LIGHT_STRIDE)`` each."""
+
+    point: np.ndarray
+    directional: np.ndarray
+
+
+def pack_lights(lights: Lights, eye: np.ndarray, dtype) -> PackedLights:
+    """Split ``lights`` into point and directional records (point positions eye-relative)."""
+    vec = eye_relative_light_vectors(lights, eye)
+    rec = np.zeros((len(lights), LIGHT_STRIDE), dtype=np.float64)
+    rec[:, LIGHT_X : LIGHT_Z + 1] = vec
+    rec[:, LIGHT_R : LIGHT_B + 1] = lights.radiance
+    if lights.radius is not None:
+        rec[:, LIGHT_INV_RADIUS] = 1.0 / lights.radius
+    pt = lights.is_point
+    return PackedLights(point=np.ascontiguousarray(rec[pt], dtype=dtype),
+                        directional=np.ascontiguousarray(rec[~pt], dtype=dtype))
+
+
+def pack_materials(materials: Materials, ambient_light: np.ndarray, dtype) -> np.ndarray:
+    """``(M, MATERIAL_STRIDE)`` records with the ambient term ``Ca ⊙ A`` premultiplied."""
+    rec = np.zeros((len(materials), MATERIAL_STRIDE), dtype=np.float64)
+    rec[:, MATERIAL_AMBIENT_R : MATERIAL_AMBIENT_B + 1] = materials.ambient * ambient_light
+    rec[:, MATERIAL_DIFFUSE_R : MATERIAL_DIFFUSE_B + 1] = materials.diffuse
+    rec[:, MATERIAL_SPECULAR_R : MATERIAL_SPECULAR_B + 1] = materials.specular
+    rec[:, MATERIAL_SHININESS] = materials.shininess
+    return np.ascontiguousarray(rec, dtype=dtype)
+
+
+@dataclass(frozen=True)
+class PackedPixels:
+    """SoA planes for pixels ``[start, stop)`` of the flattened image, padded to ``stride``."""
+
+    position: np.ndarray  # (3, stride) eye-relative
+    normal: np.ndarray  # (3, stride) unit or zero
+    material_id: np.ndarray  # (stride,) int32, padding = -1
+    start: int
+    stop: int
+
+    @property
+    def stride(self) -> int:
+        return self.material_id.shape[0]
+
+
+def pack_pixels(gbuffer: GBuffer, start: int, stop: int, vec: int, dtype) -> PackedPixels:
+    """Pack pixels ``[start, stop)`` (row-major) into planes padded to a multiple of ``vec``."""
+    n = stop - start
+    stride = -(-n // vec) * vec
+    ids = np.full(stride, -1, dtype=np.int32)
+    ids[:n] = gbuffer.material_id.reshape(-1)[start:stop]
+    fg = ids[:n] >= 0
+    pos = np.zeros((3, stride), dtype=dtype)
+    nrm = np.zeros((3, stride), dtype=dtype)
+    p = gbuffer.position.reshape(-1, 3)[start:stop]
+    q = gbuffer.normal.reshape(-1, 3)[start:stop]
+    pos[:, :n] = np.where(fg[:, None], p.astype(np.float64) - gbuffer.eye, 0.0).T
+    nrm[:, :n] = np.where(fg[:, None], normalize_or_zero(np.where(fg[:, None], q, 0.0)), 0.0).T
+    return PackedPixels(pos, nrm, ids, start, stop)
+
+
+def unpack_planes(planes: np.ndarray, n: int) -> np.ndarray:
+    """``(3, stride)`` output planes → ``(n, 3)`` pixels."""
+    return np.ascontiguousarray(planes[:, :n].T)

@@ -1,0 +1,186 @@
+"""``manylights.shade``: the lighting sum on an OpenCL device."""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pyopencl as cl
+
+from . import layout
+from .conventions import (ATTENUATION_CODES, METHODS, PRECISIONS, SPECULAR_CODES, SPECULARS,
+                          check_choice)
+from .records import GBuffer, Lights, Materials
+from .runtime import DeviceContext, get_context
+from .shading_inputs import check_shade_args
+
+#: Pixel-light evaluations per kernel launch: ~0.1–0.5 s on 2 CPU cores, so a long
+#: shade shows progress and stops promptly on Ctrl-C.
+LAUNCH_WORK = 1 << 27
+#: Pixels per work-item in float64. PoCL 3.1 (LLVM 15, AVX-512) miscompiles this kernel
+#: with double8/double16 (wrong specular lanes, some inf, directional lights); double4 and
+#: double2 agree with the reference (tests/test_shade_vs_reference.py covers float64).
+FLOAT64_VEC = 4
+#: Pixels per device-side tile; bounds device memory (~36 bytes per pixel in float32).
+PIXEL_TILE = 1 << 22
+
+
+@dataclass(frozen=True)
+class KernelConfig:
+    """Compile-time options of the brute-force kernel (``-D`` flags)."""
+
+    precision: str = "float32"
+    vec: int = 16
+    attenuation: str = "none"
+    specular: str = "blinn-phong"
+
+    @property
+    def dtype(self):
+        return np.float64 if self.precision == "float64" else np.float32
+
+    def options(self) -> tuple[str, ...]:
+        return (f"-DVEC={self.vec}", f"-DREAL_DOUBLE={int(self.precision == 'float64')}",
+                f"-DATTENUATION={ATTENUATION_CODES[self.attenuation]}",
+                f"-DSPECULAR={SPECULAR_CODES[self.specular]}")
+
+
+def kernel_config(lights: Lights, *, precision: str, specular: str) -> KernelConfig:
+    return KernelConfig(precision=precision, vec=16 if precision == "float32" else FLOAT64_VEC,
+                        attenuation=lights.attenuation, specular=specular)
+
+
+def _launches(n_point: int, n_dir: int, n_pix: int):
+    """Light ranges ``(first_point, n_point, first_dir, n_dir)`` of one launch each."""
+    per = max(64, LAUNCH_WORK // max(1, n_pix))
+    out = [(s, min(per, n_point - s), 0, 0) for s in range(0, n_point, per)]
+    out += [(0, 0, s, min(per, n_dir - s)) for s in range(0, n_dir, per)]
+    return out or [(0, 0, 0, 0)]
+
+
+def shade(gbuffer: GBuffer, lights: Lights, materials: Materials, *, ambient_light=(0, 0, 0),
+          method: str = "brute", precision: str = "float32", specular: str = "blinn-phong",
+          background=(0, 0, 0), device=None, progress: bool | None = None,
+          stats: dict | None = None) -> np.ndarray:
+    """Shade a G-buffer with OpenCL kernels.
+
+    Parameters
+    ----------
+    gbuffer, lights, materials
+        The scene (see :class:`GBuffer`, :class:`Lights`, :class:`Materials`).
+    ambient_light : (3,) array_like
+        ``A`` in the model (:mod:`manylights.conventions`).
+    method : {"brute"}
+        Every light for every pixel.
+    precision : {"float32", "float64"}
+        Kernel arithmetic; float64 needs a device with fp64.
+    specular : {"blinn-phong", "phong", "none"}
+    background : (3,) array_like
+        Colour of pixels with ``material_id < 0``.
+    device : None, str or pyopencl.Device
+        See :func:`manylights.runtime.choose_device` (``PYOPENCL_CTX`` is honoured).
+    progress : bool, optional
+        Show a progress bar; default: only for long renders on a terminal.
+    stats : dict, optional
+        Filled with ``upload_s``, ``shade_s``, ``download_s``, ``build_s``, ``device``,
+        ``launches``.
+
+    Returns
+    -------
+    (H, W, 3) linear radiance, float32 (float64 with ``precision="float64"``).
+
+    Examples
+    --------
+    >>> import numpy as np, manylights as ml
+    >>> gb = ml.GBuffer(np.zeros((1, 1, 3)), np.float64([[[0, 0, 1]]]), [[0]], eye=(0, 0, 1))
+    >>> lights = ml.Lights([[0, 0, 2, 1]], [[1, 1, 1]], attenuation="inverse_square")
+    >>> mats = ml.Materials([[0, 0, 0]], [[0.5, 0.5, 0.5]], [[0, 0, 0]], [1])
+    >>> ml.shade(gb, lights, mats)[0, 0]
+    array([0.125, 0.125, 0.125], dtype=float32)
+    """
+    check_choice("method", method, METHODS)
+    check_choice("precision", precision, PRECISIONS)
+    check_choice("specular", specular, SPECULARS)
+    ambient_light, background = check_shade_args(gbuffer, lights, materials, ambient_light,
+                                                 background)
+    dc = get_context(device)
+    if precision == "float64" and not dc.has_fp64:
+        raise ValueError(f"precision='float64' needs fp64, which {dc.describe()} lacks; "
+                         "use precision='float32'")
+    cfg = kernel_config(lights, precision=precision, specular=specular)
+    return _BruteForce(dc, cfg).run(gbuffer, lights, materials, ambient_light, background,
+                                    progress=progress, stats=stats)
+
+
+class _BruteForce:
+    def __init__(self, dc: DeviceContext, cfg: KernelConfig) -> None:
+        self.dc, self.cfg = dc, cfg
+
+    def run(self, gbuffer, lights, materials, ambient_light, background, *, progress, stats):
+        dc, cfg, dt = self.dc, self.cfg, self.cfg.dtype
+        t0 = time.perf_counter()
+        kernel = cl.Kernel(dc.program("brute.cl", cfg.options()), "shade_brute")
+        t_build = time.perf_counter() - t0
+        mf = cl.mem_flags
+        packed = layout.pack_lights(lights, gbuffer.eye, dt)
+        mats = layout.pack_materials(materials, ambient_light, dt)
+
+        def const_buf(a):  # OpenCL refuses zero-size buffers: keep one dummy record
+            a = a if a.size else np.zeros(layout.LIGHT_STRIDE, dt)
+            return cl.Buffer(dc.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
+
+        t_up = t_shade = t_down = 0.0
+        t0 = time.perf_counter()
+        point_buf, dir_buf, mat_buf = (const_buf(packed.point), const_buf(packed.directional),
+                                       const_buf(mats))
+        t_up += time.perf_counter() - t0
+        h, w = gbuffer.shape
+        n_total = h * w
+        out = np.empty((n_total, 3), dtype=dt)
+        tiles = [(s, min(s + PIXEL_TILE, n_total)) for s in range(0, n_total, PIXEL_TILE)]
+        plan = [(tile, _launches(len(packed.point), len(packed.directional), tile[1] - tile[0]))
+                for tile in tiles]
+        n_launches = sum(len(p) for _, p in plan)
+        work = n_total * len(lights)
+        if progress is None:
+            progress = work > 20 * LAUNCH_WORK and sys.stderr.isatty()
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=work, unit="px·light", unit_scale=True, desc="shade")
+        real = dt
+        try:
+            for (start, stop), launches in plan:
+                t0 = time.perf_counter()
+                pix = layout.pack_pixels(gbuffer, start, stop, cfg.vec, dt)
+                bufs = [cl.Buffer(dc.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
+                        for a in (pix.position, pix.normal, pix.material_id)]
+                out_buf = cl.Buffer(dc.context, mf.WRITE_ONLY, 3 * pix.stride * dt().itemsize)
+                dc.queue.finish()
+                t_up += time.perf_counter() - t0
+                t0 = time.perf_counter()
+                for k, (fp, np_, fd, nd) in enumerate(launches):
+                    kernel(dc.queue, (pix.stride // cfg.vec,), None, *bufs, mat_buf, point_buf,
+                           np.int32(fp), np.int32(np_), dir_buf, np.int32(fd), np.int32(nd),
+                           real(lights.d_min**2), real(background[0]), real(background[1]),
+                           real(background[2]), np.int32(k > 0), np.int32(pix.stride), out_buf)
+                    if bar is not None:
+                        dc.queue.finish()
+                        bar.update((stop - start) * (np_ + nd))
+                dc.queue.finish()
+                t_shade += time.perf_counter() - t0
+                t0 = time.perf_counter()
+                planes = np.empty((3, pix.stride), dtype=dt)
+                cl.enqueue_copy(dc.queue, planes, out_buf)
+                out[start:stop] = layout.unpack_planes(planes, stop - start)
+                t_down += time.perf_counter() - t0
+        finally:
+            if bar is not None:
+                bar.close()
+            dc.queue.finish()
+        if stats is not None:
+            stats.update(build_s=t_build, upload_s=t_up, shade_s=t_shade, download_s=t_down,
+                         device=dc.describe(), launches=n_launches, options=cfg.options())
+        return out.reshape(h, w, 3)

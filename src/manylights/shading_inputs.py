@@ -1,0 +1,47 @@
+"""Host-side preparation shared by the reference and the kernels (float64, before rounding).
+
+See :mod:`manylights.conventions`, "Numerics shared by both implementations".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._validate import as_rgb
+from .records import GBuffer, Lights, Materials
+
+
+def check_shade_args(gbuffer: GBuffer, lights: Lights, materials: Materials, ambient_light,
+                     background) -> tuple[np.ndarray, np.ndarray]:
+    """Check the records' types and their agreement; return ``(ambient_light, background)``."""
+    for name, value, cls in (("gbuffer", gbuffer, GBuffer), ("lights", lights, Lights),
+                             ("materials", materials, Materials)):
+        if not isinstance(value, cls):
+            raise TypeError(f"{name} must be a manylights.{cls.__name__}, "
+                            f"got {type(value).__name__}")
+    top = int(gbuffer.material_id.max())
+    if top >= len(materials):
+        raise ValueError(f"gbuffer.material_id has id {top} but materials has only "
+                         f"{len(materials)} entries (ids must be < {len(materials)} or -1)")
+    return as_rgb("ambient_light", ambient_light), as_rgb("background", background,
+                                                          nonnegative=False)
+
+
+def normalize_or_zero(v: np.ndarray) -> np.ndarray:
+    """Rows of ``v`` scaled to unit length in float64; exactly-zero rows stay zero.
+
+    Rows are first divided by their largest component so that lengths like 1e-200
+    or 1e200 neither underflow nor overflow when squared.
+    """
+    v = np.asarray(v, dtype=np.float64)
+    scale = np.max(np.abs(v), axis=-1, keepdims=True)
+    safe = np.where(scale > 0, scale, 1.0)
+    u = v / safe
+    length = np.sqrt(np.einsum("...k,...k->...", u, u))[..., None]
+    return np.where(scale > 0, u / np.where(length > 0, length, 1.0), 0.0)
+
+
+def eye_relative_light_vectors(lights: Lights, eye: np.ndarray) -> np.ndarray:
+    """``(N, 3)`` float64: point lights as ``p − eye``, directional lights as unit directions."""
+    xyz = lights.position[:, :3]
+    return np.where(lights.is_point[:, None], xyz - eye, normalize_or_zero(xyz))
