@@ -1,0 +1,45 @@
+"""Shared fixtures: seeded random scenes that keep float32 input rounding out of the way."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+
+import numpy as np
+import pytest
+
+import manylights as ml
+
+
+def random_gbuffer(rng, h=24, w=40, n_materials=3, background=0.15, dtype=np.float32):
+    """Points in the slab |z| <= 0.2 with random normals; a fraction of background pixels."""
+    pos = np.empty((h, w, 3))
+    pos[..., 0] = rng.uniform(-1, 1, (h, w))
+    pos[..., 1] = rng.uniform(-1, 1, (h, w))
+    pos[..., 2] = rng.uniform(-0.2, 0.2, (h, w))
+    nrm = rng.normal(size=(h, w, 3)) * rng.uniform(0.5, 2.0, (h, w, 1))
+    nrm[..., 2] = np.abs(nrm[..., 2])  # mostly facing the eye
+    ids = rng.integers(0, n_materials, (h, w))
+    ids[rng.uniform(size=(h, w)) < background] = -1
+    return ml.GBuffer(pos.astype(dtype), nrm.astype(dtype), ids, eye=(0.3, 0.2, 4.0))
+
+
+def random_materials(rng, m=3, shininess=(0.0, 8.5, 64.0)):
+    return ml.Materials(rng.uniform(0, 0.3, (m, 3)), rng.uniform(0, 1, (m, 3)),
+                        rng.uniform(0, 1, (m, 3)), np.asarray(shininess[:m], float))
+
+
+def random_lights(rng, n=64, attenuation="none", directional=0.2):
+    """Point lights at 0.8 <= |z| <= 3 (>= 0.6 from every surface point), some directional."""
+    xyz = rng.uniform(-2, 2, (n, 3))
+    xyz[:, 2] = rng.choice([-1, 1], n) * rng.uniform(0.8, 3.0, n)
+    w = (rng.uniform(size=n) >= directional).astype(float)
+    radius = rng.uniform(0.5, 4.0, n) if attenuation == "windowed" else None
+    return ml.Lights(np.c_[xyz, w], rng.uniform(0, 1, (n, 3)), rng.uniform(0.1, 2, n),
+                     attenuation=attenuation, radius=radius)
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
