@@ -1,0 +1,125 @@
+"""The ``manylights`` command line: ``info``, ``render`` (and the commands registered below)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+
+#: Sub-commands that live in their own modules: name → module with add_arguments/run.
+EXTRA_COMMANDS: dict[str, str] = {}
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from .runtime import info_lines
+
+    print("\n".join(info_lines()))
+    return 0
+
+
+def _parse_resolution(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"resolution must look like 640x480, got {text!r}")
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError(f"resolution must be positive, got {text!r}")
+    return w, h
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from . import image, shade
+    from .raster import rasterize
+    from .scene import Camera
+
+    times: dict[str, float] = {}
+    if args.demo == (args.scene is not None):
+        print("manylights render: give either --demo or a SCENE file", file=sys.stderr)
+        return 2
+    opts: dict = {}
+    if args.demo:
+        from .demo import DEMO_MATERIALS, demo_lights, demo_scene
+
+        scene, camera = demo_scene()
+        lights, materials = demo_lights(args.lights), DEMO_MATERIALS
+        opts.update(ambient_light=(0.03, 0.03, 0.04), background=(0.02, 0.02, 0.03))
+        output = Path(args.out) / "demo.png"
+    else:
+        from .scenefile import load_scene_file
+
+        sf = load_scene_file(args.scene)
+        scene, camera, lights, materials = sf.scene, sf.camera, sf.lights, sf.materials
+        render = dict(sf.render)
+        output = Path(render.pop("output", Path(args.out) / (Path(args.scene).stem + ".png")))
+        opts.update(render)
+    if args.resolution is not None:
+        camera = Camera(camera.position, camera.focal_point, camera.view_up, camera.view_angle,
+                        resolution=args.resolution)
+    if args.precision is not None:
+        opts["precision"] = args.precision
+    w, h = camera.resolution
+    print(f"scene: {len(scene)} meshes, {scene.n_triangles} triangles; {lights}; {w}x{h}")
+    t0 = time.perf_counter()
+    gbuffer = rasterize(scene, camera)
+    times["raster"] = time.perf_counter() - t0
+    stats: dict = {}
+    radiance = shade(gbuffer, lights, materials, stats=stats, progress=args.progress, **opts)
+    times.update(build=stats["build_s"], upload=stats["upload_s"], shade=stats["shade_s"],
+                 download=stats["download_s"])
+    t0 = time.perf_counter()
+    image.write_image(output, radiance, exposure=args.exposure)
+    image.write_image(output.with_suffix(".exr"), radiance)
+    times["write"] = time.perf_counter() - t0
+    print(f"device: {stats['device']}")
+    n_eval = int(gbuffer.foreground.sum()) * len(lights)
+    for stage, t in times.items():
+        print(f"  {stage:9s} {t * 1e3:9.1f} ms")
+    rate = n_eval / times["shade"] / 1e6 if times["shade"] > 0 else float("inf")
+    print(f"  shade rate {rate:,.0f} M pixel-lights/s ({n_eval:,} foreground pixel-lights)")
+    print(f"wrote {output} and {output.with_suffix('.exr')}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="manylights", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("info", help="list OpenCL platforms and devices, and which one is used")
+    p.set_defaults(func=_cmd_info)
+    p = sub.add_parser("render", help="rasterize a scene and shade it with many lights")
+    p.add_argument("scene", nargs="?", help="a scene file (.toml or .json)")
+    p.add_argument("--demo", action="store_true", help="render the built-in demo scene")
+    p.add_argument("--lights", type=int, default=2048, help="light count of the demo")
+    p.add_argument("--resolution", type=_parse_resolution, help="override, e.g. 1280x720")
+    p.add_argument("--precision", choices=["float32", "float64"])
+    p.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops")
+    p.add_argument("--out", default="out", help="output folder (default: out)")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
+    p.set_defaults(func=_cmd_render)
+    for name, module in EXTRA_COMMANDS.items():
+        mod = importlib.import_module(module)
+        p = sub.add_parser(name, help=mod.HELP, description=mod.__doc__,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        mod.add_arguments(p)
+        p.set_defaults(func=mod.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, TypeError, FileNotFoundError, RuntimeError) as exc:
+        print(f"manylights {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
