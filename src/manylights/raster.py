@@ -23,8 +23,8 @@ os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 import numpy as np  # noqa: E402
 import pyvista as pv  # noqa: E402
 from vtkmodules.util.numpy_support import vtk_to_numpy  # noqa: E402
-from vtkmodules.vtkCommonCore import VTK_FLOAT, vtkCommand  # noqa: E402
-from vtkmodules.vtkCommonDataModel import vtkDataObject  # noqa: E402
+from vtkmodules.vtkCommonCore import VTK_FLOAT, reference, vtkCommand  # noqa: E402
+from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkStaticCellLocator  # noqa: E402
 from vtkmodules.vtkRenderingCore import VTK_SCALAR_MODE_USE_POINT_FIELD_DATA, vtkActor  # noqa: E402
 from vtkmodules.vtkRenderingOpenGL2 import (  # noqa: E402
     vtkCameraPass,
@@ -55,7 +55,8 @@ if (mlChannel == 0) { gl_FragData[0] = vec4(mlPositionV, mlIdV); }
 else { gl_FragData[0] = vec4(mlNormalV, 1.0); }"""
 
 
-def _plotter(camera: Camera, bounds: tuple[float, ...]) -> pv.Plotter:
+def _plotter(camera: Camera, poly: pv.PolyData) -> pv.Plotter:
+    bounds = tuple(poly.bounds)
     w, h = camera.resolution
     pl = pv.Plotter(off_screen=True, window_size=(w, h))
     pl.disable_anti_aliasing()
@@ -72,7 +73,28 @@ def _plotter(camera: Camera, bounds: tuple[float, ...]) -> pv.Plotter:
     cam.UseHorizontalViewAngleOff()
     cam.OrthogonalizeViewUp()
     ren.ResetCameraClippingRange(*bounds)
+    near, far = cam.GetClippingRange()
+    corners = np.array(np.meshgrid(*np.reshape(bounds, (3, 2)), indexing="ij")).reshape(3, -1).T
+    if np.min((corners - camera.position) @ camera.direction) <= near:
+        # The eye is inside (or near) the bounding box and VTK clamped near to
+        # far * NearClippingPlaneTolerance, which may cut geometry: go below every visible
+        # depth, >= distance to the mesh * cos(frustum corner angle).
+        tan_v = np.tan(np.radians(camera.view_angle) / 2)
+        cos_corner = 1 / np.sqrt(1 + tan_v**2 * (1 + camera.aspect**2))
+        needed = 0.99 * _distance_to_mesh(poly, camera.position) * cos_corner
+        if needed < near:
+            cam.SetClippingRange(max(needed, far * 1e-7), far)
     return pl
+
+
+def _distance_to_mesh(poly: pv.PolyData, point: np.ndarray) -> float:
+    locator = vtkStaticCellLocator()
+    locator.SetDataSet(poly)
+    locator.BuildLocator()
+    closest = [0.0, 0.0, 0.0]
+    cell, sub, dist2 = reference(0), reference(0), reference(0.0)
+    locator.FindClosestPoint(list(point), closest, cell, sub, dist2)
+    return float(dist2) ** 0.5
 
 
 def _actor(poly: pv.PolyData) -> tuple[vtkActor, vtkOpenGLPolyDataMapper]:
@@ -212,7 +234,7 @@ def rasterize(scene: Scene, camera: Camera, *, method: str = "framebuffer") -> G
     if len(scene) == 0:
         raise ValueError("scene is empty: add meshes with Scene.add_mesh before rasterizing")
     poly = scene.merged()
-    pl = _plotter(camera, poly.bounds)
+    pl = _plotter(camera, poly)
     try:
         render = _render_framebuffer if method == "framebuffer" else _render_value_pass
         position, normal, ids = render(pl, poly)

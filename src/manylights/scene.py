@@ -19,6 +19,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pyvista as pv  # noqa: E402
+from vtkmodules.vtkFiltersGeometry import vtkDataSetSurfaceFilter  # noqa: E402
 
 from ._validate import as_float_array  # noqa: E402
 
@@ -55,7 +56,10 @@ def _as_polydata(mesh: object) -> pv.PolyData:
             f"mesh must be a pyvista dataset or a mesh file path, got {type(mesh).__name__}"
         )
     if not isinstance(mesh, pv.PolyData):
-        mesh = mesh.extract_surface()
+        surface = vtkDataSetSurfaceFilter()  # what DataSet.extract_surface() runs
+        surface.SetInputData(mesh)
+        surface.Update()
+        mesh = pv.wrap(surface.GetOutput())
     return mesh
 
 
@@ -108,8 +112,8 @@ class Scene:
         Parameters
         ----------
         mesh : pyvista.DataSet or str or pathlib.Path
-            A ``PolyData``, any dataset with a surface (``extract_surface()`` is used), or a
-            path to a mesh file readable by :func:`pyvista.read`.
+            A ``PolyData``, any other dataset (its outer surface is used, as by
+            ``extract_surface()``), or a path to a mesh file readable by :func:`pyvista.read`.
         material : int, default 0
             Index into the materials table, ``0 <= material <= 2**24 - 2``.
         smooth : bool, default True
