@@ -11,7 +11,8 @@ lighting, no anti-aliasing) into float32 render targets. Two methods:
     so the alpha channel survives.
 ``"value_pass"``
     ``vtkValuePass``: one render per component (7), NaN background; slower, kept as a
-    cross-check.
+    cross-check. Its ids are interpolated floats rounded to the nearest integer: exact
+    for material ids below about ``2**20``.
 """
 
 from __future__ import annotations
@@ -150,7 +151,8 @@ def _render_framebuffer(pl: pv.Plotter, poly: pv.PolyData) -> tuple[np.ndarray, 
     finally:
         fbp.ReleaseGraphicsResources(pl.ren_win)
         pl.renderer.SetPass(None)
-    ids = np.rint(out[0][..., 3]).astype(np.int32) - 1
+    ids = np.rint(out[0][..., 3]).astype(np.int32)
+    ids -= 1
     return out[0][..., :3], out[1][..., :3], ids
 
 
@@ -180,8 +182,8 @@ def _render_value_pass(pl: pv.Plotter, poly: pv.PolyData) -> tuple[np.ndarray, .
         pl.renderer.SetPass(None)
     position = np.stack([planes["ml_position", c] for c in range(3)], axis=-1)
     normal = np.stack([planes["ml_normal", c] for c in range(3)], axis=-1)
-    idf = planes["ml_id", 0]
-    ids = np.where(np.isfinite(idf), np.rint(np.nan_to_num(idf)), 0).astype(np.int32) - 1
+    ids = np.rint(np.nan_to_num(planes["ml_id", 0], nan=0.0)).astype(np.int32)  # NaN: background
+    ids -= 1
     return position, normal, ids
 
 
@@ -240,6 +242,8 @@ def rasterize(scene: Scene, camera: Camera, *, method: str = "framebuffer") -> G
         position, normal, ids = render(pl, poly)
     finally:
         pl.close()
+    if ids.shape != camera.resolution[::-1]:
+        raise RuntimeError(f"render window gave {ids.shape[::-1]} pixels, not {camera.resolution}")
     bg = (ids < 0)[..., None]
     position = np.where(bg, np.float32(np.nan), position)
     normal = np.where(bg, np.float32(np.nan), normal)
