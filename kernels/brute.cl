@@ -1,10 +1,18 @@
 /* Brute force: every light for every pixel. One work-item shades VEC pixels as one vector
  * over SoA planes (PoCL does not vectorize a work-item's light loop by itself).
  *
- * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR (codes in layout.h).
+ * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER (codes in layout.h and
+ * terms.h), SUM_COMPENSATED, HAS_POINT, HAS_DIRECTIONAL.
+ *
  * Lights come in two arrays, point and directional, each a run of LIGHT_STRIDE records;
- * one launch sums lights [first, first + count) of each and either writes
- * ambient + sum (accumulate = 0) or adds the sum to what is there (accumulate = 1). */
+ * one launch sums lights [first, first + count) of each. The first launch (accumulate = 0)
+ * writes ambient + sum; later ones add their sum to what is there.
+ *
+ * Summation: per pixel, lights are summed naively in blocks of SUM_BLOCK; with
+ * SUM_COMPENSATED the block sums are added Kahan-style (Kahan 1965) into the running
+ * total, and across launches into `out` with its compensation plane `comp` (the host
+ * subtracts comp at the end). The error then grows with SUM_BLOCK, not with the light count.
+ * Kahan needs the compiler not to reassociate: never build this with -cl-fast-relaxed-math. */
 #include "layout.h"
 #include "real.h"
 #include "terms.h"
@@ -15,19 +23,90 @@
 #ifndef SPECULAR
 #define SPECULAR SPECULAR_BLINN_PHONG
 #endif
+#ifndef SUM_COMPENSATED
+#define SUM_COMPENSATED 1
+#endif
+#ifndef SUM_BLOCK
+#define SUM_BLOCK 64
+#endif
+#ifndef HAS_POINT
+#define HAS_POINT 1
+#endif
+#ifndef HAS_DIRECTIONAL
+#define HAS_DIRECTIONAL 1
+#endif
 
-/* Contribution of one light with unit direction l (n_dot_l already forced to 0 where the
- * light has no direction) and per-pixel weight att: att * (Cd*diffuse + Cs*specular). */
-#define ACCUMULATE_LIGHT(rec, att)                                                       \
-    do {                                                                                 \
-        realv diff = diffuse_lambert(n_dot_l);                                           \
-        realv spec = specular(n, l, v, n_dot_l, shininess);                              \
-        realv wr = (att) * (rec)[LIGHT_R], wg = (att) * (rec)[LIGHT_G],                  \
-              wb = (att) * (rec)[LIGHT_B];                                               \
-        sum_r += wr * (cd_r * diff + cs_r * spec);                                       \
-        sum_g += wg * (cd_g * diff + cs_g * spec);                                       \
-        sum_b += wb * (cd_b * diff + cs_b * spec);                                       \
+/* Kahan step: sum += term, with c carrying the rounding error lost so far (negated). */
+#if SUM_COMPENSATED
+#define KAHAN_ADD(sum, c, term)                                                            \
+    do {                                                                                   \
+        realv y_ = (term) - (c);                                                           \
+        realv t_ = (sum) + y_;                                                             \
+        (c) = (t_ - (sum)) - y_;                                                           \
+        (sum) = t_;                                                                        \
     } while (0)
+#else
+#define KAHAN_ADD(sum, c, term) ((sum) += (term))
+#endif
+
+/* Per-light diffuse and specular weights, accumulated per channel: the material colours
+ * Cd, Cs are constant over lights, so they multiply the block sums once (Σ I·att·diff and
+ * Σ I·att·spec), not every light. */
+#define ADD_LIGHT(rec, att)                                                                \
+    do {                                                                                   \
+        realv wd = (att) * diffuse_lambert(n_dot_l);                                       \
+        dr += wd * (rec)[LIGHT_R];                                                         \
+        dg += wd * (rec)[LIGHT_G];                                                         \
+        db += wd * (rec)[LIGHT_B];                                                         \
+        ADD_SPECULAR(rec, att);                                                            \
+    } while (0)
+#if SPECULAR != SPECULAR_NONE
+#define ADD_SPECULAR(rec, att)                                                             \
+    do {                                                                                   \
+        realv ws = (att) * specular(n, l, v, n_dot_l, shininess);                          \
+        sr += ws * (rec)[LIGHT_R];                                                         \
+        sg += ws * (rec)[LIGHT_G];                                                         \
+        sb += ws * (rec)[LIGHT_B];                                                         \
+    } while (0)
+#else
+#define ADD_SPECULAR(rec, att) ((void)0)
+#endif
+
+/* Contribution of one point light (record rec) at the VEC pixels. A light exactly at the
+ * shaded point has no direction and adds nothing: its n_dot_l is forced to 0, which zeroes
+ * both terms (select, not multiply: the NaNs of 0 * inf stay out). */
+#define ADD_POINT_LIGHT(rec)                                                               \
+    do {                                                                                   \
+        v3 to_light = {(rec)[LIGHT_X] - x.x, (rec)[LIGHT_Y] - x.y, (rec)[LIGHT_Z] - x.z};  \
+        realv d2 = dot3(to_light, to_light);                                               \
+        realv inv_d = rsqrt(d2);                                                           \
+        v3 l = {to_light.x * inv_d, to_light.y * inv_d, to_light.z * inv_d};               \
+        realv n_dot_l = select(ZERO, dot3(n, l), d2 > ZERO);                               \
+        realv att = attenuation(d2, inv_d, (rec)[LIGHT_INV_RADIUS], d_min2);               \
+        ADD_LIGHT(rec, att);                                                               \
+    } while (0)
+
+#define ADD_DIRECTIONAL_LIGHT(rec)                                                         \
+    do {                                                                                   \
+        v3 l = {(realv)((rec)[LIGHT_X]), (realv)((rec)[LIGHT_Y]), (realv)((rec)[LIGHT_Z])}; \
+        realv n_dot_l = dot3(n, l);                                                        \
+        ADD_LIGHT(rec, ONE);                                                               \
+    } while (0)
+
+/* Sum lights [first, first + count) of `lights` with ADD(rec), in blocks of SUM_BLOCK whose
+ * sums go into the totals through KAHAN_ADD. */
+#define SUM_LIGHTS(lights, first, count, ADD)                                              \
+    for (int b0 = (first); b0 < (first) + (count); b0 += SUM_BLOCK) {                      \
+        const int b1 = min(b0 + SUM_BLOCK, (first) + (count));                             \
+        realv dr = ZERO, dg = ZERO, db = ZERO, sr = ZERO, sg = ZERO, sb = ZERO;            \
+        for (int i = b0; i < b1; ++i) {                                                    \
+            __global const real *rec = (lights) + i * LIGHT_STRIDE;                        \
+            ADD(rec);                                                                      \
+        }                                                                                  \
+        KAHAN_ADD(tot_r, c_r, cd_r * dr + cs_r * sr);                                      \
+        KAHAN_ADD(tot_g, c_g, cd_g * dg + cs_g * sg);                                      \
+        KAHAN_ADD(tot_b, c_b, cd_b * db + cs_b * sb);                                      \
+    }
 
 __kernel void shade_brute(__global const real *restrict position, /* 3 planes, eye-relative */
                           __global const real *restrict normal,   /* 3 planes, unit or zero */
@@ -38,7 +117,8 @@ __kernel void shade_brute(__global const real *restrict position, /* 3 planes, e
                           const int first_dir, const int n_dir, const real d_min2,
                           const real bg_r, const real bg_g, const real bg_b,
                           const int accumulate, const int plane_stride,
-                          __global real *restrict out /* 3 planes */)
+                          __global real *restrict out,  /* 3 planes */
+                          __global real *restrict comp) /* 3 planes: Kahan compensation */
 {
     const int base = (int)get_global_id(0) * VEC;
 
@@ -76,49 +156,46 @@ __kernel void shade_brute(__global const real *restrict position, /* 3 planes, e
     const realv inv_x = select(ZERO, rsqrt(x2), x2 > ZERO);
     const v3 v = {-x.x * inv_x, -x.y * inv_x, -x.z * inv_x};
 
-    realv sum_r = ZERO, sum_g = ZERO, sum_b = ZERO;
-
-    for (int i = first_point; i < first_point + n_point; ++i) {
-        __global const real *rec = point_lights + i * LIGHT_STRIDE;
-        v3 to_light = {rec[LIGHT_X] - x.x, rec[LIGHT_Y] - x.y, rec[LIGHT_Z] - x.z};
-        realv d2 = dot3(to_light, to_light);
-        /* A light exactly at the shaded point has no direction and adds nothing: its
-         * n_dot_l is forced to 0, which zeroes both terms (select, not multiply: the
-         * NaNs of 0 * inf stay out). */
-        realv inv_d = rsqrt(d2);
-        v3 l = {to_light.x * inv_d, to_light.y * inv_d, to_light.z * inv_d};
-        realv n_dot_l = select(ZERO, dot3(n, l), d2 > ZERO);
-        realv att = attenuation(d2, rec[LIGHT_INV_RADIUS], d_min2);
-        ACCUMULATE_LIGHT(rec, att);
-    }
-    for (int i = first_dir; i < first_dir + n_dir; ++i) {
-        __global const real *rec = dir_lights + i * LIGHT_STRIDE;
-        v3 l = {(realv)(rec[LIGHT_X]), (realv)(rec[LIGHT_Y]), (realv)(rec[LIGHT_Z])};
-        realv n_dot_l = dot3(n, l);
-        ACCUMULATE_LIGHT(rec, ONE);
+    /* Running totals start from what earlier launches left (or the ambient term). */
+    realv tot_r, tot_g, tot_b, c_r = ZERO, c_g = ZERO, c_b = ZERO;
+    if (accumulate) {
+        tot_r = VLOAD(0, out + base);
+        tot_g = VLOAD(0, out + plane_stride + base);
+        tot_b = VLOAD(0, out + 2 * plane_stride + base);
+#if SUM_COMPENSATED
+        c_r = VLOAD(0, comp + base);
+        c_g = VLOAD(0, comp + plane_stride + base);
+        c_b = VLOAD(0, comp + 2 * plane_stride + base);
+#endif
+    } else {
+        tot_r = VLOAD(0, a_r);
+        tot_g = VLOAD(0, a_g);
+        tot_b = VLOAD(0, a_b);
     }
 
-    real r[VEC], g[VEC], b[VEC];
-    VSTORE(sum_r, 0, r);
-    VSTORE(sum_g, 0, g);
-    VSTORE(sum_b, 0, b);
-    __global real *out_r = out + base, *out_g = out + plane_stride + base,
-                  *out_b = out + 2 * plane_stride + base;
-    for (int k = 0; k < VEC; ++k) {
-        if (ids[k] < 0) {
-            if (!accumulate) {
-                out_r[k] = bg_r;
-                out_g[k] = bg_g;
-                out_b[k] = bg_b;
+#if HAS_POINT
+    SUM_LIGHTS(point_lights, first_point, n_point, ADD_POINT_LIGHT)
+#endif
+#if HAS_DIRECTIONAL
+    SUM_LIGHTS(dir_lights, first_dir, n_dir, ADD_DIRECTIONAL_LIGHT)
+#endif
+
+    /* Background lanes keep the background colour (and zero compensation). */
+    real bg[3] = {bg_r, bg_g, bg_b};
+    realv totals[3] = {tot_r, tot_g, tot_b}, comps[3] = {c_r, c_g, c_b};
+    for (int ch = 0; ch < 3; ++ch) {
+        real t[VEC], c[VEC];
+        VSTORE(totals[ch], 0, t);
+        VSTORE(comps[ch], 0, c);
+        for (int k = 0; k < VEC; ++k) {
+            if (ids[k] < 0) {
+                t[k] = bg[ch];
+                c[k] = 0;
             }
-        } else if (accumulate) {
-            out_r[k] += r[k];
-            out_g[k] += g[k];
-            out_b[k] += b[k];
-        } else {
-            out_r[k] = a_r[k] + r[k];
-            out_g[k] = a_g[k] + g[k];
-            out_b[k] = a_b[k] + b[k];
         }
+        VSTORE(VLOAD(0, t), 0, out + ch * plane_stride + base);
+#if SUM_COMPENSATED
+        VSTORE(VLOAD(0, c), 0, comp + ch * plane_stride + base);
+#endif
     }
 }

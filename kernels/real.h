@@ -32,4 +32,5 @@ typedef struct {
 
 inline realv dot3(v3 a, v3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
+
 #endif

@@ -10,8 +10,51 @@
 /* Lambert: max(0, N.L). */
 inline realv diffuse_lambert(realv n_dot_l) { return fmax(n_dot_l, ZERO); }
 
-/* max(0, x)^s. OpenCL's pow gives pow(0, 0) = 1 as the convention asks. */
-inline realv spec_power(realv x, realv s) { return pow(fmax(x, ZERO), s); }
+/* max(0, x)^s, pow(0, 0) = 1, by one of (-D SPEC_POWER=...):
+ *  SPEC_POWER_POW       OpenCL pow: any real s (the slowest).
+ *  SPEC_POWER_EXP2_LOG2 exp2(s * log2(x)): any real s; relative error about
+ *                       |s log2 x| * 2^-23 (log2(0) = -inf gives exp2(-inf) = 0; the s = 0
+ *                       lanes, where 0 * -inf = NaN, are selected to 1).
+ *  SPEC_POWER_BINARY    integer s < 2^SHININESS_BITS known only at run time:
+ *                       square-and-multiply over SHININESS_BITS bits (branch-free).
+ *  SPEC_POWER_CONSTANT  every pixel's s is the integer constant SHININESS: squarings
+ *                       the compiler unrolls completely. */
+#define SPEC_POWER_POW 0
+#define SPEC_POWER_EXP2_LOG2 1
+#define SPEC_POWER_BINARY 2
+#define SPEC_POWER_CONSTANT 3
+#ifndef SPEC_POWER
+#define SPEC_POWER SPEC_POWER_POW
+#endif
+
+inline realv spec_power(realv x, realv s)
+{
+    x = fmax(x, ZERO);
+#if SPEC_POWER == SPEC_POWER_EXP2_LOG2
+    return select(exp2(s * log2(x)), ONE, s == ZERO);
+#elif SPEC_POWER == SPEC_POWER_BINARY
+    /* s holds integers; bit b of s picks the factor x^(2^b). */
+    realv result = ONE;
+    realv bits = s;
+    for (int b = 0; b < SHININESS_BITS; ++b) {
+        realv high = floor(bits * (real)0.5);
+        result = select(result, result * x, bits - 2 * high > ZERO);
+        bits = high;
+        x = x * x;
+    }
+    return result;
+#elif SPEC_POWER == SPEC_POWER_CONSTANT
+    realv result = ONE;
+    for (int n = SHININESS; n > 0; n >>= 1) { /* unrolled: SHININESS is a constant */
+        if (n & 1)
+            result *= x;
+        x *= x;
+    }
+    return result;
+#else
+    return pow(x, s);
+#endif
+}
 
 /* Blinn-Phong: [N.L > 0] * max(0, N.H)^s, H = normalize(L + V); 0 where |L + V| = 0.
  * Guard: rsqrt(0) = inf would give 0 * inf = NaN, so the lobe is selected away there. */
@@ -32,27 +75,28 @@ inline realv specular_phong(v3 n, v3 l, v3 v, realv n_dot_l, realv s)
     return select(ZERO, spec_power(dot3(r, v), s), n_dot_l > ZERO);
 }
 
-/* Inverse square: 1 / max(d^2, d_min^2). */
-inline realv attenuation_inverse_square(realv d2, real d_min2)
+/* Inverse square: 1 / max(d^2, d_min^2), from inv_d = 1/d (already computed for L):
+ * 1/d^2 = inv_d^2 saves a division; below d_min the constant 1/d_min^2. */
+inline realv attenuation_inverse_square(realv d2, realv inv_d, real d_min2)
 {
-    return ONE / fmax(d2, (realv)(d_min2));
+    return select(inv_d * inv_d, (realv)(1 / d_min2), d2 < (realv)(d_min2));
 }
 
 /* Windowed (Karis 2013): clamp(1 - (d/r)^4, 0, 1)^2 / max(d^2, d_min^2). */
-inline realv attenuation_windowed(realv d2, real inv_radius, real d_min2)
+inline realv attenuation_windowed(realv d2, realv inv_d, real inv_radius, real d_min2)
 {
     realv ratio2 = d2 * (inv_radius * inv_radius);
     realv window = clamp(ONE - ratio2 * ratio2, ZERO, ONE);
-    return window * window / fmax(d2, (realv)(d_min2));
+    return window * window * attenuation_inverse_square(d2, inv_d, d_min2);
 }
 
 /* The attenuation selected by -D ATTENUATION (directional lights never attenuate). */
-inline realv attenuation(realv d2, real inv_radius, real d_min2)
+inline realv attenuation(realv d2, realv inv_d, real inv_radius, real d_min2)
 {
 #if ATTENUATION == ATTENUATION_INVERSE_SQUARE
-    return attenuation_inverse_square(d2, d_min2);
+    return attenuation_inverse_square(d2, inv_d, d_min2);
 #elif ATTENUATION == ATTENUATION_WINDOWED
-    return attenuation_windowed(d2, inv_radius, d_min2);
+    return attenuation_windowed(d2, inv_d, inv_radius, d_min2);
 #else
     return ONE;
 #endif

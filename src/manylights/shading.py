@@ -10,45 +10,17 @@ import numpy as np
 import pyopencl as cl
 
 from . import layout
-from .conventions import (ATTENUATION_CODES, METHODS, PRECISIONS, SPECULAR_CODES, SPECULARS,
-                          check_choice)
+from .conventions import METHODS, PRECISIONS, SPECULARS, check_choice
 from .records import GBuffer, Lights, Materials
+from .kernel_config import KernelConfig, kernel_config
 from .runtime import DeviceContext, get_context
 from .shading_inputs import check_shade_args
 
 #: Pixel-light evaluations per kernel launch: ~0.1–0.5 s on 2 CPU cores, so a long
 #: shade shows progress and stops promptly on Ctrl-C.
 LAUNCH_WORK = 1 << 27
-#: Pixels per work-item in float64. PoCL 3.1 (LLVM 15, AVX-512) miscompiles this kernel
-#: with double8/double16 (wrong specular lanes, some inf, directional lights); double4 and
-#: double2 agree with the reference (tests/test_shade_vs_reference.py covers float64).
-FLOAT64_VEC = 4
-#: Pixels per device-side tile; bounds device memory (~36 bytes per pixel in float32).
+#: Pixels per device-side tile; bounds device memory (~48 bytes per pixel in float32).
 PIXEL_TILE = 1 << 22
-
-
-@dataclass(frozen=True)
-class KernelConfig:
-    """Compile-time options of the brute-force kernel (``-D`` flags)."""
-
-    precision: str = "float32"
-    vec: int = 16
-    attenuation: str = "none"
-    specular: str = "blinn-phong"
-
-    @property
-    def dtype(self):
-        return np.float64 if self.precision == "float64" else np.float32
-
-    def options(self) -> tuple[str, ...]:
-        return (f"-DVEC={self.vec}", f"-DREAL_DOUBLE={int(self.precision == 'float64')}",
-                f"-DATTENUATION={ATTENUATION_CODES[self.attenuation]}",
-                f"-DSPECULAR={SPECULAR_CODES[self.specular]}")
-
-
-def kernel_config(lights: Lights, *, precision: str, specular: str) -> KernelConfig:
-    return KernelConfig(precision=precision, vec=16 if precision == "float32" else FLOAT64_VEC,
-                        attenuation=lights.attenuation, specular=specular)
 
 
 def _launches(n_point: int, n_dir: int, n_pix: int):
@@ -62,7 +34,8 @@ def _launches(n_point: int, n_dir: int, n_pix: int):
 def shade(gbuffer: GBuffer, lights: Lights, materials: Materials, *, ambient_light=(0, 0, 0),
           method: str = "brute", precision: str = "float32", specular: str = "blinn-phong",
           background=(0, 0, 0), device=None, progress: bool | None = None,
-          stats: dict | None = None) -> np.ndarray:
+          stats: dict | None = None, specialize: bool = True,
+          compensated: bool = True) -> np.ndarray:
     """Shade a G-buffer with OpenCL kernels.
 
     Parameters
@@ -84,7 +57,13 @@ def shade(gbuffer: GBuffer, lights: Lights, materials: Materials, *, ambient_lig
         Show a progress bar; default: only for long renders on a terminal.
     stats : dict, optional
         Filled with ``upload_s``, ``shade_s``, ``download_s``, ``build_s``, ``device``,
-        ``launches``.
+        ``launches``, ``kernel`` (the build's description) and ``options``.
+    specialize : bool
+        Build a kernel with only what this scene uses (light kinds, specular or not,
+        a constant shininess as squarings); ``False`` runs the general kernel.
+    compensated : bool
+        Kahan-compensated sums over light blocks and launches (float32 error independent
+        of the light count); ``False`` sums naively (for comparison).
 
     Returns
     -------
@@ -108,7 +87,8 @@ def shade(gbuffer: GBuffer, lights: Lights, materials: Materials, *, ambient_lig
     if precision == "float64" and not dc.has_fp64:
         raise ValueError(f"precision='float64' needs fp64, which {dc.describe()} lacks; "
                          "use precision='float32'")
-    cfg = kernel_config(lights, precision=precision, specular=specular)
+    cfg = kernel_config(gbuffer, lights, materials, precision=precision, specular=specular,
+                        specialize=specialize, compensated=compensated)
     return _BruteForce(dc, cfg).run(gbuffer, lights, materials, ambient_light, background,
                                     progress=progress, stats=stats)
 
@@ -157,7 +137,8 @@ class _BruteForce:
                 pix = layout.pack_pixels(gbuffer, start, stop, cfg.vec, dt)
                 bufs = [cl.Buffer(dc.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
                         for a in (pix.position, pix.normal, pix.material_id)]
-                out_buf = cl.Buffer(dc.context, mf.WRITE_ONLY, 3 * pix.stride * dt().itemsize)
+                out_buf = cl.Buffer(dc.context, mf.READ_WRITE, 3 * pix.stride * dt().itemsize)
+                comp_buf = cl.Buffer(dc.context, mf.READ_WRITE, 3 * pix.stride * dt().itemsize)
                 dc.queue.finish()
                 t_up += time.perf_counter() - t0
                 t0 = time.perf_counter()
@@ -165,7 +146,7 @@ class _BruteForce:
                     kernel(dc.queue, (pix.stride // cfg.vec,), None, *bufs, mat_buf, point_buf,
                            np.int32(fp), np.int32(np_), dir_buf, np.int32(fd), np.int32(nd),
                            real(lights.d_min**2), real(background[0]), real(background[1]),
-                           real(background[2]), np.int32(k > 0), np.int32(pix.stride), out_buf)
+                           real(background[2]), np.int32(k > 0), np.int32(pix.stride), out_buf, comp_buf)
                     if bar is not None:
                         dc.queue.finish()
                         bar.update((stop - start) * (np_ + nd))
@@ -174,6 +155,10 @@ class _BruteForce:
                 t0 = time.perf_counter()
                 planes = np.empty((3, pix.stride), dtype=dt)
                 cl.enqueue_copy(dc.queue, planes, out_buf)
+                if cfg.compensated:
+                    comp = np.empty_like(planes)  # Kahan: true sum = total - compensation
+                    cl.enqueue_copy(dc.queue, comp, comp_buf)
+                    planes = (planes.astype(np.float64) - comp).astype(dt)
                 out[start:stop] = layout.unpack_planes(planes, stop - start)
                 t_down += time.perf_counter() - t0
         finally:
@@ -182,5 +167,6 @@ class _BruteForce:
             dc.queue.finish()
         if stats is not None:
             stats.update(build_s=t_build, upload_s=t_up, shade_s=t_shade, download_s=t_down,
-                         device=dc.describe(), launches=n_launches, options=cfg.options())
+                         device=dc.describe(), launches=n_launches, options=cfg.options(),
+                         kernel=cfg.describe())
         return out.reshape(h, w, 3)

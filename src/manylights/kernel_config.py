@@ -1,0 +1,115 @@
+"""Compile-time options of the brute-force kernel: one general build and scene specializations.
+
+"Model no more than a scene needs": :func:`kernel_config` looks at what a scene actually
+contains (light kinds, attenuation, the materials its pixels use) and builds a kernel
+with only that code. ``specialize=False`` gives the general kernel, the fallback and the
+comparison; both give the same image within float32 rounding (``tests/test_specialize.py``).
+
+Numeric choices kept in every float32 build (their error, measured against float64):
+
+* ``-cl-denorms-are-zero``: results below 2^-126 ≈ 1.2e-38 (deep in a high-shininess
+  lobe's tail) are flushed to zero, an absolute error ≤ 1.2e-38 per term. Without it,
+  denormal arithmetic in those lanes made the specular path ~6× slower on x86.
+* Attenuation ``1/d²`` as ``rsqrt(d²)²`` (shares the rsqrt of L): ≤ 4 ulp.
+* Kahan-compensated block sums (``SUM_COMPENSATED``): float32 error independent of the
+  light count (see ``kernels/brute.cl``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .conventions import ATTENUATION_CODES, SPECULAR_CODES
+from .records import GBuffer, Lights, Materials
+
+#: Pixels per work-item in float64. PoCL 3.1 (LLVM 15, AVX-512) miscompiles the kernel
+#: with double8/double16 (wrong specular lanes, some inf, with directional lights);
+#: double4 agrees with the reference (tests/test_shade_vs_reference.py covers float64).
+FLOAT64_VEC = 4
+FLOAT32_VEC = 16
+
+#: Ways to raise to the shininess, by -D SPEC_POWER code (see kernels/terms.h).
+SPEC_POWER_CODES = {"pow": 0, "exp2_log2": 1, "binary": 2, "constant": 3}
+#: Largest integer shininess handled by the binary (square-and-multiply) path.
+MAX_BINARY_SHININESS = 2**10 - 1
+
+
+@dataclass(frozen=True)
+class KernelConfig:
+    """Compile-time options of ``kernels/brute.cl`` (``-D`` flags)."""
+
+    precision: str = "float32"
+    vec: int = FLOAT32_VEC
+    attenuation: str = "none"
+    specular: str = "blinn-phong"
+    spec_power: str = "pow"
+    shininess: int = 0  # the constant, with spec_power="constant"
+    shininess_bits: int = 0  # with spec_power="binary"
+    has_point: bool = True
+    has_directional: bool = True
+    compensated: bool = True
+
+    @property
+    def dtype(self):
+        return np.float64 if self.precision == "float64" else np.float32
+
+    def options(self) -> tuple[str, ...]:
+        opts = [f"-DVEC={self.vec}", f"-DREAL_DOUBLE={int(self.precision == 'float64')}",
+                f"-DATTENUATION={ATTENUATION_CODES[self.attenuation]}",
+                f"-DSPECULAR={SPECULAR_CODES[self.specular]}",
+                f"-DSPEC_POWER={SPEC_POWER_CODES[self.spec_power]}",
+                f"-DHAS_POINT={int(self.has_point)}",
+                f"-DHAS_DIRECTIONAL={int(self.has_directional)}",
+                f"-DSUM_COMPENSATED={int(self.compensated)}"]
+        if self.spec_power == "constant":
+            opts.append(f"-DSHININESS={self.shininess}")
+        if self.spec_power == "binary":
+            opts.append(f"-DSHININESS_BITS={self.shininess_bits}")
+        if self.precision == "float32":
+            opts.append("-cl-denorms-are-zero")
+        return tuple(opts)
+
+    def describe(self) -> str:
+        """Short human-readable name, e.g. ``float32 blinn-phong s=32 point``."""
+        power = {"constant": f"s={self.shininess}", "binary": f"s<2^{self.shininess_bits}",
+                 "exp2_log2": "s:exp2/log2", "pow": "s:pow"}[self.spec_power]
+        kinds = "+".join(k for k, on in (("point", self.has_point),
+                                         ("dir", self.has_directional)) if on)
+        spec = self.specular if self.specular == "none" else f"{self.specular} {power}"
+        return f"{self.precision} {self.attenuation} {spec} {kinds}"
+
+
+def used_materials(gbuffer: GBuffer) -> np.ndarray:
+    """Sorted material ids that some pixel shows."""
+    ids = np.unique(gbuffer.material_id)
+    return ids[ids >= 0]
+
+
+def kernel_config(gbuffer: GBuffer, lights: Lights, materials: Materials, *, precision: str,
+                  specular: str, specialize: bool = True, compensated: bool = True
+                  ) -> KernelConfig:
+    """The kernel build for this scene (``specialize=False``: the general build)."""
+    vec = FLOAT32_VEC if precision == "float32" else FLOAT64_VEC
+    general = KernelConfig(precision=precision, vec=vec, attenuation=lights.attenuation,
+                           specular=specular, compensated=compensated)
+    if not specialize:
+        return general
+    used = used_materials(gbuffer)
+    spec_colour = materials.specular[used]
+    if specular != "none" and (used.size == 0 or not np.any(spec_colour > 0)):
+        specular = "none"  # no pixel has a specular colour: no specular code
+    s = materials.shininess[used]
+    integral = used.size > 0 and bool(np.all(s == np.round(s)))
+    if specular == "none" or used.size == 0:
+        spec_power, constant, bits = "pow", 0, 0
+    elif integral and np.all(s == s[0]) and s[0] <= MAX_BINARY_SHININESS:
+        spec_power, constant, bits = "constant", int(s[0]), 0
+    else:
+        spec_power, constant, bits = "exp2_log2", 0, 0
+    is_point = lights.is_point
+    return KernelConfig(precision=precision, vec=vec, attenuation=lights.attenuation,
+                        specular=specular, spec_power=spec_power, shininess=constant,
+                        shininess_bits=bits, has_point=bool(is_point.any()),
+                        has_directional=bool((~is_point).any()), compensated=compensated)
