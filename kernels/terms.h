@@ -18,14 +18,32 @@ inline realv diffuse_lambert(realv n_dot_l) { return fmax(n_dot_l, ZERO); }
  *  SPEC_POWER_BINARY    integer s < 2^SHININESS_BITS known only at run time:
  *                       square-and-multiply over SHININESS_BITS bits (branch-free).
  *  SPEC_POWER_CONSTANT  every pixel's s is the integer constant SHININESS: squarings
- *                       the compiler unrolls completely. */
+ *                       the compiler unrolls completely.
+ *  SPEC_POWER_TABLE     s is one of SHININESS_COUNT (<= 8) integer constants SHININESS_k:
+ *                       each constant power by squarings, the lane's picked by s == c_k. */
 #define SPEC_POWER_POW 0
 #define SPEC_POWER_EXP2_LOG2 1
 #define SPEC_POWER_BINARY 2
 #define SPEC_POWER_CONSTANT 3
+#define SPEC_POWER_TABLE 4
 #ifndef SPEC_POWER
 #define SPEC_POWER SPEC_POWER_POW
 #endif
+
+/* x^n for a compile-time constant n >= 0 (after inlining): square-and-multiply, unrolled. */
+inline realv power_by_squaring(realv x, const int n)
+{
+    realv result = ONE;
+    for (int k = n; k > 0; k >>= 1) {
+        if (k & 1)
+            result *= x;
+        x *= x;
+    }
+    return result;
+}
+
+#define POWER_CASE(k)                                                                      \
+    result = select(result, power_by_squaring(x, SHININESS_##k), s == (realv)(SHININESS_##k));
 
 inline realv spec_power(realv x, realv s)
 {
@@ -44,12 +62,31 @@ inline realv spec_power(realv x, realv s)
     }
     return result;
 #elif SPEC_POWER == SPEC_POWER_CONSTANT
-    realv result = ONE;
-    for (int n = SHININESS; n > 0; n >>= 1) { /* unrolled: SHININESS is a constant */
-        if (n & 1)
-            result *= x;
-        x *= x;
-    }
+    return power_by_squaring(x, SHININESS);
+#elif SPEC_POWER == SPEC_POWER_TABLE
+    realv result = ZERO;
+    POWER_CASE(0)
+#if SHININESS_COUNT > 1
+    POWER_CASE(1)
+#endif
+#if SHININESS_COUNT > 2
+    POWER_CASE(2)
+#endif
+#if SHININESS_COUNT > 3
+    POWER_CASE(3)
+#endif
+#if SHININESS_COUNT > 4
+    POWER_CASE(4)
+#endif
+#if SHININESS_COUNT > 5
+    POWER_CASE(5)
+#endif
+#if SHININESS_COUNT > 6
+    POWER_CASE(6)
+#endif
+#if SHININESS_COUNT > 7
+    POWER_CASE(7)
+#endif
     return result;
 #else
     return pow(x, s);

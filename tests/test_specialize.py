@@ -1,0 +1,88 @@
+"""Every scene specialization gives the general kernel's image within float32 rounding."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import random_gbuffer, random_lights
+
+import manylights as ml
+from manylights.kernel_config import kernel_config
+from manylights.metrics import max_rel_error, rel_rmse
+
+
+def materials(rng, shininess, specular_scale=1.0):
+    m = len(shininess)
+    return ml.Materials(rng.uniform(0, 0.3, (m, 3)), rng.uniform(0, 1, (m, 3)),
+                        specular_scale * rng.uniform(0, 1, (m, 3)), shininess)
+
+
+CASES = {
+    # name: (shininess per material, specular scale, directional fraction, expected power)
+    "constant": ([32.0], 1.0, 0.2, "constant"),
+    "constant-zero": ([0.0], 1.0, 0.2, "constant"),
+    "constant-one": ([1.0], 1.0, 0.0, "constant"),
+    "table": ([2.0, 8.0, 64.0, 255.0], 1.0, 0.2, "table"),
+    "binary": ([float(s) for s in range(1, 12)], 1.0, 0.2, "binary"),
+    "non-integer": ([8.5, 30.25], 1.0, 0.2, "exp2_log2"),
+    "too-large-for-squarings": ([2000.0, 5.0], 1.0, 0.2, "exp2_log2"),
+    "no-specular-colour": ([16.0], 0.0, 0.2, "pow"),
+    "directional-only": ([4.0, 16.0], 1.0, 1.0, "table"),
+}
+
+
+@pytest.mark.parametrize("attenuation", ["none", "inverse_square", "windowed"])
+@pytest.mark.parametrize("case", CASES)
+def test_specialized_equals_general(rng, case, attenuation):
+    shininess, spec_scale, directional, power = CASES[case]
+    gb = random_gbuffer(rng, n_materials=len(shininess))
+    mats = materials(rng, shininess, spec_scale)
+    lights = random_lights(rng, n=80, attenuation=attenuation, directional=directional)
+    cfg = kernel_config(gb, lights, mats, precision="float32", specular="blinn-phong")
+    assert cfg.spec_power == power
+    assert cfg.has_directional == bool((~lights.is_point).any())
+    assert cfg.has_point == bool(lights.is_point.any())
+    assert (cfg.specular == "none") == (spec_scale == 0)
+    general = ml.shade(gb, lights, mats, specialize=False)
+    special = ml.shade(gb, lights, mats)
+    ref = ml.reference.shade(gb, lights, mats)
+    assert rel_rmse(special, general) <= 2e-6
+    assert max_rel_error(special, general) <= 1e-4
+    assert rel_rmse(special, ref) <= 1e-5
+
+
+@pytest.mark.parametrize("specular", ["phong", "none"])
+def test_specialized_other_specular_models(rng, specular):
+    gb = random_gbuffer(rng, n_materials=2)
+    mats = materials(rng, [8.0, 64.0])
+    lights = random_lights(rng, n=50, attenuation="inverse_square")
+    general = ml.shade(gb, lights, mats, specular=specular, specialize=False)
+    special = ml.shade(gb, lights, mats, specular=specular)
+    assert rel_rmse(special, general) <= 2e-6
+
+
+def test_unused_materials_do_not_shape_the_kernel(rng):
+    """Only materials that some pixel shows count ("compile only what a scene uses")."""
+    gb = random_gbuffer(rng, n_materials=1)  # every pixel is material 0 or background
+    mats = materials(rng, [16.0, 7.5, 3.25])
+    lights = random_lights(rng, n=10)
+    cfg = kernel_config(gb, lights, mats, precision="float32", specular="blinn-phong")
+    assert (cfg.spec_power, cfg.shininess) == ("constant", 16)
+
+
+def test_background_only_image(rng):
+    gb = ml.GBuffer(np.zeros((3, 5, 3)), np.zeros((3, 5, 3)), np.full((3, 5), -1), (0, 0, 1))
+    mats = materials(rng, [8.0])
+    lights = random_lights(rng, n=10)
+    out = ml.shade(gb, lights, mats, background=(0.25, 0.5, 1.0))
+    np.testing.assert_array_equal(out, np.broadcast_to(np.float32([0.25, 0.5, 1.0]), out.shape))
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_naive_and_compensated_agree_for_few_lights(rng, precision):
+    gb = random_gbuffer(rng)
+    mats = materials(rng, [8.0, 32.0, 64.0])
+    lights = random_lights(rng, n=200, attenuation="inverse_square")
+    a = ml.shade(gb, lights, mats, precision=precision, compensated=False)
+    b = ml.shade(gb, lights, mats, precision=precision)
+    assert rel_rmse(a, b) <= (2e-6 if precision == "float32" else 1e-14)
