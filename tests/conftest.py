@@ -26,8 +26,12 @@ def random_gbuffer(rng, h=24, w=40, n_materials=3, background=0.15, dtype=np.flo
 
 
 def random_materials(rng, m=3, shininess=(0.0, 8.5, 64.0)):
-    return ml.Materials(rng.uniform(0, 0.3, (m, 3)), rng.uniform(0, 1, (m, 3)),
-                        rng.uniform(0, 1, (m, 3)), np.asarray(shininess[:m], float))
+    return ml.Materials(
+        rng.uniform(0, 0.3, (m, 3)),
+        rng.uniform(0, 1, (m, 3)),
+        rng.uniform(0, 1, (m, 3)),
+        np.asarray(shininess[:m], float),
+    )
 
 
 def random_lights(rng, n=64, attenuation="none", directional=0.2):
@@ -36,8 +40,13 @@ def random_lights(rng, n=64, attenuation="none", directional=0.2):
     xyz[:, 2] = rng.choice([-1, 1], n) * rng.uniform(0.8, 3.0, n)
     w = (rng.uniform(size=n) >= directional).astype(float)
     radius = rng.uniform(0.5, 4.0, n) if attenuation == "windowed" else None
-    return ml.Lights(np.c_[xyz, w], rng.uniform(0, 1, (n, 3)), rng.uniform(0.1, 2, n),
-                     attenuation=attenuation, radius=radius)
+    return ml.Lights(
+        np.c_[xyz, w],
+        rng.uniform(0, 1, (n, 3)),
+        rng.uniform(0.1, 2, n),
+        attenuation=attenuation,
+        radius=radius,
+    )
 
 
 @pytest.fixture

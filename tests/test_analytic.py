@@ -63,11 +63,15 @@ def test_split_intensity_is_linear(impl, attenuation):
     gb = plane()
     n = 7
     radius = {"radius": [3.0]} if attenuation == "windowed" else {}
-    one = ml.Lights([[0.2, 0.1, 1.0, 1]], [[1, 0.5, 0.2]], [3.5], attenuation=attenuation,
-                    **radius)
+    one = ml.Lights([[0.2, 0.1, 1.0, 1]], [[1, 0.5, 0.2]], [3.5], attenuation=attenuation, **radius)
     radius_n = {"radius": [3.0] * n} if attenuation == "windowed" else {}
-    many = ml.Lights([[0.2, 0.1, 1.0, 1]] * n, [[1, 0.5, 0.2]] * n, [3.5 / n] * n,
-                     attenuation=attenuation, **radius_n)
+    many = ml.Lights(
+        [[0.2, 0.1, 1.0, 1]] * n,
+        [[1, 0.5, 0.2]] * n,
+        [3.5 / n] * n,
+        attenuation=attenuation,
+        **radius_n,
+    )
     a = IMPLS[impl](gb, one, MATS)
     b = IMPLS[impl](gb, many, MATS)
     np.testing.assert_allclose(b, a, rtol=10 * RTOL[impl])
@@ -77,16 +81,18 @@ def test_split_intensity_is_linear(impl, attenuation):
 def test_light_behind_surface_adds_nothing(impl):
     lights = ml.Lights([[0.1, 0.2, -1.0, 1], [0, 1, -0.5, 0]], [[1, 1, 1], [1, 1, 1]])
     out = IMPLS[impl](plane(), lights, MATS, ambient_light=(0.5, 0.5, 0.5))
-    np.testing.assert_allclose(out, np.broadcast_to(MATS.ambient[0] * 0.5, out.shape),
-                               rtol=RTOL[impl])
+    np.testing.assert_allclose(
+        out, np.broadcast_to(MATS.ambient[0] * 0.5, out.shape), rtol=RTOL[impl]
+    )
 
 
 @pytest.mark.parametrize("impl", IMPLS)
 def test_no_lights_gives_ambient_only(impl):
     lights = ml.Lights(np.zeros((0, 4)), np.zeros((0, 3)))
     out = IMPLS[impl](plane(), lights, MATS, ambient_light=(1.0, 2.0, 4.0))
-    np.testing.assert_allclose(out, np.broadcast_to(MATS.ambient[0] * [1, 2, 4], out.shape),
-                               rtol=RTOL[impl])
+    np.testing.assert_allclose(
+        out, np.broadcast_to(MATS.ambient[0] * [1, 2, 4], out.shape), rtol=RTOL[impl]
+    )
 
 
 @pytest.mark.parametrize("impl", IMPLS)

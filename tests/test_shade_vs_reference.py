@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import random_gbuffer, random_lights, random_materials
 
 import manylights as ml
+from conftest import random_gbuffer, random_lights, random_materials
 from manylights.metrics import max_rel_error, rel_rmse
 
 TOL = {"float32": (1e-5, 1e-4), "float64": (1e-12, 1e-12)}
@@ -42,8 +42,9 @@ def test_matches_reference(rng, attenuation, specular, precision):
 def test_light_kinds_alone(rng, kind):
     gb = random_gbuffer(rng)
     mats = random_materials(rng)
-    lights = random_lights(rng, attenuation="inverse_square",
-                           directional=1.0 if kind == "directional" else 0.0)
+    lights = random_lights(
+        rng, attenuation="inverse_square", directional=1.0 if kind == "directional" else 0.0
+    )
     ref = ml.reference.shade(gb, lights, mats)
     assert rel_rmse(ml.shade(gb, lights, mats), ref) <= 1e-5
 

@@ -4,17 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import random_gbuffer, random_lights
 
 import manylights as ml
+from conftest import random_gbuffer, random_lights
 from manylights.kernel_config import kernel_config
 from manylights.metrics import max_rel_error, rel_rmse
 
 
 def materials(rng, shininess, specular_scale=1.0):
     m = len(shininess)
-    return ml.Materials(rng.uniform(0, 0.3, (m, 3)), rng.uniform(0, 1, (m, 3)),
-                        specular_scale * rng.uniform(0, 1, (m, 3)), shininess)
+    return ml.Materials(
+        rng.uniform(0, 0.3, (m, 3)),
+        rng.uniform(0, 1, (m, 3)),
+        specular_scale * rng.uniform(0, 1, (m, 3)),
+        shininess,
+    )
 
 
 CASES = {

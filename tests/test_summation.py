@@ -14,8 +14,12 @@ def million_light_scene(rng, n=1_000_000, h=4, w=8):
     nrm = np.broadcast_to(np.float32([0, 0, 1]), pos.shape)
     gb = ml.GBuffer(pos, nrm, np.zeros((h, w), int), eye=(0.1, 0.1, 3.0))
     xyz = np.c_[rng.uniform(-5, 5, (n, 2)), rng.uniform(1, 5, n)]
-    lights = ml.Lights(np.c_[xyz, np.ones(n)], rng.uniform(0.5, 1, (n, 3)),
-                       rng.uniform(0.5, 1.5, n) * 1e-6, attenuation="inverse_square")
+    lights = ml.Lights(
+        np.c_[xyz, np.ones(n)],
+        rng.uniform(0.5, 1, (n, 3)),
+        rng.uniform(0.5, 1.5, n) * 1e-6,
+        attenuation="inverse_square",
+    )
     mats = ml.Materials([[0, 0, 0]], [[0.7, 0.6, 0.5]], [[0.3, 0.3, 0.3]], [16.0])
     return gb, lights, mats
 

@@ -65,8 +65,11 @@ def test_gbuffer_accepts_fortran_order_and_copies():
         ({"intensity": [-1.0]}, ValueError, "intensity must be >= 0"),
         ({"intensity": [1.0, 2.0]}, ValueError, r"intensity must have shape \(1\)"),
         ({"intensity": [np.inf]}, ValueError, "intensity contains NaN or Inf"),
-        ({"attenuation": "quadratic"}, ValueError, "attenuation='quadratic' is not valid; "
-                                                   "expected one of none, inverse_square"),
+        (
+            {"attenuation": "quadratic"},
+            ValueError,
+            "attenuation='quadratic' is not valid; expected one of none, inverse_square",
+        ),
         ({"attenuation": "windowed"}, ValueError, "needs radius"),
         ({"attenuation": "windowed", "radius": [-1.0]}, ValueError, "radius must be >= 0"),
         ({"attenuation": "windowed", "radius": [0.0]}, ValueError, "radius must be > 0"),
@@ -97,8 +100,13 @@ def test_empty_light_set_is_valid():
     ],
 )
 def test_materials_reject(kwargs, match):
-    args = {"ambient": [[0.1] * 3], "diffuse": [[0.5] * 3], "specular": [[0.5] * 3],
-            "shininess": [8.0], **kwargs}
+    args = {
+        "ambient": [[0.1] * 3],
+        "diffuse": [[0.5] * 3],
+        "specular": [[0.5] * 3],
+        "shininess": [8.0],
+        **kwargs,
+    }
     with pytest.raises(ValueError, match=match):
         ml.Materials(**args)
 

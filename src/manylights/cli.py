@@ -26,7 +26,9 @@ def _parse_resolution(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"resolution must look like 640x480, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"resolution must look like 640x480, got {text!r}"
+        ) from None
     if w < 1 or h < 1:
         raise argparse.ArgumentTypeError(f"resolution must be positive, got {text!r}")
     return w, h
@@ -58,8 +60,13 @@ def _cmd_render(args: argparse.Namespace) -> int:
         output = Path(render.pop("output", Path(args.out) / (Path(args.scene).stem + ".png")))
         opts.update(render)
     if args.resolution is not None:
-        camera = Camera(camera.position, camera.focal_point, camera.view_up, camera.view_angle,
-                        resolution=args.resolution)
+        camera = Camera(
+            camera.position,
+            camera.focal_point,
+            camera.view_up,
+            camera.view_angle,
+            resolution=args.resolution,
+        )
     if args.precision is not None:
         opts["precision"] = args.precision
     w, h = camera.resolution
@@ -69,8 +76,12 @@ def _cmd_render(args: argparse.Namespace) -> int:
     times["raster"] = time.perf_counter() - t0
     stats: dict = {}
     radiance = shade(gbuffer, lights, materials, stats=stats, progress=args.progress, **opts)
-    times.update(build=stats["build_s"], upload=stats["upload_s"], shade=stats["shade_s"],
-                 download=stats["download_s"])
+    times.update(
+        build=stats["build_s"],
+        upload=stats["upload_s"],
+        shade=stats["shade_s"],
+        download=stats["download_s"],
+    )
     t0 = time.perf_counter()
     image.write_image(output, radiance, exposure=args.exposure)
     image.write_image(output.with_suffix(".exr"), radiance)
@@ -102,8 +113,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_render)
     for name, module in EXTRA_COMMANDS.items():
         mod = importlib.import_module(module)
-        p = sub.add_parser(name, help=mod.HELP, description=mod.__doc__,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        p = sub.add_parser(
+            name,
+            help=mod.HELP,
+            description=mod.__doc__,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         mod.add_arguments(p)
         p.set_defaults(func=mod.run)
     return parser

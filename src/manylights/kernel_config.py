@@ -68,13 +68,16 @@ class KernelConfig:
         return np.float64 if self.precision == "float64" else np.float32
 
     def options(self) -> tuple[str, ...]:
-        opts = [f"-DVEC={self.vec}", f"-DREAL_DOUBLE={int(self.precision == 'float64')}",
-                f"-DATTENUATION={ATTENUATION_CODES[self.attenuation]}",
-                f"-DSPECULAR={SPECULAR_CODES[self.specular]}",
-                f"-DSPEC_POWER={SPEC_POWER_CODES[self.spec_power]}",
-                f"-DHAS_POINT={int(self.has_point)}",
-                f"-DHAS_DIRECTIONAL={int(self.has_directional)}",
-                f"-DSUM_COMPENSATED={int(self.compensated)}"]
+        opts = [
+            f"-DVEC={self.vec}",
+            f"-DREAL_DOUBLE={int(self.precision == 'float64')}",
+            f"-DATTENUATION={ATTENUATION_CODES[self.attenuation]}",
+            f"-DSPECULAR={SPECULAR_CODES[self.specular]}",
+            f"-DSPEC_POWER={SPEC_POWER_CODES[self.spec_power]}",
+            f"-DHAS_POINT={int(self.has_point)}",
+            f"-DHAS_DIRECTIONAL={int(self.has_directional)}",
+            f"-DSUM_COMPENSATED={int(self.compensated)}",
+        ]
         if not self.compensated:
             opts.append(f"-DSUM_BLOCK={NAIVE_SUM_BLOCK}")  # one running sum: truly naive
         if self.spec_power == "constant":
@@ -91,11 +94,16 @@ class KernelConfig:
     def describe(self) -> str:
         """Short human-readable name, e.g. ``float32 blinn-phong s=32 point``."""
         table = ",".join(map(str, self.shininess_table))
-        power = {"constant": f"s={self.shininess}", "binary": f"s<2^{self.shininess_bits}",
-                 "table": f"s in {{{table}}}",
-                 "exp2_log2": "s:exp2/log2", "pow": "s:pow"}[self.spec_power]
-        kinds = "+".join(k for k, on in (("point", self.has_point),
-                                         ("dir", self.has_directional)) if on)
+        power = {
+            "constant": f"s={self.shininess}",
+            "binary": f"s<2^{self.shininess_bits}",
+            "table": f"s in {{{table}}}",
+            "exp2_log2": "s:exp2/log2",
+            "pow": "s:pow",
+        }[self.spec_power]
+        kinds = "+".join(
+            k for k, on in (("point", self.has_point), ("dir", self.has_directional)) if on
+        )
         spec = self.specular if self.specular == "none" else f"{self.specular} {power}"
         return f"{self.precision} {self.attenuation} {spec} {kinds}"
 
@@ -106,13 +114,25 @@ def used_materials(gbuffer: GBuffer) -> np.ndarray:
     return ids[ids >= 0]
 
 
-def kernel_config(gbuffer: GBuffer, lights: Lights, materials: Materials, *, precision: str,
-                  specular: str, specialize: bool = True, compensated: bool = True
-                  ) -> KernelConfig:
+def kernel_config(
+    gbuffer: GBuffer,
+    lights: Lights,
+    materials: Materials,
+    *,
+    precision: str,
+    specular: str,
+    specialize: bool = True,
+    compensated: bool = True,
+) -> KernelConfig:
     """The kernel build for this scene (``specialize=False``: the general build)."""
     vec = FLOAT32_VEC if precision == "float32" else FLOAT64_VEC
-    general = KernelConfig(precision=precision, vec=vec, attenuation=lights.attenuation,
-                           specular=specular, compensated=compensated)
+    general = KernelConfig(
+        precision=precision,
+        vec=vec,
+        attenuation=lights.attenuation,
+        specular=specular,
+        compensated=compensated,
+    )
     if not specialize:
         return general
     used = used_materials(gbuffer)
@@ -133,8 +153,16 @@ def kernel_config(gbuffer: GBuffer, lights: Lights, materials: Materials, *, pre
         else:
             spec_power, bits = "binary", max(distinct).bit_length()
     is_point = lights.is_point
-    return KernelConfig(precision=precision, vec=vec, attenuation=lights.attenuation,
-                        specular=specular, spec_power=spec_power, shininess=constant,
-                        shininess_table=table, shininess_bits=bits,
-                        has_point=bool(is_point.any()),
-                        has_directional=bool((~is_point).any()), compensated=compensated)
+    return KernelConfig(
+        precision=precision,
+        vec=vec,
+        attenuation=lights.attenuation,
+        specular=specular,
+        spec_power=spec_power,
+        shininess=constant,
+        shininess_table=table,
+        shininess_bits=bits,
+        has_point=bool(is_point.any()),
+        has_directional=bool((~is_point).any()),
+        compensated=compensated,
+    )

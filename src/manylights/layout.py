@@ -50,8 +50,10 @@ def pack_lights(lights: Lights, eye: np.ndarray, dtype) -> PackedLights:
     if lights.radius is not None:
         rec[:, LIGHT_INV_RADIUS] = 1.0 / lights.radius
     pt = lights.is_point
-    return PackedLights(point=np.ascontiguousarray(rec[pt], dtype=dtype),
-                        directional=np.ascontiguousarray(rec[~pt], dtype=dtype))
+    return PackedLights(
+        point=np.ascontiguousarray(rec[pt], dtype=dtype),
+        directional=np.ascontiguousarray(rec[~pt], dtype=dtype),
+    )
 
 
 def pack_materials(materials: Materials, ambient_light: np.ndarray, dtype) -> np.ndarray:

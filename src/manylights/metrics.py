@@ -28,7 +28,10 @@ def rel_rmse(image, truth) -> float:
 
 
 def per_pixel_rel_error(image, truth, *, floor: float = REL_FLOOR) -> np.ndarray:
-    """Per-pixel relative error ``‖c − r‖ / max(‖r‖, floor · RMS‖r‖)``, shape ``image.shape[:-1]``."""
+    """Per-pixel relative error ``‖c − r‖ / max(‖r‖, floor · RMS‖r‖)``.
+
+    The result has shape ``image.shape[:-1]``.
+    """
     image = np.asarray(image, dtype=np.float64)
     c, r = _flat(image), _flat(truth)
     norm_r = np.linalg.norm(r, axis=1)

@@ -52,8 +52,9 @@ class GBuffer:
             if a.dtype not in (np.float32, np.float64):
                 raise TypeError(f"{name} must be float32 or float64, got dtype {a.dtype}")
             if a.shape != (h, w, 3):
-                raise ValueError(f"{name} must have shape {(h, w, 3)} to match material_id, "
-                                 f"got {a.shape}")
+                raise ValueError(
+                    f"{name} must have shape {(h, w, 3)} to match material_id, got {a.shape}"
+                )
             fg = a[ids >= 0]
             if not np.all(np.isfinite(fg)):
                 raise ValueError(f"{name} contains NaN or Inf at foreground pixels")
@@ -82,8 +83,10 @@ class GBuffer:
 
     def __repr__(self) -> str:
         h, w = self.shape
-        return (f"GBuffer({w}x{h}, {int(self.foreground.sum())} foreground pixels, "
-                f"eye={self._eye.tolist()})")
+        return (
+            f"GBuffer({w}x{h}, {int(self.foreground.sum())} foreground pixels, "
+            f"eye={self._eye.tolist()})"
+        )
 
     def to_exr(self, path: str | Path) -> None:
         """Write one multi-channel EXR (``P.X P.Y P.Z N.X N.Y N.Z material_id``)."""
@@ -122,40 +125,54 @@ class Lights:
     (2, 1)
     """
 
-    def __init__(self, position, color, intensity=None, attenuation="none", radius=None,
-                 d_min=1e-4) -> None:
+    def __init__(
+        self, position, color, intensity=None, attenuation="none", radius=None, d_min=1e-4
+    ) -> None:
         self.attenuation = check_choice("attenuation", attenuation, ATTENUATIONS)
         pos = as_float_array("position", position, (None, 4))
         n = pos.shape[0]
         w = pos[:, 3]
         if not np.all((w == 0) | (w == 1)):
             i = int(np.argmax((w != 0) & (w != 1)))
-            raise ValueError(f"position[:, 3] (w) must be 0 (directional) or 1 (point), "
-                             f"got {w[i]!r} at light {i}")
+            raise ValueError(
+                f"position[:, 3] (w) must be 0 (directional) or 1 (point), "
+                f"got {w[i]!r} at light {i}"
+            )
         dir_len = np.linalg.norm(pos[:, :3], axis=1)
         if np.any((w == 0) & (dir_len == 0)):
             i = int(np.argmax((w == 0) & (dir_len == 0)))
-            raise ValueError(f"position[{i}] is a directional light (w = 0) with a zero-length "
-                             "direction; xyz must point towards the light")
+            raise ValueError(
+                f"position[{i}] is a directional light (w = 0) with a zero-length "
+                "direction; xyz must point towards the light"
+            )
         self.position = pos
         self.color = as_float_array("color", color, (n, 3), nonnegative=True)
-        self.intensity = (np.ones(n) if intensity is None
-                          else as_float_array("intensity", intensity, (n,), nonnegative=True))
+        self.intensity = (
+            np.ones(n)
+            if intensity is None
+            else as_float_array("intensity", intensity, (n,), nonnegative=True)
+        )
         if attenuation == "windowed":
             if radius is None:
-                raise ValueError('attenuation="windowed" needs radius, an (N,) array of '
-                                 "positive light radii")
+                raise ValueError(
+                    'attenuation="windowed" needs radius, an (N,) array of positive light radii'
+                )
             self.radius = as_float_array("radius", radius, (n,), nonnegative=True)
             if np.any(self.radius == 0):
-                raise ValueError(f"radius must be > 0, got 0 at light "
-                                 f"{int(np.argmax(self.radius == 0))}")
+                raise ValueError(
+                    f"radius must be > 0, got 0 at light {int(np.argmax(self.radius == 0))}"
+                )
         else:
             if radius is not None:
-                raise ValueError(f"radius is only used with attenuation='windowed', "
-                                 f"not {attenuation!r}")
+                raise ValueError(
+                    f"radius is only used with attenuation='windowed', not {attenuation!r}"
+                )
             self.radius = None
-        if not (isinstance(d_min, (int, float, np.floating, np.integer)) and np.isfinite(d_min)
-                and d_min > 0):
+        if not (
+            isinstance(d_min, (int, float, np.floating, np.integer))
+            and np.isfinite(d_min)
+            and d_min > 0
+        ):
             raise ValueError(f"d_min must be a finite number > 0, got {d_min!r}")
         self.d_min = float(d_min)
         for a in (self.position, self.color, self.intensity, self.radius):
@@ -176,8 +193,10 @@ class Lights:
         return self.color * self.intensity[:, None]
 
     def __repr__(self) -> str:
-        return (f"Lights({len(self)}: {int(self.is_point.sum())} point, "
-                f"{int((~self.is_point).sum())} directional, attenuation={self.attenuation!r})")
+        return (
+            f"Lights({len(self)}: {int(self.is_point.sum())} point, "
+            f"{int((~self.is_point).sum())} directional, attenuation={self.attenuation!r})"
+        )
 
 
 class Materials:

@@ -35,7 +35,10 @@ def spec_power(x: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 
 def specular_blinn_phong(n, l_dir, v_dir, n_dot_l, s):
-    """Blinn-Phong: ``[N·L > 0] · max(0, N·H)^s``, ``H = normalize(L + V)``; 0 where ``|L+V| = 0``."""
+    """Blinn-Phong: ``[N·L > 0] · max(0, N·H)^s``, ``H = normalize(L + V)``.
+
+    The lobe is 0 where ``|L + V| = 0`` (H undefined).
+    """
     h = l_dir + v_dir
     h_len = np.sqrt(dot3(h, h))
     safe = np.where(h_len > 0, h_len, 1.0)
@@ -77,8 +80,9 @@ def _light_sum(x, n, v, cd, cs, s, lights: Lights, light_vec, specular: str) -> 
     for start in range(0, len(lights), per_chunk):
         sl = slice(start, start + per_chunk)
         pt = is_point[sl]
-        to_light = np.where(pt[None, :, None], light_vec[None, sl, :] - x[:, None, :],
-                            light_vec[None, sl, :])
+        to_light = np.where(
+            pt[None, :, None], light_vec[None, sl, :] - x[:, None, :], light_vec[None, sl, :]
+        )
         d2 = dot3(to_light, to_light)
         has_dir = d2 > 0  # a point light at the shaded point adds nothing
         l_dir = to_light / np.sqrt(np.where(has_dir, d2, 1.0))[..., None]
@@ -100,9 +104,18 @@ def _light_sum(x, n, v, cd, cs, s, lights: Lights, light_vec, specular: str) -> 
     return out
 
 
-def shade(gbuffer: GBuffer, lights: Lights, materials: Materials, *, ambient_light=(0, 0, 0),
-          method: str = "brute", precision: str = "float64", specular: str = "blinn-phong",
-          background=(0, 0, 0), device=None) -> np.ndarray:
+def shade(
+    gbuffer: GBuffer,
+    lights: Lights,
+    materials: Materials,
+    *,
+    ambient_light=(0, 0, 0),
+    method: str = "brute",
+    precision: str = "float64",
+    specular: str = "blinn-phong",
+    background=(0, 0, 0),
+    device=None,
+) -> np.ndarray:
     """Shade ``gbuffer`` in float64 NumPy; same signature and meaning as :func:`manylights.shade`.
 
     ``method``, ``precision`` and ``device`` are accepted for signature compatibility
@@ -124,8 +137,9 @@ def shade(gbuffer: GBuffer, lights: Lights, materials: Materials, *, ambient_lig
     check_choice("method", method, METHODS)
     check_choice("precision", precision, PRECISIONS)
     check_choice("specular", specular, SPECULARS)
-    ambient_light, background = check_shade_args(gbuffer, lights, materials, ambient_light,
-                                                 background)
+    ambient_light, background = check_shade_args(
+        gbuffer, lights, materials, ambient_light, background
+    )
     h, w = gbuffer.shape
     ids = gbuffer.material_id.reshape(-1)
     fg = np.flatnonzero(ids >= 0)
@@ -140,7 +154,16 @@ def shade(gbuffer: GBuffer, lights: Lights, materials: Materials, *, ambient_lig
         m = ids[fg[sl]]
         x = x_all[sl]
         v = normalize_or_zero(-x)
-        direct = _light_sum(x, n_all[sl], v, materials.diffuse[m], materials.specular[m],
-                            materials.shininess[m], lights, light_vec, specular)
+        direct = _light_sum(
+            x,
+            n_all[sl],
+            v,
+            materials.diffuse[m],
+            materials.specular[m],
+            materials.shininess[m],
+            lights,
+            light_vec,
+            specular,
+        )
         out[fg[sl]] = materials.ambient[m] * ambient_light + direct
     return out.reshape(h, w, 3)

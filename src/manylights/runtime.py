@@ -19,8 +19,10 @@ import pyopencl as cl
 
 log = logging.getLogger("manylights")
 
-INSTALL_HINT = ("install an OpenCL driver: on Debian/Ubuntu `apt-get install pocl-opencl-icd` "
-                "(CPU), or your GPU vendor's OpenCL ICD")
+INSTALL_HINT = (
+    "install an OpenCL driver: on Debian/Ubuntu `apt-get install pocl-opencl-icd` "
+    "(CPU), or your GPU vendor's OpenCL ICD"
+)
 
 
 class SlowPlatformWarning(UserWarning):
@@ -69,8 +71,11 @@ def _default_device() -> cl.Device:
     def rank(item):
         _, _, d = item
         plat = d.platform
-        return (is_slow_pocl(plat), "pocl" not in plat.name.lower(),
-                "debian" not in plat.version.lower())
+        return (
+            is_slow_pocl(plat),
+            "pocl" not in plat.name.lower(),
+            "debian" not in plat.version.lower(),
+        )
 
     return sorted(devs, key=rank)[0][2]
 
@@ -85,8 +90,10 @@ def choose_device(device=None) -> cl.Device:
             return _default_device()
         device = spec
     if not isinstance(device, str):
-        raise TypeError(f"device must be None, a pyopencl.Device or a string like '0:0', "
-                        f"got {type(device).__name__}")
+        raise TypeError(
+            f"device must be None, a pyopencl.Device or a string like '0:0', "
+            f"got {type(device).__name__}"
+        )
     devs = all_devices()
     parts = device.split(":")
     if all(p.strip().isdigit() for p in parts if p.strip()) and parts[0].strip():
@@ -133,11 +140,17 @@ class DeviceContext:
             except cl.RuntimeError as exc:
                 raise RuntimeError(
                     f"building kernels/{name} with {' '.join(options)} failed on "
-                    f"{self.describe()}:\n{exc}") from exc
+                    f"{self.describe()}:\n{exc}"
+                ) from exc
         build_log = prog.get_build_info(self.device, cl.program_build_info.LOG).strip()
         if build_log or caught:
-            log.info("build log for kernels/%s %s on %s:\n%s", name, " ".join(options),
-                     self.describe(), build_log)
+            log.info(
+                "build log for kernels/%s %s on %s:\n%s",
+                name,
+                " ".join(options),
+                self.describe(),
+                build_log,
+            )
         self.programs[key] = prog
         return prog
 
@@ -155,7 +168,9 @@ def get_context(device=None) -> DeviceContext:
                 f"shading on {dev.platform.name} {dev.platform.version}: PyPI's "
                 "pocl-binary-distribution has no hardware FMA here and runs ~10x slower "
                 "than Debian's pocl-opencl-icd; select that with device= or PYOPENCL_CTX",
-                SlowPlatformWarning, stacklevel=3)
+                SlowPlatformWarning,
+                stacklevel=3,
+            )
         ctx = cl.Context([dev])
         _contexts[key] = DeviceContext(dev, ctx, cl.CommandQueue(ctx))
     return _contexts[key]
@@ -174,9 +189,12 @@ def info_lines() -> list[str]:
         for di, dev in enumerate(plat.get_devices()):
             mark = "  <- used" if dev.int_ptr == chosen.int_ptr else ""
             fp64 = "fp64" if dev.double_fp_config else "no fp64"
-            lines.append(f"  device {pi}:{di}: {dev.name} | {dev.version} | driver "
-                         f"{dev.driver_version} | {dev.max_compute_units} CUs | "
-                         f"{dev.global_mem_size / 2**30:.1f} GiB | {fp64}{mark}")
-    lines.append(f"pyopencl {cl.VERSION_TEXT}; PYOPENCL_CTX="
-                 f"{os.environ.get('PYOPENCL_CTX', '(unset)')}")
+            lines.append(
+                f"  device {pi}:{di}: {dev.name} | {dev.version} | driver "
+                f"{dev.driver_version} | {dev.max_compute_units} CUs | "
+                f"{dev.global_mem_size / 2**30:.1f} GiB | {fp64}{mark}"
+            )
+    lines.append(
+        f"pyopencl {cl.VERSION_TEXT}; PYOPENCL_CTX={os.environ.get('PYOPENCL_CTX', '(unset)')}"
+    )
     return lines

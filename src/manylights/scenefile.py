@@ -92,8 +92,10 @@ def _section(path: Path, data: dict, key: str, kind: type, required: bool = True
         return kind()
     value = data[key]
     if not isinstance(value, kind):
-        raise SceneFileError(f"{path}: [{key}] must be a {'table' if kind is dict else 'list'}"
-                             f" of tables, got {type(value).__name__}")
+        raise SceneFileError(
+            f"{path}: [{key}] must be a {'table' if kind is dict else 'list'}"
+            f" of tables, got {type(value).__name__}"
+        )
     return value
 
 
@@ -113,8 +115,10 @@ def _lights(path: Path, spec: dict) -> Lights:
             raise FileNotFoundError(f"{path}: lights.file: {str(lf)!r} not found")
         table = np.load(lf, allow_pickle=False)
         if table.ndim != 2 or not 7 <= table.shape[1] <= 9:
-            raise SceneFileError(f"{path}: lights.file: {lf.name} must be an (N, 7..9) array "
-                                 f"(x y z w r g b [intensity [radius]]), got {table.shape}")
+            raise SceneFileError(
+                f"{path}: lights.file: {lf.name} must be an (N, 7..9) array "
+                f"(x y z w r g b [intensity [radius]]), got {table.shape}"
+            )
         kw["position"], kw["color"] = table[:, :4], table[:, 4:7]
         if table.shape[1] >= 8:
             kw["intensity"] = table[:, 7]
@@ -125,8 +129,7 @@ def _lights(path: Path, spec: dict) -> Lights:
             if k in spec:
                 kw[k] = spec[k]
         if "position" not in kw or "color" not in kw:
-            raise SceneFileError(f"{path}: [lights] needs either file = ... or position and "
-                                 "color")
+            raise SceneFileError(f"{path}: [lights] needs either file = ... or position and color")
     return _wrap(path, "[lights]", Lights, **kw)
 
 
@@ -160,10 +163,18 @@ def load_scene_file(path: str | Path) -> SceneFile:
             raise FileNotFoundError(f"{path}: meshes[{i}].path: {str(mesh_path)!r} not found")
         mat = m.get("material", 0)
         if not isinstance(mat, int) or not 0 <= mat < len(materials):
-            raise SceneFileError(f"{path}: meshes[{i}].material must be an integer in "
-                                 f"[0, {len(materials)}), got {mat!r}")
-        _wrap(path, f"meshes[{i}]", scene.add_mesh, str(mesh_path), material=mat,
-              smooth=bool(m.get("smooth", True)))
+            raise SceneFileError(
+                f"{path}: meshes[{i}].material must be an integer in "
+                f"[0, {len(materials)}), got {mat!r}"
+            )
+        _wrap(
+            path,
+            f"meshes[{i}]",
+            scene.add_mesh,
+            str(mesh_path),
+            material=mat,
+            smooth=bool(m.get("smooth", True)),
+        )
     lights = _lights(path, _section(path, data, "lights", dict))
     render = dict(_section(path, data, "render", dict, required=False))
     unknown = set(render) - {"ambient_light", "background", "specular", "precision", "output"}

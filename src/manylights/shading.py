@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import pyopencl as cl
 
 from . import layout
 from .conventions import METHODS, PRECISIONS, SPECULARS, check_choice
-from .records import GBuffer, Lights, Materials
 from .kernel_config import KernelConfig, kernel_config
+from .records import GBuffer, Lights, Materials
 from .runtime import DeviceContext, get_context
 from .shading_inputs import check_shade_args
 
@@ -31,11 +30,22 @@ def _launches(n_point: int, n_dir: int, n_pix: int):
     return out or [(0, 0, 0, 0)]
 
 
-def shade(gbuffer: GBuffer, lights: Lights, materials: Materials, *, ambient_light=(0, 0, 0),
-          method: str = "brute", precision: str = "float32", specular: str = "blinn-phong",
-          background=(0, 0, 0), device=None, progress: bool | None = None,
-          stats: dict | None = None, specialize: bool = True,
-          compensated: bool = True) -> np.ndarray:
+def shade(
+    gbuffer: GBuffer,
+    lights: Lights,
+    materials: Materials,
+    *,
+    ambient_light=(0, 0, 0),
+    method: str = "brute",
+    precision: str = "float32",
+    specular: str = "blinn-phong",
+    background=(0, 0, 0),
+    device=None,
+    progress: bool | None = None,
+    stats: dict | None = None,
+    specialize: bool = True,
+    compensated: bool = True,
+) -> np.ndarray:
     """Shade a G-buffer with OpenCL kernels.
 
     Parameters
@@ -81,16 +91,26 @@ def shade(gbuffer: GBuffer, lights: Lights, materials: Materials, *, ambient_lig
     check_choice("method", method, METHODS)
     check_choice("precision", precision, PRECISIONS)
     check_choice("specular", specular, SPECULARS)
-    ambient_light, background = check_shade_args(gbuffer, lights, materials, ambient_light,
-                                                 background)
+    ambient_light, background = check_shade_args(
+        gbuffer, lights, materials, ambient_light, background
+    )
     dc = get_context(device)
     if precision == "float64" and not dc.has_fp64:
-        raise ValueError(f"precision='float64' needs fp64, which {dc.describe()} lacks; "
-                         "use precision='float32'")
-    cfg = kernel_config(gbuffer, lights, materials, precision=precision, specular=specular,
-                        specialize=specialize, compensated=compensated)
-    return _BruteForce(dc, cfg).run(gbuffer, lights, materials, ambient_light, background,
-                                    progress=progress, stats=stats)
+        raise ValueError(
+            f"precision='float64' needs fp64, which {dc.describe()} lacks; use precision='float32'"
+        )
+    cfg = kernel_config(
+        gbuffer,
+        lights,
+        materials,
+        precision=precision,
+        specular=specular,
+        specialize=specialize,
+        compensated=compensated,
+    )
+    return _BruteForce(dc, cfg).run(
+        gbuffer, lights, materials, ambient_light, background, progress=progress, stats=stats
+    )
 
 
 class _BruteForce:
@@ -112,15 +132,20 @@ class _BruteForce:
 
         t_up = t_shade = t_down = 0.0
         t0 = time.perf_counter()
-        point_buf, dir_buf, mat_buf = (const_buf(packed.point), const_buf(packed.directional),
-                                       const_buf(mats))
+        point_buf, dir_buf, mat_buf = (
+            const_buf(packed.point),
+            const_buf(packed.directional),
+            const_buf(mats),
+        )
         t_up += time.perf_counter() - t0
         h, w = gbuffer.shape
         n_total = h * w
         out = np.empty((n_total, 3), dtype=dt)
         tiles = [(s, min(s + PIXEL_TILE, n_total)) for s in range(0, n_total, PIXEL_TILE)]
-        plan = [(tile, _launches(len(packed.point), len(packed.directional), tile[1] - tile[0]))
-                for tile in tiles]
+        plan = [
+            (tile, _launches(len(packed.point), len(packed.directional), tile[1] - tile[0]))
+            for tile in tiles
+        ]
         n_launches = sum(len(p) for _, p in plan)
         work = n_total * len(lights)
         if progress is None:
@@ -135,18 +160,37 @@ class _BruteForce:
             for (start, stop), launches in plan:
                 t0 = time.perf_counter()
                 pix = layout.pack_pixels(gbuffer, start, stop, cfg.vec, dt)
-                bufs = [cl.Buffer(dc.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
-                        for a in (pix.position, pix.normal, pix.material_id)]
+                bufs = [
+                    cl.Buffer(dc.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
+                    for a in (pix.position, pix.normal, pix.material_id)
+                ]
                 out_buf = cl.Buffer(dc.context, mf.READ_WRITE, 3 * pix.stride * dt().itemsize)
                 comp_buf = cl.Buffer(dc.context, mf.READ_WRITE, 3 * pix.stride * dt().itemsize)
                 dc.queue.finish()
                 t_up += time.perf_counter() - t0
                 t0 = time.perf_counter()
                 for k, (fp, np_, fd, nd) in enumerate(launches):
-                    kernel(dc.queue, (pix.stride // cfg.vec,), None, *bufs, mat_buf, point_buf,
-                           np.int32(fp), np.int32(np_), dir_buf, np.int32(fd), np.int32(nd),
-                           real(lights.d_min**2), real(background[0]), real(background[1]),
-                           real(background[2]), np.int32(k > 0), np.int32(pix.stride), out_buf, comp_buf)
+                    kernel(
+                        dc.queue,
+                        (pix.stride // cfg.vec,),
+                        None,
+                        *bufs,
+                        mat_buf,
+                        point_buf,
+                        np.int32(fp),
+                        np.int32(np_),
+                        dir_buf,
+                        np.int32(fd),
+                        np.int32(nd),
+                        real(lights.d_min**2),
+                        real(background[0]),
+                        real(background[1]),
+                        real(background[2]),
+                        np.int32(k > 0),
+                        np.int32(pix.stride),
+                        out_buf,
+                        comp_buf,
+                    )
                     if bar is not None:
                         dc.queue.finish()
                         bar.update((stop - start) * (np_ + nd))
@@ -166,7 +210,14 @@ class _BruteForce:
                 bar.close()
             dc.queue.finish()
         if stats is not None:
-            stats.update(build_s=t_build, upload_s=t_up, shade_s=t_shade, download_s=t_down,
-                         device=dc.describe(), launches=n_launches, options=cfg.options(),
-                         kernel=cfg.describe())
+            stats.update(
+                build_s=t_build,
+                upload_s=t_up,
+                shade_s=t_shade,
+                download_s=t_down,
+                device=dc.describe(),
+                launches=n_launches,
+                options=cfg.options(),
+                kernel=cfg.describe(),
+            )
         return out.reshape(h, w, 3)

@@ -11,20 +11,28 @@ from ._validate import as_rgb
 from .records import GBuffer, Lights, Materials
 
 
-def check_shade_args(gbuffer: GBuffer, lights: Lights, materials: Materials, ambient_light,
-                     background) -> tuple[np.ndarray, np.ndarray]:
+def check_shade_args(
+    gbuffer: GBuffer, lights: Lights, materials: Materials, ambient_light, background
+) -> tuple[np.ndarray, np.ndarray]:
     """Check the records' types and their agreement; return ``(ambient_light, background)``."""
-    for name, value, cls in (("gbuffer", gbuffer, GBuffer), ("lights", lights, Lights),
-                             ("materials", materials, Materials)):
+    for name, value, cls in (
+        ("gbuffer", gbuffer, GBuffer),
+        ("lights", lights, Lights),
+        ("materials", materials, Materials),
+    ):
         if not isinstance(value, cls):
-            raise TypeError(f"{name} must be a manylights.{cls.__name__}, "
-                            f"got {type(value).__name__}")
+            raise TypeError(
+                f"{name} must be a manylights.{cls.__name__}, got {type(value).__name__}"
+            )
     top = int(gbuffer.material_id.max())
     if top >= len(materials):
-        raise ValueError(f"gbuffer.material_id has id {top} but materials has only "
-                         f"{len(materials)} entries (ids must be < {len(materials)} or -1)")
-    return as_rgb("ambient_light", ambient_light), as_rgb("background", background,
-                                                          nonnegative=False)
+        raise ValueError(
+            f"gbuffer.material_id has id {top} but materials has only "
+            f"{len(materials)} entries (ids must be < {len(materials)} or -1)"
+        )
+    return as_rgb("ambient_light", ambient_light), as_rgb(
+        "background", background, nonnegative=False
+    )
 
 
 def normalize_or_zero(v: np.ndarray) -> np.ndarray:
