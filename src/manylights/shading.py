@@ -45,6 +45,7 @@ def shade(
     stats: dict | None = None,
     specialize: bool = True,
     compensated: bool = True,
+    **method_options,
 ) -> np.ndarray:
     """Shade a G-buffer with OpenCL kernels.
 
@@ -74,6 +75,9 @@ def shade(
     compensated : bool
         Kahan-compensated sums over light blocks and launches (float32 error independent
         of the light count); ``False`` sums naively (for comparison).
+    **method_options
+        Options of an approximate ``method`` (see :mod:`manylights.methods`); unknown
+        names raise ``TypeError`` listing the valid ones.
 
     Returns
     -------
@@ -98,6 +102,28 @@ def shade(
     if precision == "float64" and not dc.has_fp64:
         raise ValueError(
             f"precision='float64' needs fp64, which {dc.describe()} lacks; use precision='float32'"
+        )
+    if method != "brute":
+        from . import methods
+
+        m = methods.get(method)
+        opts = methods.resolve_options(m, method_options)
+        return m.run(
+            dc,
+            gbuffer,
+            lights,
+            materials,
+            ambient_light,
+            background,
+            precision=precision,
+            specular=specular,
+            progress=progress,
+            stats=stats,
+            **opts,
+        )
+    if method_options:
+        raise TypeError(
+            f"method='brute' takes no option {', '.join(map(repr, sorted(method_options)))}"
         )
     cfg = kernel_config(
         gbuffer,
