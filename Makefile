@@ -4,6 +4,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.manylights-installed
 # Debian packages the project needs: Debian's PoCL (the fast CPU OpenCL driver) and the
 # Mesa EGL/GL libraries VTK renders offscreen with.
+LINT   := src tests $(wildcard benchmarks)
 APT_PACKAGES := pocl-opencl-icd ocl-icd-libopencl1 libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libglx-mesa0
 
 .PHONY: setup demo test lint format bench clean
@@ -26,13 +27,13 @@ demo: setup
 	$(VENV)/bin/manylights render --demo
 
 test: setup
-	$(VENV)/bin/ruff check src tests benchmarks
-	$(VENV)/bin/ruff format --check src tests benchmarks
+	$(VENV)/bin/ruff check $(LINT)
+	$(VENV)/bin/ruff format --check $(LINT)
 	$(VENV)/bin/pytest
 
 format: setup
-	$(VENV)/bin/ruff format src tests benchmarks
-	$(VENV)/bin/ruff check --fix src tests benchmarks
+	$(VENV)/bin/ruff format $(LINT)
+	$(VENV)/bin/ruff check --fix $(LINT)
 
 bench: setup
 	$(VENV)/bin/manylights bench --out out/bench
