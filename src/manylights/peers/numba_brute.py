@@ -1,0 +1,170 @@
+"""The Numba peer: the brute-force loop a Python user would write with Numba.
+
+``@njit(parallel=True, fastmath=True)``, ``prange`` over pixels, an inner loop over the
+lights, float32 arithmetic, the model of :mod:`manylights.conventions`. Inputs come from
+:mod:`manylights.layout`, exactly as the OpenCL kernel gets them. Numba is optional
+(``pip install numba``): it is imported on first use, and the kernel is compiled once per
+process (about 10 s on 2 cores; one signature for every attenuation and specular model).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import layout
+from ..conventions import ATTENUATION_CODES, SPECULAR_CODES, SPECULARS, check_choice
+from ..records import GBuffer, Lights, Materials
+from ..shading_inputs import check_shade_args
+
+INSTALL_HINT = "the Numba peer needs numba: `pip install numba`"
+
+_kernel = None
+
+
+def is_available() -> bool:
+    """True if numba can be imported."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _build():
+    """Define and return the jitted kernel (compiled lazily, at its first call)."""
+    try:
+        from numba import njit, prange
+    except ImportError as exc:
+        raise ImportError(f"{INSTALL_HINT} ({exc})") from exc
+
+    f32 = np.float32
+    zero, one, two = f32(0), f32(1), f32(2)
+    att_inv_sq = ATTENUATION_CODES["inverse_square"]
+    att_windowed = ATTENUATION_CODES["windowed"]
+    blinn, phong = SPECULAR_CODES["blinn-phong"], SPECULAR_CODES["phong"]
+
+    @njit(fastmath=True, inline="always")
+    def spec_power(x, s):
+        # max(0, x)^s with pow(0, 0) = 1
+        if x > zero:
+            return x**s
+        return one if s == zero else zero
+
+    @njit(fastmath=True, inline="always")
+    def light_term(nx, ny, nz, lx, ly, lz, vx, vy, vz, s, spec):
+        """(diffuse, specular) for unit l; l = 0 where the light has no direction."""
+        n_dot_l = nx * lx + ny * ly + nz * lz
+        diff = max(n_dot_l, zero)
+        lobe = zero
+        if n_dot_l > zero:
+            if spec == blinn:
+                hx, hy, hz = lx + vx, ly + vy, lz + vz
+                h2 = hx * hx + hy * hy + hz * hz
+                if h2 > zero:
+                    lobe = spec_power((nx * hx + ny * hy + nz * hz) / np.sqrt(h2), s)
+            elif spec == phong:
+                t = two * n_dot_l
+                rv = (t * nx - lx) * vx + (t * ny - ly) * vy + (t * nz - lz) * vz
+                lobe = spec_power(rv, s)
+        return diff, lobe
+
+    @njit(parallel=True, fastmath=True)
+    def kernel(pos, nrm, ids, mats, point, direc, att, spec, d_min2, bg, out):
+        n = out.shape[0]
+        for p in prange(n):
+            m = ids[p]
+            if m < 0:
+                out[p, 0], out[p, 1], out[p, 2] = bg[0], bg[1], bg[2]
+                continue
+            x, y, z = pos[0, p], pos[1, p], pos[2, p]
+            nx, ny, nz = nrm[0, p], nrm[1, p], nrm[2, p]
+            cdr, cdg, cdb = mats[m, 3], mats[m, 4], mats[m, 5]
+            csr, csg, csb = mats[m, 6], mats[m, 7], mats[m, 8]
+            s = mats[m, 9]
+            x2 = x * x + y * y + z * z
+            inv_x = one / np.sqrt(x2) if x2 > zero else zero
+            vx, vy, vz = -x * inv_x, -y * inv_x, -z * inv_x
+            r = g = b = zero
+            for i in range(point.shape[0]):
+                lx, ly, lz = point[i, 0] - x, point[i, 1] - y, point[i, 2] - z
+                d2 = lx * lx + ly * ly + lz * lz
+                if d2 == zero:
+                    continue  # a light at the shaded point adds nothing
+                inv_d = one / np.sqrt(d2)
+                w = one
+                if att == att_inv_sq:
+                    w = one / max(d2, d_min2)
+                elif att == att_windowed:
+                    ratio2 = d2 * (point[i, 7] * point[i, 7])
+                    window = min(max(one - ratio2 * ratio2, zero), one)
+                    w = window * window / max(d2, d_min2)
+                diff, lobe = light_term(
+                    nx, ny, nz, lx * inv_d, ly * inv_d, lz * inv_d, vx, vy, vz, s, spec
+                )
+                r += w * point[i, 4] * (cdr * diff + csr * lobe)
+                g += w * point[i, 5] * (cdg * diff + csg * lobe)
+                b += w * point[i, 6] * (cdb * diff + csb * lobe)
+            for i in range(direc.shape[0]):
+                diff, lobe = light_term(
+                    nx, ny, nz, direc[i, 0], direc[i, 1], direc[i, 2], vx, vy, vz, s, spec
+                )
+                r += direc[i, 4] * (cdr * diff + csr * lobe)
+                g += direc[i, 5] * (cdg * diff + csg * lobe)
+                b += direc[i, 6] * (cdb * diff + csb * lobe)
+            out[p, 0], out[p, 1], out[p, 2] = mats[m, 0] + r, mats[m, 1] + g, mats[m, 2] + b
+
+    return kernel
+
+
+def shade_numba(
+    gbuffer: GBuffer,
+    lights: Lights,
+    materials: Materials,
+    *,
+    ambient_light=(0, 0, 0),
+    specular: str = "blinn-phong",
+    background=(0, 0, 0),
+) -> np.ndarray:
+    """Shade with the Numba brute force (float32, every light for every pixel).
+
+    Parameters
+    ----------
+    gbuffer, lights, materials, ambient_light, specular, background
+        As in :func:`manylights.shade`.
+
+    Returns
+    -------
+    (H, W, 3) float32 linear radiance.
+
+    Raises
+    ------
+    ImportError
+        If numba is not installed (the message says ``pip install numba``).
+    """
+    global _kernel
+    check_choice("specular", specular, SPECULARS)
+    ambient_light, background = check_shade_args(
+        gbuffer, lights, materials, ambient_light, background
+    )
+    if _kernel is None:
+        _kernel = _build()
+    h, w = gbuffer.shape
+    n = h * w
+    pix = layout.pack_pixels(gbuffer, 0, n, 1, np.float32)
+    packed = layout.pack_lights(lights, gbuffer.eye, np.float32)
+    mats = layout.pack_materials(materials, ambient_light, np.float32)
+    out = np.empty((n, 3), np.float32)
+    _kernel(
+        pix.position,
+        pix.normal,
+        pix.material_id,
+        mats,
+        packed.point,
+        packed.directional,
+        ATTENUATION_CODES[lights.attenuation],
+        SPECULAR_CODES[specular],
+        np.float32(lights.d_min**2),
+        background.astype(np.float32),
+        out,
+    )
+    return out.reshape(h, w, 3)
