@@ -122,6 +122,13 @@ def test_peer_edge_conventions(peer, attenuation, specular):
     np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-6)
 
 
+def test_peer_stats(peer):
+    gb, lights, mats = edge_scene("none")
+    stats: dict = {}
+    peer(gb, lights, mats, stats=stats)
+    assert stats.keys() == {"pack_s", "shade_s"} and min(stats.values()) >= 0
+
+
 def test_peers_only_directional_or_only_point(peer):
     gb, lights, mats = random_scene("inverse_square", n_point=0, n_dir=5)
     ref = ml.reference.shade(gb, lights, mats, **SHADE_KW)

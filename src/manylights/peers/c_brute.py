@@ -20,6 +20,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -138,6 +139,7 @@ def shade_c(
     specular: str = "blinn-phong",
     background=(0, 0, 0),
     constant_shininess: float | None = None,
+    stats: dict | None = None,
 ) -> np.ndarray:
     """Shade with the C OpenMP brute force (float32, every light for every pixel).
 
@@ -149,6 +151,9 @@ def shade_c(
         Use the build with this shininess as a compile-time constant (one ``.so`` per
         value). Every material referenced by a foreground pixel must have exactly this
         shininess.
+    stats : dict, optional
+        Filled with ``pack_s`` (host packing, :mod:`manylights.layout`) and ``shade_s``
+        (the C call alone), as :func:`manylights.shade` fills ``shade_s``.
 
     Returns
     -------
@@ -176,12 +181,14 @@ def shade_c(
                 "is only valid when all of them share it"
             )
     lib = _library(constant_shininess)
+    t0 = time.perf_counter()
     h, w = gbuffer.shape
     n = h * w
     pix = layout.pack_pixels(gbuffer, 0, n, lib.ml_block(), np.float32)
     packed = layout.pack_lights(lights, gbuffer.eye, np.float32)
     mats = layout.pack_materials(materials, ambient_light, np.float32)
     out = np.empty((n, 3), np.float32)
+    t1 = time.perf_counter()
     rc = lib.ml_shade(
         ATTENUATION_CODES[lights.attenuation],
         SPECULAR_CODES[specular],
@@ -203,4 +210,6 @@ def shade_c(
         raise RuntimeError(
             f"ml_shade rejected attenuation={lights.attenuation!r}, specular={specular!r}"
         )
+    if stats is not None:
+        stats.update(pack_s=t1 - t0, shade_s=time.perf_counter() - t1)
     return out.reshape(h, w, 3)

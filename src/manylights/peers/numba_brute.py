@@ -4,10 +4,12 @@
 lights, float32 arithmetic, the model of :mod:`manylights.conventions`. Inputs come from
 :mod:`manylights.layout`, exactly as the OpenCL kernel gets them. Numba is optional
 (``pip install numba``): it is imported on first use, and the kernel is compiled once per
-process (about 10 s on 2 cores; one signature for every attenuation and specular model).
+process (a few seconds on 2 cores; one signature for every attenuation and specular model).
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 
@@ -124,6 +126,7 @@ def shade_numba(
     ambient_light=(0, 0, 0),
     specular: str = "blinn-phong",
     background=(0, 0, 0),
+    stats: dict | None = None,
 ) -> np.ndarray:
     """Shade with the Numba brute force (float32, every light for every pixel).
 
@@ -131,6 +134,9 @@ def shade_numba(
     ----------
     gbuffer, lights, materials, ambient_light, specular, background
         As in :func:`manylights.shade`.
+    stats : dict, optional
+        Filled with ``pack_s`` (host packing, :mod:`manylights.layout`) and ``shade_s``
+        (the jitted call alone; the first call in a process also compiles it).
 
     Returns
     -------
@@ -148,12 +154,14 @@ def shade_numba(
     )
     if _kernel is None:
         _kernel = _build()
+    t0 = time.perf_counter()
     h, w = gbuffer.shape
     n = h * w
     pix = layout.pack_pixels(gbuffer, 0, n, 1, np.float32)
     packed = layout.pack_lights(lights, gbuffer.eye, np.float32)
     mats = layout.pack_materials(materials, ambient_light, np.float32)
     out = np.empty((n, 3), np.float32)
+    t1 = time.perf_counter()
     _kernel(
         pix.position,
         pix.normal,
@@ -167,4 +175,6 @@ def shade_numba(
         background.astype(np.float32),
         out,
     )
+    if stats is not None:
+        stats.update(pack_s=t1 - t0, shade_s=time.perf_counter() - t1)
     return out.reshape(h, w, 3)
