@@ -2,7 +2,12 @@
  * over SoA planes (PoCL does not vectorize a work-item's light loop by itself).
  *
  * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER (codes in layout.h and
- * terms.h), SUM_COMPENSATED, HAS_POINT, HAS_DIRECTIONAL.
+ * terms.h), SUM_COMPENSATED, HAS_POINT, HAS_DIRECTIONAL, LIGHT_LIST.
+ *
+ * LIGHT_LIST = 1 (tiled / clustered culling): work-item g shades the pixels of list
+ * workitem_list[g], whose point lights are light_index[list_offsets[list] ..
+ * list_offsets[list + 1]); first_point / n_point are ignored. Directional lights are
+ * never culled.
  *
  * Lights come in two arrays, point and directional, each a run of LIGHT_STRIDE records;
  * one launch sums lights [first, first + count) of each. The first launch (accumulate = 0)
@@ -35,6 +40,15 @@
 #ifndef HAS_DIRECTIONAL
 #define HAS_DIRECTIONAL 1
 #endif
+#ifndef LIGHT_LIST
+#define LIGHT_LIST 0
+#endif
+#if LIGHT_LIST
+#define POINT_INDEX(i) light_index[i]
+#else
+#define POINT_INDEX(i) (i)
+#endif
+#define SAME_INDEX(i) (i)
 
 /* Kahan step: sum += term, with c carrying the rounding error lost so far (negated). */
 #if SUM_COMPENSATED
@@ -93,14 +107,14 @@
         ADD_LIGHT(rec, ONE);                                                               \
     } while (0)
 
-/* Sum lights [first, first + count) of `lights` with ADD(rec), in blocks of SUM_BLOCK whose
- * sums go into the totals through KAHAN_ADD. */
-#define SUM_LIGHTS(lights, first, count, ADD)                                              \
+/* Sum lights INDEX(first .. first + count) of `lights` with ADD(rec), in blocks of
+ * SUM_BLOCK whose sums go into the totals through KAHAN_ADD. */
+#define SUM_LIGHTS(lights, first, count, INDEX, ADD)                                       \
     for (int b0 = (first); b0 < (first) + (count); b0 += SUM_BLOCK) {                      \
         const int b1 = min(b0 + SUM_BLOCK, (first) + (count));                             \
         realv dr = ZERO, dg = ZERO, db = ZERO, sr = ZERO, sg = ZERO, sb = ZERO;            \
         for (int i = b0; i < b1; ++i) {                                                    \
-            __global const real *rec = (lights) + i * LIGHT_STRIDE;                        \
+            __global const real *rec = (lights) + INDEX(i) * LIGHT_STRIDE;                 \
             ADD(rec);                                                                      \
         }                                                                                  \
         KAHAN_ADD(tot_r, c_r, cd_r * dr + cs_r * sr);                                      \
@@ -118,7 +132,10 @@ __kernel void shade_brute(__global const real *restrict position, /* 3 planes, e
                           const real bg_r, const real bg_g, const real bg_b,
                           const int accumulate, const int plane_stride,
                           __global real *restrict out,  /* 3 planes */
-                          __global real *restrict comp) /* 3 planes: Kahan compensation */
+                          __global real *restrict comp, /* 3 planes: Kahan compensation */
+                          __global const int *restrict light_index,
+                          __global const int *restrict list_offsets,
+                          __global const int *restrict workitem_list)
 {
     const int base = (int)get_global_id(0) * VEC;
 
@@ -174,10 +191,16 @@ __kernel void shade_brute(__global const real *restrict position, /* 3 planes, e
     }
 
 #if HAS_POINT
-    SUM_LIGHTS(point_lights, first_point, n_point, ADD_POINT_LIGHT)
+#if LIGHT_LIST
+    const int list = workitem_list[get_global_id(0)];
+    const int list_first = list_offsets[list], list_count = list_offsets[list + 1] - list_first;
+    SUM_LIGHTS(point_lights, list_first, list_count, POINT_INDEX, ADD_POINT_LIGHT)
+#else
+    SUM_LIGHTS(point_lights, first_point, n_point, POINT_INDEX, ADD_POINT_LIGHT)
+#endif
 #endif
 #if HAS_DIRECTIONAL
-    SUM_LIGHTS(dir_lights, first_dir, n_dir, ADD_DIRECTIONAL_LIGHT)
+    SUM_LIGHTS(dir_lights, first_dir, n_dir, SAME_INDEX, ADD_DIRECTIONAL_LIGHT)
 #endif
 
     /* Background lanes keep the background colour (and zero compensation). */

@@ -62,6 +62,7 @@ class KernelConfig:
     has_point: bool = True
     has_directional: bool = True
     compensated: bool = True
+    light_list: bool = False  # per-work-item light lists (tiled / clustered culling)
 
     @property
     def dtype(self):
@@ -77,6 +78,7 @@ class KernelConfig:
             f"-DHAS_POINT={int(self.has_point)}",
             f"-DHAS_DIRECTIONAL={int(self.has_directional)}",
             f"-DSUM_COMPENSATED={int(self.compensated)}",
+            f"-DLIGHT_LIST={int(self.light_list)}",
         ]
         if not self.compensated:
             opts.append(f"-DSUM_BLOCK={NAIVE_SUM_BLOCK}")  # one running sum: truly naive

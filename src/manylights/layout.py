@@ -84,16 +84,26 @@ class PackedPixels:
 def pack_pixels(gbuffer: GBuffer, start: int, stop: int, vec: int, dtype) -> PackedPixels:
     """Pack pixels ``[start, stop)`` (row-major) into planes padded to a multiple of ``vec``."""
     n = stop - start
-    stride = -(-n // vec) * vec
-    ids = np.full(stride, -1, dtype=np.int32)
-    ids[:n] = gbuffer.material_id.reshape(-1)[start:stop]
-    fg = ids[:n] >= 0
+    index = np.full(-(-n // vec) * vec, -1, dtype=np.int64)
+    index[:n] = np.arange(start, stop)
+    return pack_pixel_selection(gbuffer, index, dtype, start=start, stop=stop)
+
+
+def pack_pixel_selection(
+    gbuffer: GBuffer, index: np.ndarray, dtype, *, start: int = 0, stop: int = 0
+) -> PackedPixels:
+    """Pack the flat pixel indices ``index`` (``-1`` = padding, shaded as background)."""
+    stride = index.shape[0]
+    valid = index >= 0
+    src = np.where(valid, index, 0)
+    ids = np.where(valid, gbuffer.material_id.reshape(-1)[src], -1).astype(np.int32)
+    fg = (ids >= 0)[:, None]
+    p = gbuffer.position.reshape(-1, 3)[src]
+    q = gbuffer.normal.reshape(-1, 3)[src]
     pos = np.zeros((3, stride), dtype=dtype)
     nrm = np.zeros((3, stride), dtype=dtype)
-    p = gbuffer.position.reshape(-1, 3)[start:stop]
-    q = gbuffer.normal.reshape(-1, 3)[start:stop]
-    pos[:, :n] = np.where(fg[:, None], p.astype(np.float64) - gbuffer.eye, 0.0).T
-    nrm[:, :n] = np.where(fg[:, None], normalize_or_zero(np.where(fg[:, None], q, 0.0)), 0.0).T
+    pos[:] = np.where(fg, p.astype(np.float64) - gbuffer.eye, 0.0).T
+    nrm[:] = np.where(fg, normalize_or_zero(np.where(fg, q, 0.0)), 0.0).T
     return PackedPixels(pos, nrm, ids, start, stop)
 
 

@@ -139,6 +139,58 @@ def shade(
     )
 
 
+def enqueue_shade(
+    dc,
+    kernel,
+    n_items,
+    dtype,
+    pixel_bufs,
+    mat_buf,
+    point_buf,
+    dir_buf,
+    light_range,
+    d_min,
+    background,
+    *,
+    accumulate,
+    stride,
+    out,
+    comp,
+    lists,
+    offset=None,
+):
+    """Enqueue one ``shade_brute`` launch over work-items ``[offset, offset + n_items)``.
+
+    ``light_range`` is ``(first_point, n_point, first_dir, n_dir)``; ``lists`` the three
+    buffers ``(light_index, list_offsets, workitem_list)`` of a LIGHT_LIST build (dummies
+    otherwise).
+    """
+    fp, npt, fd, nd = light_range
+    kernel(
+        dc.queue,
+        (n_items,),
+        None,
+        *pixel_bufs,
+        mat_buf,
+        point_buf,
+        np.int32(fp),
+        np.int32(npt),
+        dir_buf,
+        np.int32(fd),
+        np.int32(nd),
+        dtype(d_min**2),
+        dtype(background[0]),
+        dtype(background[1]),
+        dtype(background[2]),
+        np.int32(accumulate),
+        np.int32(stride),
+        out,
+        comp,
+        *lists,
+        global_offset=None if offset is None else (offset,),
+    )
+
+
 class _BruteForce:
     def __init__(self, dc: DeviceContext, cfg: KernelConfig) -> None:
         self.dc, self.cfg = dc, cfg
@@ -163,6 +215,7 @@ class _BruteForce:
             const_buf(packed.directional),
             const_buf(mats),
         )
+        no_lists = [const_buf(np.zeros(1, np.int32))] * 3  # LIGHT_LIST=0 ignores them
         t_up += time.perf_counter() - t0
         h, w = gbuffer.shape
         n_total = h * w
@@ -181,7 +234,6 @@ class _BruteForce:
             from tqdm import tqdm
 
             bar = tqdm(total=work, unit="px·light", unit_scale=True, desc="shade")
-        real = dt
         try:
             for (start, stop), launches in plan:
                 t0 = time.perf_counter()
@@ -196,26 +248,23 @@ class _BruteForce:
                 t_up += time.perf_counter() - t0
                 t0 = time.perf_counter()
                 for k, (fp, np_, fd, nd) in enumerate(launches):
-                    kernel(
-                        dc.queue,
-                        (pix.stride // cfg.vec,),
-                        None,
-                        *bufs,
+                    enqueue_shade(
+                        dc,
+                        kernel,
+                        pix.stride // cfg.vec,
+                        dt,
+                        bufs,
                         mat_buf,
                         point_buf,
-                        np.int32(fp),
-                        np.int32(np_),
                         dir_buf,
-                        np.int32(fd),
-                        np.int32(nd),
-                        real(lights.d_min**2),
-                        real(background[0]),
-                        real(background[1]),
-                        real(background[2]),
-                        np.int32(k > 0),
-                        np.int32(pix.stride),
-                        out_buf,
-                        comp_buf,
+                        (fp, np_, fd, nd),
+                        lights.d_min,
+                        background,
+                        accumulate=k > 0,
+                        stride=pix.stride,
+                        out=out_buf,
+                        comp=comp_buf,
+                        lists=no_lists,
                     )
                     if bar is not None:
                         dc.queue.finish()
