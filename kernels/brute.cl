@@ -139,6 +139,24 @@ __kernel void shade_brute(__global const real *restrict position, /* 3 planes, e
 {
     const int base = (int)get_global_id(0) * VEC;
 
+    /* A work-item whose pixels are all background only writes the background. */
+    int any_foreground = 0;
+    for (int k = 0; k < VEC; ++k)
+        any_foreground |= material_id[base + k] >= 0;
+    if (!any_foreground) {
+        if (!accumulate) {
+            VSTORE((realv)(bg_r), 0, out + base);
+            VSTORE((realv)(bg_g), 0, out + plane_stride + base);
+            VSTORE((realv)(bg_b), 0, out + 2 * plane_stride + base);
+#if SUM_COMPENSATED
+            VSTORE(ZERO, 0, comp + base);
+            VSTORE(ZERO, 0, comp + plane_stride + base);
+            VSTORE(ZERO, 0, comp + 2 * plane_stride + base);
+#endif
+        }
+        return;
+    }
+
     /* Gather each lane's material once; background lanes use material 0 and are
      * overwritten at the end. */
     int ids[VEC];

@@ -41,7 +41,8 @@ from ..shading import LAUNCH_WORK, enqueue_shade
 from ..shading_inputs import eye_relative_light_vectors
 from . import Method, register
 
-DEFAULT_TILE = 16
+DEFAULT_TILE = 16  # tiled: measured best of 8/16/32 (demo scene, 320x240, 1e5 windowed lights)
+DEFAULT_CLUSTER_TILE = 32  # clustered: measured best of 16/32/64 on the same scene
 DEFAULT_SLICES = 16
 
 
@@ -311,7 +312,7 @@ register(
     Method(
         "clustered",
         _run,
-        {"tile_size": DEFAULT_TILE, "epsilon": None, "slices": DEFAULT_SLICES},
+        {"tile_size": DEFAULT_CLUSTER_TILE, "epsilon": None, "slices": DEFAULT_SLICES},
         summary="tiles × exponential depth slices, per-cluster light lists",
     )
 )
