@@ -12,7 +12,7 @@ from pathlib import Path
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
 #: Sub-commands that live in their own modules: name → module with add_arguments/run.
-EXTRA_COMMANDS: dict[str, str] = {}
+EXTRA_COMMANDS: dict[str, str] = {"stability": "manylights.stability.cli"}
 
 
 def _cmd_info(args: argparse.Namespace) -> int:

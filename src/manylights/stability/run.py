@@ -1,0 +1,308 @@
+"""Run the stability cases against every method: the (case × variant) verdicts.
+
+Variants are every name in :data:`manylights.conventions.METHODS`; ``"brute"`` expands to
+its float32/float64, specialized/general and compensated/naive builds, so a method added
+to ``METHODS`` gets its rows with no change here.
+
+Verdicts (per case × variant), from the largest per-pixel relative error against float64
+truth (:func:`manylights.metrics.max_rel_error`, floor :data:`manylights.metrics.REL_FLOOR`
+× the image's RMS for pixels black in the truth):
+
+``ok``
+    finite, error ≤ the variant's tolerance: :data:`TOLERANCE` for exact methods; for
+    an approximate method, the float32 tolerance plus its own stated error — the
+    absolute per-channel bound it reports in ``stats["error_bound"]``, turned into this
+    metric as ``sqrt(3)·bound / min_p max(‖r_p‖, floor·RMS)`` — or, when it states
+    none, :data:`APPROXIMATE_DEFAULT`.
+``limit``
+    finite, error above the tolerance but within the case's documented limit.
+``refused``
+    the method raised a ``ValueError`` (a clear refusal: acceptable).
+``FAIL``
+    NaN/Inf, any other exception, or an error beyond tolerance and documented limit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fnmatch
+import time
+import warnings
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .. import reference, shading
+from ..conventions import METHODS
+from ..metrics import REL_FLOOR, max_rel_error, rel_rmse
+from ..records import GBuffer
+from .cases import CASES
+from .scenes import Case, Scene
+
+#: Tolerance (max per-pixel relative error) of the exact methods, by precision.
+TOLERANCE: dict[str, float] = {"float32": 1e-4, "float64": 1e-10}
+#: Tolerance of an approximate method that states no error of its own.
+APPROXIMATE_DEFAULT = 5e-2
+#: ``epsilon`` (absolute radiance) of the extra variant of methods that take one.
+EPSILON = 1e-6
+#: The float64 kernel used as truth must agree with the reference this closely (rel-RMSE).
+TRUTH_VALIDATION = 1e-12
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One column of the table: a method with its precision and build options."""
+
+    label: str
+    method: str
+    precision: str
+    options: dict
+    tolerance: float
+    tolerance_source: str
+
+
+def _approximate_tolerance(name: str) -> tuple[float, str]:
+    from .. import methods
+
+    try:
+        m = methods.get(name)
+    except (KeyError, ImportError):
+        return APPROXIMATE_DEFAULT, "default (method not found in the registry)"
+    if m.exact:
+        return TOLERANCE["float32"], "exact method, float32"
+    stated = "float32 tolerance + stats['error_bound'] when reported"
+    for attr in ("max_rel_error", "stated_error", "error"):
+        value = getattr(m, attr, None)
+        if isinstance(value, (int, float)):
+            return float(value), f"stated by the method ({attr})"
+    return APPROXIMATE_DEFAULT, f"{stated}, else {APPROXIMATE_DEFAULT:g}"
+
+
+def variants(methods: Iterable[str] | None = None) -> list[Variant]:
+    """The table's columns for ``methods`` (default: every name in ``METHODS``)."""
+    out = []
+    for name in METHODS if methods is None else methods:
+        if name == "brute":
+            for label, prec, opts in (
+                ("brute f32", "float32", {}),
+                ("brute f32 general", "float32", {"specialize": False}),
+                ("brute f32 naive", "float32", {"compensated": False}),
+                ("brute f64", "float64", {}),
+                ("brute f64 general", "float64", {"specialize": False}),
+            ):
+                out.append(Variant(label, "brute", prec, opts, TOLERANCE[prec], "exact, " + prec))
+        else:
+            from .. import methods as registry
+
+            tol, source = _approximate_tolerance(name)
+            out.append(Variant(f"{name} f32", name, "float32", {}, tol, source))
+            if "epsilon" in getattr(registry.REGISTRY.get(name), "options", {}):
+                opts = {"epsilon": EPSILON}
+                out.append(Variant(f"{name} f32 ε={EPSILON:g}", name, "float32", opts, tol, source))
+    return out
+
+
+def stated_tolerance(variant: Variant, stats: dict, truth: np.ndarray) -> float:
+    """The tolerance of ``variant`` once its run filled ``stats`` (module docstring)."""
+    bound = stats.get("error_bound") if variant.method != "brute" else None
+    if not isinstance(bound, (int, float)):
+        return variant.tolerance
+    norms = np.linalg.norm(truth.reshape(-1, 3), axis=1)
+    denom = max(norms.min(), REL_FLOOR * float(np.sqrt(np.mean(norms**2)))) if norms.size else 0
+    rel = np.sqrt(3) * bound / denom if denom > 0 else (0.0 if bound == 0 else np.inf)
+    return TOLERANCE[variant.precision] + float(rel)
+
+
+@dataclass
+class Row:
+    """One (case × variant) result; ``max_rel_error`` is None when not computed."""
+
+    case: str
+    group: str
+    summary: str
+    variant: str
+    method: str
+    precision: str
+    max_rel_error: float | None
+    nonfinite: int
+    verdict: str
+    tolerance: float
+    bound: float | None = None
+    note: str = ""
+    warnings: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@contextlib.contextmanager
+def patched(attrs: dict) -> Iterator[None]:
+    """Temporarily set attributes of :mod:`manylights.shading` (e.g. ``PIXEL_TILE``)."""
+    old = {k: getattr(shading, k) for k in attrs}
+    try:
+        for k, v in attrs.items():
+            setattr(shading, k, v)
+        yield
+    finally:
+        for k, v in old.items():
+            setattr(shading, k, v)
+
+
+def first_pixels(gb: GBuffer, k: int) -> GBuffer:
+    """The first ``k`` foreground pixels of ``gb`` as a 1 × k G-buffer."""
+    idx = np.flatnonzero(gb.material_id.reshape(-1) >= 0)[:k]
+    take = lambda a: a.reshape(-1, *a.shape[2:])[idx][None]  # noqa: E731
+    return GBuffer(take(gb.position), take(gb.normal), take(gb.material_id), gb.eye)
+
+
+def truth_of(scene: Scene) -> tuple[np.ndarray, str]:
+    """Float64 truth of ``scene`` and a note on how it was made (and checked)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        if scene.truth == "reference":
+            return reference.shade(
+                scene.gbuffer, scene.lights, scene.materials, **scene.options
+            ), ""
+        truth = shading.shade(
+            scene.gbuffer, scene.lights, scene.materials, precision="float64", **scene.options
+        )
+        few = first_pixels(scene.gbuffer, scene.validate_pixels)
+        ref = reference.shade(few, scene.lights, scene.materials, **scene.options)
+    idx = np.flatnonzero(scene.gbuffer.material_id.reshape(-1) >= 0)[: scene.validate_pixels]
+    check = rel_rmse(truth.reshape(-1, 3)[idx], ref[0])
+    if not check <= TRUTH_VALIDATION:
+        raise RuntimeError(f"float64 kernel disagrees with the reference: rel-RMSE {check:.3g}")
+    return truth, f"truth: float64 kernel (rel-RMSE {check:.1e} vs reference on {idx.size} pixels)"
+
+
+def known_bug(case: Case, label: str) -> str | None:
+    """The known bug of ``case`` whose variant pattern (fnmatch) matches ``label``."""
+    for pattern, text in case.known_bug.items():
+        if fnmatch.fnmatchcase(label, pattern):
+            return text
+    return None
+
+
+def judge(
+    err: float, nonfinite: int, tol: float, limit, known_bug: str | None
+) -> tuple[str, str, float | None]:
+    """``(verdict, note, bound)`` for one result (see the module docstring)."""
+    bound = None if limit is None else limit.bound
+    if nonfinite:
+        verdict, note = "FAIL", f"{nonfinite} NaN/Inf values"
+    elif err <= tol:
+        verdict, note = "ok", ""
+    elif limit is not None and err <= limit.bound:
+        verdict, note = "limit", f"{limit.reason} (bound {limit.bound:.2g})"
+    else:
+        verdict = "FAIL"
+        note = f"max rel error {err:.3g} > tolerance {tol:g}"
+        if limit is not None:
+            note += f" and > documented bound {limit.bound:.3g}"
+    if known_bug:
+        note = (
+            f"{note}; known bug: {known_bug}" if verdict == "FAIL" else f"{note} (known bug fixed?)"
+        )
+    return verdict, note.strip(" ;"), bound
+
+
+def run_case(case: Case, variant: Variant, scene: Scene, truth: np.ndarray) -> Row:
+    """Shade ``scene`` with ``variant`` and judge it against ``truth``."""
+    base = dict(
+        case=case.name,
+        group=case.group,
+        summary=case.summary,
+        variant=variant.label,
+        method=variant.method,
+        precision=variant.precision,
+        tolerance=variant.tolerance,
+    )
+    limit = scene.limits.get(variant.precision)
+    bug = known_bug(case, variant.label)
+    t0 = time.perf_counter()
+    stats: dict = {}
+    with warnings.catch_warnings(record=True) as caught, patched(scene.patch):
+        warnings.simplefilter("always")
+        try:
+            out = shading.shade(
+                scene.gbuffer,
+                scene.lights,
+                scene.materials,
+                method=variant.method,
+                precision=variant.precision,
+                stats=stats,
+                **variant.options,
+                **scene.options,
+            )
+        except ValueError as exc:
+            return Row(**base, max_rel_error=None, nonfinite=0, verdict="refused", note=str(exc))
+        except Exception as exc:  # a crash is a failure, recorded, not raised
+            note = f"crash: {type(exc).__name__}: {exc}" + (f"; known bug: {bug}" if bug else "")
+            return Row(**base, max_rel_error=None, nonfinite=0, verdict="FAIL", note=note)
+    seconds = time.perf_counter() - t0
+    msgs = sorted({f"{w.category.__name__}: {w.message}" for w in caught})
+    nonfinite = int(np.count_nonzero(~np.isfinite(out)))
+    with np.errstate(invalid="ignore", over="ignore"):
+        err = max_rel_error(out, truth) if out.shape == truth.shape else float("inf")
+    tol = stated_tolerance(variant, stats, truth)
+    base["tolerance"] = tol
+    verdict, note, bound = judge(err, nonfinite, tol, limit, bug)
+    err_value = float(err) if np.isfinite(err) else None
+    return Row(
+        **base,
+        max_rel_error=err_value,
+        nonfinite=nonfinite,
+        verdict=verdict,
+        bound=bound,
+        note=note,
+        warnings=msgs,
+        seconds=seconds,
+    )
+
+
+def run_suite(
+    *,
+    quick: bool = False,
+    cases: Iterable[str] | None = None,
+    methods: Iterable[str] | None = None,
+    log: Callable[[str], None] | None = None,
+) -> dict:
+    """Run ``cases`` (default: all of :data:`~.cases.CASES`) against ``methods``.
+
+    Returns
+    -------
+    dict
+        ``rows`` (list of :class:`Row` dicts), ``variants``, ``cases`` (name → truth
+        note), ``tolerance``, ``floor``, ``quick``, ``device`` and ``seconds``.
+    """
+    from ..runtime import get_context
+
+    chosen = CASES if cases is None else [c for c in CASES if c.name in set(cases)]
+    if cases is not None:
+        unknown = sorted(set(cases) - {c.name for c in chosen})
+        if unknown:
+            valid = ", ".join(c.name for c in CASES)
+            raise ValueError(f"unknown stability case(s) {unknown}; expected one of {valid}")
+    cols = variants(methods)
+    rows, notes, t0 = [], {}, time.perf_counter()
+    for case in chosen:
+        scene = case.build(quick)
+        truth, notes[case.name] = truth_of(scene)
+        for v in cols:
+            row = run_case(case, v, scene, truth)
+            rows.append(row.to_dict())
+            if log is not None:
+                err = "-" if row.max_rel_error is None else f"{row.max_rel_error:.2e}"
+                log(f"{case.name:26s} {v.label:18s} {err:>9s} {row.verdict}")
+    return {
+        "rows": rows,
+        "variants": [asdict(v) for v in cols],
+        "cases": notes,
+        "tolerance": TOLERANCE,
+        "floor": REL_FLOOR,
+        "quick": quick,
+        "device": get_context().describe(),
+        "seconds": time.perf_counter() - t0,
+    }
