@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 #: method name → module (relative to this package) that registers it.
-MODULES: dict[str, str] = {"tiled": "culled", "clustered": "culled"}
+MODULES: dict[str, str] = {"tiled": "culled", "clustered": "culled", "auto": "auto"}
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,180 @@
+"""``"auto"``: the fastest method and setting whose measured error meets ``max_error``.
+
+How it chooses (all on this scene, nothing from tables):
+
+1. A *pilot*: the G-buffer subsampled to about ``pilot_pixels`` pixels (every s-th row
+   and column, so screen tiles and depth structure survive), and a seeded sample of
+   ``truth_pixels`` of its foreground pixels shaded exactly in float64.
+2. Every candidate — each registered method over a ladder of its settings (see
+   :data:`LADDERS`), brute force last — runs on the pilot. Its error is the rel-RMSE
+   over the truth pixels with a bootstrap 95 % upper bound; its predicted full-image time
+   is the pilot time × s² (the second of two pilot runs: the first builds the kernel).
+3. The fastest candidate whose upper bound is ≤ ``max_error`` runs on the full image.
+   Brute force (float32 rounding only) is the fallback, so auto never fails the target
+   for lack of a method — it just gets slower.
+
+``stats["auto"]`` reports the choice, its pilot error and bound, and every candidate.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..metrics import rel_rmse
+from ..records import GBuffer
+from . import MODULES, REGISTRY, Method, register
+
+#: Settings tried per method, cheapest (least accurate) first. ``epsilon`` ladders are
+#: relative to the pilot's mean radiance and made absolute at run time.
+LADDERS: dict[str, list[dict]] = {
+    "lightcuts": [{"error_threshold": t} for t in (0.05, 0.02, 0.01, 0.005)],
+    "stochastic": [{"samples": n} for n in (16, 64, 256)],
+    "clustered": [{"epsilon_rel": e} for e in (1e-3, 1e-4, 1e-5)],
+    "tiled": [{"epsilon_rel": e} for e in (1e-3, 1e-4, 1e-5)],
+}
+
+
+def _pilot(gbuffer: GBuffer, pilot_pixels: int) -> tuple[GBuffer, int]:
+    h, w = gbuffer.shape
+    s = max(1, int(round(np.sqrt(h * w / pilot_pixels))))
+    sub = GBuffer(
+        gbuffer.position[::s, ::s],
+        gbuffer.normal[::s, ::s],
+        gbuffer.material_id[::s, ::s],
+        gbuffer.eye,
+    )
+    return sub, s
+
+
+def _bootstrap_upper(err2: np.ndarray, ref2: np.ndarray, rng, n_boot: int = 200) -> float:
+    """95th percentile of rel-RMSE over bootstrap resamples of the truth pixels."""
+    k = err2.size
+    idx = rng.integers(0, k, (n_boot, k))
+    num, den = err2[idx].sum(axis=1), ref2[idx].sum(axis=1)
+    vals = np.sqrt(num / np.where(den > 0, den, 1.0))
+    return float(np.percentile(vals, 95))
+
+
+def _ladder(name: str, attenuation: str) -> list[dict]:
+    """The settings of ``name`` worth trying for lights of this attenuation."""
+    if name in ("tiled", "clustered"):
+        if attenuation == "none":
+            return []  # no fall-off: culling cannot drop any light
+        if attenuation == "windowed":
+            return [{}]  # exact for finite-support lights: one setting
+    return LADDERS.get(name, [{}])
+
+
+def _candidates(lights) -> list[tuple[str, dict]]:
+    names = sorted((set(MODULES) | set(REGISTRY)) - {"auto"})
+    out = [(n, dict(s)) for n in names for s in _ladder(n, lights.attenuation)]
+    return [*out, ("brute", {})]
+
+
+def _run(
+    dc,
+    gbuffer,
+    lights,
+    materials,
+    ambient_light,
+    background,
+    *,
+    precision,
+    specular,
+    progress,
+    stats,
+    max_error,
+    pilot_pixels,
+    truth_pixels,
+    seed,
+):
+    from ..shading import shade
+
+    if not (isinstance(max_error, (int, float)) and 0 < max_error < 1):
+        raise ValueError(f"max_error must be a number in (0, 1), got {max_error!r}")
+    rng = np.random.default_rng(seed)
+    common = dict(
+        ambient_light=ambient_light, background=background, specular=specular, device=dc.device
+    )
+    pilot, s = _pilot(gbuffer, int(pilot_pixels))
+    fg = np.flatnonzero(pilot.material_id.reshape(-1) >= 0)
+    if fg.size == 0:  # nothing lit: any method gives the background
+        return shade(gbuffer, lights, materials, precision=precision, **common)
+    pick = np.sort(rng.choice(fg, size=min(int(truth_pixels), fg.size), replace=False))
+    rows, cols = np.divmod(pick, pilot.shape[1])
+    sample = GBuffer(
+        pilot.position[rows, cols][None],
+        pilot.normal[rows, cols][None],
+        pilot.material_id[rows, cols][None],
+        gbuffer.eye,
+    )
+    truth = shade(sample, lights, materials, precision="float64", **common)[0]
+    level = float(np.sqrt(np.mean(np.sum(truth**2, axis=1))))
+    tried = []
+    for name, setting in _candidates(lights):
+        opts = dict(setting)
+        if "epsilon_rel" in opts:
+            opts["epsilon"] = opts.pop("epsilon_rel") * max(level, 1e-30)
+        try:  # the first run also builds the kernel: time the second
+            for _ in range(2):
+                t0 = time.perf_counter()
+                img = shade(
+                    pilot, lights, materials, method=name, precision=precision, **common, **opts
+                )
+                t_pilot = time.perf_counter() - t0
+        except ValueError as exc:  # the method refuses this scene: say so, move on
+            tried.append({"method": name, "options": opts, "refused": str(exc)})
+            continue
+        got = img[rows, cols].astype(np.float64)
+        err2 = np.sum((got - truth) ** 2, axis=1)
+        ref2 = np.sum(truth**2, axis=1)
+        tried.append(
+            {
+                "method": name,
+                "options": opts,
+                "pilot_s": t_pilot,
+                "predicted_s": t_pilot * s * s,
+                "rel_rmse": rel_rmse(got, truth),
+                "rel_rmse_upper95": _bootstrap_upper(err2, ref2, rng),
+            }
+        )
+    ok = [
+        c
+        for c in tried
+        if "refused" not in c and (c["method"] == "brute" or c["rel_rmse_upper95"] <= max_error)
+    ]
+    choice = min(ok, key=lambda c: c["predicted_s"])
+    full_stats: dict = {}
+    image = shade(
+        gbuffer,
+        lights,
+        materials,
+        method=choice["method"],
+        precision=precision,
+        stats=full_stats,
+        progress=progress,
+        **common,
+        **choice["options"],
+    )
+    if stats is not None:
+        stats.update(full_stats)
+        stats["auto"] = {
+            "chosen": choice,
+            "max_error": max_error,
+            "pilot_stride": s,
+            "truth_pixels": int(pick.size),
+            "candidates": tried,
+        }
+    return image
+
+
+register(
+    Method(
+        "auto",
+        _run,
+        {"max_error": 0.01, "pilot_pixels": 4096, "truth_pixels": 256, "seed": 0},
+        summary="fastest measured method meeting max_error",
+    )
+)
