@@ -1,0 +1,325 @@
+"""What the benchmark runs: manylights' methods × precisions × kernels, and the peers.
+
+manylights variants are generated from :data:`manylights.conventions.METHODS`, so a method
+added there shows up here without changes; :data:`METHOD_SETTINGS` lists extra keyword
+settings per method (each dict is passed to :func:`manylights.shade`; extend it when a
+method takes parameters). The peers are the NumPy reference (the ground truth, run by the
+sweep itself), Numba, the C OpenMP loop (runtime and compile-time shininess) and VTK
+forward rendering (:mod:`.vtk_peer`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from fnmatch import fnmatch
+
+import numpy as np
+
+from .. import conventions
+from ..kernel_config import kernel_config, used_materials
+from ..records import Lights
+from .scenes import BenchScene
+from .timing import flops_per_eval
+
+#: Extra settings per method: a list of ``shade(**setting)`` keyword dicts, one run each.
+#: ``epsilon`` (tiled, clustered) is the radiance below which an inverse-square light is
+#: dropped; the benchmark scenes' pixels are ~0.05 on average.
+METHOD_SETTINGS: dict[str, list[dict]] = {
+    "brute": [{}],
+    "tiled": [{"epsilon": 1e-3}, {"epsilon": 1e-4}],
+    "clustered": [{"epsilon": 1e-3}, {"epsilon": 1e-4}],
+}
+#: Peer names accepted by ``--methods`` (besides the names in ``METHODS``).
+PEERS: tuple[str, ...] = ("reference", "numba", "c", "vtk")
+KERNELS: tuple[str, ...] = ("specialized", "general")
+
+#: Foreground pixel-lights per second assumed before a setting's first measurement
+#: (quiet machine, 320×240 × 256 lights; see benchmarks/README.md). Only used to decide
+#: what fits the budget; later predictions use the rate measured in this run.
+NOMINAL_RATES: dict[str, float] = {
+    "reference": 7e6,
+    "numba": 1.1e8,
+    "c": 1.4e8,
+    "c-constant": 1.9e9,
+    "float32/constant": 1.8e9,
+    "float32/table": 1.0e9,
+    "float32/binary": 5.6e8,
+    "float32/exp2_log2": 5e8,
+    "float32/pow": 1.7e8,
+    "float32/general": 8.5e7,
+}
+#: float64 kernels relative to float32 (measured here: about a third).
+FLOAT64_FACTOR = 1 / 3
+
+
+@dataclass
+class Runner:
+    """One implementation/setting: ``call(scene, lights) -> (image, parts)``."""
+
+    key: str
+    impl: str  # "manylights", "numba", "c-omp"
+    method: str
+    precision: str
+    specialize: bool | None
+    label: str
+    call: Callable[[BenchScene, Lights], tuple[np.ndarray, dict]]
+    setting: dict = field(default_factory=dict)
+    constant_shininess: bool = False
+    #: JIT-compiled peers: one call on a one-pixel G-buffer compiles/builds them, so the
+    #: compile is timed apart (``build_s``) and never mistaken for a sample.
+    jit: bool = False
+
+    def prepare(self, scene: BenchScene, lights: Lights) -> None:
+        """Compile/build ahead of timing (a no-op unless ``jit``)."""
+        if not self.jit:
+            return
+        from .accuracy import subset_gbuffer
+
+        tiny = BenchScene(
+            scene.name,
+            subset_gbuffer(scene.gbuffer, scene.foreground[:1]),
+            scene.materials,
+            scene.ambient_light,
+            scene.background,
+            scene.light_box,
+            scene.up,
+            scene.total_intensity,
+        )
+        self.call(tiny, lights)
+
+    @property
+    def exact(self) -> bool:
+        """Brute force (every light for every pixel), or a method registered as exact."""
+        if self.method == "brute":
+            return True
+        try:
+            from ..methods import get
+
+            return bool(get(self.method).exact)
+        except (ImportError, KeyError):
+            return False
+
+    def applies(self, scene: BenchScene) -> str | None:
+        """``None`` if this runner can shade ``scene``, else why not."""
+        if self.constant_shininess:
+            s = np.unique(scene.materials.shininess[used_materials(scene.gbuffer)])
+            if s.size != 1:
+                return (
+                    f"C constant-shininess build needs one shininess; the materials in "
+                    f"use have {s.tolist()}"
+                )
+        return None
+
+    def config(self, scene: BenchScene, lights: Lights):
+        """The kernel build charged for flops (specialized build for the peers)."""
+        return kernel_config(
+            scene.gbuffer,
+            lights,
+            scene.materials,
+            precision=self.precision,
+            specular="blinn-phong",
+            specialize=self.specialize is not False,
+        )
+
+    def flops(self, scene: BenchScene, lights: Lights) -> float:
+        """Nominal flops per pixel-light (:func:`.timing.flops_per_eval`)."""
+        return flops_per_eval(self.config(scene, lights), float(lights.is_point.mean()))
+
+    def nominal_rate(self, scene: BenchScene, lights: Lights) -> float:
+        """Assumed pixel-lights/s before a first measurement."""
+        if self.impl != "manylights":
+            return NOMINAL_RATES[
+                "c-constant"
+                if self.constant_shininess
+                else {"c-omp": "c"}.get(self.impl, self.impl)
+            ]
+        power = self.config(scene, lights).spec_power if self.specialize else "general"
+        rate = NOMINAL_RATES.get(f"float32/{power}", NOMINAL_RATES["float32/general"])
+        return rate * (FLOAT64_FACTOR if self.precision == "float64" else 1.0)
+
+
+def _manylights_call(method: str, precision: str, specialize: bool, setting: dict):
+    from ..shading import shade
+
+    def call(scene: BenchScene, lights: Lights):
+        st: dict = {}
+        img = shade(
+            scene.gbuffer,
+            lights,
+            scene.materials,
+            method=method,
+            precision=precision,
+            specialize=specialize,
+            stats=st,
+            progress=False,
+            **scene.shade_kwargs,
+            **setting,
+        )
+        parts = {k: st[k] for k in ("kernel", "device", "build_s") if k in st}
+        # brute: kernel launches; culled methods: light-list build (cull_s) + shading
+        parts["kernel_s"] = st["shade_s"] + st.get("cull_s", 0.0)
+        for k in ("upload_s", "download_s"):
+            if k in st:
+                parts[k] = st[k]
+        extra = {k: st[k] for k in METHOD_STATS if k in st}
+        if extra:
+            parts["method_stats"] = extra
+        return img, parts
+
+    return call
+
+
+#: Keys of an approximate method's ``stats`` copied into the run record.
+METHOD_STATS = (
+    "cull_s",
+    "lists",
+    "mean_lights_per_pixel",
+    "max_list_length",
+    "pixel_light_evaluations",
+    "error_bound",
+)
+
+
+def _peer_parts(st: dict) -> dict:
+    """Peers' ``stats`` (``pack_s``, ``shade_s``) as timing parts: the loop is the kernel."""
+    if "shade_s" not in st:
+        return {}
+    return {"kernel_s": st["shade_s"], "upload_s": st.get("pack_s", 0.0), "download_s": 0.0}
+
+
+def _numba_call(scene: BenchScene, lights: Lights):
+    from ..peers.numba_brute import shade_numba
+
+    st: dict = {}
+    img = shade_numba(scene.gbuffer, lights, scene.materials, stats=st, **scene.shade_kwargs)
+    return img, _peer_parts(st)
+
+
+def _c_call(constant: bool):
+    def call(scene: BenchScene, lights: Lights):
+        from ..peers.c_brute import shade_c
+
+        s = None
+        if constant:
+            s = float(scene.materials.shininess[used_materials(scene.gbuffer)][0])
+        st: dict = {}
+        img = shade_c(
+            scene.gbuffer,
+            lights,
+            scene.materials,
+            constant_shininess=s,
+            stats=st,
+            **scene.shade_kwargs,
+        )
+        return img, _peer_parts(st)
+
+    return call
+
+
+def _setting_text(setting: dict) -> str:
+    return " ".join(f"{k}={v}" for k, v in sorted(setting.items()))
+
+
+def build_runners(
+    methods: tuple[str, ...],
+    precisions: tuple[str, ...],
+    kernels: tuple[str, ...],
+    only: tuple[str, ...] | None = None,
+) -> tuple[list[Runner], list[dict]]:
+    """Runners for the selected names, and ``{"name", "reason"}`` for peers left out.
+
+    Parameters
+    ----------
+    methods : tuple of str
+        Names from ``METHODS`` and :data:`PEERS` (``"reference"`` and ``"vtk"`` are run
+        by the sweep itself and produce no runner here).
+    precisions : tuple of {"float32", "float64"}
+    kernels : tuple of {"specialized", "general"}
+    only : tuple of str, optional
+        ``fnmatch`` patterns over manylights runner keys (``method/precision[/kernel]
+        [/setting]``, e.g. ``brute/float64/specialized``): keep only the matching ones.
+    """
+    unknown = set(methods) - set(conventions.METHODS) - set(PEERS)
+    if unknown:
+        raise ValueError(
+            f"unknown --methods {sorted(unknown)}; expected names from "
+            f"{', '.join((*conventions.METHODS, *PEERS))}"
+        )
+    runners: list[Runner] = []
+    left_out: list[dict] = []
+    for method in (m for m in conventions.METHODS if m in methods):
+        # shade() passes specialize= to brute force only (the culled methods always build
+        # the specialized kernel), so other methods run once per precision.
+        method_kernels = kernels if method == "brute" else ("",) * ("specialized" in kernels)
+        for precision in precisions:
+            for kernel in method_kernels:
+                spec = kernel != "general"
+                for setting in METHOD_SETTINGS.get(method, [{}]):
+                    extra = _setting_text(setting)
+                    key = "/".join(filter(None, [method, precision, kernel, extra]))
+                    if only is not None and not any(fnmatch(key, p) for p in only):
+                        continue
+                    label = " ".join(filter(None, ["manylights", method, precision, kernel, extra]))
+                    runners.append(
+                        Runner(
+                            key,
+                            "manylights",
+                            method,
+                            precision,
+                            spec,
+                            label,
+                            _manylights_call(method, precision, spec, setting),
+                            setting,
+                        )
+                    )
+    if "numba" in methods:
+        from ..peers import numba_brute
+
+        if numba_brute.is_available():
+            runners.append(
+                Runner(
+                    "numba",
+                    "numba",
+                    "brute",
+                    "float32",
+                    None,
+                    "Numba parallel fastmath",
+                    _numba_call,
+                    jit=True,
+                )
+            )
+        else:
+            left_out.append({"name": "numba", "reason": numba_brute.INSTALL_HINT})
+    if "c" in methods:
+        from ..peers import c_brute
+
+        if c_brute.is_available():
+            runners.append(
+                Runner(
+                    "c-omp",
+                    "c-omp",
+                    "brute",
+                    "float32",
+                    None,
+                    "C OpenMP (runtime shininess)",
+                    _c_call(False),
+                    jit=True,
+                )
+            )
+            runners.append(
+                Runner(
+                    "c-omp-constant",
+                    "c-omp",
+                    "brute",
+                    "float32",
+                    None,
+                    "C OpenMP (constant shininess)",
+                    _c_call(True),
+                    constant_shininess=True,
+                    jit=True,
+                )
+            )
+        else:
+            left_out.append({"name": "c", "reason": c_brute.GCC_HINT})
+    return runners, left_out

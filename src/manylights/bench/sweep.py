@@ -1,0 +1,464 @@
+"""The sweep: scenes × resolutions × placements × light counts × runners, within a budget.
+
+Per group (scene, resolution, placement, light count) the float64 reference runs first:
+on the full image when its predicted time fits ``min(budget_s, full_reference_s)``,
+otherwise on a seeded random subset of foreground pixels (``k = budget_s × rate / n``
+clamped to ``[min_subset, max_subset]``) shaded as a ``(1, k)`` G-buffer with the same eye.
+Every runner then shades the full image; it is compared at the same pixels. A setting
+whose predicted time for one call (foreground pixel-lights ÷ the rate measured for it in
+this run, or the nominal rate before that) exceeds ``budget_s`` is skipped, with the
+prediction as the recorded reason.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .. import conventions, reference
+from . import accuracy, timing, vtk_peer
+from . import methods as _methods
+from . import scenes as _scenes
+from .methods import Runner
+
+QUICK = {
+    "scenes": ("demo", "random"),
+    "resolutions": ((160, 120), (320, 240)),
+    "lights": (1, 10, 100, 1000),
+    "placements": ("uniform",),
+    "kernels": ("specialized", "general"),
+    "only": ("*/float32/*", "brute/float64/specialized"),
+    "budget_s": 3.0,
+    "min_time_s": 0.05,
+    "max_repeats": 3,
+    "max_subset": 512,
+    "min_subset": 256,
+    "full_reference_s": 1.0,
+    "peak_s": 0.15,
+    "vtk_resolutions": ((160, 120),),
+}
+
+
+@dataclass
+class BenchConfig:
+    """Everything a sweep depends on (written to ``results.json`` as ``config``)."""
+
+    scenes: tuple[str, ...] = _scenes.SCENES
+    resolutions: tuple[tuple[int, int], ...] = ((320, 240), (1280, 720), (1920, 1080))
+    lights: tuple[int, ...] = (1, 10, 100, 1000, 10**4, 10**5, 10**6)
+    placements: tuple[str, ...] = ("uniform",)
+    methods: tuple[str, ...] = field(
+        default_factory=lambda: (*conventions.METHODS, *_methods.PEERS)
+    )
+    precisions: tuple[str, ...] = ("float32", "float64")
+    kernels: tuple[str, ...] = _methods.KERNELS
+    seed: int = 0
+    budget_s: float = 60.0
+    min_time_s: float = 1.0
+    max_repeats: int = 10
+    only: tuple[str, ...] | None = None  # fnmatch patterns over manylights runner keys
+    max_subset: int = 4096
+    min_subset: int = 256
+    full_reference_s: float = 60.0
+    peak_s: float = 0.5
+    vtk_resolutions: tuple[tuple[int, int], ...] | None = None  # None: every resolution
+    preset: str = "default"
+
+    def to_json(self) -> dict:
+        d = asdict(self)
+        d["resolutions"] = [f"{w}x{h}" for w, h in self.resolutions]
+        if self.vtk_resolutions is not None:
+            d["vtk_resolutions"] = [f"{w}x{h}" for w, h in self.vtk_resolutions]
+        return d
+
+
+@dataclass
+class Group:
+    scene: _scenes.BenchScene
+    placement: str
+    lights: object
+    pixels: np.ndarray  # flat indices the reference was evaluated at
+    truth: np.ndarray  # (k, 3) float64
+    subset: bool
+
+    @property
+    def base(self) -> dict:
+        h, w = self.scene.gbuffer.shape
+        return {
+            "scene": self.scene.name,
+            "placement": self.placement,
+            "width": w,
+            "height": h,
+            "n_lights": len(self.lights),
+            "n_foreground": int(self.scene.foreground.size),
+        }
+
+
+class Sweep:
+    """Run a :class:`BenchConfig`; ``runs`` collects one record per setting.
+
+    ``heatmaps`` holds, per approximate method (or ``"brute"`` when none exists), the
+    worst full-image setting: ``(rel_rmse, run id, label, (H, W) error image)``.
+    """
+
+    def __init__(
+        self,
+        cfg: BenchConfig,
+        *,
+        progress: bool = True,
+        checkpoint: Callable[[], None] | None = None,
+    ) -> None:
+        self.cfg = cfg
+        self.runners, self.left_out = _methods.build_runners(
+            cfg.methods, cfg.precisions, cfg.kernels, cfg.only
+        )
+        self.runs: list[dict] = []
+        self.scene_records: list[dict] = []
+        self.notes: list[str] = []
+        self.heatmaps: dict[str, tuple] = {}
+        self.rates: dict[tuple[str, str], float] = {}
+        self.vtk_history: dict[tuple, list] = {}
+        self.prepared: set[str] = set()
+        self.vtk_stopped: dict[tuple, str] = {}
+        self.progress, self.checkpoint = progress, checkpoint
+        self.peak: dict = {}
+
+    def _n_steps(self) -> int:
+        c = self.cfg
+        per = len(self.runners) + 1 + ("vtk" in c.methods)
+        return len(c.scenes) * len(c.resolutions) * len(c.placements) * len(c.lights) * per
+
+    def run(self) -> None:
+        """Measure the FMA peak, then every group; checkpoints after each group."""
+        from tqdm import tqdm
+
+        self.peak = timing.fma_peak(self.cfg.peak_s)
+        bar = tqdm(
+            total=self._n_steps(), desc="bench", unit="run", disable=not self.progress, leave=False
+        )
+        try:
+            for name in self.cfg.scenes:
+                for res in self.cfg.resolutions:
+                    bar.set_postfix_str(f"{name} {res[0]}x{res[1]} rasterizing")
+                    scene = _scenes.make_scene(name, res, self.cfg.seed)
+                    self.scene_records.append(
+                        {
+                            "scene": name,
+                            "width": res[0],
+                            "height": res[1],
+                            "n_foreground": int(scene.foreground.size),
+                            "raster_s": scene.raster_s,
+                        }
+                    )
+                    for placement in self.cfg.placements:
+                        for n in sorted(self.cfg.lights):
+                            lights = _scenes.make_lights(placement, n, scene, self.cfg.seed)
+                            self._group(scene, placement, lights, bar)
+                            if self.checkpoint is not None:
+                                self.checkpoint()
+        finally:
+            bar.close()
+
+    # -- one group ------------------------------------------------------------------------
+    def _group(self, scene, placement, lights, bar) -> None:
+        bar.set_postfix_str(
+            f"{scene.name} {scene.gbuffer.shape[1]}x{scene.gbuffer.shape[0]} "
+            f"{placement} {len(lights)} lights: reference"
+        )
+        group = self._reference(scene, placement, lights)
+        bar.update(1)
+        start = len(self.runs)
+        for runner in self.runners:
+            bar.set_postfix_str(f"{scene.name} {len(lights)} lights: {runner.label}")
+            self.runs.append(self._run(group, runner))
+            bar.update(1)
+        if "vtk" in self.cfg.methods:
+            self.runs.append(self._vtk(group))
+            bar.update(1)
+        base = next(
+            (
+                r
+                for r in self.runs[start:]
+                if r.get("key") == "brute/float32/specialized" and r["status"] == "ok"
+            ),
+            None,
+        )
+        for r in self.runs[start - 1 :]:
+            t = r.get("timing") or {}
+            if base is not None and r["status"] == "ok" and t.get("total_s"):
+                scope = t.get("pixels_timed", r["n_foreground"]) / max(r["n_foreground"], 1)
+                r["speedup_vs_brute"] = (
+                    base["timing"]["total_s"]["median"] * scope / t["total_s"]["median"]
+                )
+
+    def _rate(self, key: str, scene_name: str, nominal: float) -> tuple[float, str]:
+        if (key, scene_name) in self.rates:
+            return self.rates[key, scene_name], "measured"
+        return nominal, "nominal"
+
+    def _reference(self, scene, placement, lights) -> Group:
+        cfg, n = self.cfg, len(lights)
+        fg = scene.foreground
+        rate, _ = self._rate("reference", scene.name, _methods.NOMINAL_RATES["reference"])
+        full = fg.size * n / rate <= min(cfg.budget_s, cfg.full_reference_s)
+        k = (
+            fg.size
+            if full
+            else int(np.clip(cfg.budget_s * rate / n, cfg.min_subset, cfg.max_subset))
+        )
+        pixels = fg if full else accuracy.sample_pixels(fg, k, cfg.seed)
+        gb = scene.gbuffer if full else accuracy.subset_gbuffer(scene.gbuffer, pixels)
+
+        def call():
+            img = reference.shade(gb, lights, scene.materials, **scene.shade_kwargs)
+            return img.reshape(-1, 3), {}
+
+        img, m = timing.measure(
+            call,
+            min_time_s=cfg.min_time_s,
+            budget_s=cfg.budget_s,
+            max_repeats=cfg.max_repeats,
+            warmup=False,
+        )
+        truth = img[fg] if full else img
+        group = Group(scene, placement, lights, pixels, truth, not full)
+        t = m.summary()
+        t.update(scope="full" if full else "subset", pixels_timed=int(pixels.size))
+        evals = pixels.size * n / t["kernel_s"]["median"]
+        self.rates["reference", scene.name] = evals
+        rec = {
+            **group.base,
+            "id": self._id(group, "reference"),
+            "key": "reference",
+            "impl": "reference",
+            "method": "brute",
+            "label": "NumPy reference float64",
+            "precision": "float64",
+            "specialize": None,
+            "setting": {},
+            "exact": True,
+            "status": "ok",
+            "reason": None,
+            "kernel": None,
+            "timing": t,
+            "pixel_lights_per_s": evals,
+            "speedup_vs_brute": None,
+            "model_check": None,
+            "accuracy": {
+                **accuracy.compare(truth, truth, subset=not full, seed=cfg.seed),
+                "comparable": True,
+                "note": "the ground truth itself",
+            },
+        }
+        self._throughput(
+            rec,
+            Runner("reference", "reference", "brute", "float64", None, "", None),
+            scene,
+            lights,
+        )
+        self.runs.append(rec)
+        return group
+
+    def _id(self, group: Group, key: str) -> str:
+        b = group.base
+        return f"{b['scene']}/{b['width']}x{b['height']}/{b['placement']}/{b['n_lights']}/{key}"
+
+    def _throughput(self, rec: dict, runner: Runner, scene, lights) -> None:
+        """GFLOP/s and fraction of peak: pixel-light rate × nominal flops (an approximate
+        method is charged for the evaluations it reports, ``pixel_light_evaluations``)."""
+        rec["flops_per_eval"] = rec["gflops"] = rec["fraction_of_peak"] = None
+        rate = rec.get("pixel_lights_per_s")
+        evals = (rec.get("method_stats") or {}).get("pixel_light_evaluations")
+        if not runner.exact and evals is not None and rec.get("timing"):
+            rate = evals / rec["timing"]["kernel_s"]["median"]
+        elif not runner.exact:
+            return
+        if rate is None:
+            return
+        flops = runner.flops(scene, lights)
+        peak = self.peak.get(f"{runner.precision}_gflops") or self.peak.get("float32_gflops")
+        rec["flops_per_eval"] = flops
+        rec["gflops"] = rate * flops / 1e9
+        rec["fraction_of_peak"] = rec["gflops"] / peak if peak else None
+
+    def _run(self, group: Group, runner: Runner) -> dict:
+        cfg, scene, lights = self.cfg, group.scene, group.lights
+        rec = {
+            **group.base,
+            "id": self._id(group, runner.key),
+            "key": runner.key,
+            "impl": runner.impl,
+            "method": runner.method,
+            "label": runner.label,
+            "precision": runner.precision,
+            "specialize": runner.specialize,
+            "setting": runner.setting,
+            "exact": runner.exact,
+            "status": "skipped",
+            "reason": None,
+            "kernel": None,
+            "timing": None,
+            "accuracy": None,
+            "pixel_lights_per_s": None,
+            "speedup_vs_brute": None,
+            "model_check": None,
+        }
+        self._throughput(rec, runner, scene, lights)
+        rec["reason"] = runner.applies(scene)
+        if rec["reason"] is not None:
+            return rec
+        work = scene.foreground.size * len(lights)
+        rate, source = self._rate(runner.key, scene.name, runner.nominal_rate(scene, lights))
+        if 2 * work / rate > cfg.budget_s:  # warm-up + one repeat
+            rec["reason"] = (
+                f"over budget: warm-up + one call predicted {2 * work / rate:,.3g} s "
+                f"({work:.3g} pixel-lights each at {rate / 1e6:,.3g} M/s, {source}) "
+                f"> --budget-s {cfg.budget_s:g}"
+            )
+            return rec
+        try:
+            build_s = None
+            if runner.key not in self.prepared:
+                t0 = time.perf_counter()
+                runner.prepare(scene, lights)
+                self.prepared.add(runner.key)
+                build_s = time.perf_counter() - t0 if runner.jit else None
+            img, m = timing.measure(
+                lambda: runner.call(scene, lights),
+                min_time_s=cfg.min_time_s,
+                budget_s=cfg.budget_s,
+                max_repeats=cfg.max_repeats,
+            )
+        except Exception as exc:  # noqa: BLE001 - record any failure, keep going
+            rec.update(status="failed", reason=f"{type(exc).__name__}: {exc}")
+            return rec
+        t = m.summary()
+        if build_s is not None:
+            t["build_s"] = build_s  # JIT compile / gcc build, done once before timing
+        rate = work / t["kernel_s"]["median"] if t["kernel_s"]["median"] > 0 else None
+        self.rates[runner.key, scene.name] = rate or self.rates.get((runner.key, scene.name), 1.0)
+        rec.update(status="ok", timing=t, pixel_lights_per_s=rate)
+        rec["kernel"] = m.info.get("kernel")
+        if "method_stats" in m.info:
+            rec["method_stats"] = m.info["method_stats"]
+        self._throughput(rec, runner, scene, lights)
+        flat = np.asarray(img).reshape(-1, 3)
+        rec["accuracy"] = {
+            **accuracy.compare(flat[group.pixels], group.truth, subset=group.subset, seed=cfg.seed),
+            "comparable": True,
+        }
+        if not group.subset:
+            self._heatmap(rec, runner, flat[scene.foreground], group)
+        return rec
+
+    def _heatmap(self, rec: dict, runner: Runner, fg_image: np.ndarray, group: Group) -> None:
+        if runner.impl != "manylights":
+            return
+        slot = runner.method
+        worst = self.heatmaps.get(slot)
+        err = rec["accuracy"]["rel_rmse"]
+        if worst is None or err > worst[0]:
+            img = accuracy.error_image(
+                fg_image, group.truth, group.scene.foreground, group.scene.gbuffer.shape
+            )
+            self.heatmaps[slot] = (err, rec["id"], rec["label"], img)
+
+    # -- VTK --------------------------------------------------------------------------------
+    def _vtk(self, group: Group) -> dict:
+        cfg, scene, lights = self.cfg, group.scene, group.lights
+        n = len(lights)
+        rec = {
+            **group.base,
+            "id": self._id(group, "vtk"),
+            "key": "vtk",
+            "impl": "vtk",
+            "method": "forward",
+            "label": "pyvista/VTK forward",
+            "precision": "float32",
+            "specialize": None,
+            "setting": {},
+            "exact": False,
+            "status": "skipped",
+            "reason": None,
+            "kernel": None,
+            "timing": None,
+            "accuracy": None,
+            "pixel_lights_per_s": None,
+            "speedup_vs_brute": None,
+            "model_check": None,
+            "flops_per_eval": None,
+            "gflops": None,
+            "fraction_of_peak": None,
+        }
+        h, w = scene.gbuffer.shape
+        hist_key = (scene.name, w, h, group.placement)
+        if scene.mesh_scene is None:
+            rec["reason"] = "synthetic G-buffer: no meshes to forward-render"
+            return rec
+        if cfg.vtk_resolutions is not None and (w, h) not in cfg.vtk_resolutions:
+            rec["reason"] = f"VTK runs at {cfg.to_json()['vtk_resolutions']} in this preset"
+            return rec
+        if hist_key in self.vtk_stopped:
+            rec["reason"] = self.vtk_stopped[hist_key]
+            return rec
+        history = self.vtk_history.setdefault(hist_key, [])
+        first, frame = vtk_peer.predict(n, history)
+        if first + frame > cfg.budget_s:
+            last = history[-1][0] if history else None
+            why = (
+                f"stopped: VTK forward rendering is impractical here from {n} lights on "
+                f"(predicted first frame {first:,.1f} s incl. shader compile + frame "
+                f"{frame:,.2f} s > --budget-s {cfg.budget_s:g}"
+                + (f"; last measured at {last} lights)" if last else ")")
+            )
+            self.vtk_stopped[hist_key] = why
+            rec["reason"] = why
+            return rec
+        try:
+            img, t = vtk_peer.render(
+                scene,
+                lights,
+                min_time_s=cfg.min_time_s,
+                budget_s=cfg.budget_s,
+                max_repeats=cfg.max_repeats,
+            )
+        except Exception as exc:  # noqa: BLE001 - e.g. too many lights for the GL driver
+            rec.update(status="failed", reason=f"{type(exc).__name__}: {exc}")
+            self.vtk_stopped[hist_key] = f"stopped after a failure at {n} lights: {exc}"
+            return rec
+        frames = t["frames"] or [t["first_frame_s"]]
+        stat = {"median": float(np.median(frames)), "min": min(frames), "max": max(frames)}
+        history.append((n, t["first_frame_s"], stat["median"]))
+        rec.update(
+            status="ok",
+            timing={
+                "repeats": len(t["frames"]),
+                "first_call_s": t["setup_s"] + t["first_frame_s"],
+                "build_s": None,
+                "total_s": stat,
+                "kernel_s": stat,
+                "upload_s": None,
+                "download_s": None,
+                "setup_s": t["setup_s"],
+                "first_frame_s": t["first_frame_s"],
+                "note": "end to end per frame: VTK render (raster + lighting) + 8-bit read-back",
+            },
+        )
+        rec["pixel_lights_per_s"] = scene.foreground.size * n / stat["median"]
+        flat = img.reshape(-1, 3)
+        rec["accuracy"] = {
+            **accuracy.compare(flat[group.pixels], group.truth, subset=group.subset, seed=cfg.seed),
+            "comparable": False,
+            "note": vtk_peer.MODEL_NOTE,
+        }
+        phong_gb = accuracy.subset_gbuffer(scene.gbuffer, group.pixels)
+        phong = reference.shade(
+            phong_gb, lights, scene.materials, specular="phong", **scene.shade_kwargs
+        ).reshape(-1, 3)
+        rec["model_check"] = vtk_peer.model_check(
+            img, phong, group.pixels, vtk_peer.interior_mask(scene.gbuffer.foreground)
+        )
+        return rec

@@ -1,0 +1,218 @@
+"""``manylights bench``: the --quick run's outputs, its schema, and its error columns.
+
+One ``--quick`` sweep (module fixture, ~40 s on 2 cores) feeds most tests. No test
+asserts anything about speed.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.image as mpimg  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import manylights as ml  # noqa: E402
+from manylights import metrics  # noqa: E402
+from manylights.bench import accuracy, charts, scenes, schema, vtk_peer  # noqa: E402
+from manylights.bench.methods import build_runners  # noqa: E402
+from manylights.bench.report import CSV_COLUMNS  # noqa: E402
+from manylights.bench.sweep import BenchConfig, Group, Sweep  # noqa: E402
+from manylights.bench.timing import FLOPS_BLINN_CONST32_POINT, power_flops  # noqa: E402
+from manylights.cli import main  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    assert main(["bench", "--quick", "--out", str(out), "--no-progress"]) == 0
+    return out, json.loads((out / "results.json").read_text())
+
+
+def test_results_json_matches_schema(quick):
+    _, doc = quick
+    assert schema.validate(doc) == []
+    assert doc["complete"] is True
+    impls = {r["impl"] for r in doc["runs"]}
+    assert {"manylights", "reference"} <= impls
+    ok = [r for r in doc["runs"] if r["status"] == "ok"]
+    assert ok and all(r["timing"]["kernel_s"]["median"] > 0 for r in ok)
+    for r in doc["runs"]:
+        assert (r["status"] == "ok") == (r["reason"] is None), r["id"]
+
+
+def test_schema_checker_reports_errors():
+    bad = {"schema_version": 1, "runs": [{"id": 3}]}
+    errors = schema.validate(bad)
+    assert "$: missing key machine" in errors
+    assert any(e.startswith("$.runs[0].id: expected string") for e in errors)
+
+
+def test_csv_has_one_row_per_run(quick):
+    out, doc = quick
+    with open(out / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(doc["runs"])
+    assert tuple(rows[0]) == CSV_COLUMNS
+    assert [r["id"] for r in rows] == [r["id"] for r in doc["runs"]]
+
+
+@pytest.mark.parametrize("name", sorted(charts.TITLES))
+def test_chart_is_a_png_of_the_expected_size(quick, name):
+    out, _ = quick
+    path = out / name
+    assert path.stat().st_size > 0
+    img = mpimg.imread(path)
+    assert img.shape[:2] == (charts.CHART_SIZE[1], charts.CHART_SIZE[0])
+    assert img[..., :3].std() > 0  # not blank
+
+
+def test_report_embeds_every_chart_and_the_table(quick):
+    out, doc = quick
+    text = (out / "report.md").read_text()
+    for name in charts.TITLES:
+        assert f"]({name})" in text
+    assert text.count("| manylights brute float32 specialized |") == sum(
+        r["key"] == "brute/float32/specialized" for r in doc["runs"]
+    )
+    assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporary files
+
+
+def test_brute_force_error_columns_agree_with_direct_reference(quick):
+    """Recompute rel-RMSE, max rel error and the >1 %/>2 % fractions of every brute-force
+    run at 160x120 (full image and pixel subsets) from ``reference.shade`` directly."""
+    _, doc = quick
+    runs = [
+        r
+        for r in doc["runs"]
+        if r["method"] == "brute"
+        and r["impl"] == "manylights"
+        and r["status"] == "ok"
+        and r["width"] == 160
+    ]
+    assert {r["accuracy"]["mode"] for r in runs} == {"full", "subset"}
+    seed = doc["config"]["seed"]
+    built: dict = {}
+    for r in runs:
+        key = (r["scene"], r["width"], r["height"])
+        if key not in built:
+            built[key] = scenes.make_scene(r["scene"], (r["width"], r["height"]), seed)
+        scene = built[key]
+        lights = scenes.make_lights(r["placement"], r["n_lights"], scene, seed)
+        acc = r["accuracy"]
+        pixels = scene.foreground
+        if acc["mode"] == "subset":
+            pixels = accuracy.sample_pixels(scene.foreground, acc["pixels"], seed)
+        truth = ml.reference.shade(
+            accuracy.subset_gbuffer(scene.gbuffer, pixels),
+            lights,
+            scene.materials,
+            **scene.shade_kwargs,
+        ).reshape(-1, 3)
+        img = ml.shade(
+            scene.gbuffer,
+            lights,
+            scene.materials,
+            precision=r["precision"],
+            specialize=r["specialize"],
+            **scene.shade_kwargs,
+        )
+        got = img.reshape(-1, 3)[pixels]
+        assert acc["pixels"] == pixels.size
+        np.testing.assert_allclose(
+            acc["rel_rmse"], metrics.rel_rmse(got, truth), rtol=1e-6, err_msg=r["id"]
+        )
+        np.testing.assert_allclose(
+            acc["max_rel_error"], metrics.max_rel_error(got, truth), rtol=1e-6, err_msg=r["id"]
+        )
+        for t, col in ((0.01, "frac_above_1pct"), (0.02, "frac_above_2pct")):
+            assert acc[col] == metrics.frac_above(got, truth, t), r["id"]
+        assert acc["nan_count"] == acc["inf_count"] == 0
+        lo, hi = acc["rel_rmse_ci95"]
+        assert lo <= acc["rel_rmse"] * (1 + 1e-9) and hi >= acc["rel_rmse"] * (1 - 1e-9)
+
+
+def test_vtk_peer_is_stopped_or_marked_not_comparable(quick):
+    _, doc = quick
+    vtk = [r for r in doc["runs"] if r["impl"] == "vtk"]
+    if not any(r["status"] == "ok" for r in vtk):
+        pytest.skip("VTK did not run on this machine")
+    for r in vtk:
+        if r["status"] == "ok":
+            assert r["accuracy"]["comparable"] is False
+            assert r["model_check"]["pixels"] > 0
+            assert r["timing"]["first_frame_s"] > 0
+        elif r["scene"] == "random":
+            assert "no meshes" in r["reason"]
+
+
+def test_budget_skips_brute_force_at_1080p_and_a_million_lights():
+    """The predictor alone decides: nothing at this size is shaded."""
+    cfg = BenchConfig(
+        scenes=("random",),
+        resolutions=((1920, 1080),),
+        lights=(10**6,),
+        methods=("brute",),
+        precisions=("float32",),
+        kernels=("specialized",),
+        budget_s=60.0,
+    )
+    sweep = Sweep(cfg, progress=False)
+    scene = scenes.make_scene("random", (1920, 1080), 0)
+    lights = scenes.make_lights("uniform", 10**6, scene, 0)
+    group = Group(scene, "uniform", lights, scene.foreground[:1], np.zeros((1, 3)), True)
+    rec = sweep._run(group, sweep.runners[0])
+    assert rec["status"] == "skipped"
+    assert "over budget" in rec["reason"] and "--budget-s 60" in rec["reason"]
+
+
+def test_runners_follow_methods_and_filters():
+    runners, _ = build_runners(
+        ("brute",),
+        ("float32", "float64"),
+        ("specialized", "general"),
+        only=("*/float32/*", "brute/float64/specialized"),
+    )
+    assert [r.key for r in runners] == [
+        "brute/float32/specialized",
+        "brute/float32/general",
+        "brute/float64/specialized",
+    ]
+    with pytest.raises(ValueError, match="unknown --methods"):
+        build_runners(("nope",), ("float32",), ("specialized",))
+
+
+@pytest.mark.parametrize("placement", scenes.PLACEMENTS)
+def test_light_placements_are_seeded(placement):
+    scene = scenes.make_scene("random", (16, 12), 0)
+    a = scenes.make_lights(placement, 50, scene, seed=3)
+    b = scenes.make_lights(placement, 50, scene, seed=3)
+    c = scenes.make_lights(placement, 50, scene, seed=4)
+    assert len(a) == 50
+    np.testing.assert_array_equal(a.position, b.position)
+    assert not np.array_equal(a.position, c.position)
+    assert (~a.is_point).any() == (placement == "mixed")
+    if placement != "mixed":  # total intensity is the scene's, split over the lights
+        np.testing.assert_allclose(a.intensity.sum(), scene.total_intensity, rtol=0.3)
+
+
+def test_subset_interval_covers_the_full_image_value():
+    rng = np.random.default_rng(1)
+    truth = rng.uniform(0.1, 1, (20000, 3))
+    image = truth * (1 + rng.normal(0, 0.01, truth.shape))
+    full = metrics.rel_rmse(image, truth)
+    pixels = accuracy.sample_pixels(np.arange(truth.shape[0]), 800, seed=2)
+    acc = accuracy.compare(image[pixels], truth[pixels], subset=True, seed=2)
+    lo, hi = acc["rel_rmse_ci95"]
+    assert lo < full < hi and hi - lo < 0.2 * full
+
+
+def test_flop_counts_and_vtk_prediction():
+    assert power_flops("constant", 32) == 5 and power_flops("constant", 7) == 4
+    assert FLOPS_BLINN_CONST32_POINT == 52
+    first, frame = vtk_peer.predict(400, [(100, 2.0, 0.1)])
+    assert first == pytest.approx(8.0) and frame == pytest.approx(0.4)
