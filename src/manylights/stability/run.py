@@ -165,9 +165,13 @@ def truth_of(scene: Scene) -> tuple[np.ndarray, str]:
             return reference.shade(
                 scene.gbuffer, scene.lights, scene.materials, **scene.options
             ), ""
-        truth = shading.shade(
-            scene.gbuffer, scene.lights, scene.materials, precision="float64", **scene.options
-        )
+        try:
+            truth = shading.shade(
+                scene.gbuffer, scene.lights, scene.materials, precision="float64", **scene.options
+            )
+        except ValueError as exc:  # e.g. a device without fp64
+            ref = reference.shade(scene.gbuffer, scene.lights, scene.materials, **scene.options)
+            return ref, f"truth: reference (float64 kernel refused: {exc})"
         few = first_pixels(scene.gbuffer, scene.validate_pixels)
         ref = reference.shade(few, scene.lights, scene.materials, **scene.options)
     idx = np.flatnonzero(scene.gbuffer.material_id.reshape(-1) >= 0)[: scene.validate_pixels]
@@ -279,6 +283,7 @@ def run_suite(
     """
     from ..runtime import get_context
 
+    device = get_context().describe()  # no device: fail now, with the install hint
     chosen = CASES if cases is None else [c for c in CASES if c.name in set(cases)]
     if cases is not None:
         unknown = sorted(set(cases) - {c.name for c in chosen})
@@ -303,6 +308,6 @@ def run_suite(
         "tolerance": TOLERANCE,
         "floor": REL_FLOOR,
         "quick": quick,
-        "device": get_context().describe(),
+        "device": device,
         "seconds": time.perf_counter() - t0,
     }

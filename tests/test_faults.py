@@ -1,0 +1,210 @@
+"""Faults (issue 6): failed builds, no device, no fp64, device memory, Ctrl-C mid-write.
+
+Each fault must end in a clear error (device named, build log, what to do) or be handled
+(chunked input, untouched files), never a raw driver error or a half-written file.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+import pyopencl as cl
+import pytest
+
+import manylights as ml
+from conftest import random_gbuffer, random_lights, random_materials
+from manylights import cli, image, runtime, shading
+from manylights.metrics import max_rel_error
+from manylights.stability import run as stability_run
+
+# ------------------------------------------------------------------ builds and devices
+
+
+def test_failed_build_names_device_options_and_log():
+    dc = runtime.get_context()
+    with pytest.raises(RuntimeError) as info:
+        dc.program("brute.cl", ("-DSPEC_POWER=3",))  # SPEC_POWER_CONSTANT without SHININESS
+    msg = str(info.value)
+    assert "building kernels/brute.cl with -DSPEC_POWER=3 failed on" in msg
+    assert dc.device.name in msg and dc.device.platform.name in msg
+    assert "undeclared identifier 'SHININESS'" in msg  # the build log itself
+    assert ("brute.cl", ("-DSPEC_POWER=3",)) not in dc.programs  # a failure is not cached
+
+
+def test_bad_build_option_is_reported_with_the_option():
+    with pytest.raises(RuntimeError, match=r"(?s)failed on .*-cl-no-such-option"):
+        runtime.get_context().program("brute.cl", ("-cl-no-such-option",))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="runtime.DeviceContext.program: a failed build names device and log but gives no "
+    "advice (no INSTALL_HINT, no 'choose another device with device=/PYOPENCL_CTX')",
+)
+def test_failed_build_says_what_to_do():
+    with pytest.raises(RuntimeError) as info:
+        runtime.get_context().program("brute.cl", ("-DSPEC_POWER=3",))
+    assert runtime.INSTALL_HINT in str(info.value) or "PYOPENCL_CTX" in str(info.value)
+
+
+def _no_platform(*args, **kwargs):
+    raise cl.LogicError("clGetPlatformIDs failed: PLATFORM_NOT_FOUND_KHR")
+
+
+def test_no_platform_names_what_to_install(monkeypatch):
+    monkeypatch.delenv("PYOPENCL_CTX", raising=False)
+    monkeypatch.setattr(cl, "get_platforms", _no_platform)
+    gb = random_gbuffer(np.random.default_rng(0), h=2, w=2)
+    lights = random_lights(np.random.default_rng(0), n=2)
+    with pytest.raises(RuntimeError, match="no OpenCL platform found.*pocl-opencl-icd"):
+        ml.shade(gb, lights, random_materials(np.random.default_rng(0)))
+    assert runtime.info_lines()[0].startswith("no usable OpenCL device: no OpenCL platform")
+
+
+def test_platform_without_devices(monkeypatch, capsys):
+    monkeypatch.delenv("PYOPENCL_CTX", raising=False)
+    monkeypatch.setattr(cl, "get_platforms", lambda: [])
+    with pytest.raises(RuntimeError, match="none has a device; " + re.escape(runtime.INSTALL_HINT)):
+        runtime.choose_device(None)
+    rc = cli.main(["stability", "--quick", "--no-chart", "--case", "single-pixel"])
+    assert rc == 1
+    assert "pocl-opencl-icd" in capsys.readouterr().err
+
+
+def test_float64_without_fp64_is_refused_clearly(monkeypatch):
+    monkeypatch.setattr(runtime.DeviceContext, "has_fp64", property(lambda self: False))
+    rng = np.random.default_rng(1)
+    gb, lights, mats = random_gbuffer(rng, h=2, w=3), random_lights(rng, 4), random_materials(rng)
+    with pytest.raises(
+        ValueError, match=r"precision='float64' needs fp64, which .* lacks; use precision='float32'"
+    ):
+        ml.shade(gb, lights, mats, precision="float64")
+    assert ml.shade(gb, lights, mats).dtype == np.float32  # float32 still works
+
+
+def test_stability_suite_without_fp64_refuses_float64_rows(monkeypatch):
+    monkeypatch.setattr(runtime.DeviceContext, "has_fp64", property(lambda self: False))
+    result = stability_run.run_suite(
+        quick=True, cases=["single-pixel", "million-lights"], methods=["brute"]
+    )
+    for row in result["rows"]:
+        if row["precision"] == "float64":
+            assert row["verdict"] == "refused" and "use precision='float32'" in row["note"]
+        else:
+            assert row["verdict"] == "ok"
+    assert "reference" in result["cases"]["million-lights"]  # truth fell back to the reference
+
+
+# ------------------------------------------------------------------ device memory
+
+
+def test_small_tiles_and_launches_give_the_same_image(monkeypatch, rng):
+    """Inputs larger than a tile/launch are chunked: many tiny tiles give the same image."""
+    gb = random_gbuffer(rng, h=17, w=23)
+    lights, mats = random_lights(rng, 150, "inverse_square"), random_materials(rng)
+    whole = ml.shade(gb, lights, mats)
+    monkeypatch.setattr(shading, "PIXEL_TILE", 37)
+    monkeypatch.setattr(shading, "LAUNCH_WORK", 1 << 10)
+    stats: dict = {}
+    chunked = ml.shade(gb, lights, mats, stats=stats)
+    assert stats["launches"] > 20
+    assert max_rel_error(chunked, whole) <= 1e-6
+    assert max_rel_error(chunked, ml.reference.shade(gb, lights, mats)) <= 1e-4
+
+
+class _SmallDevice:
+    """Emulates a device whose largest buffer is ``limit`` bytes (clCreateBuffer refuses more)."""
+
+    def __init__(self, limit: int):
+        self.limit, self.real = limit, cl.Buffer
+
+    def __call__(self, context, flags, size=0, hostbuf=None):
+        nbytes = size or (0 if hostbuf is None else np.asarray(hostbuf).nbytes)
+        if nbytes > self.limit:
+            raise cl.LogicError("clCreateBuffer failed: INVALID_BUFFER_SIZE")
+        return self.real(context, flags, size, hostbuf)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=cl.LogicError,
+    reason="shading.py uploads all lights as one buffer: more lights than the device's largest "
+    "buffer raise pyopencl LogicError INVALID_BUFFER_SIZE (not chunked, no clear message)",
+)
+def test_more_lights_than_one_buffer_holds_are_chunked_or_refused(monkeypatch, rng):
+    gb = random_gbuffer(rng, h=4, w=4)
+    lights, mats = random_lights(rng, 20_000, "inverse_square"), random_materials(rng)
+    monkeypatch.setattr(cl, "Buffer", _SmallDevice(256 * 1024))  # 20k lights = 640 KB
+    try:
+        out = ml.shade(gb, lights, mats)
+    except (ValueError, RuntimeError) as exc:
+        assert "memory" in str(exc) or "buffer" in str(exc)
+        return
+    assert max_rel_error(out, ml.reference.shade(gb, lights, mats)) <= 1e-4
+
+
+# ------------------------------------------------------------------ Ctrl-C
+
+
+def _interrupt_mid_write(monkeypatch):
+    real = image._write_oiio
+
+    def write_then_interrupt(tmp, final, *args):
+        real(tmp, final, *args)  # the temporary file is complete on disk ...
+        raise KeyboardInterrupt  # ... when Ctrl-C arrives, before the rename
+
+    monkeypatch.setattr(image, "_write_oiio", write_then_interrupt)
+
+
+@pytest.mark.parametrize("name", ["out.exr", "out.png"])
+def test_interrupted_image_write_leaves_old_file_and_no_temp(tmp_path, monkeypatch, name):
+    target = tmp_path / name
+    image.write_image(target, np.full((2, 2, 3), 0.25))
+    before = target.read_bytes()
+    _interrupt_mid_write(monkeypatch)
+    with pytest.raises(KeyboardInterrupt):
+        image.write_image(target, np.full((2, 2, 3), 0.75))
+    assert os.listdir(tmp_path) == [name] and target.read_bytes() == before
+
+
+def test_interrupted_gbuffer_write_leaves_nothing(tmp_path, monkeypatch, rng):
+    from manylights import exr
+
+    monkeypatch.setattr(exr, "_write_oiio", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt))
+    with pytest.raises(KeyboardInterrupt):
+        random_gbuffer(rng, h=2, w=2).to_exr(tmp_path / "gb.exr")
+    assert os.listdir(tmp_path) == []
+
+
+def test_interrupted_shade_leaves_a_working_device(monkeypatch, rng):
+    gb = random_gbuffer(rng, h=8, w=8)
+    lights, mats = random_lights(rng, 64), random_materials(rng)
+    from manylights import layout
+
+    real, calls = layout.pack_pixels, []
+
+    def pack_then_interrupt(*args):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args)
+
+    monkeypatch.setattr(shading, "PIXEL_TILE", 16)
+    monkeypatch.setattr(layout, "pack_pixels", pack_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        ml.shade(gb, lights, mats)
+    monkeypatch.setattr(layout, "pack_pixels", real)
+    out = ml.shade(gb, lights, mats)
+    assert max_rel_error(out, ml.reference.shade(gb, lights, mats)) <= 1e-4
+
+
+def test_interrupted_stability_command_writes_nothing(tmp_path, monkeypatch, capsys):
+    def interrupt(**kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(stability_run, "run_suite", interrupt)
+    rc = cli.main(["stability", "--quick", "--out", str(tmp_path / "s")])
+    assert rc == 130 and "interrupted" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()
