@@ -127,7 +127,18 @@ def test_unknown_case_is_refused():
 def test_cli_writes_table_json_and_chart(tmp_path, capsys):
     out = tmp_path / "stab"
     rc = cli.main(
-        ["stability", "--quick", "--out", str(out), "--case", "single-pixel", "--case", "no-lights"]
+        [
+            "stability",
+            "--quick",
+            "--out",
+            str(out),
+            "--case",
+            "single-pixel",
+            "--case",
+            "no-lights",
+            "--method",
+            "brute",
+        ]
     )
     assert rc == 0
     assert sorted(os.listdir(out)) == ["stability.json", "stability.md", "summation.png"]

@@ -11,6 +11,7 @@ truth (:func:`manylights.metrics.max_rel_error`, floor :data:`manylights.metrics
 ``ok``
     finite, error ≤ the variant's tolerance: :data:`TOLERANCE` for exact methods; for
     an approximate method, the float32 tolerance plus its own stated error — the
+    per-pixel relative error named by its option (:data:`RELATIVE_ERROR_OPTIONS`), or the
     absolute per-channel bound it reports in ``stats["error_bound"]``, turned into this
     metric as ``sqrt(3)·bound / min_p max(‖r_p‖, floor·RMS)`` — or, when it states
     none, :data:`APPROXIMATE_DEFAULT`.
@@ -44,6 +45,8 @@ from .scenes import Case, Scene
 TOLERANCE: dict[str, float] = {"float32": 1e-4, "float64": 1e-10}
 #: Tolerance of an approximate method that states no error of its own.
 APPROXIMATE_DEFAULT = 5e-2
+#: Options by which an approximate method states its per-pixel relative error.
+RELATIVE_ERROR_OPTIONS = ("max_rel_error", "error_threshold", "max_error")
 #: ``epsilon`` (absolute radiance) of the extra variant of methods that take one.
 EPSILON = 1e-6
 #: The float64 kernel used as truth must agree with the reference this closely (rel-RMSE).
@@ -72,10 +75,10 @@ def _approximate_tolerance(name: str) -> tuple[float, str]:
     if m.exact:
         return TOLERANCE["float32"], "exact method, float32"
     stated = "float32 tolerance + stats['error_bound'] when reported"
-    for attr in ("max_rel_error", "stated_error", "error"):
-        value = getattr(m, attr, None)
-        if isinstance(value, (int, float)):
-            return float(value), f"stated by the method ({attr})"
+    for attr in RELATIVE_ERROR_OPTIONS:
+        value = m.options.get(attr)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return TOLERANCE["float32"] + float(value), f"float32 tolerance + option {attr}"
     return APPROXIMATE_DEFAULT, f"{stated}, else {APPROXIMATE_DEFAULT:g}"
 
 
