@@ -47,6 +47,7 @@ CASES: tuple[Case, ...] = (
     ),
     Case("light-near-far-from-eye", "distance", "d = 1e-3, |x − eye| = 4", g.near_far_from_eye),
     Case("light-unresolvable", "distance", "d = 1e-8, |x − eye| = 4", g.unresolvable),
+    Case("windowed-edge", "distance", "windowed light at d = r(1 − 1e-6)", g.windowed_edge),
     *(
         Case(f"shininess-{name}", "shininess", f"s = {name}", g.shininess(values))
         for name, values in (

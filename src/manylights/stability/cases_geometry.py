@@ -213,3 +213,12 @@ def denormal_results(quick: bool) -> Scene:
     lights = Lights([[0, 0, 1, 1], [0.2, 0, 1, 0]], WHITE * 2, [1e-40, 2e-40])
     why = "-cl-denorms-are-zero: results below 2^-126 ≈ 1.2e-38 are flushed (abs. error ≤ 1.2e-38)"
     return Scene(gb, lights, MAT, limits={"float32": Limit(1.0, why)})
+
+
+def windowed_edge(quick: bool) -> Scene:
+    """A windowed light at d = r·(1 − 1e-6): the window (1 − (d/r)⁴)² ≈ 1.6e-11 is cancellation."""
+    gb = gb1([[0, 0, 0], [0.05, 0, 0]], [0, 0, 1], eye=(0.1, 0, 3))
+    lights = Lights([[0, 0, 1, 1]], WHITE, attenuation="windowed", radius=[1 / (1 - 1e-6)])
+    why = "1 − (d/r)⁴ cancels near d = r: rel. error of the window ~ 2^-22 / (1 − (d/r)⁴)"
+    bound = {p: min(1.0, 4 * 2 * e / 4e-6) for p, e in (("float32", EPS32), ("float64", EPS64))}
+    return Scene(gb, lights, MAT, limits={p: Limit(b, why) for p, b in bound.items()})
