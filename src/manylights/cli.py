@@ -37,6 +37,24 @@ def _parse_resolution(text: str) -> tuple[int, int]:
     return w, h
 
 
+def _parse_options(items: list[str]) -> dict:
+    """``["max_error=0.01", "tile_size=16"]`` → ``{"max_error": 0.01, "tile_size": 16}``."""
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--option must look like KEY=VALUE, got {item!r}")
+        for conv in (int, float):
+            try:
+                out[key] = conv(text)
+                break
+            except ValueError:
+                continue
+        else:
+            out[key] = None if text == "none" else text
+    return out
+
+
 def _cmd_render(args: argparse.Namespace) -> int:
     from . import image, shade
     from .raster import rasterize
@@ -72,6 +90,9 @@ def _cmd_render(args: argparse.Namespace) -> int:
         )
     if args.precision is not None:
         opts["precision"] = args.precision
+    if args.method is not None:
+        opts["method"] = args.method
+    opts.update(_parse_options(args.option))
     w, h = camera.resolution
     print(f"scene: {len(scene)} meshes, {scene.n_triangles} triangles; {lights}; {w}x{h}")
     t0 = time.perf_counter()
@@ -79,12 +100,9 @@ def _cmd_render(args: argparse.Namespace) -> int:
     times["raster"] = time.perf_counter() - t0
     stats: dict = {}
     radiance = shade(gbuffer, lights, materials, stats=stats, progress=args.progress, **opts)
-    times.update(
-        build=stats["build_s"],
-        upload=stats["upload_s"],
-        shade=stats["shade_s"],
-        download=stats["download_s"],
-    )
+    for stage in ("build", "cull", "upload", "shade", "download"):
+        if f"{stage}_s" in stats:  # approximate methods report the stages they have
+            times[stage] = stats[f"{stage}_s"]
     t0 = time.perf_counter()
     image.write_image(output, radiance, exposure=args.exposure)
     image.write_image(output.with_suffix(".exr"), radiance)
@@ -94,7 +112,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     for stage, t in times.items():
         print(f"  {stage:9s} {t * 1e3:9.1f} ms")
     rate = n_eval / times["shade"] / 1e6 if times["shade"] > 0 else float("inf")
-    print(f"  shade rate {rate:,.0f} M pixel-lights/s ({n_eval:,} foreground pixel-lights)")
+    print(f"  effective rate {rate:,.0f} M pixel-lights/s (foreground pixels × lights: {n_eval:,})")
     print(f"wrote {output} and {output.with_suffix('.exr')}")
     return 0
 
@@ -110,6 +128,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lights", type=int, default=2048, help="light count of the demo")
     p.add_argument("--resolution", type=_parse_resolution, help="override, e.g. 1280x720")
     p.add_argument("--precision", choices=["float32", "float64"])
+    p.add_argument("--method", help="shading method (default brute; see README)")
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a method option, e.g. --option max_error=0.01 (repeatable)",
+    )
     p.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops")
     p.add_argument("--out", default="out", help="output folder (default: out)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
