@@ -215,4 +215,4 @@ def test_flop_counts_and_vtk_prediction():
     assert power_flops("constant", 32) == 5 and power_flops("constant", 7) == 4
     assert FLOPS_BLINN_CONST32_POINT == 52
     first, frame = vtk_peer.predict(400, [(100, 2.0, 0.1)])
-    assert first == pytest.approx(8.0) and frame == pytest.approx(0.4)
+    assert first == pytest.approx(0.1 + 1.9 * 8) and frame == pytest.approx(0.4)

@@ -22,13 +22,16 @@ from ..records import Lights
 from .scenes import BenchScene
 from .timing import flops_per_eval
 
-#: Extra settings per method: a list of ``shade(**setting)`` keyword dicts, one run each.
+#: Extra settings per method: a list of ``shade(**setting)`` keyword dicts, one run each
+#: (``--quick`` keeps the first of each).
 #: ``epsilon`` (tiled, clustered) is the radiance below which an inverse-square light is
 #: dropped; the benchmark scenes' pixels are ~0.05 on average.
 METHOD_SETTINGS: dict[str, list[dict]] = {
     "brute": [{}],
-    "tiled": [{"epsilon": 1e-3}, {"epsilon": 1e-4}],
-    "clustered": [{"epsilon": 1e-3}, {"epsilon": 1e-4}],
+    "tiled": [{"epsilon": 1e-4}, {"epsilon": 1e-3}],
+    "clustered": [{"epsilon": 1e-4}, {"epsilon": 1e-3}],
+    "lightcuts": [{"error_threshold": 0.02}, {"error_threshold": 0.005}],
+    "auto": [{"max_error": 0.01}],
 }
 #: Peer names accepted by ``--methods`` (besides the names in ``METHODS``).
 PEERS: tuple[str, ...] = ("reference", "numba", "c", "vtk")
@@ -226,6 +229,7 @@ def build_runners(
     precisions: tuple[str, ...],
     kernels: tuple[str, ...],
     only: tuple[str, ...] | None = None,
+    max_settings: int | None = None,
 ) -> tuple[list[Runner], list[dict]]:
     """Runners for the selected names, and ``{"name", "reason"}`` for peers left out.
 
@@ -239,6 +243,8 @@ def build_runners(
     only : tuple of str, optional
         ``fnmatch`` patterns over manylights runner keys (``method/precision[/kernel]
         [/setting]``, e.g. ``brute/float64/specialized``): keep only the matching ones.
+    max_settings : int, optional
+        Keep the first this many entries of each method's :data:`METHOD_SETTINGS`.
     """
     unknown = set(methods) - set(conventions.METHODS) - set(PEERS)
     if unknown:
@@ -255,7 +261,7 @@ def build_runners(
         for precision in precisions:
             for kernel in method_kernels:
                 spec = kernel != "general"
-                for setting in METHOD_SETTINGS.get(method, [{}]):
+                for setting in METHOD_SETTINGS.get(method, [{}])[:max_settings]:
                     extra = _setting_text(setting)
                     key = "/".join(filter(None, [method, precision, kernel, extra]))
                     if only is not None and not any(fnmatch(key, p) for p in only):

@@ -238,16 +238,16 @@ def _groups(runs: list[dict]):
     return out
 
 
-def format_table(runs: list[dict], width: int = 160) -> str:
+def format_table(runs: list[dict]) -> str:
     """The table printed at the end of a sweep: one block per group."""
     lines = []
     for (scene, w, h, placement, n), rows in _groups(runs).items():
         ref = next((r for r in rows if r["impl"] == "reference"), None)
         acc = (ref or {}).get("accuracy") or {}
+        truth = f"reference on {acc['mode']} ({acc['pixels']:,} px)" if acc else "no reference"
         lines.append(
             f"\n== {scene} {w}x{h}, {placement}, {n} lights: {rows[0]['n_foreground']:,}"
-            f" foreground pixels; reference on {acc.get('mode', '?')} "
-            f"({acc.get('pixels', '?'):,} px)"
+            f" foreground pixels; {truth}"
         )
         cells = [HEADER] + [run_cells(r) for r in rows]
         widths = [
@@ -255,7 +255,7 @@ def format_table(runs: list[dict], width: int = 160) -> str:
         ]
         for c in cells:
             if len(c) == 2:
-                lines.append(f"  {c[0]:<{widths[0]}}  {c[1]}"[:width])
+                lines.append(f"  {c[0]:<{widths[0]}}  {c[1]}")
             else:
                 pairs = enumerate(zip(c, widths, strict=True))
                 lines.append(

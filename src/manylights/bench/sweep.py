@@ -31,11 +31,12 @@ QUICK = {
     "placements": ("uniform",),
     "kernels": ("specialized", "general"),
     "only": ("*/float32/*", "brute/float64/specialized"),
+    "max_settings": 1,
     "budget_s": 3.0,
     "min_time_s": 0.05,
     "max_repeats": 3,
     "max_subset": 512,
-    "min_subset": 256,
+    "min_subset": 64,
     "full_reference_s": 1.0,
     "peak_s": 0.15,
     "vtk_resolutions": ((160, 120),),
@@ -60,8 +61,9 @@ class BenchConfig:
     min_time_s: float = 1.0
     max_repeats: int = 10
     only: tuple[str, ...] | None = None  # fnmatch patterns over manylights runner keys
+    max_settings: int | None = None  # first N of each method's METHOD_SETTINGS
     max_subset: int = 4096
-    min_subset: int = 256
+    min_subset: int = 64
     full_reference_s: float = 60.0
     peak_s: float = 0.5
     vtk_resolutions: tuple[tuple[int, int], ...] | None = None  # None: every resolution
@@ -113,7 +115,7 @@ class Sweep:
     ) -> None:
         self.cfg = cfg
         self.runners, self.left_out = _methods.build_runners(
-            cfg.methods, cfg.precisions, cfg.kernels, cfg.only
+            cfg.methods, cfg.precisions, cfg.kernels, cfg.only, cfg.max_settings
         )
         self.runs: list[dict] = []
         self.scene_records: list[dict] = []
@@ -204,11 +206,28 @@ class Sweep:
         fg = scene.foreground
         rate, _ = self._rate("reference", scene.name, _methods.NOMINAL_RATES["reference"])
         full = fg.size * n / rate <= min(cfg.budget_s, cfg.full_reference_s)
-        k = (
-            fg.size
-            if full
-            else int(np.clip(cfg.budget_s * rate / n, cfg.min_subset, cfg.max_subset))
-        )
+        k = fg.size if full else min(int(cfg.budget_s * rate / n), cfg.max_subset)
+        base = {"scene": scene.name, "placement": placement, "n_lights": n}
+        if k < cfg.min_subset:  # not even min_subset pixels fit: no ground truth here
+            group = Group(scene, placement, lights, fg[:0], np.zeros((0, 3)), True)
+            self.runs.append(
+                {
+                    **group.base,
+                    **base,
+                    "id": self._id(group, "reference"),
+                    "key": "reference",
+                    "impl": "reference",
+                    "method": "brute",
+                    "label": "NumPy reference float64",
+                    "status": "skipped",
+                    "timing": None,
+                    "accuracy": None,
+                    "reason": f"over budget: {cfg.min_subset} pixels × {n} lights predicted "
+                    f"{cfg.min_subset * n / rate:,.0f} s > --budget-s {cfg.budget_s:g}; "
+                    "no accuracy for this group",
+                }
+            )
+            return group
         pixels = fg if full else accuracy.sample_pixels(fg, k, cfg.seed)
         gb = scene.gbuffer if full else accuracy.subset_gbuffer(scene.gbuffer, pixels)
 
@@ -346,10 +365,13 @@ class Sweep:
             rec["method_stats"] = m.info["method_stats"]
         self._throughput(rec, runner, scene, lights)
         flat = np.asarray(img).reshape(-1, 3)
-        rec["accuracy"] = {
-            **accuracy.compare(flat[group.pixels], group.truth, subset=group.subset, seed=cfg.seed),
-            "comparable": True,
-        }
+        if group.pixels.size:
+            rec["accuracy"] = {
+                **accuracy.compare(
+                    flat[group.pixels], group.truth, subset=group.subset, seed=cfg.seed
+                ),
+                "comparable": True,
+            }
         if not group.subset:
             self._heatmap(rec, runner, flat[scene.foreground], group)
         return rec
@@ -449,6 +471,8 @@ class Sweep:
         )
         rec["pixel_lights_per_s"] = scene.foreground.size * n / stat["median"]
         flat = img.reshape(-1, 3)
+        if not group.pixels.size:
+            return rec
         rec["accuracy"] = {
             **accuracy.compare(flat[group.pixels], group.truth, subset=group.subset, seed=cfg.seed),
             "comparable": False,

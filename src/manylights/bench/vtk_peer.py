@@ -28,10 +28,12 @@ import numpy as np  # noqa: E402
 from ..records import Lights  # noqa: E402
 from .scenes import BenchScene  # noqa: E402
 
-#: Before a first measurement: first frame ≈ 0.3 s + 0.06 s per light (shader compile),
-#: a frame ≈ 0.02 s + 2.5 ms per light (measured here at 160×120, demo scene).
-NOMINAL_FIRST = (0.3, 0.06)
+#: Before a first measurement: a frame ≈ 0.02 s + 2.5 ms per light (160×120, demo scene).
 NOMINAL_FRAME = (0.02, 2.5e-3)
+#: The first frame (shader compile) grew faster than linearly here: 0.1–0.4 s at 1–10
+#: lights, 2 s at 50, ~6 s at 100, ~30 s at 256; modelled as FIRST_BASE + k · n^1.5
+#: (nominal k = FIRST_K; after a measurement, k is refitted to it).
+FIRST_BASE, FIRST_K, FIRST_EXPONENT = 0.1, 0.006, 1.5
 MODEL_NOTE = (
     "VTK model differs (Phong, 1/d² without d_min, 8-bit clamp): its error "
     "against the Blinn-Phong reference is a model mismatch, not an accuracy; "
@@ -40,16 +42,18 @@ MODEL_NOTE = (
 
 
 def predict(n_lights: int, history: list[tuple[int, float, float]]) -> tuple[float, float]:
-    """Predicted ``(first_frame_s, frame_s)`` at ``n_lights``, scaled linearly in the light
-    count from the last measured ``(n, first_s, frame_s)`` (or the nominal costs)."""
-    if history:
-        n0, first0, frame0 = history[-1]
-        scale = n_lights / max(n0, 1)
-        return first0 * max(scale, 1.0), frame0 * max(scale, 1.0)
-    return (
-        NOMINAL_FIRST[0] + NOMINAL_FIRST[1] * n_lights,
-        NOMINAL_FRAME[0] + NOMINAL_FRAME[1] * n_lights,
-    )
+    """Predicted ``(first_frame_s, frame_s)`` at ``n_lights`` from the last measured
+    ``(n, first_s, frame_s)``: first frame ``FIRST_BASE + k·n^1.5`` with ``k`` fitted to it,
+    frames ∝ n (before any measurement: the nominal costs)."""
+    if not history:
+        return (
+            FIRST_BASE + FIRST_K * n_lights**FIRST_EXPONENT,
+            NOMINAL_FRAME[0] + NOMINAL_FRAME[1] * n_lights,
+        )
+    n0, first0, frame0 = history[-1]
+    k = max(first0 - FIRST_BASE, 0.0) / max(n0, 1) ** FIRST_EXPONENT
+    first = max(FIRST_BASE + k * n_lights**FIRST_EXPONENT, first0)
+    return first, frame0 * max(n_lights / max(n0, 1), 1.0)
 
 
 def _plotter(scene: BenchScene, lights: Lights):
