@@ -91,7 +91,7 @@ CASES: tuple[Case, ...] = (
         "every pixel background (windowed lights)",
         s.all_background,
         known_bug={
-            f"{m} f32 ε=*": "culled.py: zero-size cl.Buffer, LogicError INVALID_BUFFER_SIZE"
+            f"{m} f32*": "culled.py: zero-size cl.Buffer, LogicError INVALID_BUFFER_SIZE"
             for m in ("tiled", "clustered")
         },
     ),

@@ -51,9 +51,8 @@ def dynamic_range(quick: bool) -> Scene:
 def all_background(quick: bool) -> Scene:
     """Every pixel is background (material id −1)."""
     gb = GBuffer(np.zeros((3, 5, 3)), np.zeros((3, 5, 3)), np.full((3, 5), -1), (0, 0, 1))
-    return Scene(
-        gb, random_lights(np.random.default_rng(7), 8), MAT, {"background": (0.25, 0.5, 1)}
-    )
+    lights = random_lights(np.random.default_rng(7), 8, attenuation="windowed")
+    return Scene(gb, lights, MAT, {"background": (0.25, 0.5, 1)})
 
 
 def single_pixel(quick: bool) -> Scene:
