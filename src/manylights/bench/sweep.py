@@ -122,9 +122,8 @@ class Sweep:
         self.notes: list[str] = []
         self.heatmaps: dict[str, tuple] = {}
         self.rates: dict[tuple[str, str], float] = {}
-        self.vtk_history: dict[tuple, list] = {}
         self.prepared: set[str] = set()
-        self.vtk_stopped: dict[tuple, str] = {}
+        self.vtk = vtk_peer.VTKPeer(cfg)
         self.progress, self.checkpoint = progress, checkpoint
         self.peak: dict = {}
 
@@ -207,25 +206,18 @@ class Sweep:
         rate, _ = self._rate("reference", scene.name, _methods.NOMINAL_RATES["reference"])
         full = fg.size * n / rate <= min(cfg.budget_s, cfg.full_reference_s)
         k = fg.size if full else min(int(cfg.budget_s * rate / n), cfg.max_subset)
-        base = {"scene": scene.name, "placement": placement, "n_lights": n}
+        label = "NumPy reference float64"
         if k < cfg.min_subset:  # not even min_subset pixels fit: no ground truth here
             group = Group(scene, placement, lights, fg[:0], np.zeros((0, 3)), True)
+            why = (
+                f"over budget: {cfg.min_subset} pixels × {n} lights predicted "
+                f"{cfg.min_subset * n / rate:,.0f} s > --budget-s {cfg.budget_s:g}; "
+                "no accuracy for this group"
+            )
             self.runs.append(
-                {
-                    **group.base,
-                    **base,
-                    "id": self._id(group, "reference"),
-                    "key": "reference",
-                    "impl": "reference",
-                    "method": "brute",
-                    "label": "NumPy reference float64",
-                    "status": "skipped",
-                    "timing": None,
-                    "accuracy": None,
-                    "reason": f"over budget: {cfg.min_subset} pixels × {n} lights predicted "
-                    f"{cfg.min_subset * n / rate:,.0f} s > --budget-s {cfg.budget_s:g}; "
-                    "no accuracy for this group",
-                }
+                self._record(
+                    group, "reference", "reference", "brute", label, precision="float64", reason=why
+                )
             )
             return group
         pixels = fg if full else accuracy.sample_pixels(fg, k, cfg.seed)
@@ -248,30 +240,19 @@ class Sweep:
         t.update(scope="full" if full else "subset", pixels_timed=int(pixels.size))
         evals = pixels.size * n / t["kernel_s"]["median"]
         self.rates["reference", scene.name] = evals
-        rec = {
-            **group.base,
-            "id": self._id(group, "reference"),
-            "key": "reference",
-            "impl": "reference",
-            "method": "brute",
-            "label": "NumPy reference float64",
-            "precision": "float64",
-            "specialize": None,
-            "setting": {},
-            "exact": True,
-            "status": "ok",
-            "reason": None,
-            "kernel": None,
-            "timing": t,
-            "pixel_lights_per_s": evals,
-            "speedup_vs_brute": None,
-            "model_check": None,
-            "accuracy": {
-                **accuracy.compare(truth, truth, subset=not full, seed=cfg.seed),
-                "comparable": True,
-                "note": "the ground truth itself",
-            },
-        }
+        truth_acc = accuracy.compare(truth, truth, subset=not full, seed=cfg.seed)
+        rec = self._record(
+            group,
+            "reference",
+            "reference",
+            "brute",
+            label,
+            precision="float64",
+            status="ok",
+            timing=t,
+            pixel_lights_per_s=evals,
+            accuracy={**truth_acc, "comparable": True, "note": "the ground truth itself"},
+        )
         self._throughput(
             rec,
             Runner("reference", "reference", "brute", "float64", None, "", None),
@@ -284,6 +265,34 @@ class Sweep:
     def _id(self, group: Group, key: str) -> str:
         b = group.base
         return f"{b['scene']}/{b['width']}x{b['height']}/{b['placement']}/{b['n_lights']}/{key}"
+
+    def _record(self, group: Group, key: str, impl: str, method: str, label: str, **fields) -> dict:
+        """A run record of ``group`` with every field at its "skipped, nothing measured"
+        value, then ``fields``."""
+        return {
+            **group.base,
+            "id": self._id(group, key),
+            "key": key,
+            "impl": impl,
+            "method": method,
+            "label": label,
+            "precision": None,
+            "specialize": None,
+            "setting": {},
+            "exact": True,
+            "status": "skipped",
+            "reason": None,
+            "kernel": None,
+            "timing": None,
+            "accuracy": None,
+            "pixel_lights_per_s": None,
+            "speedup_vs_brute": None,
+            "model_check": None,
+            "flops_per_eval": None,
+            "gflops": None,
+            "fraction_of_peak": None,
+            **fields,
+        }
 
     def _throughput(self, rec: dict, runner: Runner, scene, lights) -> None:
         """GFLOP/s and fraction of peak: pixel-light rate × nominal flops (an approximate
@@ -305,26 +314,17 @@ class Sweep:
 
     def _run(self, group: Group, runner: Runner) -> dict:
         cfg, scene, lights = self.cfg, group.scene, group.lights
-        rec = {
-            **group.base,
-            "id": self._id(group, runner.key),
-            "key": runner.key,
-            "impl": runner.impl,
-            "method": runner.method,
-            "label": runner.label,
-            "precision": runner.precision,
-            "specialize": runner.specialize,
-            "setting": runner.setting,
-            "exact": runner.exact,
-            "status": "skipped",
-            "reason": None,
-            "kernel": None,
-            "timing": None,
-            "accuracy": None,
-            "pixel_lights_per_s": None,
-            "speedup_vs_brute": None,
-            "model_check": None,
-        }
+        rec = self._record(
+            group,
+            runner.key,
+            runner.impl,
+            runner.method,
+            runner.label,
+            precision=runner.precision,
+            specialize=runner.specialize,
+            setting=runner.setting,
+            exact=runner.exact,
+        )
         self._throughput(rec, runner, scene, lights)
         rec["reason"] = runner.applies(scene)
         if rec["reason"] is not None:
@@ -390,99 +390,7 @@ class Sweep:
 
     # -- VTK --------------------------------------------------------------------------------
     def _vtk(self, group: Group) -> dict:
-        cfg, scene, lights = self.cfg, group.scene, group.lights
-        n = len(lights)
-        rec = {
-            **group.base,
-            "id": self._id(group, "vtk"),
-            "key": "vtk",
-            "impl": "vtk",
-            "method": "forward",
-            "label": "pyvista/VTK forward",
-            "precision": "float32",
-            "specialize": None,
-            "setting": {},
-            "exact": False,
-            "status": "skipped",
-            "reason": None,
-            "kernel": None,
-            "timing": None,
-            "accuracy": None,
-            "pixel_lights_per_s": None,
-            "speedup_vs_brute": None,
-            "model_check": None,
-            "flops_per_eval": None,
-            "gflops": None,
-            "fraction_of_peak": None,
-        }
-        h, w = scene.gbuffer.shape
-        hist_key = (scene.name, w, h, group.placement)
-        if scene.mesh_scene is None:
-            rec["reason"] = "synthetic G-buffer: no meshes to forward-render"
-            return rec
-        if cfg.vtk_resolutions is not None and (w, h) not in cfg.vtk_resolutions:
-            rec["reason"] = f"VTK runs at {cfg.to_json()['vtk_resolutions']} in this preset"
-            return rec
-        if hist_key in self.vtk_stopped:
-            rec["reason"] = self.vtk_stopped[hist_key]
-            return rec
-        history = self.vtk_history.setdefault(hist_key, [])
-        first, frame = vtk_peer.predict(n, history)
-        if first + frame > cfg.budget_s:
-            last = history[-1][0] if history else None
-            why = (
-                f"stopped: VTK forward rendering is impractical here from {n} lights on "
-                f"(predicted first frame {first:,.1f} s incl. shader compile + frame "
-                f"{frame:,.2f} s > --budget-s {cfg.budget_s:g}"
-                + (f"; last measured at {last} lights)" if last else ")")
-            )
-            self.vtk_stopped[hist_key] = why
-            rec["reason"] = why
-            return rec
-        try:
-            img, t = vtk_peer.render(
-                scene,
-                lights,
-                min_time_s=cfg.min_time_s,
-                budget_s=cfg.budget_s,
-                max_repeats=cfg.max_repeats,
-            )
-        except Exception as exc:  # noqa: BLE001 - e.g. too many lights for the GL driver
-            rec.update(status="failed", reason=f"{type(exc).__name__}: {exc}")
-            self.vtk_stopped[hist_key] = f"stopped after a failure at {n} lights: {exc}"
-            return rec
-        frames = t["frames"] or [t["first_frame_s"]]
-        stat = {"median": float(np.median(frames)), "min": min(frames), "max": max(frames)}
-        history.append((n, t["first_frame_s"], stat["median"]))
-        rec.update(
-            status="ok",
-            timing={
-                "repeats": len(t["frames"]),
-                "first_call_s": t["setup_s"] + t["first_frame_s"],
-                "build_s": None,
-                "total_s": stat,
-                "kernel_s": stat,
-                "upload_s": None,
-                "download_s": None,
-                "setup_s": t["setup_s"],
-                "first_frame_s": t["first_frame_s"],
-                "note": "end to end per frame: VTK render (raster + lighting) + 8-bit read-back",
-            },
+        rec = self._record(
+            group, "vtk", "vtk", "forward", "pyvista/VTK forward", precision="float32", exact=False
         )
-        rec["pixel_lights_per_s"] = scene.foreground.size * n / stat["median"]
-        flat = img.reshape(-1, 3)
-        if not group.pixels.size:
-            return rec
-        rec["accuracy"] = {
-            **accuracy.compare(flat[group.pixels], group.truth, subset=group.subset, seed=cfg.seed),
-            "comparable": False,
-            "note": vtk_peer.MODEL_NOTE,
-        }
-        phong_gb = accuracy.subset_gbuffer(scene.gbuffer, group.pixels)
-        phong = reference.shade(
-            phong_gb, lights, scene.materials, specular="phong", **scene.shade_kwargs
-        ).reshape(-1, 3)
-        rec["model_check"] = vtk_peer.model_check(
-            img, phong, group.pixels, vtk_peer.interior_mask(scene.gbuffer.foreground)
-        )
-        return rec
+        return self.vtk.run_group(group, rec)

@@ -25,7 +25,9 @@ os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
 import numpy as np  # noqa: E402
 
+from .. import reference  # noqa: E402
 from ..records import Lights  # noqa: E402
+from . import accuracy  # noqa: E402
 from .scenes import BenchScene  # noqa: E402
 
 #: Before a first measurement: a frame ≈ 0.02 s + 2.5 ms per light (160×120, demo scene).
@@ -207,3 +209,98 @@ def interior_mask(foreground_2d: np.ndarray) -> np.ndarray:
         for dx in (0, 1, 2):
             ok &= fg[dy : dy + h, dx : dx + w]
     return ok.reshape(-1)
+
+
+class VTKPeer:
+    """The VTK peer over a sweep: per scene, resolution and placement it remembers the
+    measured ``(n, first_frame_s, frame_s)`` and, once stopped, why.
+
+    Parameters
+    ----------
+    cfg : manylights.bench.sweep.BenchConfig
+    """
+
+    def __init__(self, cfg) -> None:
+        self.cfg = cfg
+        self.history: dict[tuple, list[tuple[int, float, float]]] = {}
+        self.stopped: dict[tuple, str] = {}
+
+    def run_group(self, group, rec: dict) -> dict:
+        """Render ``group``'s scene and lights (or skip, with the reason) and fill ``rec``.
+
+        ``group`` is a :class:`manylights.bench.sweep.Group`; ``rec`` the run record with
+        ``status="skipped"``, returned updated.
+        """
+        cfg, scene, lights = self.cfg, group.scene, group.lights
+        n = len(lights)
+        h, w = scene.gbuffer.shape
+        hist_key = (scene.name, w, h, group.placement)
+        if scene.mesh_scene is None:
+            rec["reason"] = "synthetic G-buffer: no meshes to forward-render"
+            return rec
+        if cfg.vtk_resolutions is not None and (w, h) not in cfg.vtk_resolutions:
+            rec["reason"] = f"VTK runs at {cfg.to_json()['vtk_resolutions']} in this preset"
+            return rec
+        if hist_key in self.stopped:
+            rec["reason"] = self.stopped[hist_key]
+            return rec
+        history = self.history.setdefault(hist_key, [])
+        first, frame = predict(n, history)
+        if first + frame > cfg.budget_s:
+            last = history[-1][0] if history else None
+            why = (
+                f"stopped: VTK forward rendering is impractical here from {n} lights on "
+                f"(predicted first frame {first:,.1f} s incl. shader compile + frame "
+                f"{frame:,.2f} s > --budget-s {cfg.budget_s:g}"
+                + (f"; last measured at {last} lights)" if last else ")")
+            )
+            self.stopped[hist_key] = why
+            rec["reason"] = why
+            return rec
+        try:
+            img, t = render(
+                scene,
+                lights,
+                min_time_s=cfg.min_time_s,
+                budget_s=cfg.budget_s,
+                max_repeats=cfg.max_repeats,
+            )
+        except Exception as exc:  # noqa: BLE001 - e.g. too many lights for the GL driver
+            rec.update(status="failed", reason=f"{type(exc).__name__}: {exc}")
+            self.stopped[hist_key] = f"stopped after a failure at {n} lights: {exc}"
+            return rec
+        frames = t["frames"] or [t["first_frame_s"]]
+        stat = {"median": float(np.median(frames)), "min": min(frames), "max": max(frames)}
+        history.append((n, t["first_frame_s"], stat["median"]))
+        rec.update(
+            status="ok",
+            timing={
+                "repeats": len(t["frames"]),
+                "first_call_s": t["setup_s"] + t["first_frame_s"],
+                "build_s": None,
+                "total_s": stat,
+                "kernel_s": stat,
+                "upload_s": None,
+                "download_s": None,
+                "setup_s": t["setup_s"],
+                "first_frame_s": t["first_frame_s"],
+                "note": "end to end per frame: VTK render (raster + lighting) + 8-bit read-back",
+            },
+        )
+        rec["pixel_lights_per_s"] = scene.foreground.size * n / stat["median"]
+        flat = img.reshape(-1, 3)
+        if not group.pixels.size:
+            return rec
+        rec["accuracy"] = {
+            **accuracy.compare(flat[group.pixels], group.truth, subset=group.subset, seed=cfg.seed),
+            "comparable": False,
+            "note": MODEL_NOTE,
+        }
+        phong_gb = accuracy.subset_gbuffer(scene.gbuffer, group.pixels)
+        phong = reference.shade(
+            phong_gb, lights, scene.materials, specular="phong", **scene.shade_kwargs
+        ).reshape(-1, 3)
+        rec["model_check"] = model_check(
+            img, phong, group.pixels, interior_mask(scene.gbuffer.foreground)
+        )
+        return rec
