@@ -25,11 +25,13 @@ from .timing import flops_per_eval
 #: Extra settings per method: a list of ``shade(**setting)`` keyword dicts, one run each
 #: (``--quick`` keeps the first of each).
 #: ``epsilon`` (tiled, clustered) is the radiance below which an inverse-square light is
-#: dropped; the benchmark scenes' pixels are ~0.05 on average.
+#: dropped; the benchmark scenes' pixels are ~0.05 on average whatever the light count
+#: (fixed total intensity), so a given epsilon drops more of the light as lights get
+#: dimmer: at 1e4 lights, epsilon=1e-3 culls nearly everything (rel-RMSE ~0.5).
 METHOD_SETTINGS: dict[str, list[dict]] = {
     "brute": [{}],
-    "tiled": [{"epsilon": 1e-4}, {"epsilon": 1e-3}],
-    "clustered": [{"epsilon": 1e-4}, {"epsilon": 1e-3}],
+    "tiled": [{"epsilon": 1e-4}, {"epsilon": 1e-3}, {"epsilon": 1e-5}],
+    "clustered": [{"epsilon": 1e-4}, {"epsilon": 1e-3}, {"epsilon": 1e-5}],
     "lightcuts": [{"error_threshold": 0.02}, {"error_threshold": 0.005}],
     "auto": [{"max_error": 0.01}],
 }
@@ -77,19 +79,25 @@ class Runner:
         """Compile/build ahead of timing (a no-op unless ``jit``)."""
         if not self.jit:
             return
+        import dataclasses
+
         from .accuracy import subset_gbuffer
 
-        tiny = BenchScene(
-            scene.name,
-            subset_gbuffer(scene.gbuffer, scene.foreground[:1]),
-            scene.materials,
-            scene.ambient_light,
-            scene.background,
-            scene.light_box,
-            scene.up,
-            scene.total_intensity,
-        )
-        self.call(tiny, lights)
+        tiny = subset_gbuffer(scene.gbuffer, scene.foreground[:1])
+        self.call(dataclasses.replace(scene, gbuffer=tiny, mesh_scene=None), lights)
+
+    def pilot_seconds(self, scene: BenchScene, lights: Lights, step: int) -> float:
+        """Predicted time of one call on ``scene``: the second of two calls on every
+        ``step``-th row and column, scaled by the foreground pixel count."""
+        import time
+
+        from .scenes import subsampled
+
+        small = subsampled(scene, step)
+        self.call(small, lights)
+        t0 = time.perf_counter()
+        self.call(small, lights)
+        return (time.perf_counter() - t0) * scene.foreground.size / max(small.foreground.size, 1)
 
     @property
     def exact(self) -> bool:

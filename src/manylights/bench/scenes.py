@@ -24,6 +24,7 @@ Every placement has total intensity ``TOTAL_INTENSITY`` of the scene split evenl
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -80,6 +81,15 @@ class BenchScene:
     def shade_kwargs(self) -> dict:
         """``ambient_light`` and ``background`` for every shading call."""
         return {"ambient_light": self.ambient_light, "background": self.background}
+
+
+def subsampled(scene: BenchScene, step: int) -> BenchScene:
+    """``scene`` with every ``step``-th row and column of its G-buffer (same eye); screen
+    tiles and depth structure survive, so approximate methods can be timed on it."""
+    gb = scene.gbuffer
+    sl = (slice(None, None, step), slice(None, None, step))
+    small = GBuffer(gb.position[sl], gb.normal[sl], gb.material_id[sl], eye=gb.eye)
+    return dataclasses.replace(scene, gbuffer=small, mesh_scene=None, camera=None)
 
 
 def random_gbuffer(width: int, height: int, seed: int, background: float = 0.15) -> GBuffer:

@@ -12,6 +12,7 @@ prediction as the recorded reason.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -41,6 +42,11 @@ QUICK = {
     "peak_s": 0.15,
     "vtk_resolutions": ((160, 120),),
 }
+
+
+#: Coarsest pilot (every n-th row and column) that an approximate method is timed on
+#: when the light-count scaling of its measured rate predicts it over budget.
+MAX_PILOT_STEP = 16
 
 
 @dataclass
@@ -331,10 +337,20 @@ class Sweep:
             return rec
         work = scene.foreground.size * len(lights)
         rate, source = self._rate(runner.key, scene.name, runner.nominal_rate(scene, lights))
-        if 2 * work / rate > cfg.budget_s:  # warm-up + one repeat
+        predicted = 2 * work / rate  # warm-up + one repeat
+        how = f"{work:.3g} pixel-lights each at {rate / 1e6:,.3g} M/s, {source}"
+        if predicted > cfg.budget_s and not runner.exact:
+            # an approximation need not scale with the light count: time it on a pilot
+            step = math.ceil(math.sqrt(4 * predicted / cfg.budget_s))
+            if step <= MAX_PILOT_STEP:
+                try:
+                    predicted = 2 * runner.pilot_seconds(scene, lights, step)
+                    how = f"pilot on every {step}th row and column, scaled to the frame"
+                except Exception:  # noqa: BLE001 - the full call will report it
+                    pass
+        if predicted > cfg.budget_s:
             rec["reason"] = (
-                f"over budget: warm-up + one call predicted {2 * work / rate:,.3g} s "
-                f"({work:.3g} pixel-lights each at {rate / 1e6:,.3g} M/s, {source}) "
+                f"over budget: warm-up + one call predicted {predicted:,.3g} s ({how}) "
                 f"> --budget-s {cfg.budget_s:g}"
             )
             return rec
