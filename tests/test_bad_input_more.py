@@ -214,12 +214,6 @@ def test_fortran_strided_and_reversed_arrays_are_accepted_and_copied(rng):
     np.testing.assert_array_equal(ml.shade(views, lights, mats), ml.shade(plain, lights, mats))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AttributeError,
-    reason="shade(stats=[]) renders, then fails: AttributeError: 'list' object has no "
-    "attribute 'update' (expected: TypeError before rendering)",
-)
 def test_stats_must_be_a_dict():
     with pytest.raises(TypeError, match="stats must be a dict"):
         ml.shade(GB, LIGHTS, MATS, stats=[])
@@ -233,13 +227,6 @@ FLOAT32_RANGE = [
 ]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=RuntimeWarning,
-    reason="float64 values beyond the float32 range are rounded to inf without a check: "
-    "layout.py/shading.py 'RuntimeWarning: overflow encountered in cast', then NaN/Inf "
-    "pixels or a lost light",
-)
 @pytest.mark.parametrize(
     ("name", "lights", "kwargs"), FLOAT32_RANGE, ids=[c[0] for c in FLOAT32_RANGE]
 )

@@ -38,11 +38,6 @@ def test_bad_build_option_is_reported_with_the_option():
         runtime.get_context().program("brute.cl", ("-cl-no-such-option",))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="runtime.DeviceContext.program: a failed build names device and log but gives no "
-    "advice (no INSTALL_HINT, no 'choose another device with device=/PYOPENCL_CTX')",
-)
 def test_failed_build_says_what_to_do():
     with pytest.raises(RuntimeError) as info:
         runtime.get_context().program("brute.cl", ("-DSPEC_POWER=3",))
@@ -63,14 +58,30 @@ def test_no_platform_names_what_to_install(monkeypatch):
     assert runtime.info_lines()[0].startswith("no usable OpenCL device: no OpenCL platform")
 
 
-def test_platform_without_devices(monkeypatch, capsys):
+class _EmptyPlatform:
+    name, version = "Empty Platform", "OpenCL 3.0"
+
+    def get_devices(self):
+        return []
+
+
+def test_empty_platform_list(monkeypatch, capsys):
     monkeypatch.delenv("PYOPENCL_CTX", raising=False)
     monkeypatch.setattr(cl, "get_platforms", lambda: [])
-    with pytest.raises(RuntimeError, match="none has a device; " + re.escape(runtime.INSTALL_HINT)):
+    with pytest.raises(
+        RuntimeError, match="no OpenCL platform found; " + re.escape(runtime.INSTALL_HINT)
+    ):
         runtime.choose_device(None)
     rc = cli.main(["stability", "--quick", "--no-chart", "--case", "single-pixel"])
     assert rc == 1
     assert "pocl-opencl-icd" in capsys.readouterr().err
+
+
+def test_platform_without_devices(monkeypatch):
+    monkeypatch.delenv("PYOPENCL_CTX", raising=False)
+    monkeypatch.setattr(cl, "get_platforms", lambda: [_EmptyPlatform()])
+    with pytest.raises(RuntimeError, match="none has a device; " + re.escape(runtime.INSTALL_HINT)):
+        runtime.choose_device(None)
 
 
 def test_float64_without_fp64_is_refused_clearly(monkeypatch):
@@ -127,16 +138,11 @@ class _SmallDevice:
         return self.real(context, flags, size, hostbuf)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=cl.LogicError,
-    reason="shading.py uploads all lights as one buffer: more lights than the device's largest "
-    "buffer raise pyopencl LogicError INVALID_BUFFER_SIZE (not chunked, no clear message)",
-)
 def test_more_lights_than_one_buffer_holds_are_chunked_or_refused(monkeypatch, rng):
     gb = random_gbuffer(rng, h=4, w=4)
     lights, mats = random_lights(rng, 20_000, "inverse_square"), random_materials(rng)
     monkeypatch.setattr(cl, "Buffer", _SmallDevice(256 * 1024))  # 20k lights = 640 KB
+    monkeypatch.setattr(shading, "max_buffer_bytes", lambda dc: 256 * 1024)
     try:
         out = ml.shade(gb, lights, mats)
     except (ValueError, RuntimeError) as exc:

@@ -180,9 +180,6 @@ def test_every_output_is_finite(scene, log_intensity, shininess):
 def test_approximate_methods_within_their_stated_error(scene):
     """Every other method: its stated tolerance (or a clear ValueError), never NaN/Inf."""
     gb, lights, mats, opts = scene
-    # images without foreground crash tiled/clustered (culled.py, zero-size cl.Buffer): a
-    # known bug, a strict xfail of the stability case "all-background"
-    assume(gb.foreground.any())
     truth = ml.reference.shade(gb, lights, mats, **opts)
     for v in stability_run.variants([m for m in METHODS if m != "brute"]):
         stats: dict = {}

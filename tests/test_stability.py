@@ -154,9 +154,11 @@ def test_cli_writes_table_json_and_chart(tmp_path, capsys):
     assert "| single-pixel | 1 × 1 image |" in capsys.readouterr().out
 
 
-def test_cli_exit_status_is_1_on_fail(tmp_path):
+def test_cli_exit_status_is_1_on_fail(tmp_path, monkeypatch):
     args = ["stability", "--quick", "--no-chart", "--out", str(tmp_path), "--method", "brute"]
-    assert cli.main([*args, "--case", "overflow-background"]) == 1
+    assert cli.main([*args, "--case", "overflow-background"]) == 0  # refused: a clear error
+    monkeypatch.setattr(run, "judge", lambda *a, **k: ("FAIL", "forced failure", None))
+    assert cli.main([*args, "--case", "single-pixel"]) == 1
     assert not (tmp_path / "summation.png").exists()
     with pytest.raises(SystemExit):
         cli.main(["stability", "--bogus"])

@@ -33,6 +33,23 @@ OPTION_CODES: dict[str, int] = {
 }
 
 
+def to_precision(name: str, values: np.ndarray, dtype) -> np.ndarray:
+    """``values`` as a C-contiguous ``dtype`` array; refuse values it cannot represent.
+
+    float64 values beyond float32's range (±3.4e38) would round to ±inf and turn into
+    NaN or lost lights in the kernels: a ``ValueError`` names them instead.
+    """
+    limit = np.finfo(dtype).max
+    big = np.abs(values) > limit
+    if np.any(big):
+        worst = float(np.abs(values[big]).max())
+        raise ValueError(
+            f"{name} has values up to {worst:.3g}, beyond the {np.dtype(dtype).name} range "
+            f"(±{limit:.3g}); rescale the scene or use precision='float64'"
+        )
+    return np.ascontiguousarray(values, dtype=dtype)
+
+
 @dataclass(frozen=True)
 class PackedLights:
     """Point and directional light records, ``(n, LIGHT_STRIDE)`` each."""
@@ -51,8 +68,8 @@ def pack_lights(lights: Lights, eye: np.ndarray, dtype) -> PackedLights:
         rec[:, LIGHT_INV_RADIUS] = 1.0 / lights.radius
     pt = lights.is_point
     return PackedLights(
-        point=np.ascontiguousarray(rec[pt], dtype=dtype),
-        directional=np.ascontiguousarray(rec[~pt], dtype=dtype),
+        point=to_precision("lights (positions relative to the eye, I·C)", rec[pt], dtype),
+        directional=to_precision("lights (I·C)", rec[~pt], dtype),
     )
 
 
@@ -63,7 +80,7 @@ def pack_materials(materials: Materials, ambient_light: np.ndarray, dtype) -> np
     rec[:, MATERIAL_DIFFUSE_R : MATERIAL_DIFFUSE_B + 1] = materials.diffuse
     rec[:, MATERIAL_SPECULAR_R : MATERIAL_SPECULAR_B + 1] = materials.specular
     rec[:, MATERIAL_SHININESS] = materials.shininess
-    return np.ascontiguousarray(rec, dtype=dtype)
+    return to_precision("materials (Ca·A, Cd, Cs, shininess)", rec, dtype)
 
 
 @dataclass(frozen=True)
@@ -102,7 +119,11 @@ def pack_pixel_selection(
     q = gbuffer.normal.reshape(-1, 3)[src]
     pos = np.zeros((3, stride), dtype=dtype)
     nrm = np.zeros((3, stride), dtype=dtype)
-    pos[:] = np.where(fg, p.astype(np.float64) - gbuffer.eye, 0.0).T
+    pos[:] = to_precision(
+        "gbuffer.position (relative to the eye)",
+        np.where(fg, p.astype(np.float64) - gbuffer.eye, 0.0).T,
+        dtype,
+    )
     nrm[:] = np.where(fg, normalize_or_zero(np.where(fg, q, 0.0)), 0.0).T
     return PackedPixels(pos, nrm, ids, start, stop)
 

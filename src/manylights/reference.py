@@ -12,7 +12,12 @@ import numpy as np
 
 from .conventions import METHODS, PRECISIONS, SPECULARS, check_choice
 from .records import GBuffer, Lights, Materials
-from .shading_inputs import check_shade_args, eye_relative_light_vectors, normalize_or_zero
+from .shading_inputs import (
+    check_shade_args,
+    eye_relative_light_vectors,
+    normalize_or_zero,
+    squared_distance_floor,
+)
 
 #: pixels × lights evaluated at once (bounds the reference's temporary memory).
 CHUNK_ELEMENTS = 1 << 20
@@ -59,15 +64,15 @@ def attenuation_none(d2: np.ndarray) -> np.ndarray:
 
 
 def attenuation_inverse_square(d2: np.ndarray, d_min: float) -> np.ndarray:
-    """``1 / max(d², d_min²)``."""
-    return 1.0 / np.maximum(d2, d_min * d_min)
+    """``1 / max(d², d_min²)`` (``d_min²`` floored at the smallest normal float64)."""
+    return 1.0 / np.maximum(d2, squared_distance_floor(d_min, np.float64))
 
 
 def attenuation_windowed(d2: np.ndarray, inv_radius: np.ndarray, d_min: float) -> np.ndarray:
     """``clamp(1 − (d/r)⁴, 0, 1)² / max(d², d_min²)`` (Karis 2013, finite support)."""
     ratio2 = d2 * inv_radius * inv_radius
     window = np.clip(1.0 - ratio2 * ratio2, 0.0, 1.0)
-    return window * window / np.maximum(d2, d_min * d_min)
+    return window * window / np.maximum(d2, squared_distance_floor(d_min, np.float64))
 
 
 def _light_sum(x, n, v, cd, cs, s, lights: Lights, light_vec, specular: str) -> np.ndarray:

@@ -25,8 +25,19 @@ INSTALL_HINT = (
 )
 
 
+BUILD_FAILURE_HINT = (
+    "If this device's OpenCL compiler is at fault, choose another device with device=... or "
+    "PYOPENCL_CTX (`manylights info` lists them), or " + INSTALL_HINT
+)
+
+
 class SlowPlatformWarning(UserWarning):
     """Shading runs on an OpenCL platform known to be far slower than an alternative."""
+
+
+def max_buffer_bytes(dc: DeviceContext) -> int:
+    """The largest single buffer the device accepts (``CL_DEVICE_MAX_MEM_ALLOC_SIZE``)."""
+    return int(dc.device.max_mem_alloc_size)
 
 
 def kernel_dir() -> str:
@@ -46,9 +57,12 @@ def is_slow_pocl(platform: cl.Platform) -> bool:
 
 def _platforms() -> list[cl.Platform]:
     try:
-        return cl.get_platforms()
+        platforms = cl.get_platforms()
     except cl.Error as exc:  # e.g. PLATFORM_NOT_FOUND_KHR when no ICD is installed
         raise RuntimeError(f"no OpenCL platform found ({exc}); {INSTALL_HINT}") from exc
+    if not platforms:
+        raise RuntimeError(f"no OpenCL platform found; {INSTALL_HINT}")
+    return platforms
 
 
 def all_devices() -> list[tuple[int, int, cl.Device]]:
@@ -140,7 +154,7 @@ class DeviceContext:
             except cl.RuntimeError as exc:
                 raise RuntimeError(
                     f"building kernels/{name} with {' '.join(options)} failed on "
-                    f"{self.describe()}:\n{exc}"
+                    f"{self.describe()}:\n{exc}\n{BUILD_FAILURE_HINT}"
                 ) from exc
         build_log = prog.get_build_info(self.device, cl.program_build_info.LOG).strip()
         if build_log or caught:

@@ -12,8 +12,8 @@ from . import layout
 from .conventions import METHODS, PRECISIONS, SPECULARS, check_choice
 from .kernel_config import KernelConfig, kernel_config
 from .records import GBuffer, Lights, Materials
-from .runtime import DeviceContext, get_context
-from .shading_inputs import check_shade_args
+from .runtime import DeviceContext, get_context, max_buffer_bytes
+from .shading_inputs import check_shade_args, squared_distance_floor
 
 #: Pixel-light evaluations per kernel launch: ~0.1–0.5 s on 2 CPU cores, so a long
 #: shade shows progress and stops promptly on Ctrl-C.
@@ -22,9 +22,9 @@ LAUNCH_WORK = 1 << 27
 PIXEL_TILE = 1 << 22
 
 
-def _launches(n_point: int, n_dir: int, n_pix: int):
+def _launches(n_point: int, n_dir: int, n_pix: int, max_per_launch: int):
     """Light ranges ``(first_point, n_point, first_dir, n_dir)`` of one launch each."""
-    per = max(64, LAUNCH_WORK // max(1, n_pix))
+    per = min(max(64, LAUNCH_WORK // max(1, n_pix)), max_per_launch)
     out = [(s, min(per, n_point - s), 0, 0) for s in range(0, n_point, per)]
     out += [(0, 0, s, min(per, n_dir - s)) for s in range(0, n_dir, per)]
     return out or [(0, 0, 0, 0)]
@@ -95,9 +95,12 @@ def shade(
     check_choice("method", method, METHODS)
     check_choice("precision", precision, PRECISIONS)
     check_choice("specular", specular, SPECULARS)
+    if stats is not None and not isinstance(stats, dict):
+        raise TypeError(f"stats must be a dict (it is filled in), got {type(stats).__name__}")
     ambient_light, background = check_shade_args(
         gbuffer, lights, materials, ambient_light, background
     )
+    layout.to_precision("background", background, np.dtype(precision).type)
     dc = get_context(device)
     if precision == "float64" and not dc.has_fp64:
         raise ValueError(
@@ -178,7 +181,7 @@ def enqueue_shade(
         dir_buf,
         np.int32(fd),
         np.int32(nd),
-        dtype(d_min**2),
+        dtype(squared_distance_floor(d_min, dtype)),
         dtype(background[0]),
         dtype(background[1]),
         dtype(background[2]),
@@ -217,14 +220,19 @@ class _BruteForce:
         )
         no_lists = [const_buf(np.zeros(1, np.int32))] * 3  # LIGHT_LIST=0 ignores them
         t_up += time.perf_counter() - t0
+        # Device buffers are bounded: lights too many for one buffer go up per launch, and
+        # pixel tiles keep each (3, tile) plane within one buffer.
+        limit = max_buffer_bytes(dc)
+        record = layout.LIGHT_STRIDE * dt().itemsize
+        split_lights = max(packed.point.nbytes, packed.directional.nbytes) > limit
+        max_per_launch = max(1, limit // record)
         h, w = gbuffer.shape
         n_total = h * w
+        tile_px = max(cfg.vec, min(PIXEL_TILE, limit // (3 * dt().itemsize)) // cfg.vec * cfg.vec)
         out = np.empty((n_total, 3), dtype=dt)
-        tiles = [(s, min(s + PIXEL_TILE, n_total)) for s in range(0, n_total, PIXEL_TILE)]
-        plan = [
-            (tile, _launches(len(packed.point), len(packed.directional), tile[1] - tile[0]))
-            for tile in tiles
-        ]
+        tiles = [(s, min(s + tile_px, n_total)) for s in range(0, n_total, tile_px)]
+        n_pt, n_dir = len(packed.point), len(packed.directional)
+        plan = [(t, _launches(n_pt, n_dir, t[1] - t[0], max_per_launch)) for t in tiles]
         n_launches = sum(len(p) for _, p in plan)
         work = n_total * len(lights)
         if progress is None:
@@ -248,6 +256,11 @@ class _BruteForce:
                 t_up += time.perf_counter() - t0
                 t0 = time.perf_counter()
                 for k, (fp, np_, fd, nd) in enumerate(launches):
+                    p_buf, d_buf, light_range = point_buf, dir_buf, (fp, np_, fd, nd)
+                    if split_lights:  # this launch's lights in buffers of their own
+                        p_buf = const_buf(packed.point[fp : fp + np_])
+                        d_buf = const_buf(packed.directional[fd : fd + nd])
+                        light_range = (0, np_, 0, nd)
                     enqueue_shade(
                         dc,
                         kernel,
@@ -255,9 +268,9 @@ class _BruteForce:
                         dt,
                         bufs,
                         mat_buf,
-                        point_buf,
-                        dir_buf,
-                        (fp, np_, fd, nd),
+                        p_buf,
+                        d_buf,
+                        light_range,
                         lights.d_min,
                         background,
                         accumulate=k > 0,

@@ -53,3 +53,13 @@ def eye_relative_light_vectors(lights: Lights, eye: np.ndarray) -> np.ndarray:
     """``(N, 3)`` float64: point lights as ``p − eye``, directional lights as unit directions."""
     xyz = lights.position[:, :3]
     return np.where(lights.is_point[:, None], xyz - eye, normalize_or_zero(xyz))
+
+
+def squared_distance_floor(d_min: float, dtype) -> float:
+    """``d_min²`` clamped below at the smallest normal number of ``dtype``.
+
+    With ``d_min`` below ~1e-19 (float32) or ~1e-154 (float64), ``d_min²`` underflows to
+    zero and ``1/max(d², d_min²)`` would be infinite at ``d = 0``; the clamp keeps it
+    finite. Documented in :mod:`manylights.conventions`.
+    """
+    return max(d_min * d_min, float(np.finfo(dtype).tiny))

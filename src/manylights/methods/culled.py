@@ -196,6 +196,21 @@ def _run(
     slices = _check_int("slices", slices, 1, 1024)
     t_start = time.perf_counter()
     radii = influence_radii(lights, materials, gbuffer, epsilon)
+    if not gbuffer.foreground.any():  # nothing to light: no lists, no kernels
+        if stats is not None:
+            stats.update(
+                cull_s=0.0,
+                shade_s=0.0,
+                device=dc.describe(),
+                lists=0,
+                mean_lights_per_pixel=0.0,
+                max_list_length=0,
+                list_overflow=0,
+                pixel_light_evaluations=0,
+                error_bound=0.0,
+            )
+        dt = np.dtype(precision).type
+        return np.broadcast_to(background.astype(dt), gbuffer.shape + (3,)).copy()
     cfg = dataclasses.replace(
         kernel_config(gbuffer, lights, materials, precision=precision, specular=specular),
         light_list=True,

@@ -12,9 +12,6 @@ from . import cases_geometry as g
 from . import cases_scale as s
 from .scenes import Case
 
-_F32_RANGE = "float32 kernels get float64 values rounded to float32 without a range check"
-_F32_RANGE_VARIANTS = ("brute f32*", "auto f32*")
-
 CASES: tuple[Case, ...] = (
     Case(
         "opposite-view-exact",
@@ -90,10 +87,6 @@ CASES: tuple[Case, ...] = (
         "image",
         "every pixel background (windowed lights)",
         s.all_background,
-        known_bug={
-            f"{m} f32*": "culled.py: zero-size cl.Buffer, LogicError INVALID_BUFFER_SIZE"
-            for m in ("tiled", "clustered")
-        },
     ),
     Case("single-pixel", "image", "1 × 1 image", s.single_pixel),
     Case("one-light", "image", "a single light", s.one_light),
@@ -116,36 +109,24 @@ CASES: tuple[Case, ...] = (
         "range",
         "d_min = 1e-200 and a light on a pixel",
         s.dmin_underflow,
-        known_bug={
-            p: "d_min² underflows to 0, so att = inv_d² = inf at d = 0 and wd = inf·0 = NaN"
-            for p in ("brute *", "auto *", "* ε=*")
-        },
     ),
     Case(
         "overflow-intensity",
         "range",
         "a light of intensity 1e39",
         s.overflow_intensity,
-        known_bug={
-            p: f"{_F32_RANGE}: I·C = inf, inf·0 = NaN at every pixel" for p in _F32_RANGE_VARIANTS
-        },
     ),
     Case(
         "overflow-position",
         "range",
         "a point light at z = 1e39",
         s.overflow_position,
-        known_bug={
-            p: f"{_F32_RANGE}: the light position is inf and it adds nothing"
-            for p in _F32_RANGE_VARIANTS
-        },
     ),
     Case(
         "overflow-background",
         "range",
         "background colour 1e39",
         s.overflow_background,
-        known_bug={p: f"{_F32_RANGE}: background pixels are inf" for p in _F32_RANGE_VARIANTS},
     ),
 )
 
