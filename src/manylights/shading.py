@@ -211,21 +211,19 @@ class _BruteForce:
             a = a if a.size else np.zeros(layout.LIGHT_STRIDE, dt)
             return cl.Buffer(dc.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
 
-        t_up = t_shade = t_down = 0.0
-        t0 = time.perf_counter()
-        point_buf, dir_buf, mat_buf = (
-            const_buf(packed.point),
-            const_buf(packed.directional),
-            const_buf(mats),
-        )
-        no_lists = [const_buf(np.zeros(1, np.int32))] * 3  # LIGHT_LIST=0 ignores them
-        t_up += time.perf_counter() - t0
         # Device buffers are bounded: lights too many for one buffer go up per launch, and
         # pixel tiles keep each (3, tile) plane within one buffer.
         limit = max_buffer_bytes(dc)
         record = layout.LIGHT_STRIDE * dt().itemsize
         split_lights = max(packed.point.nbytes, packed.directional.nbytes) > limit
         max_per_launch = max(1, limit // record)
+        t_up = t_shade = t_down = 0.0
+        t0 = time.perf_counter()
+        mat_buf = const_buf(mats)
+        if not split_lights:
+            point_buf, dir_buf = const_buf(packed.point), const_buf(packed.directional)
+        no_lists = [const_buf(np.zeros(1, np.int32))] * 3  # LIGHT_LIST=0 ignores them
+        t_up += time.perf_counter() - t0
         h, w = gbuffer.shape
         n_total = h * w
         tile_px = max(cfg.vec, min(PIXEL_TILE, limit // (3 * dt().itemsize)) // cfg.vec * cfg.vec)
@@ -256,11 +254,12 @@ class _BruteForce:
                 t_up += time.perf_counter() - t0
                 t0 = time.perf_counter()
                 for k, (fp, np_, fd, nd) in enumerate(launches):
-                    p_buf, d_buf, light_range = point_buf, dir_buf, (fp, np_, fd, nd)
                     if split_lights:  # this launch's lights in buffers of their own
                         p_buf = const_buf(packed.point[fp : fp + np_])
                         d_buf = const_buf(packed.directional[fd : fd + nd])
                         light_range = (0, np_, 0, nd)
+                    else:
+                        p_buf, d_buf, light_range = point_buf, dir_buf, (fp, np_, fd, nd)
                     enqueue_shade(
                         dc,
                         kernel,
