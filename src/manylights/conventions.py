@@ -41,7 +41,7 @@ from __future__ import annotations
 ATTENUATIONS: tuple[str, ...] = ("none", "inverse_square", "windowed")
 SPECULARS: tuple[str, ...] = ("blinn-phong", "phong", "none")
 PRECISIONS: tuple[str, ...] = ("float32", "float64")
-METHODS: tuple[str, ...] = ("brute", "tiled", "clustered", "auto")
+METHODS: tuple[str, ...] = ("brute", "tiled", "clustered", "auto", "lightcuts", "stochastic")
 
 #: Kernel-side integer codes (``-D`` values); ``layout.py`` checks they match.
 ATTENUATION_CODES: dict[str, int] = {"none": 0, "inverse_square": 1, "windowed": 2}

@@ -13,7 +13,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 #: method name → module (relative to this package) that registers it.
-MODULES: dict[str, str] = {"tiled": "culled", "clustered": "culled", "auto": "auto"}
+MODULES: dict[str, str] = {
+    "tiled": "culled",
+    "clustered": "culled",
+    "auto": "auto",
+    "lightcuts": "lightcuts",
+    "stochastic": "stochastic",
+}
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,375 @@
+/* Lightcuts (Walter et al. 2005) over a binary light tree (lighttree.h), one cut per tile.
+ *
+ * One work-item shades a tile of VEC pixels (4x4 in float32) as one vector. The tile shares
+ * one cut, refined while any lane (pixel) fails its stopping rule, or until the cut has
+ * max_cut nodes. Leaves are exact; inner cut nodes are estimated by their representative:
+ *     E_node = radiance[rep] * ratio * (Cd wd(rep) + Cs ws(rep))       (ratio = I_node / I_rep)
+ * which, over the tree's random choice of representatives, has mean T_node (the truth) and
+ * lies with T_node in [L, U] (node_bounds: L1 colour bounds at this lane's pixel).
+ *
+ * Stopping rules (-D CRITERION), per lane, E the lane's current estimate (RGB norm):
+ *  CRITERION_HOEFFDING (0): sum over inner cut nodes of (U - L)^2 <= (eps' |E| / 2)^2,
+ *      eps' = eps / (1 + eps). For a fixed cut with independent representatives,
+ *      Hoeffding's inequality gives P(|E - T| >= eps' |E|) <= 2 exp(-8) < 7e-4, and
+ *      |E - T| < eps' |E| implies |E - T| < eps |T|.
+ *  CRITERION_WALTER (1): every inner cut node has U <= eps * |E| (the paper's rule).
+ * |E| is floored at E_FLOOR (absolute), so a black pixel never divides by zero.
+ *
+ * Refinement order: a bucket queue of the cut's inner nodes keyed by max over lanes of
+ * val * w (val = U - L or U), w = 1 / |E_ref| on lanes still refining (0 elsewhere). Keys
+ * affect only the order, never the rules above; when an estimate drifts by more than REKEY
+ * from E_ref, or a lane's status changes, the keys are recomputed from the stored vals.
+ *
+ * One child shares its parent's representative, so removing the parent's estimate reuses
+ * that child's weights. Running sums are Kahan-compensated (adds and removals).
+ *
+ * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER (+ its constants),
+ * MAX_CUT (heap capacity: the max_cut option), CRITERION. */
+#ifndef MAX_CUT
+#define MAX_CUT 1000
+#endif
+#include "lighttree.h"
+#ifndef CRITERION
+#define CRITERION 0
+#endif
+#define CRITERION_HOEFFDING 0
+#define CRITERION_WALTER 1
+#ifndef ESTIMATOR
+#define ESTIMATOR 0
+#endif
+#define ESTIMATOR_CENTROID 0
+#define ESTIMATOR_REPRESENTATIVE 1
+#ifndef STRATA
+#define STRATA 0
+#endif
+#define E_FLOOR ((real)1e-15f)
+/* Range guards: a val is clamped at VAL_MAX (so the sum of squares of up to 65536 stays
+ * finite; such a node is refined first anyway) and |E| at E_CLAMP in the Hoeffding test
+ * (stricter, never looser, for pixels brighter than that). */
+#define VAL_MAX ((real)1e15f)
+#define E_CLAMP ((real)1e18f)
+#define REKEY ((real)1.25f)
+
+#define KAHAN(sum, c, term)                                                                \
+    do {                                                                                   \
+        realv y_ = (term) - (c);                                                           \
+        realv t_ = (sum) + y_;                                                             \
+        (c) = (t_ - (sum)) - y_;                                                           \
+        (sum) = t_;                                                                        \
+    } while (0)
+
+/* The running totals of one tile: exact part (leaves) and estimated part (inner cut nodes). */
+typedef struct {
+    realv xr, xg, xb, cxr, cxg, cxb; /* exact, with Kahan compensation */
+    realv er, eg, eb, cer, ceg, ceb; /* estimates of the cut's inner nodes */
+} totals_t;
+
+/* max(|E|, E_FLOOR): RGB norm of a lane's current estimate (ambient + exact + estimated). */
+ML_INLINE realv norm_e(realv amb_r, realv amb_g, realv amb_b, const totals_t *t)
+{
+    realv r = amb_r + (t->xr - t->cxr) + (t->er - t->cer);
+    realv g = amb_g + (t->xg - t->cxg) + (t->eg - t->ceg);
+    realv b = amb_b + (t->xb - t->cxb) + (t->eb - t->ceb);
+    return fmax(sqrt(r * r + g * g + b * b), (realv)(E_FLOOR));
+}
+
+
+#define TREE_ARGS nodes, node_ints, leaves, first_dir_node, first_dir_leaf
+
+/* Estimate of internal node or leaf q, added to (cr, cg, cb); its radiance to (er, eg, eb).
+ * Inner nodes: the virtual light (ESTIMATOR_CENTROID) or representative
+ * (ESTIMATOR_REPRESENTATIVE); leaves: exact. */
+ML_INLINE void add_estimate(const int q, __global const real *nodes, __global const int *node_ints,
+                         __global const real *leaves, const int first_dir_node,
+                         const int first_dir_leaf, const shading_t *p, realv *cr, realv *cg,
+                         realv *cb, real *er, real *eg, real *eb, int *rep, realv *rwd,
+                         realv *rws)
+{
+    realv wd, ws, xr, xg, xb;
+    real rr, rg, rb;
+    if (q < 0) {
+        __global const real *lf = leaves + (-1 - q) * LIGHT_STRIDE;
+        *rep = -1 - q;
+        light_weights(lf, -1 - q >= first_dir_leaf, p, &wd, &ws);
+        rr = lf[LIGHT_R];
+        rg = lf[LIGHT_G];
+        rb = lf[LIGHT_B];
+    } else {
+        __global const real *nd = nodes + q * NODE_STRIDE;
+#if ESTIMATOR == ESTIMATOR_CENTROID
+        centroid_weights(nd, q >= first_dir_node, p, &wd, &ws);
+        rr = nd[NODE_RADIANCE];
+        rg = nd[NODE_RADIANCE + 1];
+        rb = nd[NODE_RADIANCE + 2];
+#else
+        int leaf = node_ints[q * NODE_INTS + NODE_REP];
+        __global const real *lf = leaves + leaf * LIGHT_STRIDE;
+        *rep = leaf;
+        light_weights(lf, leaf >= first_dir_leaf, p, &wd, &ws);
+        node_est_rgb(nd, lf, &rr, &rg, &rb);
+#endif
+    }
+    *rwd = wd;
+    *rws = ws;
+    weights_rgb(rr, rg, rb, wd, ws, p, &xr, &xg, &xb);
+    *cr += xr;
+    *cg += xg;
+    *cb += xb;
+    *er += rr;
+    *eg += rg;
+    *eb += rb;
+}
+
+/* Estimate of internal node r: the sum of the estimates of its descendants STRATA levels
+ * down (leaves reached earlier count once), each path through the tree one stratum. */
+ML_INLINE void node_estimate(const int r, __global const real *nodes,
+                          __global const int *node_ints, __global const real *leaves,
+                          const int first_dir_node, const int first_dir_leaf,
+                          const shading_t *p, realv *cr, realv *cg, realv *cb, real *er,
+                          real *eg, real *eb, int *rep, realv *wd, realv *ws)
+{
+    *cr = *cg = *cb = ZERO;
+    *er = *eg = *eb = 0;
+    for (int path = 0; path < (1 << STRATA); ++path) {
+        int q = r, level = 0;
+        while (level < STRATA && q >= 0) {
+            q = node_ints[q * NODE_INTS + NODE_CHILD_A + ((path >> (STRATA - 1 - level)) & 1)];
+            level++;
+        }
+        const int rest = STRATA - level; /* a leaf reached early: count it on one path */
+        if (rest > 0 && (path & ((1 << rest) - 1)) != 0)
+            continue;
+        add_estimate(q, TREE_ARGS, p, cr, cg, cb, er, eg, eb, rep, wd, ws);
+    }
+}
+
+/* Add the contribution of reference r to the totals and return its val: 0 for leaves
+ * (exact), else (U - L) * strata spread (CRITERION_HOEFFDING) or U (CRITERION_WALTER).
+ * *rep, *wd, *ws: the representative leaf (the leaf itself for a leaf) and its weights
+ * (with STRATA = 0 and ESTIMATOR_REPRESENTATIVE). */
+ML_INLINE realv add_ref(const int r, __global const real *nodes, __global const int *node_ints,
+                     __global const real *leaves, const int first_dir_node,
+                     const int first_dir_leaf, const shading_t *p, totals_t *t, int *rep,
+                     realv *wd, realv *ws)
+{
+    realv cr = ZERO, cg = ZERO, cb = ZERO;
+    real er = 0, eg = 0, eb = 0;
+    if (r < 0) {
+        add_estimate(r, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, rep, wd, ws);
+        KAHAN(t->xr, t->cxr, cr);
+        KAHAN(t->xg, t->cxg, cg);
+        KAHAN(t->xb, t->cxb, cb);
+        return ZERO;
+    }
+    node_estimate(r, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, rep, wd, ws);
+    KAHAN(t->er, t->cer, cr);
+    KAHAN(t->eg, t->ceg, cg);
+    KAHAN(t->eb, t->ceb, cb);
+    realv u, l;
+    __global const real *nd = nodes + r * NODE_STRIDE;
+    inner_bounds(nd, r >= first_dir_node, er, eg, eb, p, &u, &l);
+#if CRITERION == CRITERION_HOEFFDING
+    return min(max(u - l, ZERO) * nd[NODE_STRATA_SPREAD], (realv)(VAL_MAX));
+#else
+    return min(u, (realv)(VAL_MAX));
+#endif
+}
+
+/* Remove internal node r's estimate from the totals. With STRATA = 0 and
+ * ESTIMATOR_REPRESENTATIVE its representative is one child's, whose weights (wd, ws) are
+ * reused when rep matches; else the estimate is recomputed. */
+ML_INLINE void remove_ref(const int r, __global const real *nodes, __global const int *node_ints,
+                       __global const real *leaves, const int first_dir_node,
+                       const int first_dir_leaf, const shading_t *p, totals_t *t,
+                       const int rep0, const realv wd0, const realv ws0, const int rep1,
+                       const realv wd1, const realv ws1)
+{
+    realv cr, cg, cb;
+    real er, eg, eb;
+#if STRATA == 0 && ESTIMATOR == ESTIMATOR_REPRESENTATIVE
+    const int rep = node_ints[r * NODE_INTS + NODE_REP];
+    if (rep == rep0 || rep == rep1) {
+        __global const real *lf = leaves + rep * LIGHT_STRIDE;
+        node_est_rgb(nodes + r * NODE_STRIDE, lf, &er, &eg, &eb);
+        weights_rgb(er, eg, eb, rep == rep0 ? wd0 : wd1, rep == rep0 ? ws0 : ws1, p, &cr, &cg,
+                    &cb);
+    } else
+#endif
+    {
+        int rp;
+        realv wd, ws;
+        node_estimate(r, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, &rp, &wd, &ws);
+    }
+    KAHAN(t->er, t->cer, -cr);
+    KAHAN(t->eg, t->ceg, -cg);
+    KAHAN(t->eb, t->ceb, -cb);
+}
+
+__kernel void shade_lightcuts(__global const real *restrict position, /* 3 planes */
+                              __global const real *restrict normal,   /* 3 planes */
+                              __global const int *restrict material_id,
+                              __global const real *restrict materials,
+                              __global const real *restrict nodes,
+                              __global const int *restrict node_ints,
+                              __global const real *restrict leaves, const int root0,
+                              const int root1, const int n_roots, const int first_dir_node,
+                              const int first_dir_leaf, const real d_min2, const real eps,
+                              const int max_cut, const real bg_r, const real bg_g,
+                              const real bg_b, const int plane_stride, const int first_tile,
+                              __global real *restrict out,       /* 3 planes */
+                              __global int *restrict tile_stats) /* 4 ints per tile */
+{
+    const int tile = first_tile + (int)get_global_id(0);
+    const int base = tile * VEC;
+    int ids[VEC];
+    real a_r[VEC], a_g[VEC], a_b[VEC], d_r[VEC], d_g[VEC], d_b[VEC];
+    real s_r[VEC], s_g[VEC], s_b[VEC], s_exp[VEC], act[VEC];
+    int any_active = 0;
+    for (int k = 0; k < VEC; ++k) {
+        int id = material_id[base + k];
+        ids[k] = id;
+        __global const real *m = materials + (id < 0 ? 0 : id) * MATERIAL_STRIDE;
+        a_r[k] = m[MATERIAL_AMBIENT_R];
+        a_g[k] = m[MATERIAL_AMBIENT_G];
+        a_b[k] = m[MATERIAL_AMBIENT_B];
+        d_r[k] = m[MATERIAL_DIFFUSE_R];
+        d_g[k] = m[MATERIAL_DIFFUSE_G];
+        d_b[k] = m[MATERIAL_DIFFUSE_B];
+        s_r[k] = m[MATERIAL_SPECULAR_R];
+        s_g[k] = m[MATERIAL_SPECULAR_G];
+        s_b[k] = m[MATERIAL_SPECULAR_B];
+        s_exp[k] = m[MATERIAL_SHININESS];
+        real nx = normal[base + k], ny = normal[plane_stride + base + k],
+             nz = normal[2 * plane_stride + base + k];
+        int on = id >= 0 && (nx != 0 || ny != 0 || nz != 0);
+        act[k] = on ? 1 : 0;
+        any_active |= on;
+    }
+    shading_t p;
+    p.cd_r = VLOAD(0, d_r);
+    p.cd_g = VLOAD(0, d_g);
+    p.cd_b = VLOAD(0, d_b);
+    p.cs_r = VLOAD(0, s_r);
+    p.cs_g = VLOAD(0, s_g);
+    p.cs_b = VLOAD(0, s_b);
+    p.s = VLOAD(0, s_exp);
+    p.d_min2 = d_min2;
+    p.x.x = VLOAD(0, position + base);
+    p.x.y = VLOAD(0, position + plane_stride + base);
+    p.x.z = VLOAD(0, position + 2 * plane_stride + base);
+    p.n.x = VLOAD(0, normal + base);
+    p.n.y = VLOAD(0, normal + plane_stride + base);
+    p.n.z = VLOAD(0, normal + 2 * plane_stride + base);
+    const realv x2 = dot3(p.x, p.x);
+    const realv inv_x = select(ZERO, rsqrt(x2), x2 > ZERO);
+    p.v.x = -p.x.x * inv_x;
+    p.v.y = -p.x.y * inv_x;
+    p.v.z = -p.x.z * inv_x;
+    const realv active = VLOAD(0, act);
+    const realv amb_r = VLOAD(0, a_r), amb_g = VLOAD(0, a_g), amb_b = VLOAD(0, a_b);
+
+    totals_t t;
+    t.xr = t.xg = t.xb = t.cxr = t.cxg = t.cxb = ZERO;
+    t.er = t.eg = t.eb = t.cer = t.ceg = t.ceb = ZERO;
+    queue_t q;
+    queue_init(&q);
+    realv s2 = ZERO, cs2 = ZERO; /* sum of val^2 over the cut's inner nodes (Kahan) */
+    realv s2_fresh = ZERO;       /* its last recomputed value */
+    int cut = 0, rekeys = 0, unmet = 0, since_rekey = 0;
+    const real tol = eps / (1 + eps) * (real)0.5; /* Hoeffding: eps' / 2 */
+    if (any_active) {
+        realv w = select(ZERO, ONE / norm_e(amb_r, amb_g, amb_b, &t), active != ZERO);
+        int roots[2] = {root0, root1};
+        for (int i = 0; i < n_roots; ++i) {
+            int rep;
+            realv wd, ws;
+            realv v = select(ZERO, add_ref(roots[i], TREE_ARGS, &p, &t, &rep, &wd, &ws),
+                             active != ZERO);
+            cut++;
+            if (roots[i] >= 0 && any(v > ZERO)) {
+                queue_push(&q, roots[i], v, 0);
+                KAHAN(s2, cs2, v * v);
+            }
+        }
+        realv refining = ZERO; /* lanes in w (all active ones for CRITERION_WALTER) */
+        for (int first = 1; q.size > 0; first = 0) {
+            const realv e = norm_e(amb_r, amb_g, amb_b, &t);
+            const realv ec = min(e, (realv)(E_CLAMP)); /* (e * e stays finite) */
+#if CRITERION == CRITERION_HOEFFDING
+            /* The running sum cancels: recompute it when it has fallen far below its last
+             * recomputed value, and before every stop. */
+            realv need = select(ZERO, ONE, (s2 - cs2 > (tol * tol) * (ec * ec)) &
+                                               (active != ZERO));
+            if (!any(need != ZERO) || any(s2 - cs2 < s2_fresh * (real)0x1p-10f)) {
+                s2 = cs2 = ZERO;
+                for (int i = 0; i < q.n_slots; ++i)
+                    if (q.ref[i] >= 0)
+                        KAHAN(s2, cs2, q.val[i] * q.val[i]);
+                s2_fresh = s2 - cs2;
+                need = select(ZERO, ONE, (s2_fresh > (tol * tol) * (ec * ec)) & (active != ZERO));
+            }
+            if (!any(need != ZERO))
+                break;
+#else
+            const realv need = active;
+#endif
+            realv rel = e * w;
+            real lo = hmin(select((realv)(REAL_MAX), rel, w > ZERO));
+            real hi = hmax(select(ZERO, rel, w > ZERO));
+            /* (re-keying costs the cut's size: at most once per size / 4 refinements) */
+            if (first || ((any(need != refining) || lo < 1 / REKEY || hi > REKEY) &&
+                          4 * since_rekey >= q.size)) {
+                since_rekey = 0;
+                refining = need;
+                w = select(ZERO, ONE / e, need != ZERO);
+                queue_rekey(&q, w);
+                lo = 1;
+                rekeys++;
+            }
+            const int slot = queue_peek(&q);
+#if CRITERION == CRITERION_WALTER
+            if (bucket_top(q.top) <= eps * lo)
+                break;
+#endif
+            if (cut >= max_cut) {
+                unmet = 1;
+                break;
+            }
+            /* refine the node: its two children replace it */
+            const int r = q.ref[slot];
+            KAHAN(s2, cs2, -(q.val[slot] * q.val[slot]));
+            queue_pop(&q, slot);
+            int reps[2];
+            realv wds[2], wss[2];
+            for (int c = 0; c < 2; ++c) {
+                int ch = node_ints[r * NODE_INTS + NODE_CHILD_A + c];
+                realv v = select(ZERO, add_ref(ch, TREE_ARGS, &p, &t, &reps[c], &wds[c], &wss[c]),
+                                 active != ZERO);
+                if (ch >= 0 && any(v > ZERO)) {
+                    queue_push(&q, ch, v, hmax(v * w));
+                    KAHAN(s2, cs2, v * v);
+                }
+            }
+            remove_ref(r, TREE_ARGS, &p, &t, reps[0], wds[0], wss[0], reps[1], wds[1], wss[1]);
+            cut++;
+            since_rekey++;
+        }
+    }
+    __global int *st = tile_stats + 4 * tile;
+    st[0] = cut;
+    st[1] = q.size;
+    st[2] = rekeys;
+    st[3] = unmet;
+    real bg[3] = {bg_r, bg_g, bg_b};
+    realv tot[3] = {amb_r + ((t.xr - t.cxr) + (t.er - t.cer)),
+                    amb_g + ((t.xg - t.cxg) + (t.eg - t.ceg)),
+                    amb_b + ((t.xb - t.cxb) + (t.eb - t.ceb))};
+    for (int ch = 0; ch < 3; ++ch) {
+        real v[VEC];
+        VSTORE(tot[ch], 0, v);
+        for (int k = 0; k < VEC; ++k)
+            if (ids[k] < 0)
+                v[k] = bg[ch];
+        VSTORE(VLOAD(0, v), 0, out + ch * plane_stride + base);
+    }
+}

@@ -1,0 +1,434 @@
+/* Light-tree records and the per-node bounds shared by lightcuts.cl and stochastic.cl.
+ * Mirrored by src/manylights/lighttree.py (NODE_* there). One work-item shades VEC pixels
+ * (a small screen tile) as one vector; tree nodes are shared by all its lanes.
+ *
+ * Tree references: r >= 0 is internal node r, r < 0 is leaf -1 - r. Leaves are light records
+ * (layout.h LIGHT_*) in tree order; internal node r has NODE_STRIDE reals (box lo/hi,
+ * per-channel radiance bound, estimate ratio I_node / I_rep, smallest 1/radius) and
+ * NODE_INTS ints (representative leaf, child references). Point nodes (r < first_dir_node,
+ * leaves < first_dir_leaf) hold eye-relative positions; directional nodes unit directions.
+ *
+ * Bounds (upper bounds over every light of a node, for each lane's shaded point x):
+ *   attenuation  at the box's nearest point to x: 1 / max(dist^2(x, box), d_min^2), and the
+ *                window at that distance with the node's largest radius (windowed);
+ *   direction    L lies in the cone from x around the box's bounding sphere (half-angle
+ *                asin(r / |c - x|); all directions when x is inside the sphere);
+ *   cosine       max N.L over that cone: cos(max(0, angle(N, axis) - half-angle));
+ *   Blinn-Phong  N.H = (N.V + N.L) / |V + L| <= (N.V + max N.L) / min |V + L|, clamped to 1,
+ *                then raised to s; Phong: R.V = L.(2(N.V)N - V), a cone cosine again.
+ * No bound divides by zero: a pixel inside a box gets the cone of all directions and the
+ * attenuation at d_min, so the node is refined. */
+#ifndef MANYLIGHTS_LIGHTTREE_H
+#define MANYLIGHTS_LIGHTTREE_H
+
+#include "layout.h"
+#include "real.h"
+#include "terms.h"
+
+#define NODE_STRIDE 20
+#define NODE_LO 0
+#define NODE_HI 3
+#define NODE_RADIANCE 6
+#define NODE_CENTROID 9
+#define NODE_RATIO 12
+#define NODE_MIN_INV_RADIUS 13
+#define NODE_MAX_INV_RADIUS 14
+#define NODE_MEAN_INV_RADIUS 15
+#define NODE_STRATA_SPREAD 16
+#define NODE_INTS 4
+#define NODE_REP 0
+#define NODE_CHILD_A 1
+#define NODE_CHILD_B 2
+
+/* Force inlining: PoCL leaves these calls out of line otherwise, passing vectors in memory. */
+#define ML_INLINE inline __attribute__((always_inline))
+
+#if REAL_DOUBLE
+#define REAL_MAX DBL_MAX
+#define REAL_TINY DBL_MIN
+typedef double8 real8_t;
+typedef double4 real4_t;
+typedef double2 real2_t;
+#else
+#define REAL_MAX FLT_MAX
+#define REAL_TINY FLT_MIN
+typedef float8 real8_t;
+typedef float4 real4_t;
+typedef float2 real2_t;
+#endif
+
+/* Horizontal max / min / sum over the VEC lanes. */
+#define HREDUCE(name, op)                                                                  \
+    ML_INLINE real name(realv v)                                                              \
+    {                                                                                      \
+        HREDUCE_BODY(op)                                                                   \
+    }
+#if VEC == 16
+#define HREDUCE_BODY(op)                                                                   \
+    real8_t a = op(v.lo, v.hi);                                                            \
+    real4_t b = op(a.lo, a.hi);                                                            \
+    real2_t c = op(b.lo, b.hi);                                                            \
+    return op(c.x, c.y);
+#elif VEC == 8
+#define HREDUCE_BODY(op)                                                                   \
+    real4_t b = op(v.lo, v.hi);                                                            \
+    real2_t c = op(b.lo, b.hi);                                                            \
+    return op(c.x, c.y);
+#elif VEC == 4
+#define HREDUCE_BODY(op)                                                                   \
+    real2_t c = op(v.lo, v.hi);                                                            \
+    return op(c.x, c.y);
+#else
+#define HREDUCE_BODY(op) return op(v.x, v.y);
+#endif
+#define ML_ADD(a, b) ((a) + (b))
+HREDUCE(hmax, max)
+HREDUCE(hmin, min)
+HREDUCE(hsum, ML_ADD)
+
+/* 1/sqrt(x), x > 0: a bit-trick seed and Newton steps, since PoCL's rsqrt (a square root and
+ * a division) costs about ten multiplies. Relative error: < 5e-6 after 2 steps (BOUND_STEPS,
+ * with BOUND_MARGIN covering it in every bound), a few float32 ulp after 3 (EXACT_STEPS,
+ * light evaluation). x = 0 gives a huge finite value, so 0 * fast_rsqrt(0) = 0. */
+#if REAL_DOUBLE
+#define fast_rsqrt(x, steps) rsqrt(x)
+#else
+ML_INLINE realv fast_rsqrt(realv x, const int steps)
+{
+    realv y = ML_CAT(as_float, VEC)((ML_CAT(int, VEC))(0x5f375a86) - (ML_CAT(as_int, VEC)(x) >> 1));
+    const realv hx = (real)0.5 * x;
+    y = y * ((real)1.5f - hx * y * y);
+    y = y * ((real)1.5f - hx * y * y);
+    if (steps > 2)
+        y = y * ((real)1.5f - hx * y * y);
+    return y;
+}
+#endif
+#define BOUND_STEPS 2
+#define EXACT_STEPS 3
+#define BOUND_MARGIN ((real)1e-4f)
+
+/* The VEC shaded points of one work-item and their materials. */
+typedef struct {
+    v3 x, n, v;
+    realv cd_r, cd_g, cd_b, cs_r, cs_g, cs_b, s;
+    real d_min2;
+} shading_t;
+
+/* Unit-radiance weights of a light at (lx, ly, lz) (eye-relative; a unit direction if is_dir)
+ * with 1/radius inv_r at the lanes: diffuse wd = att * max(0, N.L), specular
+ * ws = att * lobe (the model of conventions.py, as in brute.cl). */
+ML_INLINE void light_weights_at(const real lx, const real ly, const real lz, const real inv_r,
+                             const int is_dir, const shading_t *p, realv *wd, realv *ws)
+{
+    v3 l;
+    realv n_dot_l, att;
+    if (is_dir) {
+        l.x = (realv)(lx);
+        l.y = (realv)(ly);
+        l.z = (realv)(lz);
+        n_dot_l = dot3(p->n, l);
+        att = ONE;
+    } else {
+        v3 t = {lx - p->x.x, ly - p->x.y, lz - p->x.z};
+        realv d2 = dot3(t, t);
+        realv inv_d = fast_rsqrt(d2, EXACT_STEPS);
+        l.x = t.x * inv_d;
+        l.y = t.y * inv_d;
+        l.z = t.z * inv_d;
+        n_dot_l = select(ZERO, dot3(p->n, l), d2 > ZERO);
+        att = attenuation(d2, inv_d, inv_r, p->d_min2);
+    }
+    *wd = att * diffuse_lambert(n_dot_l);
+#if SPECULAR == SPECULAR_BLINN_PHONG
+    /* terms.h specular_blinn_phong with fast_rsqrt */
+    v3 h = {l.x + p->v.x, l.y + p->v.y, l.z + p->v.z};
+    realv h2 = dot3(h, h);
+    realv lobe = select(ZERO, spec_power(dot3(p->n, h) * fast_rsqrt(h2, EXACT_STEPS), p->s),
+                        h2 > ZERO);
+    *ws = att * select(ZERO, lobe, n_dot_l > ZERO);
+#elif SPECULAR == SPECULAR_PHONG
+    *ws = att * specular_phong(p->n, l, p->v, n_dot_l, p->s);
+#else
+    *ws = ZERO;
+#endif
+}
+
+/* light_weights_at for a light record (layout.h). */
+ML_INLINE void light_weights(__global const real *rec, const int is_dir, const shading_t *p,
+                          realv *wd, realv *ws)
+{
+    light_weights_at(rec[LIGHT_X], rec[LIGHT_Y], rec[LIGHT_Z], rec[LIGHT_INV_RADIUS], is_dir, p,
+                     wd, ws);
+}
+
+/* light_weights_at for internal node nd's virtual light (centroid, summed radiance). */
+ML_INLINE void centroid_weights(__global const real *nd, const int is_dir, const shading_t *p,
+                             realv *wd, realv *ws)
+{
+    light_weights_at(nd[NODE_CENTROID], nd[NODE_CENTROID + 1], nd[NODE_CENTROID + 2],
+                     nd[NODE_MEAN_INV_RADIUS], is_dir, p, wd, ws);
+}
+
+/* Colour of weights (wd, ws) for radiance (r, g, b): c = rgb * (Cd wd + Cs ws). */
+ML_INLINE void weights_rgb(real r, real g, real b, realv wd, realv ws, const shading_t *p,
+                        realv *cr, realv *cg, realv *cb)
+{
+    *cr = r * (p->cd_r * wd + p->cs_r * ws);
+    *cg = g * (p->cd_g * wd + p->cs_g * ws);
+    *cb = b * (p->cd_b * wd + p->cs_b * ws);
+}
+
+/* max and min of u.L over the cone of directions L (axis a, half-angle with cos ct, sin st);
+ * `all` (x inside the bounding sphere): every direction, max 1 and min -1. */
+ML_INLINE void cone_cos_range(v3 u, v3 a, realv ct, realv st, realv all, realv *hi, realv *lo)
+{
+    realv cp = dot3(u, a);
+    realv sp2 = max(ONE - cp * cp, ZERO);
+    realv sp = sp2 * fast_rsqrt(sp2, BOUND_STEPS);
+    /* (BOUND_MARGIN: the approximate square roots and the not exactly unit axis) */
+    *hi = select(select(cp * ct + sp * st + BOUND_MARGIN, ONE, cp >= ct), ONE, all != ZERO);
+    *lo = select(select(cp * ct - sp * st - BOUND_MARGIN, -ONE, cp <= -ct), -ONE, all != ZERO);
+}
+
+/* Bounds, per lane, of the L1 colour (sum over channels) of a node's lights, holding for
+ * both its true contribution and its estimate: *u >= both >= *l. With `importance`, *u is
+ * the sampling importance instead (see below; *l unchanged). lo, hi: the box; rad: the
+ * node's summed radiance; est: its estimate's radiance (representative * ratio); min_ir,
+ * max_ir: smallest and largest 1/radius (windowed). */
+ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
+                        __global const real *rad, const real est_r, const real est_g,
+                        const real est_b, const real min_ir, const real max_ir,
+                        const int is_dir, const int importance, const shading_t *p, realv *u,
+                        realv *l)
+{
+    const real cx = (real)0.5 * (lo[0] + hi[0]), cy = (real)0.5 * (lo[1] + hi[1]),
+               cz = (real)0.5 * (lo[2] + hi[2]);
+    const real ex = hi[0] - lo[0], ey = hi[1] - lo[1], ez = hi[2] - lo[2];
+    const real r2 = (real)0.25 * (ex * ex + ey * ey + ez * ez);
+    v3 c;
+    realv att_hi = ONE, att_lo = ONE;
+    /* the linear bound: N.(p - x) over the box is N.c +- lin_e */
+    const real lin_ex = (real)0.5 * ex, lin_ey = (real)0.5 * ey, lin_ez = (real)0.5 * ez;
+    realv lin_e = ZERO, inv_near = ONE, inv_far = ONE; /* (1 / distance: nearest, farthest) */
+    realv near2 = ZERO, far2 = ZERO;
+    if (is_dir) {
+        c.x = (realv)(cx);
+        c.y = (realv)(cy);
+        c.z = (realv)(cz);
+    } else {
+        c.x = cx - p->x.x;
+        c.y = cy - p->x.y;
+        c.z = cz - p->x.z;
+        lin_e = fabs(p->n.x) * lin_ex + fabs(p->n.y) * lin_ey + fabs(p->n.z) * lin_ez;
+        /* nearest and farthest points of the box */
+        realv ax = lo[0] - p->x.x, bx = p->x.x - hi[0];
+        realv ay = lo[1] - p->x.y, by = p->x.y - hi[1];
+        realv az = lo[2] - p->x.z, bz = p->x.z - hi[2];
+        realv gx = max(max(ax, bx), ZERO), gy = max(max(ay, by), ZERO),
+              gz = max(max(az, bz), ZERO);
+        realv fx = max(fabs(ax), fabs(bx)), fy = max(fabs(ay), fabs(by)),
+              fz = max(fabs(az), fabs(bz));
+        near2 = gx * gx + gy * gy + gz * gz;
+        far2 = fx * fx + fy * fy + fz * fz;
+        /* (huge inside the box) */
+        inv_near = fast_rsqrt(max(near2, (realv)(REAL_TINY)), BOUND_STEPS) * (1 + BOUND_MARGIN);
+        inv_far = fast_rsqrt(max(far2, (realv)(REAL_TINY)), BOUND_STEPS) * (1 - BOUND_MARGIN);
+#if ATTENUATION != ATTENUATION_NONE
+        att_hi = min(inv_near * inv_near, (realv)(1 / p->d_min2));
+        att_lo = min(inv_far * inv_far, (realv)(1 / p->d_min2));
+#if ATTENUATION == ATTENUATION_WINDOWED
+        realv q = near2 * (min_ir * min_ir);
+        realv win = clamp(ONE - q * q, ZERO, ONE);
+        att_hi *= win * win;
+        q = far2 * (max_ir * max_ir);
+        win = clamp(ONE - q * q, ZERO, ONE);
+        att_lo *= win * win;
+#endif
+#endif
+    }
+    realv dc2 = dot3(c, c);
+    realv all = select(ZERO, ONE, dc2 <= (realv)(r2));
+    realv inv_dc = fast_rsqrt(max(dc2, (realv)(REAL_TINY)), BOUND_STEPS);
+    v3 a = {c.x * inv_dc, c.y * inv_dc, c.z * inv_dc};
+    realv st = min(sqrt(r2) * inv_dc, ONE);
+    realv ct2 = max(ONE - st * st, ZERO);
+    realv ct = ct2 * fast_rsqrt(ct2, BOUND_STEPS);
+#if ATTENUATION != ATTENUATION_NONE
+    if (importance && !is_dir) {
+        /* Sampling importance, not a bound: distance to the centre, clamped at the box's
+         * radius (Conty Estevez & Kulla 2018), instead of the nearest point, whose bound
+         * grows without limit at pixels inside or near the box. The window factor (at the
+         * nearest point) keeps it 0 exactly where no light of the node reaches. */
+        att_hi = min(min(inv_dc * inv_dc, (realv)(1 / r2)), (realv)(1 / p->d_min2));
+#if ATTENUATION == ATTENUATION_WINDOWED
+        realv qw = near2 * (min_ir * min_ir);
+        realv ww = clamp(ONE - qw * qw, ZERO, ONE);
+        att_hi *= ww * ww;
+#endif
+    }
+#endif
+    realv cos_hi, cos_lo;
+    cone_cos_range(p->n, a, ct, st, all, &cos_hi, &cos_lo);
+    /* N.L <= max N.(p - x) / min |p - x| where positive, >= min N.(p - x) / max |p - x| */
+    if (!is_dir) { /* (directional nodes: their virtual light's direction is not in the box) */
+        const realv lin_c = dot3(p->n, c);
+        cos_hi = min(cos_hi, (lin_c + lin_e) * select(inv_near, ONE, lin_c + lin_e < ZERO));
+        cos_lo = max(cos_lo, (lin_c - lin_e) * inv_far);
+    }
+    cos_hi = max(cos_hi, ZERO);
+    cos_lo = max(cos_lo, ZERO);
+    const real hr = max(rad[0], est_r), hg = max(rad[1], est_g), hb = max(rad[2], est_b);
+    const real lr = min(rad[0], est_r), lg = min(rad[1], est_g), lb = min(rad[2], est_b);
+    realv uh = (hr * p->cd_r + hg * p->cd_g + hb * p->cd_b) * cos_hi;
+    realv ul = (lr * p->cd_r + lg * p->cd_g + lb * p->cd_b) * cos_lo;
+#if SPECULAR != SPECULAR_NONE
+#if SPECULAR == SPECULAR_BLINN_PHONG
+    /* N.H = (N.V + N.L) / |V + L|, |V + L|^2 = 2 + 2 V.L */
+    realv vl_hi, vl_lo;
+    cone_cos_range(p->v, a, ct, st, all, &vl_hi, &vl_lo);
+    realv nv = dot3(p->n, p->v);
+    realv nh_hi = max(nv + cos_hi, ZERO) *
+                  fast_rsqrt(max(2 + 2 * vl_lo, (realv)(REAL_TINY)), BOUND_STEPS) *
+                  (1 + BOUND_MARGIN);
+    realv nh_lo = max(nv + cos_lo, ZERO) *
+                  fast_rsqrt(max(2 + 2 * vl_hi, (realv)(REAL_TINY)), BOUND_STEPS) *
+                  (1 - BOUND_MARGIN);
+    nh_hi = min(nh_hi, ONE);
+    nh_lo = min(nh_lo, ONE);
+#else
+    /* R.V = L.(2 (N.V) N - V) */
+    realv two_nv = 2 * dot3(p->n, p->v);
+    v3 rv = {two_nv * p->n.x - p->v.x, two_nv * p->n.y - p->v.y, two_nv * p->n.z - p->v.z};
+    realv nh_hi, nh_lo;
+    cone_cos_range(rv, a, ct, st, all, &nh_hi, &nh_lo);
+#endif
+    uh += (hr * p->cs_r + hg * p->cs_g + hb * p->cs_b) * spec_power(nh_hi, p->s);
+    /* the lobe is gated by [N.L > 0]: a lower bound only where every light is lit */
+    realv spec_lo = select(ZERO, spec_power(nh_lo, p->s), cos_lo > ZERO);
+    ul += (lr * p->cs_r + lg * p->cs_g + lb * p->cs_b) * spec_lo;
+#endif
+    /* [N.L > 0] gates both terms: no light of the node is lit when cos_hi = 0. */
+    *u = select(att_hi * uh, ZERO, cos_hi <= ZERO);
+    *l = att_lo * ul;
+}
+
+/* Radiance of internal node nd's representative estimate: its representative leaf's
+ * radiance times the node's ratio I_node / I_rep (unbiased over the tree's random choice). */
+ML_INLINE void node_est_rgb(__global const real *nd, __global const real *lf, real *er, real *eg,
+                         real *eb)
+{
+    real ratio = nd[NODE_RATIO];
+    *er = lf[LIGHT_R] * ratio;
+    *eg = lf[LIGHT_G] * ratio;
+    *eb = lf[LIGHT_B] * ratio;
+}
+
+/* node_bounds of internal node nd for an estimate of radiance (er, eg, eb). */
+ML_INLINE void inner_bounds(__global const real *nd, const int is_dir, const real er,
+                         const real eg, const real eb, const shading_t *p, realv *u, realv *l)
+{
+    node_bounds(nd + NODE_LO, nd + NODE_HI, nd + NODE_RADIANCE, er, eg, eb,
+                nd[NODE_MIN_INV_RADIUS], nd[NODE_MAX_INV_RADIUS], is_dir, 0, p, u, l);
+}
+
+#ifdef MAX_CUT
+/* Cut queue (needs -D MAX_CUT): the cut's inner nodes live in slots (tree reference, per-lane
+ * val); a bucket queue keyed by max over lanes of val * w orders their refinement. Buckets are quarter octaves of the key
+ * (float exponent and two mantissa bits), so push and pop are O(1) and branch-light; nodes
+ * of one bucket come out in any order (the order affects only the cost, never the rules). */
+#define N_BUCKETS 512
+#define BUCKET_BIAS 252 /* bucket 0: keys below 2^-64; bucket N_BUCKETS - 1: 2^64 and up */
+
+ML_INLINE int bucket_of(real key)
+{
+    return clamp((as_int((float)key) >> 21) - BUCKET_BIAS, 0, N_BUCKETS - 1);
+}
+
+/* Upper edge of bucket b's keys. */
+ML_INLINE real bucket_top(int b) { return (real)as_float((b + BUCKET_BIAS + 1) << 21); }
+
+typedef struct {
+    int head[N_BUCKETS];
+    int next[MAX_CUT];
+    int ref[MAX_CUT];
+    realv val[MAX_CUT];
+    int free_slot[MAX_CUT];
+    int n_free, n_slots, size, top;
+} queue_t;
+
+ML_INLINE void queue_init(queue_t *q)
+{
+    for (int b = 0; b < N_BUCKETS; ++b)
+        q->head[b] = -1;
+    q->n_free = q->n_slots = q->size = q->top = 0;
+}
+
+ML_INLINE void queue_link(queue_t *q, int slot, real key)
+{
+    int b = bucket_of(key);
+    q->next[slot] = q->head[b];
+    q->head[b] = slot;
+    q->top = max(q->top, b);
+}
+
+ML_INLINE void queue_push(queue_t *q, int r, realv v, real key)
+{
+    int slot = q->n_free > 0 ? q->free_slot[--q->n_free] : q->n_slots++;
+    q->ref[slot] = r;
+    q->val[slot] = v;
+    q->size++;
+    queue_link(q, slot, key);
+}
+
+/* The slot of a node of the highest non-empty bucket (the queue must not be empty). */
+ML_INLINE int queue_peek(queue_t *q)
+{
+    while (q->head[q->top] < 0)
+        q->top--;
+    return q->head[q->top];
+}
+
+ML_INLINE void queue_pop(queue_t *q, int slot)
+{
+    q->head[q->top] = q->next[slot];
+    q->ref[slot] = -1;
+    q->free_slot[q->n_free++] = slot;
+    q->size--;
+}
+
+/* Re-key every node with lane weights w. */
+ML_INLINE void queue_rekey(queue_t *q, realv w)
+{
+    for (int b = 0; b < N_BUCKETS; ++b)
+        q->head[b] = -1;
+    q->top = 0;
+    for (int s = 0; s < q->n_slots; ++s)
+        if (q->ref[s] >= 0)
+            queue_link(q, s, hmax(q->val[s] * w));
+}
+#endif
+
+/* 32-bit hash of four words (murmur3-style mixing): the counter-based RNG. */
+ML_INLINE uint hash_mix(uint h)
+{
+    h ^= h >> 16;
+    h *= 0x85ebca6bu;
+    h ^= h >> 13;
+    h *= 0xc2b2ae35u;
+    h ^= h >> 16;
+    return h;
+}
+
+ML_INLINE uint hash4(uint a, uint b, uint c, uint d)
+{
+    uint h = hash_mix(a ^ 0x9e3779b9u);
+    h = hash_mix(h ^ b);
+    h = hash_mix(h ^ (c * 0x27d4eb2fu));
+    return hash_mix(h ^ (d * 0x165667b1u));
+}
+
+/* Uniform in [0, 1) with 24 random bits. */
+ML_INLINE real uniform01(uint h) { return (real)(h >> 8) * (real)(1.0f / 16777216.0f); }
+
+#endif

@@ -1,0 +1,207 @@
+/* Stochastic light-tree sampling (Conty Estevez & Kulla 2018) with a stratifying cut
+ * (stochastic lightcuts, Yuksel 2019), one tile of VEC pixels per work-item.
+ *
+ * 1. Cut: starting from the roots, the tile refines the node with the largest
+ *    max over lanes of U / U_roots (lighttree.h node_bounds: upper bound of the node's
+ *    contribution) until the cut has SAMPLES nodes. Leaves in it are added exactly.
+ * 2. Each inner cut node is one stratum and gets one sample: from the node down, a child is
+ *    taken with probability p = the mean over lanes of U_child / (U_a + U_b) (lanes where both
+ *    are 0 have nothing to gain in either child and are left out; p = 1/2 if all are), the
+ *    leaf reached is evaluated exactly, and its contribution divided by the product P of the
+ *    probabilities taken.
+ * Unbiased: a light with a non-zero contribution at a lane has U > 0 there at every node
+ * above it, so P > 0, and E[f / P] = sum of f over the stratum. The cut depends only on the
+ * bounds, not on the random numbers. The tile's lanes share the path (one vector traversal);
+ * uniform numbers come from a counter hash of (seed, tile, stratum slot, depth), so the image
+ * does not depend on how work-items are scheduled.
+ *
+ * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER (+ constants),
+ * MAX_CUT (= SAMPLES, the cut size). */
+#ifndef MAX_CUT
+#define MAX_CUT 16
+#endif
+#include "lighttree.h"
+
+#define TREE_ARGS_UPPER nodes, leaves, first_dir_node, first_dir_leaf
+
+/* Upper bound (importance = 0) or sampling importance (1) of reference r: intensity x
+ * attenuation x cosine and lobe bounds (lighttree.h node_bounds); for a leaf its own point. */
+ML_INLINE realv ref_upper(const int r, __global const real *nodes,
+                          __global const real *leaves, const int first_dir_node,
+                          const int first_dir_leaf, const int importance, const shading_t *p)
+{
+    realv u, l;
+    if (r >= 0) {
+        __global const real *nd = nodes + r * NODE_STRIDE;
+        node_bounds(nd + NODE_LO, nd + NODE_HI, nd + NODE_RADIANCE, nd[NODE_RADIANCE],
+                    nd[NODE_RADIANCE + 1], nd[NODE_RADIANCE + 2], nd[NODE_MIN_INV_RADIUS],
+                    nd[NODE_MAX_INV_RADIUS], r >= first_dir_node, importance, p, &u, &l);
+    } else {
+        __global const real *lf = leaves + (-1 - r) * LIGHT_STRIDE;
+        node_bounds(lf + LIGHT_X, lf + LIGHT_X, lf + LIGHT_R, lf[LIGHT_R], lf[LIGHT_G],
+                    lf[LIGHT_B], lf[LIGHT_INV_RADIUS], lf[LIGHT_INV_RADIUS],
+                    -1 - r >= first_dir_leaf, importance, p, &u, &l);
+    }
+    return u;
+}
+
+/* Exact colour of leaf `leaf` at the lanes, scaled by `scale`, added to (cr, cg, cb). */
+ML_INLINE void add_leaf(const int leaf, __global const real *leaves, const int first_dir_leaf,
+                        const shading_t *p, const realv scale, realv *cr, realv *cg, realv *cb)
+{
+    __global const real *lf = leaves + leaf * LIGHT_STRIDE;
+    realv wd, ws, xr, xg, xb;
+    light_weights(lf, leaf >= first_dir_leaf, p, &wd, &ws);
+    weights_rgb(lf[LIGHT_R], lf[LIGHT_G], lf[LIGHT_B], wd, ws, p, &xr, &xg, &xb);
+    *cr += scale * xr;
+    *cg += scale * xg;
+    *cb += scale * xb;
+}
+
+__kernel void shade_stochastic(__global const real *restrict position, /* 3 planes */
+                               __global const real *restrict normal,   /* 3 planes */
+                               __global const int *restrict material_id,
+                               __global const real *restrict materials,
+                               __global const real *restrict nodes,
+                               __global const int *restrict node_ints,
+                               __global const real *restrict leaves, const int root0,
+                               const int root1, const int n_roots, const int first_dir_node,
+                               const int first_dir_leaf, const real d_min2, const uint seed,
+                               const int samples, const real bg_r, const real bg_g,
+                               const real bg_b, const int plane_stride, const int first_tile,
+                               __global real *restrict out,       /* 3 planes */
+                               __global int *restrict tile_stats) /* 4 ints per tile */
+{
+    const int tile = first_tile + (int)get_global_id(0);
+    const int base = tile * VEC;
+    int ids[VEC];
+    real a_r[VEC], a_g[VEC], a_b[VEC], d_r[VEC], d_g[VEC], d_b[VEC];
+    real s_r[VEC], s_g[VEC], s_b[VEC], s_exp[VEC], act[VEC];
+    int any_active = 0;
+    for (int k = 0; k < VEC; ++k) {
+        int id = material_id[base + k];
+        ids[k] = id;
+        __global const real *m = materials + (id < 0 ? 0 : id) * MATERIAL_STRIDE;
+        a_r[k] = m[MATERIAL_AMBIENT_R];
+        a_g[k] = m[MATERIAL_AMBIENT_G];
+        a_b[k] = m[MATERIAL_AMBIENT_B];
+        d_r[k] = m[MATERIAL_DIFFUSE_R];
+        d_g[k] = m[MATERIAL_DIFFUSE_G];
+        d_b[k] = m[MATERIAL_DIFFUSE_B];
+        s_r[k] = m[MATERIAL_SPECULAR_R];
+        s_g[k] = m[MATERIAL_SPECULAR_G];
+        s_b[k] = m[MATERIAL_SPECULAR_B];
+        s_exp[k] = m[MATERIAL_SHININESS];
+        real nx = normal[base + k], ny = normal[plane_stride + base + k],
+             nz = normal[2 * plane_stride + base + k];
+        int on = id >= 0 && (nx != 0 || ny != 0 || nz != 0);
+        act[k] = on ? 1 : 0;
+        any_active |= on;
+    }
+    shading_t p;
+    p.cd_r = VLOAD(0, d_r);
+    p.cd_g = VLOAD(0, d_g);
+    p.cd_b = VLOAD(0, d_b);
+    p.cs_r = VLOAD(0, s_r);
+    p.cs_g = VLOAD(0, s_g);
+    p.cs_b = VLOAD(0, s_b);
+    p.s = VLOAD(0, s_exp);
+    p.d_min2 = d_min2;
+    p.x.x = VLOAD(0, position + base);
+    p.x.y = VLOAD(0, position + plane_stride + base);
+    p.x.z = VLOAD(0, position + 2 * plane_stride + base);
+    p.n.x = VLOAD(0, normal + base);
+    p.n.y = VLOAD(0, normal + plane_stride + base);
+    p.n.z = VLOAD(0, normal + 2 * plane_stride + base);
+    const realv x2 = dot3(p.x, p.x);
+    const realv inv_x = select(ZERO, rsqrt(x2), x2 > ZERO);
+    p.v.x = -p.x.x * inv_x;
+    p.v.y = -p.x.y * inv_x;
+    p.v.z = -p.x.z * inv_x;
+    const realv active = VLOAD(0, act);
+
+    realv cr = ZERO, cg = ZERO, cb = ZERO;
+    queue_t q;
+    queue_init(&q);
+    int cut = 0, depth_sum = 0;
+    if (any_active) {
+        /* 1. the cut, by refining the largest normalized upper bound */
+        int roots[2] = {root0, root1};
+        realv u_root[2], u_sum = ZERO;
+        for (int i = 0; i < n_roots; ++i) {
+            u_root[i] = select(ZERO, ref_upper(roots[i], TREE_ARGS_UPPER, 0, &p), active != ZERO);
+            u_sum += u_root[i];
+        }
+        const realv w = select(ZERO, ONE / min(u_sum, (realv)(1e30f)), u_sum > ZERO);
+        for (int i = 0; i < n_roots; ++i) {
+            cut++;
+            if (roots[i] < 0)
+                add_leaf(-1 - roots[i], leaves, first_dir_leaf, &p, ONE, &cr, &cg, &cb);
+            else if (any(u_root[i] > ZERO))
+                queue_push(&q, roots[i], u_root[i], hmax(u_root[i] * w));
+        }
+        while (q.size > 0 && cut < samples) {
+            const int slot = queue_peek(&q);
+            const int r = q.ref[slot];
+            queue_pop(&q, slot);
+            for (int c = 0; c < 2; ++c) {
+                int ch = node_ints[r * NODE_INTS + NODE_CHILD_A + c];
+                if (ch < 0) {
+                    add_leaf(-1 - ch, leaves, first_dir_leaf, &p, ONE, &cr, &cg, &cb);
+                    continue;
+                }
+                realv u = select(ZERO, ref_upper(ch, TREE_ARGS_UPPER, 0, &p), active != ZERO);
+                if (any(u > ZERO))
+                    queue_push(&q, ch, u, hmax(u * w));
+            }
+            cut++;
+        }
+        /* 2. one sample per stratum (slot order: deterministic) */
+        for (int s = 0; s < q.n_slots; ++s) {
+            int r = q.ref[s];
+            if (r < 0)
+                continue;
+            real prob = 1;
+            int depth = 0;
+            while (r >= 0) {
+                const int a = node_ints[r * NODE_INTS + NODE_CHILD_A];
+                const int b = node_ints[r * NODE_INTS + NODE_CHILD_B];
+                /* (clamped: an overflowing bound must not turn p into NaN) */
+                const realv ua = min(ref_upper(a, TREE_ARGS_UPPER, 1, &p), (realv)(1e30f));
+                const realv ub = min(ref_upper(b, TREE_ARGS_UPPER, 1, &p), (realv)(1e30f));
+                const realv sum = ua + ub;
+                const realv use = select(ZERO, ONE, (sum > ZERO) & (active != ZERO));
+                const real n_use = hsum(use);
+                real pa = n_use > 0 ? hsum(select(ZERO, ua / sum, use != ZERO)) / n_use
+                                    : (real)0.5f;
+                const real rnd = uniform01(hash4(seed, (uint)tile, (uint)s, (uint)depth));
+                if (rnd < pa) {
+                    r = a;
+                    prob *= pa;
+                } else {
+                    r = b;
+                    prob *= 1 - pa;
+                }
+                depth++;
+            }
+            depth_sum += depth;
+            if (prob > (real)1e-30f) /* (a path this unlikely is dropped: keeps 1 / P finite) */
+                add_leaf(-1 - r, leaves, first_dir_leaf, &p, (realv)(1 / prob), &cr, &cg, &cb);
+        }
+    }
+    __global int *st = tile_stats + 4 * tile;
+    st[0] = cut;
+    st[1] = q.size;
+    st[2] = depth_sum;
+    st[3] = 0;
+    real bg[3] = {bg_r, bg_g, bg_b};
+    realv tot[3] = {VLOAD(0, a_r) + cr, VLOAD(0, a_g) + cg, VLOAD(0, a_b) + cb};
+    for (int ch = 0; ch < 3; ++ch) {
+        real v[VEC];
+        VSTORE(tot[ch], 0, v);
+        for (int k = 0; k < VEC; ++k)
+            if (ids[k] < 0)
+                v[k] = bg[ch];
+        VSTORE(VLOAD(0, v), 0, out + ch * plane_stride + base);
+    }
+}

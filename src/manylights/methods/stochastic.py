@@ -1,0 +1,101 @@
+"""``method="stochastic"``: light-tree importance sampling with a stratifying cut.
+
+Conty Estevez & Kulla (2018) sample one light by descending the light tree, choosing each
+child with probability proportional to an importance estimate; stochastic lightcuts
+(Yuksel 2019) first cut the tree into strata and draw one sample per stratum. Here, per
+screen tile of ``VEC`` pixels (4×4 in float32, one work-item, ``kernels/stochastic.cl``):
+
+1. the cut: the node with the largest upper bound (normalized per pixel) is refined until
+   the cut has ``samples`` nodes; leaves in it are added exactly;
+2. one sample per inner cut node: children are taken with probability the mean over the
+   tile's pixels of ``U_child / (U_a + U_b)`` (``U``: the node's upper bound, intensity ×
+   attenuation bound at the box × cosine and lobe bounds), the leaf reached is evaluated
+   exactly and divided by the product of the probabilities.
+
+The estimate is unbiased for every pixel (a light that contributes at a pixel has ``U > 0``
+there all the way up, so it can be reached); the tile's pixels share the random path. The
+uniform numbers are a counter hash of ``(seed, tile, stratum, depth)``: the same seed gives
+the same image whatever the scheduling. Cost: about ``samples × depth`` bound evaluations
+per tile; error falls like ``1/sqrt(samples)`` or faster (stratification).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import Method, register
+from .lightcuts import run_tiles
+
+
+def run(
+    dc,
+    gbuffer,
+    lights,
+    materials,
+    ambient_light,
+    background,
+    *,
+    precision,
+    specular,
+    progress,
+    stats,
+    samples,
+    seed,
+    tree_seed,
+):
+    """Shade with light-tree sampling; see :mod:`manylights.methods.stochastic`."""
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)):
+        raise ValueError(f"samples must be an integer >= 1, got {samples!r}")
+    if not 1 <= samples <= 1 << 14:
+        raise ValueError(f"samples must be in [1, 16384], got {samples!r}")
+    n_roots = int(lights.is_point.any()) + int((~lights.is_point).any())
+    if samples < n_roots:
+        raise ValueError(
+            f"samples={samples} is less than {n_roots}, the number of light trees (point and "
+            "directional lights are sampled separately): use samples >= 2"
+        )
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    img, tile_stats, fg, times = run_tiles(
+        dc,
+        gbuffer,
+        lights,
+        materials,
+        ambient_light,
+        background,
+        precision=precision,
+        specular=specular,
+        progress=progress,
+        kernel_file="stochastic.cl",
+        kernel_name="shade_stochastic",
+        options=(f"-DMAX_CUT={int(samples)}",),
+        args=(np.uint32(int(seed) & 0xFFFFFFFF), np.int32(samples)),
+        tree_seed=tree_seed,
+        n_stats=4,
+        desc="stochastic",
+    )
+    if stats is not None:
+        lit = fg > 0
+        cut = tile_stats[lit, 0]
+        strata = tile_stats[lit, 1]
+        stats.update(times)
+        stats.update(
+            samples=int(samples),
+            seed=int(seed),
+            cut_mean=float(cut.mean()) if lit.any() else 0.0,
+            strata_mean=float(strata.mean()) if lit.any() else 0.0,
+            depth_mean=float(tile_stats[lit, 2].sum() / max(int(strata.sum()), 1)),
+            tiles=int(lit.sum()),
+        )
+    return img
+
+
+register(
+    Method(
+        "stochastic",
+        run,
+        options={"samples": 128, "seed": 0, "tree_seed": 0},
+        exact=False,
+        summary="light-tree importance sampling, one sample per stratum of a per-tile cut",
+    )
+)

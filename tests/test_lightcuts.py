@@ -1,0 +1,182 @@
+"""method="lightcuts": the per-pixel error guarantee, max_cut, options, edge cases."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import manylights as ml
+from conftest import random_gbuffer, random_lights, random_materials
+from manylights.metrics import per_pixel_rel_error, rel_rmse
+
+AMBIENT = (0.02, 0.02, 0.02)
+
+DIFFUSE = ml.Materials(
+    [[0.1, 0.1, 0.1]] * 3,
+    [[0.8, 0.5, 0.3], [0.2, 0.6, 0.9], [0.5, 0.5, 0.5]],
+    [[0, 0, 0]] * 3,
+    [1.0, 1.0, 1.0],
+)
+GLOSSY = ml.Materials(
+    [[0.1, 0.1, 0.1]] * 3,
+    [[0.1, 0.05, 0.05], [0.05, 0.1, 0.1], [0.1, 0.1, 0.1]],
+    [[0.9, 0.8, 0.6], [0.7, 0.7, 0.9], [1.0, 1.0, 1.0]],
+    [32.0, 128.0, 512.0],
+)
+
+
+def lit_scene(rng, n=1500, attenuation="inverse_square", h=48, w=64):
+    return random_gbuffer(rng, h=h, w=w), random_lights(rng, n=n, attenuation=attenuation)
+
+
+@pytest.mark.parametrize("materials", [DIFFUSE, GLOSSY], ids=["diffuse", "glossy"])
+@pytest.mark.parametrize("specular", ["blinn-phong", "phong"])
+def test_per_pixel_error_within_threshold(rng, materials, specular):
+    """The stated guarantee: per-pixel relative error <= error_threshold on >= 99.9 %."""
+    gb, lights = lit_scene(rng)
+    truth = ml.reference.shade(gb, lights, materials, ambient_light=AMBIENT, specular=specular)
+    stats = {}
+    img = ml.shade(
+        gb,
+        lights,
+        materials,
+        ambient_light=AMBIENT,
+        specular=specular,
+        method="lightcuts",
+        max_cut=4000,
+        stats=stats,
+    )
+    assert stats["unmet_fraction"] == 0  # the rule was met everywhere (not cut off)
+    err = per_pixel_rel_error(img, truth)[gb.foreground]
+    assert np.mean(err <= 0.02) >= 0.999
+    assert stats["cut_mean"] < len(lights)  # and it did not just sum every light
+
+
+def test_refined_to_the_leaves_is_exact(rng):
+    gb, lights = lit_scene(rng, n=300, h=16, w=16)
+    lights = ml.Lights(
+        np.r_[lights.position, [[0.2, 0.3, 1.0, 0.0]]],
+        np.r_[lights.color, [[0.5, 0.5, 0.5]]],
+        np.r_[lights.intensity, [0.7]],
+        attenuation="inverse_square",
+    )
+    mats = random_materials(rng)
+    truth = ml.reference.shade(gb, lights, mats, ambient_light=AMBIENT)
+    img = ml.shade(
+        gb, lights, mats, ambient_light=AMBIENT, method="lightcuts", error_threshold=1e-7,
+        max_cut=1000,
+    )  # fmt: skip
+    assert rel_rmse(img, truth) < 1e-5
+
+
+@pytest.mark.parametrize("max_cut", [2, 7, 64])
+def test_max_cut_respected(rng, max_cut):
+    gb, lights = lit_scene(rng, n=800, h=16, w=24)
+    stats = {}
+    img = ml.shade(gb, lights, DIFFUSE, method="lightcuts", max_cut=max_cut, stats=stats)
+    assert np.all(np.isfinite(img))
+    assert stats["cut_max"] <= max_cut
+    assert stats["unmet_fraction"] > 0  # too small a cut for the rule: reported
+
+
+@pytest.mark.parametrize("attenuation", ["none", "inverse_square", "windowed"])
+@pytest.mark.parametrize(
+    "options",
+    [
+        {},
+        {"criterion": "walter"},
+        {"estimator": "centroid"},
+        {"strata": 2},
+    ],
+    ids=["default", "walter", "centroid", "strata2"],
+)
+def test_modes_and_options_close_to_reference(rng, attenuation, options):
+    gb, lights = lit_scene(rng, n=600, attenuation=attenuation, h=16, w=24)
+    mats = random_materials(rng)
+    truth = ml.reference.shade(gb, lights, mats, ambient_light=AMBIENT)
+    stats = {}
+    img = ml.shade(
+        gb, lights, mats, ambient_light=AMBIENT, method="lightcuts", max_cut=2000, stats=stats,
+        **options,
+    )  # fmt: skip
+    assert np.all(np.isfinite(img))
+    # Walter's per-node rule and the biased centroid bound the error less tightly
+    assert rel_rmse(img, truth) < (0.03 if options else 0.01)
+    assert {"cut_mean", "cut_max", "unmet_fraction", "tree_build_s", "shade_s"} <= set(stats)
+
+
+def test_float64(rng):
+    gb, lights = lit_scene(rng, n=200, h=8, w=12)
+    mats = random_materials(rng)
+    truth = ml.reference.shade(gb, lights, mats)
+    stats = {}
+    img = ml.shade(gb, lights, mats, method="lightcuts", precision="float64", stats=stats)
+    assert img.dtype == np.float64 and stats["tile"] == (2, 2)
+    assert rel_rmse(img, truth) < 0.01
+
+
+def test_background_unlit_and_degenerate_pixels():
+    """Background colour kept; zero normal: ambient only; a light on a pixel; huge s."""
+    pos = np.zeros((4, 4, 3))
+    pos[..., 0] = np.arange(4)[None, :] * 0.1
+    pos[..., 1] = np.arange(4)[:, None] * 0.1
+    nrm = np.broadcast_to([0.0, 0.0, 1.0], pos.shape).copy()
+    nrm[0, 0] = 0  # unlit
+    ids = np.zeros((4, 4), int)
+    ids[3, 3] = -1  # background
+    ids[2] = 1  # very glossy row
+    gb = ml.GBuffer(pos, nrm, ids, eye=(0.1, 0.1, 2.0))
+    lights = ml.Lights(
+        [[0.1, 0.1, 0.0, 1], [0.2, 0.2, 0.5, 1], [0.0, 0.3, 0.4, 1], [0, 0, 1, 0]],
+        np.ones((4, 3)),
+        attenuation="inverse_square",
+        d_min=1e-3,
+    )  # light 0 sits exactly on pixel (1, 1)
+    mats = ml.Materials([[0.2] * 3] * 2, [[0.5] * 3] * 2, [[0.5] * 3] * 2, [8.0, 10000.0])
+    truth = ml.reference.shade(gb, lights, mats, ambient_light=AMBIENT, background=(3, 2, 1))
+    stats = {}
+    img = ml.shade(
+        gb, lights, mats, ambient_light=AMBIENT, background=(3, 2, 1), method="lightcuts",
+        stats=stats,
+    )  # fmt: skip
+    assert np.all(np.isfinite(img))
+    np.testing.assert_array_equal(img[3, 3], np.float32([3, 2, 1]))
+    np.testing.assert_allclose(img[0, 0], 0.2 * 0.02, rtol=1e-6)
+    np.testing.assert_allclose(img, truth, rtol=2e-3)  # 4 lights: refined to the leaves
+    assert stats["cut_max"] <= 4
+
+
+def test_all_background_and_tree_cache(rng):
+    gb = ml.GBuffer(np.zeros((5, 7, 3)), np.ones((5, 7, 3)), -np.ones((5, 7), int), (0, 0, 1))
+    lights = random_lights(rng, n=50)
+    stats = {}
+    img = ml.shade(gb, lights, DIFFUSE, method="lightcuts", background=(1, 0, 0), stats=stats)
+    np.testing.assert_array_equal(img, np.broadcast_to(np.float32([1, 0, 0]), img.shape))
+    again = {}
+    ml.shade(gb, lights, DIFFUSE, method="lightcuts", stats=again)
+    assert not stats["tree_cached"] and again["tree_cached"] and again["tree_build_s"] == 0
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"error_threshold": 0}, "error_threshold"),
+        ({"error_threshold": 1.5}, "error_threshold"),
+        ({"max_cut": 0}, "max_cut"),
+        ({"max_cut": 2.5}, "max_cut"),
+        ({"max_cut": 1}, "number of light trees"),
+        ({"criterion": "exact"}, "criterion"),
+        ({"estimator": "best"}, "estimator"),
+        ({"strata": 9}, "strata"),
+    ],
+)
+def test_bad_options(rng, options, match):
+    gb, lights = lit_scene(rng, n=10, h=4, w=4)
+    with pytest.raises(ValueError, match=match):
+        ml.shade(gb, lights, DIFFUSE, method="lightcuts", **options)
+
+
+def test_unknown_option_lists_valid_ones(rng):
+    gb, lights = lit_scene(rng, n=10, h=4, w=4)
+    with pytest.raises(TypeError, match="error_threshold"):
+        ml.shade(gb, lights, DIFFUSE, method="lightcuts", epsilon=0.1)

@@ -1,0 +1,244 @@
+"""Light tree: structure, representatives, caching, packing, and the kernel's node bounds."""
+
+from __future__ import annotations
+
+import gc
+import time
+import weakref
+
+import numpy as np
+import pyopencl as cl
+import pytest
+
+import manylights as ml
+from conftest import random_gbuffer, random_lights, random_materials
+from manylights import layout, lighttree
+from manylights.kernel_config import kernel_config
+from manylights.methods.lightcuts import pack_tiles, tile_index
+from manylights.runtime import get_context, kernel_dir
+
+
+def subtree_lights(tree, r):
+    """Light indices under reference r."""
+    out, stack = [], [r]
+    while stack:
+        q = stack.pop()
+        if q < 0:
+            out.append(tree.order[-1 - q])
+        else:
+            stack += list(tree.child[q])
+    return np.array(out)
+
+
+def mixed_lights(rng, n, directional=0.3):
+    xyz = rng.uniform(-5, 5, (n, 3))
+    w = (rng.uniform(size=n) >= directional).astype(float)
+    xyz[w == 0] += 0.1  # never a zero direction
+    return ml.Lights(np.c_[xyz, w], rng.uniform(0, 1, (n, 3)), rng.uniform(0.1, 2, n))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 8, 33, 200])
+def test_tree_structure(rng, n):
+    lights = mixed_lights(rng, n)
+    tree = lighttree.build_tree(lights)
+    assert sorted(tree.order.tolist()) == list(range(n))
+    n_kinds = int(lights.is_point.any()) + int((~lights.is_point).any())
+    assert len(tree.roots) == n_kinds and tree.n_internal == n - n_kinds
+    reached = np.concatenate([subtree_lights(tree, r) for r in tree.roots])
+    assert sorted(reached.tolist()) == list(range(n))  # every light exactly once
+    pts = np.where(
+        lights.is_point[:, None],
+        lights.position[:, :3],
+        lights.position[:, :3] / np.linalg.norm(lights.position[:, :3], axis=1, keepdims=True),
+    )
+    for r in range(tree.n_internal):
+        under = subtree_lights(tree, r)
+        assert len({bool(lights.is_point[i]) for i in under}) == 1  # one kind per tree
+        assert (r >= tree.first_directional_node) == (not lights.is_point[under[0]])
+        assert np.all(pts[under] >= tree.lo[r] - 1e-12) and np.all(pts[under] <= tree.hi[r] + 1e-12)
+        np.testing.assert_allclose(tree.radiance[r], lights.radiance[under].sum(0), rtol=1e-12)
+        assert tree.size[r] == under.size
+        assert tree.order[tree.rep[r]] in under
+        np.testing.assert_allclose(
+            tree.ratio[r],
+            lights.radiance[under].sum() / lights.radiance[tree.order[tree.rep[r]]].sum(),
+        )
+        c = tree.centroid[r]
+        if r < tree.first_directional_node:
+            assert np.all(c >= tree.lo[r]) and np.all(c <= tree.hi[r])
+
+
+def test_representative_probability_proportional_to_intensity():
+    lights = ml.Lights([[0, 0, 0, 1], [1, 0, 0, 1]], [[1, 1, 1], [1, 1, 1]], [1.0, 3.0])
+    trees = [lighttree.build_tree(lights, seed=s) for s in range(400)]
+    reps = [t.order[t.rep[0]] for t in trees]
+    frac = np.mean(np.array(reps) == 1)
+    assert abs(frac - 0.75) < 0.07  # 400 draws: sd 0.022
+
+
+def test_same_seed_same_tree_and_cache(rng):
+    lights = mixed_lights(rng, 500)
+    a, b = lighttree.build_tree(lights, 7), lighttree.build_tree(lights, 7)
+    np.testing.assert_array_equal(a.rep, b.rep)
+    np.testing.assert_array_equal(a.lo, b.lo)
+    t1, cached1 = lighttree.get_tree(lights, 0)
+    t2, cached2 = lighttree.get_tree(lights, 0)
+    assert t2 is t1 and not cached1 and cached2
+    ref = weakref.ref(t1)
+    del t1, t2, lights
+    gc.collect()
+    assert ref() is None  # the cache does not keep light sets (or their trees) alive
+
+
+def test_packed_boxes_contain_rounded_lights():
+    rng = np.random.default_rng(3)
+    base = np.array([1e5, -2e5, 3e5])
+    lights = ml.Lights(
+        np.c_[rng.uniform(-1, 1, (300, 3)) + base, np.ones(300)], rng.uniform(0, 1, (300, 3))
+    )
+    tree = lighttree.build_tree(lights)
+    nodes, ints, leaves = lighttree.packed_nodes(tree, lights, base + 0.5, np.float32)
+    for r in range(tree.n_internal):
+        idx = np.flatnonzero(np.isin(tree.order, subtree_lights(tree, r)))
+        p = leaves[idx, :3]
+        assert np.all(p >= nodes[r, 0:3]) and np.all(p <= nodes[r, 3:6])
+    np.testing.assert_array_equal(ints[:, lighttree.NODE_CHILD_A :][:, :2], tree.child)
+
+
+def test_strata_spread():
+    n = 64
+    lights = ml.Lights(np.c_[np.arange(n), np.zeros((n, 2)), np.ones(n)], np.ones((n, 3)))
+    tree = lighttree.build_tree(lights)
+    root = tree.roots[0]
+    assert lighttree.strata_spread(tree, 0)[root] == 1
+    for k in (1, 2, 3):  # 2^k equal inner descendants: sqrt(2^k / 4^k)
+        np.testing.assert_allclose(lighttree.strata_spread(tree, k)[root], 2 ** (-k / 2))
+    # a node whose descendants k levels down are all leaves has no variance left
+    bottom = [r for r in range(tree.n_internal) if np.all(tree.child[r] < 0)]
+    assert np.all(lighttree.strata_spread(tree, 1)[bottom] == 0)
+
+
+def test_too_large_for_float32_is_refused():
+    lights = ml.Lights([[0, 0, 1, 1], [0, 0, 2, 1]], [[1, 1, 1]] * 2, [1.0, 1e39])
+    tree = lighttree.build_tree(lights)
+    with pytest.raises(ValueError, match="float32 range"):
+        lighttree.packed_nodes(tree, lights, np.zeros(3), np.float32)
+
+
+@pytest.mark.slow
+def test_build_one_million_lights_within_two_seconds():
+    rng = np.random.default_rng(0)
+    n = 1_000_000
+    lights = ml.Lights(
+        np.c_[rng.uniform(-5, 5, (n, 3)), np.ones(n)],
+        rng.uniform(0, 1, (n, 3)),
+        attenuation="inverse_square",
+    )
+    best = np.inf
+    for _ in range(2):
+        t0 = time.perf_counter()
+        tree = lighttree.build_tree(lights)
+        best = min(best, time.perf_counter() - t0)
+    assert tree.n_internal == n - 1 and tree.depth == 21
+    assert best <= 2.0
+
+
+PROBE = r"""
+#include "lighttree.h"
+__kernel void probe(__global const real *pos, __global const real *nrm, __global const int *mid,
+                    __global const real *materials, __global const real *nodes,
+                    __global const int *node_ints, __global const real *leaves,
+                    const int first_dir_node, const int first_dir_leaf, const real d_min2,
+                    const int n_nodes, const int stride, __global real *u_out,
+                    __global real *l_out, __global real *e_out)
+{
+    const int base = get_global_id(0) * VEC;
+    shading_t p;
+    real c[7][VEC];
+    for (int k = 0; k < VEC; ++k) {
+        int id = mid[base + k];
+        __global const real *m = materials + (id < 0 ? 0 : id) * MATERIAL_STRIDE;
+        for (int j = 0; j < 6; ++j)
+            c[j][k] = m[MATERIAL_DIFFUSE_R + j];
+        c[6][k] = m[MATERIAL_SHININESS];
+    }
+    p.cd_r = VLOAD(0, c[0]); p.cd_g = VLOAD(0, c[1]); p.cd_b = VLOAD(0, c[2]);
+    p.cs_r = VLOAD(0, c[3]); p.cs_g = VLOAD(0, c[4]); p.cs_b = VLOAD(0, c[5]);
+    p.s = VLOAD(0, c[6]); p.d_min2 = d_min2;
+    p.x.x = VLOAD(0, pos + base); p.x.y = VLOAD(0, pos + stride + base);
+    p.x.z = VLOAD(0, pos + 2 * stride + base);
+    p.n.x = VLOAD(0, nrm + base); p.n.y = VLOAD(0, nrm + stride + base);
+    p.n.z = VLOAD(0, nrm + 2 * stride + base);
+    realv x2 = dot3(p.x, p.x), ix = select(ZERO, rsqrt(x2), x2 > ZERO);
+    p.v.x = -p.x.x * ix; p.v.y = -p.x.y * ix; p.v.z = -p.x.z * ix;
+    for (int r = 0; r < n_nodes; ++r) {
+        __global const real *nd = nodes + r * NODE_STRIDE;
+        int rep = node_ints[r * NODE_INTS + NODE_REP];
+        real er, eg, eb;
+        node_est_rgb(nd, leaves + rep * LIGHT_STRIDE, &er, &eg, &eb);
+        realv u, l, wd, ws, cr, cg, cb;
+        inner_bounds(nd, r >= first_dir_node, er, eg, eb, &p, &u, &l);
+        light_weights(leaves + rep * LIGHT_STRIDE, rep >= first_dir_leaf, &p, &wd, &ws);
+        weights_rgb(er, eg, eb, wd, ws, &p, &cr, &cg, &cb);
+        VSTORE(u, 0, u_out + r * stride + base);
+        VSTORE(l, 0, l_out + r * stride + base);
+        VSTORE(cr + cg + cb, 0, e_out + r * stride + base);
+    }
+}
+"""
+
+
+@pytest.mark.parametrize("attenuation", ["none", "inverse_square", "windowed"])
+@pytest.mark.parametrize("specular", ["blinn-phong", "phong", "none"])
+def test_node_bounds_hold(attenuation, specular):
+    """L <= truth <= U and L <= estimate <= U for every node at every pixel (L1 colour)."""
+    rng = np.random.default_rng(11)
+    gb = random_gbuffer(rng, h=8, w=8)
+    mats = random_materials(rng)
+    lights = random_lights(rng, n=120, attenuation=attenuation, directional=0.15)
+    dc = get_context()
+    cfg = kernel_config(gb, lights, mats, precision="float32", specular=specular, specialize=False)
+    prog = cl.Program(dc.context, PROBE).build(options=[*cfg.options(), "-I", kernel_dir()])
+    tree = lighttree.build_tree(lights)
+    nodes, ints, leaves = lighttree.packed_nodes(tree, lights, gb.eye, np.float32)
+    index = tile_index(*gb.shape, 4)
+    pos, nrm, ids = pack_tiles(gb, index, np.float32)
+    mats_rec = layout.pack_materials(mats, np.zeros(3), np.float32)
+    mf = cl.mem_flags
+
+    def buf(a):
+        return cl.Buffer(dc.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
+
+    n, stride = tree.n_internal, index.size
+    outs = [cl.Buffer(dc.context, mf.WRITE_ONLY, n * stride * 4) for _ in range(3)]
+    cl.Kernel(prog, "probe")(
+        dc.queue, (stride // 16,), None,
+        *[buf(np.ascontiguousarray(a)) for a in (pos, nrm, ids, mats_rec, nodes, ints, leaves)],
+        np.int32(tree.first_directional_node), np.int32(tree.first_directional_leaf),
+        np.float32(lights.d_min**2), np.int32(n), np.int32(stride), *outs,
+    )  # fmt: skip
+    u, lo, est = (np.empty((n, stride), np.float32) for _ in range(3))
+    for host, dev in zip((u, lo, est), outs, strict=True):
+        cl.enqueue_copy(dc.queue, host, dev)
+    pix = index[index >= 0]
+    keep = (index >= 0) & (ids >= 0)
+    per_light = np.empty((len(lights), pix.size))
+    for i in range(len(lights)):
+        one = ml.Lights(
+            lights.position[i : i + 1],
+            lights.color[i : i + 1],
+            lights.intensity[i : i + 1],
+            attenuation=attenuation,
+            radius=None if lights.radius is None else lights.radius[i : i + 1],
+            d_min=lights.d_min,
+        )
+        per_light[i] = (
+            ml.reference.shade(gb, one, mats, specular=specular).reshape(-1, 3)[pix].sum(1)
+        )
+    act = keep[index >= 0]
+    for r in range(n):
+        truth = per_light[subtree_lights(tree, r)].sum(0)[act]
+        uu, ll, ee = (a[r][index >= 0][act] for a in (u, lo, est))
+        tol = 1e-5 * np.maximum(uu, 1e-6)
+        assert np.all(truth <= uu + tol) and np.all(truth >= ll - tol)
+        assert np.all(ee <= uu + tol) and np.all(ee >= ll - tol)
