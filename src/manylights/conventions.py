@@ -34,6 +34,13 @@ Numerics shared by both implementations
   on the host before anything is rounded to float32, so a scene far from the
   origin loses nothing to cancellation in ``p − x`` (the eye is near the scene).
 * Normals are normalized on the host in float64 (lengths 1e-20 or 1e20 are fine).
+* ``d_min²`` is floored at the smallest normal number of the working precision
+  (``d_min`` ≳ 1.1e-19 in float32, 1.5e-154 in float64), so ``1 / max(d², d_min²)``
+  stays finite at ``d = 0``.
+* float32 kernels refuse (``ValueError``) inputs beyond float32's range (±3.4e38) rather
+  than rounding them to infinity; ``precision="float64"`` takes them.
+* float32 kernels flush denormal results to zero (``-cl-denorms-are-zero``): an absolute
+  error below 1.2e-38 per term.
 """
 
 from __future__ import annotations
