@@ -20,8 +20,8 @@
  * affect only the order, never the rules above; when an estimate drifts by more than REKEY
  * from E_ref, or a lane's status changes, the keys are recomputed from the stored vals.
  *
- * One child shares its parent's representative, so removing the parent's estimate reuses
- * that child's weights. Running sums are Kahan-compensated (adds and removals).
+ * A node's representative is one of its children's, so removing the parent's estimate reuses
+ * the weights its children's estimates computed. Running sums are Kahan-compensated.
  *
  * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER (+ its constants),
  * MAX_CUT (heap capacity: the max_cut option), CRITERION. */
@@ -74,12 +74,12 @@ ML_INLINE realv norm_e(realv amb_r, realv amb_g, realv amb_b, const totals_t *t)
 }
 
 
-#define TREE_ARGS nodes, node_ints, leaves, first_dir_node, first_dir_leaf
+#define TREE_ARGS nodes, leaves, first_dir_node, first_dir_leaf
 
 /* Estimate of internal node or leaf q, added to (cr, cg, cb); its radiance to (er, eg, eb).
  * Inner nodes: the virtual light (ESTIMATOR_CENTROID) or representative
  * (ESTIMATOR_REPRESENTATIVE); leaves: exact. */
-ML_INLINE void add_estimate(const int q, __global const real *nodes, __global const int *node_ints,
+ML_INLINE void add_estimate(const int q, __global const real *nodes,
                          __global const real *leaves, const int first_dir_node,
                          const int first_dir_leaf, const shading_t *p, realv *cr, realv *cg,
                          realv *cb, real *er, real *eg, real *eb, int *rep, realv *rwd,
@@ -102,11 +102,9 @@ ML_INLINE void add_estimate(const int q, __global const real *nodes, __global co
         rg = nd[NODE_RADIANCE + 1];
         rb = nd[NODE_RADIANCE + 2];
 #else
-        int leaf = node_ints[q * NODE_INTS + NODE_REP];
-        __global const real *lf = leaves + leaf * LIGHT_STRIDE;
-        *rep = leaf;
-        light_weights(lf, leaf >= first_dir_leaf, p, &wd, &ws);
-        node_est_rgb(nd, lf, &rr, &rg, &rb);
+        *rep = NODE_INT(nd, NODE_REP);
+        rep_weights(nd, q >= first_dir_node, p, &wd, &ws);
+        node_est_rgb(nd, &rr, &rg, &rb);
 #endif
     }
     *rwd = wd;
@@ -120,48 +118,54 @@ ML_INLINE void add_estimate(const int q, __global const real *nodes, __global co
     *eb += rb;
 }
 
+#define N_STRATA (1 << STRATA)
+
 /* Estimate of internal node r: the sum of the estimates of its descendants STRATA levels
- * down (leaves reached earlier count once), each path through the tree one stratum. */
-ML_INLINE void node_estimate(const int r, __global const real *nodes,
-                          __global const int *node_ints, __global const real *leaves,
-                          const int first_dir_node, const int first_dir_leaf,
-                          const shading_t *p, realv *cr, realv *cg, realv *cb, real *er,
-                          real *eg, real *eb, int *rep, realv *wd, realv *ws)
+ * down (leaves reached earlier count once), each path through the tree one stratum. Each
+ * stratum's representative leaf and weights go to reps[i], wds[i], wss[i] (-1: no stratum). */
+ML_INLINE void node_estimate(const int r, __global const real *nodes, __global const real *leaves,
+                             const int first_dir_node, const int first_dir_leaf,
+                             const shading_t *p, realv *cr, realv *cg, realv *cb, real *er,
+                             real *eg, real *eb, int *reps, realv *wds, realv *wss)
 {
     *cr = *cg = *cb = ZERO;
     *er = *eg = *eb = 0;
-    for (int path = 0; path < (1 << STRATA); ++path) {
+    for (int path = 0; path < N_STRATA; ++path) {
         int q = r, level = 0;
         while (level < STRATA && q >= 0) {
-            q = node_ints[q * NODE_INTS + NODE_CHILD_A + ((path >> (STRATA - 1 - level)) & 1)];
+            q = NODE_INT(nodes + q * NODE_STRIDE,
+                         NODE_CHILD_A + ((path >> (STRATA - 1 - level)) & 1));
             level++;
         }
         const int rest = STRATA - level; /* a leaf reached early: count it on one path */
+        reps[path] = -1;
         if (rest > 0 && (path & ((1 << rest) - 1)) != 0)
             continue;
-        add_estimate(q, TREE_ARGS, p, cr, cg, cb, er, eg, eb, rep, wd, ws);
+        add_estimate(q, TREE_ARGS, p, cr, cg, cb, er, eg, eb, &reps[path], &wds[path],
+                     &wss[path]);
     }
 }
 
 /* Add the contribution of reference r to the totals and return its val: 0 for leaves
  * (exact), else (U - L) * strata spread (CRITERION_HOEFFDING) or U (CRITERION_WALTER).
- * *rep, *wd, *ws: the representative leaf (the leaf itself for a leaf) and its weights
- * (with STRATA = 0 and ESTIMATOR_REPRESENTATIVE). */
-ML_INLINE realv add_ref(const int r, __global const real *nodes, __global const int *node_ints,
-                     __global const real *leaves, const int first_dir_node,
-                     const int first_dir_leaf, const shading_t *p, totals_t *t, int *rep,
-                     realv *wd, realv *ws)
+ * reps, wds, wss: N_STRATA entries, as node_estimate (a leaf: itself, then -1s). */
+ML_INLINE realv add_ref(const int r, __global const real *nodes,
+                        __global const real *leaves, const int first_dir_node,
+                        const int first_dir_leaf, const shading_t *p, totals_t *t, int *reps,
+                        realv *wds, realv *wss)
 {
     realv cr = ZERO, cg = ZERO, cb = ZERO;
     real er = 0, eg = 0, eb = 0;
     if (r < 0) {
-        add_estimate(r, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, rep, wd, ws);
+        for (int i = 1; i < N_STRATA; ++i)
+            reps[i] = -1;
+        add_estimate(r, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, reps, wds, wss);
         KAHAN(t->xr, t->cxr, cr);
         KAHAN(t->xg, t->cxg, cg);
         KAHAN(t->xb, t->cxb, cb);
         return ZERO;
     }
-    node_estimate(r, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, rep, wd, ws);
+    node_estimate(r, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, reps, wds, wss);
     KAHAN(t->er, t->cer, cr);
     KAHAN(t->eg, t->ceg, cg);
     KAHAN(t->eb, t->ceb, cb);
@@ -175,30 +179,48 @@ ML_INLINE realv add_ref(const int r, __global const real *nodes, __global const 
 #endif
 }
 
-/* Remove internal node r's estimate from the totals. With STRATA = 0 and
- * ESTIMATOR_REPRESENTATIVE its representative is one child's, whose weights (wd, ws) are
- * reused when rep matches; else the estimate is recomputed. */
-ML_INLINE void remove_ref(const int r, __global const real *nodes, __global const int *node_ints,
-                       __global const real *leaves, const int first_dir_node,
-                       const int first_dir_leaf, const shading_t *p, totals_t *t,
-                       const int rep0, const realv wd0, const realv ws0, const int rep1,
-                       const realv wd1, const realv ws1)
+/* Remove internal node r's estimate from the totals. With ESTIMATOR_REPRESENTATIVE each of
+ * its strata (STRATA levels down) has the representative of one of its children, which are
+ * among its children's strata: their weights (reps, wds, wss: 2 N_STRATA entries) are
+ * reused; anything not found (and every centroid estimate) is evaluated again. */
+ML_INLINE void remove_ref(const int r, __global const real *nodes,
+                          __global const real *leaves, const int first_dir_node,
+                          const int first_dir_leaf, const shading_t *p, totals_t *t,
+                          const int *reps, const realv *wds, const realv *wss)
 {
-    realv cr, cg, cb;
-    real er, eg, eb;
-#if STRATA == 0 && ESTIMATOR == ESTIMATOR_REPRESENTATIVE
-    const int rep = node_ints[r * NODE_INTS + NODE_REP];
-    if (rep == rep0 || rep == rep1) {
-        __global const real *lf = leaves + rep * LIGHT_STRIDE;
-        node_est_rgb(nodes + r * NODE_STRIDE, lf, &er, &eg, &eb);
-        weights_rgb(er, eg, eb, rep == rep0 ? wd0 : wd1, rep == rep0 ? ws0 : ws1, p, &cr, &cg,
-                    &cb);
-    } else
+    realv cr = ZERO, cg = ZERO, cb = ZERO;
+    real er = 0, eg = 0, eb = 0;
+    for (int path = 0; path < N_STRATA; ++path) {
+        int q = r, level = 0;
+        while (level < STRATA && q >= 0) {
+            q = NODE_INT(nodes + q * NODE_STRIDE,
+                         NODE_CHILD_A + ((path >> (STRATA - 1 - level)) & 1));
+            level++;
+        }
+        const int rest = STRATA - level;
+        if (rest > 0 && (path & ((1 << rest) - 1)) != 0)
+            continue;
+#if ESTIMATOR == ESTIMATOR_REPRESENTATIVE
+        int found = -1;
+        if (q >= 0) {
+            const int rep = NODE_INT(nodes + q * NODE_STRIDE, NODE_REP);
+            for (int j = 0; j < 2 * N_STRATA; ++j)
+                found = reps[j] == rep ? j : found;
+        }
+        if (found >= 0) {
+            real rr, rg, rb;
+            realv xr, xg, xb;
+            node_est_rgb(nodes + q * NODE_STRIDE, &rr, &rg, &rb);
+            weights_rgb(rr, rg, rb, wds[found], wss[found], p, &xr, &xg, &xb);
+            cr += xr;
+            cg += xg;
+            cb += xb;
+            continue;
+        }
 #endif
-    {
         int rp;
         realv wd, ws;
-        node_estimate(r, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, &rp, &wd, &ws);
+        add_estimate(q, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, &rp, &wd, &ws);
     }
     KAHAN(t->er, t->cer, -cr);
     KAHAN(t->eg, t->ceg, -cg);
@@ -210,7 +232,6 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
                               __global const int *restrict material_id,
                               __global const real *restrict materials,
                               __global const real *restrict nodes,
-                              __global const int *restrict node_ints,
                               __global const real *restrict leaves, const int root0,
                               const int root1, const int n_roots, const int first_dir_node,
                               const int first_dir_leaf, const real d_min2, const real eps,
@@ -281,9 +302,9 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
         realv w = select(ZERO, ONE / norm_e(amb_r, amb_g, amb_b, &t), active != ZERO);
         int roots[2] = {root0, root1};
         for (int i = 0; i < n_roots; ++i) {
-            int rep;
-            realv wd, ws;
-            realv v = select(ZERO, add_ref(roots[i], TREE_ARGS, &p, &t, &rep, &wd, &ws),
+            int rep[N_STRATA];
+            realv wd[N_STRATA], ws[N_STRATA];
+            realv v = select(ZERO, add_ref(roots[i], TREE_ARGS, &p, &t, rep, wd, ws),
                              active != ZERO);
             cut++;
             if (roots[i] >= 0 && any(v > ZERO)) {
@@ -339,18 +360,20 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
             const int r = q.ref[slot];
             KAHAN(s2, cs2, -(q.val[slot] * q.val[slot]));
             queue_pop(&q, slot);
-            int reps[2];
-            realv wds[2], wss[2];
+            int reps[2 * N_STRATA];
+            realv wds[2 * N_STRATA], wss[2 * N_STRATA];
             for (int c = 0; c < 2; ++c) {
-                int ch = node_ints[r * NODE_INTS + NODE_CHILD_A + c];
-                realv v = select(ZERO, add_ref(ch, TREE_ARGS, &p, &t, &reps[c], &wds[c], &wss[c]),
+                int ch = NODE_INT(nodes + r * NODE_STRIDE, NODE_CHILD_A + c);
+                realv v = select(ZERO,
+                                 add_ref(ch, TREE_ARGS, &p, &t, reps + c * N_STRATA,
+                                         wds + c * N_STRATA, wss + c * N_STRATA),
                                  active != ZERO);
                 if (ch >= 0 && any(v > ZERO)) {
                     queue_push(&q, ch, v, hmax(v * w));
                     KAHAN(s2, cs2, v * v);
                 }
             }
-            remove_ref(r, TREE_ARGS, &p, &t, reps[0], wds[0], wss[0], reps[1], wds[1], wss[1]);
+            remove_ref(r, TREE_ARGS, &p, &t, reps, wds, wss);
             cut++;
             since_rekey++;
         }

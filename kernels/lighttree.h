@@ -3,10 +3,12 @@
  * (a small screen tile) as one vector; tree nodes are shared by all its lanes.
  *
  * Tree references: r >= 0 is internal node r, r < 0 is leaf -1 - r. Leaves are light records
- * (layout.h LIGHT_*) in tree order; internal node r has NODE_STRIDE reals (box lo/hi,
- * per-channel radiance bound, estimate ratio I_node / I_rep, smallest 1/radius) and
- * NODE_INTS ints (representative leaf, child references). Point nodes (r < first_dir_node,
- * leaves < first_dir_leaf) hold eye-relative positions; directional nodes unit directions.
+ * (layout.h LIGHT_*) in tree order; internal node r is one record of NODE_STRIDE reals (128
+ * bytes in float32) holding all that evaluating it needs: box, radiance, centroid, ratio
+ * I_node / I_rep, radii, a copy of its representative's light record and the references of
+ * its two children, so refining a node reads its children's records and nothing else. Point
+ * nodes (r < first_dir_node, leaves < first_dir_leaf) hold eye-relative positions,
+ * directional ones unit directions.
  *
  * Bounds (upper bounds over every light of a node, for each lane's shaded point x):
  *   attenuation  at the box's nearest point to x: 1 / max(dist^2(x, box), d_min^2), and the
@@ -25,7 +27,7 @@
 #include "real.h"
 #include "terms.h"
 
-#define NODE_STRIDE 20
+#define NODE_STRIDE 32
 #define NODE_LO 0
 #define NODE_HI 3
 #define NODE_RADIANCE 6
@@ -35,10 +37,19 @@
 #define NODE_MAX_INV_RADIUS 14
 #define NODE_MEAN_INV_RADIUS 15
 #define NODE_STRATA_SPREAD 16
-#define NODE_INTS 4
-#define NODE_REP 0
-#define NODE_CHILD_A 1
-#define NODE_CHILD_B 2
+#define NODE_REP_POS 17
+#define NODE_REP_RGB 20
+#define NODE_REP_INV_RADIUS 23
+#define NODE_CHILD_A 24
+#define NODE_CHILD_B 25
+#define NODE_REP 26
+/* The int fields (child references, representative leaf): bit patterns in float32 records,
+ * exact integer values in float64 ones. */
+#if REAL_DOUBLE
+#define NODE_INT(nd, k) ((int)(nd)[k])
+#else
+#define NODE_INT(nd, k) as_int((nd)[k])
+#endif
 
 /* Force inlining: PoCL leaves these calls out of line otherwise, passing vectors in memory. */
 #define ML_INLINE inline __attribute__((always_inline))
@@ -283,19 +294,28 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
     realv uh = (hr * p->cd_r + hg * p->cd_g + hb * p->cd_b) * cos_hi;
     realv ul = (lr * p->cd_r + lg * p->cd_g + lb * p->cd_b) * cos_lo;
 #if SPECULAR != SPECULAR_NONE
+    /* The lobe: an upper bound only (its lower bound is left at 0; measured, computing it
+     * shrank no cut and cost 6 %). */
 #if SPECULAR == SPECULAR_BLINN_PHONG
-    /* N.H = (N.V + N.L) / |V + L|, |V + L|^2 = 2 + 2 V.L */
+    /* N.H = (N.V + N.L) / |V + L| <= (N.V + max N.L) / min |V + L| ... */
     realv vl_hi, vl_lo;
     cone_cos_range(p->v, a, ct, st, all, &vl_hi, &vl_lo);
-    realv nv = dot3(p->n, p->v);
-    realv nh_hi = max(nv + cos_hi, ZERO) *
-                  fast_rsqrt(max(2 + 2 * vl_lo, (realv)(REAL_TINY)), BOUND_STEPS) *
-                  (1 + BOUND_MARGIN);
-    realv nh_lo = max(nv + cos_lo, ZERO) *
-                  fast_rsqrt(max(2 + 2 * vl_hi, (realv)(REAL_TINY)), BOUND_STEPS) *
-                  (1 - BOUND_MARGIN);
-    nh_hi = min(nh_hi, ONE);
-    nh_lo = min(nh_lo, ONE);
+    const realv inv_vl = /* 1 / min |V + L|, |V + L|^2 = 2 + 2 V.L */
+        fast_rsqrt(max(2 + 2 * vl_lo, (realv)(REAL_TINY)), BOUND_STEPS) * (1 + BOUND_MARGIN);
+    realv nh_hi = min(max(dot3(p->n, p->v) + cos_hi, ZERO) * inv_vl, ONE);
+    /* ... and H stays within angle theta / min |V + L| of H_a = normalize(a + V)
+     * (|dH| <= |dL| / |L + V|), with theta <= tan(theta): a cone bound, far tighter near
+     * the highlight, where the first is about 1 (tests/test_lighttree.py checks both). */
+    v3 ha = {a.x + p->v.x, a.y + p->v.y, a.z + p->v.z};
+    const realv inv_ha = fast_rsqrt(max(dot3(ha, ha), (realv)(REAL_TINY)), BOUND_STEPS);
+    const realv sh_raw = st * inv_vl / max(ct, (realv)(REAL_TINY));
+    const realv sh = min(sh_raw, ONE), ch2 = max(ONE - sh * sh, ZERO);
+    const realv ch = ch2 * fast_rsqrt(ch2, BOUND_STEPS);
+    const realv cph = dot3(p->n, ha) * inv_ha, sph2 = max(ONE - cph * cph, ZERO);
+    const realv sph = sph2 * fast_rsqrt(sph2, BOUND_STEPS);
+    const realv nh_cone = select(cph * ch + sph * sh + BOUND_MARGIN, ONE,
+                                 (cph >= ch) | (sh_raw >= ONE) | (all != ZERO));
+    nh_hi = min(nh_hi, nh_cone);
 #else
     /* R.V = L.(2 (N.V) N - V) */
     realv two_nv = 2 * dot3(p->n, p->v);
@@ -304,9 +324,6 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
     cone_cos_range(rv, a, ct, st, all, &nh_hi, &nh_lo);
 #endif
     uh += (hr * p->cs_r + hg * p->cs_g + hb * p->cs_b) * spec_power(nh_hi, p->s);
-    /* the lobe is gated by [N.L > 0]: a lower bound only where every light is lit */
-    realv spec_lo = select(ZERO, spec_power(nh_lo, p->s), cos_lo > ZERO);
-    ul += (lr * p->cs_r + lg * p->cs_g + lb * p->cs_b) * spec_lo;
 #endif
     /* [N.L > 0] gates both terms: no light of the node is lit when cos_hi = 0. */
     *u = select(att_hi * uh, ZERO, cos_hi <= ZERO);
@@ -315,13 +332,20 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
 
 /* Radiance of internal node nd's representative estimate: its representative leaf's
  * radiance times the node's ratio I_node / I_rep (unbiased over the tree's random choice). */
-ML_INLINE void node_est_rgb(__global const real *nd, __global const real *lf, real *er, real *eg,
-                         real *eb)
+ML_INLINE void node_est_rgb(__global const real *nd, real *er, real *eg, real *eb)
 {
     real ratio = nd[NODE_RATIO];
-    *er = lf[LIGHT_R] * ratio;
-    *eg = lf[LIGHT_G] * ratio;
-    *eb = lf[LIGHT_B] * ratio;
+    *er = nd[NODE_REP_RGB] * ratio;
+    *eg = nd[NODE_REP_RGB + 1] * ratio;
+    *eb = nd[NODE_REP_RGB + 2] * ratio;
+}
+
+/* light_weights_at for internal node nd's representative (a copy of its leaf record). */
+ML_INLINE void rep_weights(__global const real *nd, const int is_dir, const shading_t *p,
+                           realv *wd, realv *ws)
+{
+    light_weights_at(nd[NODE_REP_POS], nd[NODE_REP_POS + 1], nd[NODE_REP_POS + 2],
+                     nd[NODE_REP_INV_RADIUS], is_dir, p, wd, ws);
 }
 
 /* node_bounds of internal node nd for an estimate of radiance (er, eg, eb). */

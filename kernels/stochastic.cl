@@ -23,26 +23,80 @@
 #include "lighttree.h"
 
 #define TREE_ARGS_UPPER nodes, leaves, first_dir_node, first_dir_leaf
+/* Strata sampled in lockstep; DONE marks a finished (or empty) one. */
+#define BATCH 4
+#define DONE (-0x7fffffff - 1)
 
-/* Upper bound (importance = 0) or sampling importance (1) of reference r: intensity x
- * attenuation x cosine and lobe bounds (lighttree.h node_bounds); for a leaf its own point. */
-ML_INLINE realv ref_upper(const int r, __global const real *nodes,
-                          __global const real *leaves, const int first_dir_node,
-                          const int first_dir_leaf, const int importance, const shading_t *p)
+/* Bounds of reference r (node_bounds with the node's own radiance; a leaf: its point):
+ * *u upper, *l lower. */
+ML_INLINE void ref_bounds(const int r, __global const real *nodes, __global const real *leaves,
+                          const int first_dir_node, const int first_dir_leaf,
+                          const shading_t *p, realv *u, realv *l)
 {
-    realv u, l;
     if (r >= 0) {
         __global const real *nd = nodes + r * NODE_STRIDE;
         node_bounds(nd + NODE_LO, nd + NODE_HI, nd + NODE_RADIANCE, nd[NODE_RADIANCE],
                     nd[NODE_RADIANCE + 1], nd[NODE_RADIANCE + 2], nd[NODE_MIN_INV_RADIUS],
-                    nd[NODE_MAX_INV_RADIUS], r >= first_dir_node, importance, p, &u, &l);
+                    nd[NODE_MAX_INV_RADIUS], r >= first_dir_node, 0, p, u, l);
     } else {
         __global const real *lf = leaves + (-1 - r) * LIGHT_STRIDE;
         node_bounds(lf + LIGHT_X, lf + LIGHT_X, lf + LIGHT_R, lf[LIGHT_R], lf[LIGHT_G],
                     lf[LIGHT_B], lf[LIGHT_INV_RADIUS], lf[LIGHT_INV_RADIUS],
-                    -1 - r >= first_dir_leaf, importance, p, &u, &l);
+                    -1 - r >= first_dir_leaf, 0, p, u, l);
     }
-    return u;
+}
+
+/* Smallest relative weight of the lobe in the sampling importance: keeps it positive
+ * wherever a light of the node may reach the pixel. */
+#define LOBE_FLOOR ((real)1e-3f)
+
+/* Sampling importance of the lights in box [lo, hi] with radiance rad, per lane: not a
+ * bound, a cheap estimate (Conty Estevez & Kulla 2018): attenuation at the box centre
+ * clamped at the box's radius, the cosine of the box's farthest-forward point seen from the
+ * centre distance, and the lobe towards the centre (floored). It is > 0 wherever some light
+ * of the box may be lit (N.(p - x) > 0 somewhere in the box) and has radiance; 0 elsewhere. */
+ML_INLINE realv importance(__global const real *lo, __global const real *hi,
+                           __global const real *rad, const int is_dir, const shading_t *p)
+{
+    const real ex = (real)0.5 * (hi[0] - lo[0]), ey = (real)0.5 * (hi[1] - lo[1]),
+               ez = (real)0.5 * (hi[2] - lo[2]);
+    const real r2 = ex * ex + ey * ey + ez * ez;
+    v3 c = {(real)0.5 * (lo[0] + hi[0]), (real)0.5 * (lo[1] + hi[1]),
+            (real)0.5 * (lo[2] + hi[2])};
+    realv att = ONE, inv_d = ONE;
+    if (!is_dir) {
+        c.x -= p->x.x;
+        c.y -= p->x.y;
+        c.z -= p->x.z;
+        const realv d2 = max(max(dot3(c, c), (realv)(r2)), (realv)(p->d_min2));
+        inv_d = fast_rsqrt(d2, BOUND_STEPS);
+#if ATTENUATION != ATTENUATION_NONE
+        att = inv_d * inv_d;
+#endif
+    }
+    const realv lin = dot3(p->n, c) + fabs(p->n.x) * ex + fabs(p->n.y) * ey + fabs(p->n.z) * ez;
+    const realv cosv = clamp(lin * inv_d, ZERO, ONE);
+    realv imp = (rad[0] * p->cd_r + rad[1] * p->cd_g + rad[2] * p->cd_b) * cosv;
+#if SPECULAR != SPECULAR_NONE
+    v3 h = {c.x * inv_d + p->v.x, c.y * inv_d + p->v.y, c.z * inv_d + p->v.z};
+    const realv nh = dot3(p->n, h) * fast_rsqrt(max(dot3(h, h), (realv)(REAL_TINY)), BOUND_STEPS);
+    const realv lobe = max(spec_power(max(nh, ZERO), p->s), (realv)(LOBE_FLOOR));
+    imp += (rad[0] * p->cs_r + rad[1] * p->cs_g + rad[2] * p->cs_b) * lobe;
+#endif
+    return select(att * imp, ZERO, lin <= ZERO);
+}
+
+/* importance() of reference r (a leaf: its own point). */
+ML_INLINE realv ref_importance(const int r, __global const real *nodes,
+                               __global const real *leaves, const int first_dir_node,
+                               const int first_dir_leaf, const shading_t *p)
+{
+    if (r >= 0) {
+        __global const real *nd = nodes + r * NODE_STRIDE;
+        return importance(nd + NODE_LO, nd + NODE_HI, nd + NODE_RADIANCE, r >= first_dir_node, p);
+    }
+    __global const real *lf = leaves + (-1 - r) * LIGHT_STRIDE;
+    return importance(lf + LIGHT_X, lf + LIGHT_X, lf + LIGHT_R, -1 - r >= first_dir_leaf, p);
 }
 
 /* Exact colour of leaf `leaf` at the lanes, scaled by `scale`, added to (cr, cg, cb). */
@@ -63,7 +117,6 @@ __kernel void shade_stochastic(__global const real *restrict position, /* 3 plan
                                __global const int *restrict material_id,
                                __global const real *restrict materials,
                                __global const real *restrict nodes,
-                               __global const int *restrict node_ints,
                                __global const real *restrict leaves, const int root0,
                                const int root1, const int n_roots, const int first_dir_node,
                                const int first_dir_leaf, const real d_min2, const uint seed,
@@ -125,68 +178,88 @@ __kernel void shade_stochastic(__global const real *restrict position, /* 3 plan
     queue_init(&q);
     int cut = 0, depth_sum = 0;
     if (any_active) {
-        /* 1. the cut, by refining the largest normalized upper bound */
+        /* 1. the cut, by refining the largest bound range U - L (the stratum's spread),
+         * relative to the roots' upper bound at each lane */
         int roots[2] = {root0, root1};
-        realv u_root[2], u_sum = ZERO;
+        realv u_root[2], l_root[2], u_sum = ZERO;
         for (int i = 0; i < n_roots; ++i) {
-            u_root[i] = select(ZERO, ref_upper(roots[i], TREE_ARGS_UPPER, 0, &p), active != ZERO);
+            ref_bounds(roots[i], TREE_ARGS_UPPER, &p, &u_root[i], &l_root[i]);
+            u_root[i] = select(ZERO, min(u_root[i], (realv)(1e30f)), active != ZERO);
             u_sum += u_root[i];
         }
-        const realv w = select(ZERO, ONE / min(u_sum, (realv)(1e30f)), u_sum > ZERO);
+        const realv w = select(ZERO, ONE / u_sum, u_sum > ZERO);
         for (int i = 0; i < n_roots; ++i) {
             cut++;
+            const realv v = max(u_root[i] - l_root[i], ZERO);
             if (roots[i] < 0)
                 add_leaf(-1 - roots[i], leaves, first_dir_leaf, &p, ONE, &cr, &cg, &cb);
             else if (any(u_root[i] > ZERO))
-                queue_push(&q, roots[i], u_root[i], hmax(u_root[i] * w));
+                queue_push(&q, roots[i], v, hmax(v * w));
         }
         while (q.size > 0 && cut < samples) {
             const int slot = queue_peek(&q);
             const int r = q.ref[slot];
             queue_pop(&q, slot);
             for (int c = 0; c < 2; ++c) {
-                int ch = node_ints[r * NODE_INTS + NODE_CHILD_A + c];
+                int ch = NODE_INT(nodes + r * NODE_STRIDE, NODE_CHILD_A + c);
                 if (ch < 0) {
                     add_leaf(-1 - ch, leaves, first_dir_leaf, &p, ONE, &cr, &cg, &cb);
                     continue;
                 }
-                realv u = select(ZERO, ref_upper(ch, TREE_ARGS_UPPER, 0, &p), active != ZERO);
+                realv u, l;
+                ref_bounds(ch, TREE_ARGS_UPPER, &p, &u, &l);
+                u = select(ZERO, min(u, (realv)(1e30f)), active != ZERO);
+                const realv v = max(u - l, ZERO);
                 if (any(u > ZERO))
-                    queue_push(&q, ch, u, hmax(u * w));
+                    queue_push(&q, ch, v, hmax(v * w));
             }
             cut++;
         }
-        /* 2. one sample per stratum (slot order: deterministic) */
-        for (int s = 0; s < q.n_slots; ++s) {
-            int r = q.ref[s];
-            if (r < 0)
-                continue;
-            real prob = 1;
-            int depth = 0;
-            while (r >= 0) {
-                const int a = node_ints[r * NODE_INTS + NODE_CHILD_A];
-                const int b = node_ints[r * NODE_INTS + NODE_CHILD_B];
-                /* (clamped: an overflowing bound must not turn p into NaN) */
-                const realv ua = min(ref_upper(a, TREE_ARGS_UPPER, 1, &p), (realv)(1e30f));
-                const realv ub = min(ref_upper(b, TREE_ARGS_UPPER, 1, &p), (realv)(1e30f));
-                const realv sum = ua + ub;
-                const realv use = select(ZERO, ONE, (sum > ZERO) & (active != ZERO));
-                const real n_use = hsum(use);
-                real pa = n_use > 0 ? hsum(select(ZERO, ua / sum, use != ZERO)) / n_use
-                                    : (real)0.5f;
-                const real rnd = uniform01(hash4(seed, (uint)tile, (uint)s, (uint)depth));
-                if (rnd < pa) {
-                    r = a;
-                    prob *= pa;
-                } else {
-                    r = b;
-                    prob *= 1 - pa;
-                }
-                depth++;
+        /* 2. one sample per stratum (slot order: deterministic), BATCH strata stepped in
+         * lockstep so that their (independent) node loads overlap */
+        for (int s0 = 0; s0 < q.n_slots; s0 += BATCH) {
+            int r[BATCH], depth[BATCH];
+            real prob[BATCH];
+            int live = 0;
+            for (int j = 0; j < BATCH; ++j) {
+                r[j] = s0 + j < q.n_slots ? q.ref[s0 + j] : -1;
+                r[j] = r[j] < 0 ? DONE : r[j]; /* (popped slots hold -1: no stratum) */
+                depth[j] = 0;
+                prob[j] = 1;
+                live |= r[j] >= 0;
             }
-            depth_sum += depth;
-            if (prob > (real)1e-30f) /* (a path this unlikely is dropped: keeps 1 / P finite) */
-                add_leaf(-1 - r, leaves, first_dir_leaf, &p, (realv)(1 / prob), &cr, &cg, &cb);
+            while (live) {
+                live = 0;
+                for (int j = 0; j < BATCH; ++j) {
+                    if (r[j] < 0)
+                        continue;
+                    const int a = NODE_INT(nodes + r[j] * NODE_STRIDE, NODE_CHILD_A);
+                    const int b = NODE_INT(nodes + r[j] * NODE_STRIDE, NODE_CHILD_B);
+                    /* (clamped: an overflowing importance must not turn p into NaN) */
+                    const realv ua = min(ref_importance(a, TREE_ARGS_UPPER, &p), (realv)(1e30f));
+                    const realv ub = min(ref_importance(b, TREE_ARGS_UPPER, &p), (realv)(1e30f));
+                    const realv sum = ua + ub;
+                    const realv use = select(ZERO, ONE, (sum > ZERO) & (active != ZERO));
+                    const real n_use = hsum(use);
+                    const real pa =
+                        n_use > 0 ? hsum(select(ZERO, ua / sum, use != ZERO)) / n_use : (real)0.5f;
+                    const real rnd =
+                        uniform01(hash4(seed, (uint)tile, (uint)(s0 + j), (uint)depth[j]));
+                    const int take_a = rnd < pa;
+                    r[j] = take_a ? a : b;
+                    prob[j] *= take_a ? pa : 1 - pa;
+                    depth[j]++;
+                    if (r[j] < 0) { /* a leaf: the sample */
+                        depth_sum += depth[j];
+                        if (prob[j] > (real)1e-30f) /* (keeps 1 / P finite) */
+                            add_leaf(-1 - r[j], leaves, first_dir_leaf, &p, (realv)(1 / prob[j]),
+                                     &cr, &cg, &cb);
+                        r[j] = DONE;
+                    } else {
+                        live = 1;
+                    }
+                }
+            }
         }
     }
     __global int *st = tile_stats + 4 * tile;

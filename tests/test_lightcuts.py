@@ -29,12 +29,26 @@ def lit_scene(rng, n=1500, attenuation="inverse_square", h=48, w=64):
     return random_gbuffer(rng, h=h, w=w), random_lights(rng, n=n, attenuation=attenuation)
 
 
+def spread_lights(rng, n):
+    """Inverse-square lights over a region 6x wider than the surface, 0.5 to 2.5 above it."""
+    xyz = np.c_[rng.uniform(-6, 6, (n, 2)), rng.uniform(0.5, 2.5, n)]
+    return ml.Lights(
+        np.c_[xyz, np.ones(n)],
+        rng.uniform(0, 1, (n, 3)),
+        rng.uniform(0.5, 1.5, n) * 40 / n,
+        attenuation="inverse_square",
+    )
+
+
 @pytest.mark.parametrize("materials", [DIFFUSE, GLOSSY], ids=["diffuse", "glossy"])
 @pytest.mark.parametrize("specular", ["blinn-phong", "phong"])
-def test_per_pixel_error_within_threshold(rng, materials, specular):
+@pytest.mark.parametrize(("n", "threshold"), [(5000, 0.02), (20000, 0.05)])
+def test_per_pixel_error_within_threshold(rng, materials, specular, n, threshold):
     """The stated guarantee: per-pixel relative error <= error_threshold on >= 99.9 %."""
-    gb, lights = lit_scene(rng)
-    truth = ml.reference.shade(gb, lights, materials, ambient_light=AMBIENT, specular=specular)
+    gb, lights = random_gbuffer(rng, h=32, w=48), spread_lights(rng, n)
+    truth = ml.shade(  # the float64 kernel (tests/test_shade_vs_reference.py: = reference)
+        gb, lights, materials, ambient_light=AMBIENT, specular=specular, precision="float64"
+    )
     stats = {}
     img = ml.shade(
         gb,
@@ -43,13 +57,14 @@ def test_per_pixel_error_within_threshold(rng, materials, specular):
         ambient_light=AMBIENT,
         specular=specular,
         method="lightcuts",
-        max_cut=4000,
+        error_threshold=threshold,
+        max_cut=4096,
         stats=stats,
     )
     assert stats["unmet_fraction"] == 0  # the rule was met everywhere (not cut off)
     err = per_pixel_rel_error(img, truth)[gb.foreground]
-    assert np.mean(err <= 0.02) >= 0.999
-    assert stats["cut_mean"] < len(lights)  # and it did not just sum every light
+    assert np.mean(err <= threshold) >= 0.999
+    assert stats["cut_mean"] < n / 4  # far fewer nodes than lights
 
 
 def test_refined_to_the_leaves_is_exact(rng):
@@ -86,9 +101,9 @@ def test_max_cut_respected(rng, max_cut):
         {},
         {"criterion": "walter"},
         {"estimator": "centroid"},
-        {"strata": 2},
+        {"strata": 0},
     ],
-    ids=["default", "walter", "centroid", "strata2"],
+    ids=["default", "walter", "centroid", "strata0"],
 )
 def test_modes_and_options_close_to_reference(rng, attenuation, options):
     gb, lights = lit_scene(rng, n=600, attenuation=attenuation, h=16, w=24)

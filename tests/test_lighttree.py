@@ -97,12 +97,19 @@ def test_packed_boxes_contain_rounded_lights():
         np.c_[rng.uniform(-1, 1, (300, 3)) + base, np.ones(300)], rng.uniform(0, 1, (300, 3))
     )
     tree = lighttree.build_tree(lights)
-    nodes, ints, leaves = lighttree.packed_nodes(tree, lights, base + 0.5, np.float32)
+    nodes, leaves = lighttree.packed_nodes(tree, lights, base + 0.5, np.float32)
     for r in range(tree.n_internal):
         idx = np.flatnonzero(np.isin(tree.order, subtree_lights(tree, r)))
         p = leaves[idx, :3]
         assert np.all(p >= nodes[r, 0:3]) and np.all(p <= nodes[r, 3:6])
-    np.testing.assert_array_equal(ints[:, lighttree.NODE_CHILD_A :][:, :2], tree.child)
+    ints = nodes.view(np.int32)
+    np.testing.assert_array_equal(
+        ints[:, lighttree.NODE_CHILD_A : lighttree.NODE_CHILD_B + 1], tree.child
+    )
+    np.testing.assert_array_equal(ints[:, lighttree.NODE_REP], tree.rep)
+    np.testing.assert_array_equal(
+        nodes[:, lighttree.NODE_REP_POS : lighttree.NODE_REP_POS + 3], leaves[tree.rep, :3]
+    )
 
 
 def test_strata_spread():
@@ -147,7 +154,7 @@ PROBE = r"""
 #include "lighttree.h"
 __kernel void probe(__global const real *pos, __global const real *nrm, __global const int *mid,
                     __global const real *materials, __global const real *nodes,
-                    __global const int *node_ints, __global const real *leaves,
+                    __global const real *leaves,
                     const int first_dir_node, const int first_dir_leaf, const real d_min2,
                     const int n_nodes, const int stride, __global real *u_out,
                     __global real *l_out, __global real *e_out)
@@ -173,12 +180,11 @@ __kernel void probe(__global const real *pos, __global const real *nrm, __global
     p.v.x = -p.x.x * ix; p.v.y = -p.x.y * ix; p.v.z = -p.x.z * ix;
     for (int r = 0; r < n_nodes; ++r) {
         __global const real *nd = nodes + r * NODE_STRIDE;
-        int rep = node_ints[r * NODE_INTS + NODE_REP];
         real er, eg, eb;
-        node_est_rgb(nd, leaves + rep * LIGHT_STRIDE, &er, &eg, &eb);
+        node_est_rgb(nd, &er, &eg, &eb);
         realv u, l, wd, ws, cr, cg, cb;
         inner_bounds(nd, r >= first_dir_node, er, eg, eb, &p, &u, &l);
-        light_weights(leaves + rep * LIGHT_STRIDE, rep >= first_dir_leaf, &p, &wd, &ws);
+        rep_weights(nd, r >= first_dir_node, &p, &wd, &ws);
         weights_rgb(er, eg, eb, wd, ws, &p, &cr, &cg, &cb);
         VSTORE(u, 0, u_out + r * stride + base);
         VSTORE(l, 0, l_out + r * stride + base);
@@ -200,7 +206,7 @@ def test_node_bounds_hold(attenuation, specular):
     cfg = kernel_config(gb, lights, mats, precision="float32", specular=specular, specialize=False)
     prog = cl.Program(dc.context, PROBE).build(options=[*cfg.options(), "-I", kernel_dir()])
     tree = lighttree.build_tree(lights)
-    nodes, ints, leaves = lighttree.packed_nodes(tree, lights, gb.eye, np.float32)
+    nodes, leaves = lighttree.packed_nodes(tree, lights, gb.eye, np.float32)
     index = tile_index(*gb.shape, 4)
     pos, nrm, ids = pack_tiles(gb, index, np.float32)
     mats_rec = layout.pack_materials(mats, np.zeros(3), np.float32)
@@ -213,7 +219,7 @@ def test_node_bounds_hold(attenuation, specular):
     outs = [cl.Buffer(dc.context, mf.WRITE_ONLY, n * stride * 4) for _ in range(3)]
     cl.Kernel(prog, "probe")(
         dc.queue, (stride // 16,), None,
-        *[buf(np.ascontiguousarray(a)) for a in (pos, nrm, ids, mats_rec, nodes, ints, leaves)],
+        *[buf(np.ascontiguousarray(a)) for a in (pos, nrm, ids, mats_rec, nodes, leaves)],
         np.int32(tree.first_directional_node), np.int32(tree.first_directional_leaf),
         np.float32(lights.d_min**2), np.int32(n), np.int32(stride), *outs,
     )  # fmt: skip

@@ -34,19 +34,20 @@ from . import layout
 from .records import Lights
 from .shading_inputs import normalize_or_zero
 
-#: Internal-node record of the kernels (``kernels/lighttree.h`` mirrors these): ``real``
-#: values, NODE_STRIDE per node (box, summed radiance, intensity-weighted centroid, ratio
-#: ``I_node / I_rep``, smallest, largest and mean ``1 / r``), and NODE_INTS ``int`` values
-#: (representative leaf, the two child references). Leaves are light records
-#: (``layout.LIGHT_*``) in tree order.
-NODE_STRIDE = 20
+#: Internal-node record of the kernels (``kernels/lighttree.h`` mirrors these): NODE_STRIDE
+#: ``real`` values per node (box, summed radiance, intensity-weighted centroid, ratio
+#: ``I_node / I_rep``, smallest, largest and mean ``1 / r``, strata spread, a copy of the
+#: representative's light record), and three ``int`` fields (child references, the
+#: representative's leaf index) stored as bit patterns (float32) or values (float64), so a
+#: node is one 128-byte record. Leaves are light records (``layout.LIGHT_*``) in tree order.
+NODE_STRIDE = 32
 NODE_LO, NODE_HI, NODE_RADIANCE, NODE_CENTROID = 0, 3, 6, 9
 NODE_RATIO, NODE_MIN_INV_RADIUS, NODE_MAX_INV_RADIUS, NODE_MEAN_INV_RADIUS = 12, 13, 14, 15
 NODE_STRATA_SPREAD = 16
+NODE_REP_POS, NODE_REP_RGB, NODE_REP_INV_RADIUS = 17, 20, 23
+NODE_CHILD_A, NODE_CHILD_B, NODE_REP = 24, 25, 26
 #: Most levels below a cut node that its estimate may be stratified over.
 MAX_STRATA = 4
-NODE_INTS = 4
-NODE_REP, NODE_CHILD_A, NODE_CHILD_B = 0, 1, 2
 
 _MORTON_BITS = 21
 
@@ -130,7 +131,13 @@ def _spread_bits(v: np.ndarray) -> np.ndarray:
 
 
 def morton_order(points: np.ndarray) -> np.ndarray:
-    """Indices sorting ``(n, 3)`` points by the Morton code of their quantized positions."""
+    """Indices sorting ``(n, 3)`` points by the Morton code of their quantized positions.
+
+    Each axis is quantized over its own extent, so clusters of a flat light set are flat too.
+    Measured on the demo scene (lights in a 9 × 1.5 × 8 slab, 1e6 lights, 480×270): to reach
+    99 % of pixels within 2 %, these clusters took 1.7 s of shading, cubic Morton cells
+    (one scale for all axes: fewer cut nodes but larger errors per node) over 2.3 s.
+    """
     lo = points.min(axis=0)
     extent = points.max(axis=0) - lo
     scale = (2**_MORTON_BITS - 1) / np.where(extent > 0, extent, 1.0)
@@ -305,30 +312,25 @@ def strata_spread(tree: LightTree, depth: int) -> np.ndarray:
     (``kernels/lightcuts.cl``); 1 for ``depth = 0``.
     """
     n = tree.n_internal
-    if depth == 0:
-        return np.ones(n)
-    null = np.iinfo(np.int64).min
-    refs = np.arange(n, dtype=np.int64)[:, None]
-    for _ in range(depth):
-        inner = refs >= 0
-        c = tree.child[np.where(inner, refs, 0)].astype(np.int64)
-        first = np.where(inner, c[..., 0], refs)
-        second = np.where(inner, c[..., 1], null)
-        refs = np.stack([first, second], axis=-1).reshape(n, -1)
     w = tree.radiance.sum(axis=1)
-    inner = refs >= 0
-    wd = np.where(inner, w[np.where(inner, refs, 0)], 0.0)
-    safe = np.where(w > 0, w, 1.0)
-    return np.sqrt(np.sum(wd * wd, axis=1)) / safe
+    if depth == 0 or n == 0:
+        return np.ones(n)
+    # s_k(node) = sum of I_d^2 over inner descendants d exactly k levels down (leaves: 0)
+    s = w * w
+    a, b = tree.child[:, 0], tree.child[:, 1]
+    ia, ib = np.maximum(a, 0), np.maximum(b, 0)
+    for _ in range(depth):
+        s = np.where(a >= 0, s[ia], 0.0) + np.where(b >= 0, s[ib], 0.0)
+    return np.sqrt(s) / np.where(w > 0, w, 1.0)
 
 
 def packed_nodes(tree: LightTree, lights: Lights, eye: np.ndarray, dtype, strata: int = 0):
-    """Kernel records for ``eye``: ``(nodes, node_ints, leaves)``.
+    """Kernel records for ``eye``: ``(nodes, leaves)``.
 
     ``nodes`` is ``(n_internal, NODE_STRIDE)`` of ``dtype`` with point-node boxes relative to
     ``eye``, rounded outwards (the rounded box still contains every light of the node);
-    ``node_ints`` ``(n_internal, NODE_INTS)`` int32; ``leaves`` the light records
-    ``(n_lights, layout.LIGHT_STRIDE)`` in tree order (point positions eye-relative).
+    ``leaves`` the light records ``(n_lights, layout.LIGHT_STRIDE)`` in tree order (point
+    positions eye-relative).
     """
     eye = np.asarray(eye, np.float64)
     n, fd = tree.n_internal, tree.first_directional_node
@@ -361,10 +363,16 @@ def packed_nodes(tree: LightTree, lights: Lights, eye: np.ndarray, dtype, strata
         nodes[:, NODE_MAX_INV_RADIUS] = _outward(tree.max_inv_radius, 1.0, dtype)
         nodes[:, NODE_MEAN_INV_RADIUS] = tree.mean_inv_radius
     nodes[:, NODE_STRATA_SPREAD] = _outward(strata_spread(tree, strata), 1.0, dtype)
-    ints = np.zeros((n, NODE_INTS), np.int32)
-    ints[:, NODE_REP] = tree.rep
-    ints[:, NODE_CHILD_A : NODE_CHILD_B + 1] = tree.child
-    return nodes, ints, leaves
+    rep = leaves[tree.rep]
+    nodes[:, NODE_REP_POS : NODE_REP_POS + 3] = rep[:, layout.LIGHT_X : layout.LIGHT_Z + 1]
+    nodes[:, NODE_REP_RGB : NODE_REP_RGB + 3] = rep[:, layout.LIGHT_R : layout.LIGHT_B + 1]
+    nodes[:, NODE_REP_INV_RADIUS] = rep[:, layout.LIGHT_INV_RADIUS]
+    ints = np.c_[tree.child, tree.rep].astype(np.int32)
+    if np.dtype(dtype) == np.float32:
+        nodes.view(np.int32)[:, NODE_CHILD_A : NODE_REP + 1] = ints
+    else:
+        nodes[:, NODE_CHILD_A : NODE_REP + 1] = ints
+    return nodes, leaves
 
 
 def get_packed(lights: Lights, eye: np.ndarray, dtype, seed: int = 0, strata: int = 0) -> tuple:

@@ -35,6 +35,9 @@ from . import Method, register
 
 #: Tiles per kernel launch (progress and Ctrl-C granularity).
 LAUNCH_TILES = 1 << 13
+#: Largest max_cut: the cut lives in the work-item's private memory (about 80 bytes per node,
+#: on the OpenCL worker's stack; PoCL crashed at 8000 here).
+MAX_CUT = 4096
 #: Stopping rules (``kernels/lightcuts.cl``, -D CRITERION).
 CRITERIA = {"hoeffding": 0, "walter": 1}
 #: Node estimates (-D ESTIMATOR): the virtual light at the node's centroid, or Walter's
@@ -104,7 +107,7 @@ def run_tiles(
     dt = cfg.dtype
     times = {}
     t0 = time.perf_counter()
-    tree, (nodes, ints, leaves), tree_times = lighttree.get_packed(
+    tree, (nodes, leaves), tree_times = lighttree.get_packed(
         lights, gbuffer.eye, dt, seed=tree_seed, strata=strata
     )
     times.update(tree_times)
@@ -125,7 +128,7 @@ def run_tiles(
         a = np.ascontiguousarray(a if a.size else np.zeros(8, a.dtype))
         return cl.Buffer(dc.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
 
-    bufs = [buf(a) for a in (pos, nrm, ids, mats, nodes, ints, leaves)]
+    bufs = [buf(a) for a in (pos, nrm, ids, mats, nodes, leaves)]
     stride = index.size
     out_buf = cl.Buffer(dc.context, mf.WRITE_ONLY, 3 * stride * np.dtype(dt).itemsize)
     st_buf = cl.Buffer(dc.context, mf.WRITE_ONLY, n_stats * n_tiles * 4)
@@ -219,9 +222,9 @@ def run(
     if not (isinstance(error_threshold, (int, float)) and 0 < error_threshold < 1):
         raise ValueError(f"error_threshold must be a number in (0, 1), got {error_threshold!r}")
     if isinstance(max_cut, bool) or not isinstance(max_cut, (int, np.integer)):
-        raise ValueError(f"max_cut must be an integer in [1, 65536], got {max_cut!r}")
-    if not 1 <= max_cut <= 1 << 16:
-        raise ValueError(f"max_cut must be an integer in [1, 65536], got {max_cut!r}")
+        raise ValueError(f"max_cut must be an integer in [1, {MAX_CUT}], got {max_cut!r}")
+    if not 1 <= max_cut <= MAX_CUT:
+        raise ValueError(f"max_cut must be an integer in [1, {MAX_CUT}], got {max_cut!r}")
     n_roots = int(lights.is_point.any()) + int((~lights.is_point).any())
     if max_cut < n_roots:
         raise ValueError(
@@ -283,7 +286,7 @@ register(
             "max_cut": 1000,
             "criterion": "hoeffding",
             "estimator": "representative",
-            "strata": 0,
+            "strata": 2,
             "tree_seed": 0,
         },
         exact=False,
