@@ -34,11 +34,6 @@
 #endif
 #define CRITERION_HOEFFDING 0
 #define CRITERION_WALTER 1
-#ifndef ESTIMATOR
-#define ESTIMATOR 0
-#endif
-#define ESTIMATOR_CENTROID 0
-#define ESTIMATOR_REPRESENTATIVE 1
 #ifndef STRATA
 #define STRATA 0
 #endif
@@ -77,8 +72,7 @@ ML_INLINE realv norm_e(realv amb_r, realv amb_g, realv amb_b, const totals_t *t)
 #define TREE_ARGS nodes, leaves, first_dir_node, first_dir_leaf
 
 /* Estimate of internal node or leaf q, added to (cr, cg, cb); its radiance to (er, eg, eb).
- * Inner nodes: the virtual light (ESTIMATOR_CENTROID) or representative
- * (ESTIMATOR_REPRESENTATIVE); leaves: exact. */
+ * Inner nodes: their representative; leaves: exact. */
 ML_INLINE void add_estimate(const int q, __global const real *nodes,
                          __global const real *leaves, const int first_dir_node,
                          const int first_dir_leaf, const shading_t *p, realv *cr, realv *cg,
@@ -96,16 +90,9 @@ ML_INLINE void add_estimate(const int q, __global const real *nodes,
         rb = lf[LIGHT_B];
     } else {
         __global const real *nd = nodes + q * NODE_STRIDE;
-#if ESTIMATOR == ESTIMATOR_CENTROID
-        centroid_weights(nd, q >= first_dir_node, p, &wd, &ws);
-        rr = nd[NODE_RADIANCE];
-        rg = nd[NODE_RADIANCE + 1];
-        rb = nd[NODE_RADIANCE + 2];
-#else
         *rep = NODE_INT(nd, NODE_REP);
         rep_weights(nd, q >= first_dir_node, p, &wd, &ws);
         node_est_rgb(nd, &rr, &rg, &rb);
-#endif
     }
     *rwd = wd;
     *rws = ws;
@@ -120,6 +107,32 @@ ML_INLINE void add_estimate(const int q, __global const real *nodes,
 
 #define N_STRATA (1 << STRATA)
 
+/* The stratum of node r on `path` (STRATA bits, first level highest): the descendant STRATA
+ * levels down, or a leaf reached earlier (counted on one path only; NO_STRATUM on the
+ * others). The first two levels come from r's grandchild references (one load, not two). */
+ML_INLINE int stratum(__global const real *nodes, const int r, const int path)
+{
+#if STRATA == 0
+    return r;
+#else
+    __global const real *nd = nodes + r * NODE_STRIDE;
+#if STRATA == 1
+    int q = NODE_INT(nd, NODE_CHILD_A + path), level = 1;
+#else
+    int q = NODE_INT(nd, NODE_GRANDCHILD + ((path >> (STRATA - 2)) & 3)), level = 2;
+    if (q == NO_STRATUM)
+        return q;
+#endif
+    while (level < STRATA && q >= 0) {
+        q = NODE_INT(nodes + q * NODE_STRIDE,
+                     NODE_CHILD_A + ((path >> (STRATA - 1 - level)) & 1));
+        level++;
+    }
+    const int rest = STRATA - level; /* a leaf reached early: count it on one path */
+    return rest > 0 && (path & ((1 << rest) - 1)) != 0 ? NO_STRATUM : q;
+#endif
+}
+
 /* Estimate of internal node r: the sum of the estimates of its descendants STRATA levels
  * down (leaves reached earlier count once), each path through the tree one stratum. Each
  * stratum's representative leaf and weights go to reps[i], wds[i], wss[i] (-1: no stratum). */
@@ -131,15 +144,9 @@ ML_INLINE void node_estimate(const int r, __global const real *nodes, __global c
     *cr = *cg = *cb = ZERO;
     *er = *eg = *eb = 0;
     for (int path = 0; path < N_STRATA; ++path) {
-        int q = r, level = 0;
-        while (level < STRATA && q >= 0) {
-            q = NODE_INT(nodes + q * NODE_STRIDE,
-                         NODE_CHILD_A + ((path >> (STRATA - 1 - level)) & 1));
-            level++;
-        }
-        const int rest = STRATA - level; /* a leaf reached early: count it on one path */
         reps[path] = -1;
-        if (rest > 0 && (path & ((1 << rest) - 1)) != 0)
+        const int q = stratum(nodes, r, path);
+        if (q == NO_STRATUM)
             continue;
         add_estimate(q, TREE_ARGS, p, cr, cg, cb, er, eg, eb, &reps[path], &wds[path],
                      &wss[path]);
@@ -179,10 +186,10 @@ ML_INLINE realv add_ref(const int r, __global const real *nodes,
 #endif
 }
 
-/* Remove internal node r's estimate from the totals. With ESTIMATOR_REPRESENTATIVE each of
- * its strata (STRATA levels down) has the representative of one of its children, which are
- * among its children's strata: their weights (reps, wds, wss: 2 N_STRATA entries) are
- * reused; anything not found (and every centroid estimate) is evaluated again. */
+/* Remove internal node r's estimate from the totals. Each of its strata (STRATA levels down)
+ * has the representative of one of its children, which are among r's children's strata:
+ * their weights (reps, wds, wss: 2 N_STRATA entries) are reused; a leaf stratum (not
+ * recorded as a representative) is evaluated again. */
 ML_INLINE void remove_ref(const int r, __global const real *nodes,
                           __global const real *leaves, const int first_dir_node,
                           const int first_dir_leaf, const shading_t *p, totals_t *t,
@@ -191,16 +198,9 @@ ML_INLINE void remove_ref(const int r, __global const real *nodes,
     realv cr = ZERO, cg = ZERO, cb = ZERO;
     real er = 0, eg = 0, eb = 0;
     for (int path = 0; path < N_STRATA; ++path) {
-        int q = r, level = 0;
-        while (level < STRATA && q >= 0) {
-            q = NODE_INT(nodes + q * NODE_STRIDE,
-                         NODE_CHILD_A + ((path >> (STRATA - 1 - level)) & 1));
-            level++;
-        }
-        const int rest = STRATA - level;
-        if (rest > 0 && (path & ((1 << rest) - 1)) != 0)
+        const int q = stratum(nodes, r, path);
+        if (q == NO_STRATUM)
             continue;
-#if ESTIMATOR == ESTIMATOR_REPRESENTATIVE
         int found = -1;
         if (q >= 0) {
             const int rep = NODE_INT(nodes + q * NODE_STRIDE, NODE_REP);
@@ -217,7 +217,6 @@ ML_INLINE void remove_ref(const int r, __global const real *nodes,
             cb += xb;
             continue;
         }
-#endif
         int rp;
         realv wd, ws;
         add_estimate(q, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, &rp, &wd, &ws);

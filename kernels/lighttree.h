@@ -4,20 +4,22 @@
  *
  * Tree references: r >= 0 is internal node r, r < 0 is leaf -1 - r. Leaves are light records
  * (layout.h LIGHT_*) in tree order; internal node r is one record of NODE_STRIDE reals (128
- * bytes in float32) holding all that evaluating it needs: box, radiance, centroid, ratio
+ * bytes in float32) holding all that evaluating it needs: box, radiance, ratio
  * I_node / I_rep, radii, a copy of its representative's light record and the references of
  * its two children, so refining a node reads its children's records and nothing else. Point
  * nodes (r < first_dir_node, leaves < first_dir_leaf) hold eye-relative positions,
  * directional ones unit directions.
  *
- * Bounds (upper bounds over every light of a node, for each lane's shaded point x):
- *   attenuation  at the box's nearest point to x: 1 / max(dist^2(x, box), d_min^2), and the
- *                window at that distance with the node's largest radius (windowed);
- *   direction    L lies in the cone from x around the box's bounding sphere (half-angle
- *                asin(r / |c - x|); all directions when x is inside the sphere);
- *   cosine       max N.L over that cone: cos(max(0, angle(N, axis) - half-angle));
- *   Blinn-Phong  N.H = (N.V + N.L) / |V + L| <= (N.V + max N.L) / min |V + L|, clamped to 1,
- *                then raised to s; Phong: R.V = L.(2(N.V)N - V), a cone cosine again.
+ * Bounds (node_bounds: over every light of a node, at each lane's shaded point x):
+ *   attenuation  at the box's nearest / farthest point: 1 / max(d^2, d_min^2), times the
+ *                window there with the node's largest / smallest radius (windowed);
+ *   direction    L lies in the cone from x around the box's bounding sphere (all
+ *                directions when x is inside it);
+ *   cosine       N.L over that cone: cos(angle(N, axis) -/+ half-angle), and for point
+ *                nodes N.(p - x) over the box (linear: exact) over the near / far distance;
+ *   Blinn-Phong  the smaller of (N.V + max N.L) / min |V + L| and the cone of H (around
+ *                normalize(axis + V), half-angle <= theta / min |V + L|), then ^s; Phong:
+ *                R.V = L.(2(N.V)N - V), a cone cosine again. Lower bound of the lobe: 0.
  * No bound divides by zero: a pixel inside a box gets the cone of all directions and the
  * attenuation at d_min, so the node is refined. */
 #ifndef MANYLIGHTS_LIGHTTREE_H
@@ -31,11 +33,9 @@
 #define NODE_LO 0
 #define NODE_HI 3
 #define NODE_RADIANCE 6
-#define NODE_CENTROID 9
 #define NODE_RATIO 12
 #define NODE_MIN_INV_RADIUS 13
 #define NODE_MAX_INV_RADIUS 14
-#define NODE_MEAN_INV_RADIUS 15
 #define NODE_STRATA_SPREAD 16
 #define NODE_REP_POS 17
 #define NODE_REP_RGB 20
@@ -43,6 +43,8 @@
 #define NODE_CHILD_A 24
 #define NODE_CHILD_B 25
 #define NODE_REP 26
+#define NODE_GRANDCHILD 27 /* 4 references: children of child a, then of child b */
+#define NO_STRATUM (-0x7fffffff - 1) /* a grandchild slot under a leaf child */
 /* The int fields (child references, representative leaf): bit patterns in float32 records,
  * exact integer values in float64 ones. */
 #if REAL_DOUBLE
@@ -77,12 +79,7 @@ typedef float2 real2_t;
 #if VEC == 16
 #define HREDUCE_BODY(op)                                                                   \
     real8_t a = op(v.lo, v.hi);                                                            \
-    real4_t b = op(a.lo, a.hi);                                                            \
-    real2_t c = op(b.lo, b.hi);                                                            \
-    return op(c.x, c.y);
-#elif VEC == 8
-#define HREDUCE_BODY(op)                                                                   \
-    real4_t b = op(v.lo, v.hi);                                                            \
+    real4_t b = op(a.lo, a.hi);                                                             \
     real2_t c = op(b.lo, b.hi);                                                            \
     return op(c.x, c.y);
 #elif VEC == 4
@@ -90,7 +87,7 @@ typedef float2 real2_t;
     real2_t c = op(v.lo, v.hi);                                                            \
     return op(c.x, c.y);
 #else
-#define HREDUCE_BODY(op) return op(v.x, v.y);
+#error "lighttree.h needs VEC = 16 (float32, 4x4 tiles) or 4 (float64, 2x2 tiles)"
 #endif
 #define ML_ADD(a, b) ((a) + (b))
 HREDUCE(hmax, max)
@@ -173,14 +170,6 @@ ML_INLINE void light_weights(__global const real *rec, const int is_dir, const s
                      wd, ws);
 }
 
-/* light_weights_at for internal node nd's virtual light (centroid, summed radiance). */
-ML_INLINE void centroid_weights(__global const real *nd, const int is_dir, const shading_t *p,
-                             realv *wd, realv *ws)
-{
-    light_weights_at(nd[NODE_CENTROID], nd[NODE_CENTROID + 1], nd[NODE_CENTROID + 2],
-                     nd[NODE_MEAN_INV_RADIUS], is_dir, p, wd, ws);
-}
-
 /* Colour of weights (wd, ws) for radiance (r, g, b): c = rgb * (Cd wd + Cs ws). */
 ML_INLINE void weights_rgb(real r, real g, real b, realv wd, realv ws, const shading_t *p,
                         realv *cr, realv *cg, realv *cb)
@@ -203,15 +192,13 @@ ML_INLINE void cone_cos_range(v3 u, v3 a, realv ct, realv st, realv all, realv *
 }
 
 /* Bounds, per lane, of the L1 colour (sum over channels) of a node's lights, holding for
- * both its true contribution and its estimate: *u >= both >= *l. With `importance`, *u is
- * the sampling importance instead (see below; *l unchanged). lo, hi: the box; rad: the
+ * both its true contribution and its estimate: *u >= both >= *l. lo, hi: the box; rad: the
  * node's summed radiance; est: its estimate's radiance (representative * ratio); min_ir,
  * max_ir: smallest and largest 1/radius (windowed). */
 ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
                         __global const real *rad, const real est_r, const real est_g,
                         const real est_b, const real min_ir, const real max_ir,
-                        const int is_dir, const int importance, const shading_t *p, realv *u,
-                        realv *l)
+                        const int is_dir, const shading_t *p, realv *u, realv *l)
 {
     const real cx = (real)0.5 * (lo[0] + hi[0]), cy = (real)0.5 * (lo[1] + hi[1]),
                cz = (real)0.5 * (lo[2] + hi[2]);
@@ -221,8 +208,8 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
     realv att_hi = ONE, att_lo = ONE;
     /* the linear bound: N.(p - x) over the box is N.c +- lin_e */
     const real lin_ex = (real)0.5 * ex, lin_ey = (real)0.5 * ey, lin_ez = (real)0.5 * ez;
-    realv lin_e = ZERO, inv_near = ONE, inv_far = ONE; /* (1 / distance: nearest, farthest) */
-    realv near2 = ZERO, far2 = ZERO;
+    const realv lin_e = fabs(p->n.x) * lin_ex + fabs(p->n.y) * lin_ey + fabs(p->n.z) * lin_ez;
+    realv inv_near = ONE, inv_far = ONE, near2 = ZERO, far2 = ZERO; /* (nearest, farthest) */
     if (is_dir) {
         c.x = (realv)(cx);
         c.y = (realv)(cy);
@@ -231,7 +218,6 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
         c.x = cx - p->x.x;
         c.y = cy - p->x.y;
         c.z = cz - p->x.z;
-        lin_e = fabs(p->n.x) * lin_ex + fabs(p->n.y) * lin_ey + fabs(p->n.z) * lin_ez;
         /* nearest and farthest points of the box */
         realv ax = lo[0] - p->x.x, bx = p->x.x - hi[0];
         realv ay = lo[1] - p->x.y, by = p->x.y - hi[1];
@@ -263,32 +249,16 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
     realv inv_dc = fast_rsqrt(max(dc2, (realv)(REAL_TINY)), BOUND_STEPS);
     v3 a = {c.x * inv_dc, c.y * inv_dc, c.z * inv_dc};
     realv st = min(sqrt(r2) * inv_dc, ONE);
-    realv ct2 = max(ONE - st * st, ZERO);
-    realv ct = ct2 * fast_rsqrt(ct2, BOUND_STEPS);
-#if ATTENUATION != ATTENUATION_NONE
-    if (importance && !is_dir) {
-        /* Sampling importance, not a bound: distance to the centre, clamped at the box's
-         * radius (Conty Estevez & Kulla 2018), instead of the nearest point, whose bound
-         * grows without limit at pixels inside or near the box. The window factor (at the
-         * nearest point) keeps it 0 exactly where no light of the node reaches. */
-        att_hi = min(min(inv_dc * inv_dc, (realv)(1 / r2)), (realv)(1 / p->d_min2));
-#if ATTENUATION == ATTENUATION_WINDOWED
-        realv qw = near2 * (min_ir * min_ir);
-        realv ww = clamp(ONE - qw * qw, ZERO, ONE);
-        att_hi *= ww * ww;
-#endif
-    }
-#endif
+    realv ct2 = max(ONE - st * st, ZERO), rs_ct = fast_rsqrt(ct2, BOUND_STEPS);
+    realv ct = ct2 * rs_ct;
     realv cos_hi, cos_lo;
     cone_cos_range(p->n, a, ct, st, all, &cos_hi, &cos_lo);
-    /* N.L <= max N.(p - x) / min |p - x| where positive, >= min N.(p - x) / max |p - x| */
-    if (!is_dir) { /* (directional nodes: their virtual light's direction is not in the box) */
-        const realv lin_c = dot3(p->n, c);
-        cos_hi = min(cos_hi, (lin_c + lin_e) * select(inv_near, ONE, lin_c + lin_e < ZERO));
-        cos_lo = max(cos_lo, (lin_c - lin_e) * inv_far);
-    }
+    /* N.L <= max N.(p - x) / min |p - x| where positive, >= min N.(p - x) / max |p - x|
+     * (directional: unit L in the box, N.L within N.c +- lin_e) */
+    const realv lin_c = dot3(p->n, c);
+    cos_hi = min(cos_hi, (lin_c + lin_e) * select(inv_near, ONE, lin_c + lin_e < ZERO));
     cos_hi = max(cos_hi, ZERO);
-    cos_lo = max(cos_lo, ZERO);
+    cos_lo = max(max(cos_lo, (lin_c - lin_e) * inv_far), ZERO);
     const real hr = max(rad[0], est_r), hg = max(rad[1], est_g), hb = max(rad[2], est_b);
     const real lr = min(rad[0], est_r), lg = min(rad[1], est_g), lb = min(rad[2], est_b);
     realv uh = (hr * p->cd_r + hg * p->cd_g + hb * p->cd_b) * cos_hi;
@@ -308,7 +278,7 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
      * the highlight, where the first is about 1 (tests/test_lighttree.py checks both). */
     v3 ha = {a.x + p->v.x, a.y + p->v.y, a.z + p->v.z};
     const realv inv_ha = fast_rsqrt(max(dot3(ha, ha), (realv)(REAL_TINY)), BOUND_STEPS);
-    const realv sh_raw = st * inv_vl / max(ct, (realv)(REAL_TINY));
+    const realv sh_raw = st * inv_vl * rs_ct * (1 + BOUND_MARGIN);
     const realv sh = min(sh_raw, ONE), ch2 = max(ONE - sh * sh, ZERO);
     const realv ch = ch2 * fast_rsqrt(ch2, BOUND_STEPS);
     const realv cph = dot3(p->n, ha) * inv_ha, sph2 = max(ONE - cph * cph, ZERO);
@@ -353,14 +323,15 @@ ML_INLINE void inner_bounds(__global const real *nd, const int is_dir, const rea
                          const real eg, const real eb, const shading_t *p, realv *u, realv *l)
 {
     node_bounds(nd + NODE_LO, nd + NODE_HI, nd + NODE_RADIANCE, er, eg, eb,
-                nd[NODE_MIN_INV_RADIUS], nd[NODE_MAX_INV_RADIUS], is_dir, 0, p, u, l);
+                nd[NODE_MIN_INV_RADIUS], nd[NODE_MAX_INV_RADIUS], is_dir, p, u, l);
 }
 
 #ifdef MAX_CUT
 /* Cut queue (needs -D MAX_CUT): the cut's inner nodes live in slots (tree reference, per-lane
- * val); a bucket queue keyed by max over lanes of val * w orders their refinement. Buckets are quarter octaves of the key
- * (float exponent and two mantissa bits), so push and pop are O(1) and branch-light; nodes
- * of one bucket come out in any order (the order affects only the cost, never the rules). */
+ * val); a bucket queue keyed by max over lanes of val * w orders their refinement. Buckets
+ * are quarter octaves of the key (float exponent and two mantissa bits): push and pop are
+ * O(1) and branch-light; one bucket's nodes come out in any order (only the cost depends
+ * on the order, never the stopping rules). */
 #define N_BUCKETS 512
 #define BUCKET_BIAS 252 /* bucket 0: keys below 2^-64; bucket N_BUCKETS - 1: 2^64 and up */
 
@@ -424,35 +395,15 @@ ML_INLINE void queue_pop(queue_t *q, int slot)
 /* Re-key every node with lane weights w. */
 ML_INLINE void queue_rekey(queue_t *q, realv w)
 {
-    for (int b = 0; b < N_BUCKETS; ++b)
-        q->head[b] = -1;
-    q->top = 0;
+    int n_free = q->n_free, n_slots = q->n_slots, size = q->size;
+    queue_init(q);
+    q->n_free = n_free;
+    q->n_slots = n_slots;
+    q->size = size;
     for (int s = 0; s < q->n_slots; ++s)
         if (q->ref[s] >= 0)
             queue_link(q, s, hmax(q->val[s] * w));
 }
 #endif
-
-/* 32-bit hash of four words (murmur3-style mixing): the counter-based RNG. */
-ML_INLINE uint hash_mix(uint h)
-{
-    h ^= h >> 16;
-    h *= 0x85ebca6bu;
-    h ^= h >> 13;
-    h *= 0xc2b2ae35u;
-    h ^= h >> 16;
-    return h;
-}
-
-ML_INLINE uint hash4(uint a, uint b, uint c, uint d)
-{
-    uint h = hash_mix(a ^ 0x9e3779b9u);
-    h = hash_mix(h ^ b);
-    h = hash_mix(h ^ (c * 0x27d4eb2fu));
-    return hash_mix(h ^ (d * 0x165667b1u));
-}
-
-/* Uniform in [0, 1) with 24 random bits. */
-ML_INLINE real uniform01(uint h) { return (real)(h >> 8) * (real)(1.0f / 16777216.0f); }
 
 #endif

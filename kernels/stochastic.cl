@@ -22,6 +22,28 @@
 #endif
 #include "lighttree.h"
 
+/* 32-bit hash of four words (murmur3-style mixing): the counter-based RNG. */
+ML_INLINE uint hash_mix(uint h)
+{
+    h ^= h >> 16;
+    h *= 0x85ebca6bu;
+    h ^= h >> 13;
+    h *= 0xc2b2ae35u;
+    h ^= h >> 16;
+    return h;
+}
+
+ML_INLINE uint hash4(uint a, uint b, uint c, uint d)
+{
+    uint h = hash_mix(a ^ 0x9e3779b9u);
+    h = hash_mix(h ^ b);
+    h = hash_mix(h ^ (c * 0x27d4eb2fu));
+    return hash_mix(h ^ (d * 0x165667b1u));
+}
+
+/* Uniform in [0, 1) with 24 random bits. */
+ML_INLINE real uniform01(uint h) { return (real)(h >> 8) * (real)(1.0f / 16777216.0f); }
+
 #define TREE_ARGS_UPPER nodes, leaves, first_dir_node, first_dir_leaf
 /* Strata sampled in lockstep; DONE marks a finished (or empty) one. */
 #define BATCH 4
@@ -37,12 +59,12 @@ ML_INLINE void ref_bounds(const int r, __global const real *nodes, __global cons
         __global const real *nd = nodes + r * NODE_STRIDE;
         node_bounds(nd + NODE_LO, nd + NODE_HI, nd + NODE_RADIANCE, nd[NODE_RADIANCE],
                     nd[NODE_RADIANCE + 1], nd[NODE_RADIANCE + 2], nd[NODE_MIN_INV_RADIUS],
-                    nd[NODE_MAX_INV_RADIUS], r >= first_dir_node, 0, p, u, l);
+                    nd[NODE_MAX_INV_RADIUS], r >= first_dir_node, p, u, l);
     } else {
         __global const real *lf = leaves + (-1 - r) * LIGHT_STRIDE;
         node_bounds(lf + LIGHT_X, lf + LIGHT_X, lf + LIGHT_R, lf[LIGHT_R], lf[LIGHT_G],
                     lf[LIGHT_B], lf[LIGHT_INV_RADIUS], lf[LIGHT_INV_RADIUS],
-                    -1 - r >= first_dir_leaf, 0, p, u, l);
+                    -1 - r >= first_dir_leaf, p, u, l);
     }
 }
 

@@ -100,10 +100,9 @@ def test_max_cut_respected(rng, max_cut):
     [
         {},
         {"criterion": "walter"},
-        {"estimator": "centroid"},
         {"strata": 0},
     ],
-    ids=["default", "walter", "centroid", "strata0"],
+    ids=["default", "walter", "strata0"],
 )
 def test_modes_and_options_close_to_reference(rng, attenuation, options):
     gb, lights = lit_scene(rng, n=600, attenuation=attenuation, h=16, w=24)
@@ -115,7 +114,7 @@ def test_modes_and_options_close_to_reference(rng, attenuation, options):
         **options,
     )  # fmt: skip
     assert np.all(np.isfinite(img))
-    # Walter's per-node rule and the biased centroid bound the error less tightly
+    # Walter's per-node rule bounds the error less tightly
     assert rel_rmse(img, truth) < (0.03 if options else 0.01)
     assert {"cut_mean", "cut_max", "unmet_fraction", "tree_build_s", "shade_s"} <= set(stats)
 
@@ -181,7 +180,6 @@ def test_all_background_and_tree_cache(rng):
         ({"max_cut": 2.5}, "max_cut"),
         ({"max_cut": 1}, "number of light trees"),
         ({"criterion": "exact"}, "criterion"),
-        ({"estimator": "best"}, "estimator"),
         ({"strata": 9}, "strata"),
     ],
 )

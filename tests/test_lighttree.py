@@ -63,9 +63,6 @@ def test_tree_structure(rng, n):
             tree.ratio[r],
             lights.radiance[under].sum() / lights.radiance[tree.order[tree.rep[r]]].sum(),
         )
-        c = tree.centroid[r]
-        if r < tree.first_directional_node:
-            assert np.all(c >= tree.lo[r]) and np.all(c <= tree.hi[r])
 
 
 def test_representative_probability_proportional_to_intensity():

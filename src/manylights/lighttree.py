@@ -35,17 +35,19 @@ from .records import Lights
 from .shading_inputs import normalize_or_zero
 
 #: Internal-node record of the kernels (``kernels/lighttree.h`` mirrors these): NODE_STRIDE
-#: ``real`` values per node (box, summed radiance, intensity-weighted centroid, ratio
-#: ``I_node / I_rep``, smallest, largest and mean ``1 / r``, strata spread, a copy of the
-#: representative's light record), and three ``int`` fields (child references, the
-#: representative's leaf index) stored as bit patterns (float32) or values (float64), so a
-#: node is one 128-byte record. Leaves are light records (``layout.LIGHT_*``) in tree order.
+#: ``real`` values per node (box, summed radiance, ratio ``I_node / I_rep``, smallest and
+#: largest ``1 / r``, strata spread, a copy of the representative's light record), and
+#: ``int`` fields (child and grandchild references, the representative's leaf index) stored
+#: as bit patterns (float32) or values (float64): a node is one 128-byte record. Leaves are
+#: light records (``layout.LIGHT_*``) in tree order.
 NODE_STRIDE = 32
-NODE_LO, NODE_HI, NODE_RADIANCE, NODE_CENTROID = 0, 3, 6, 9
-NODE_RATIO, NODE_MIN_INV_RADIUS, NODE_MAX_INV_RADIUS, NODE_MEAN_INV_RADIUS = 12, 13, 14, 15
+NODE_LO, NODE_HI, NODE_RADIANCE = 0, 3, 6
+NODE_RATIO, NODE_MIN_INV_RADIUS, NODE_MAX_INV_RADIUS = 12, 13, 14
 NODE_STRATA_SPREAD = 16
 NODE_REP_POS, NODE_REP_RGB, NODE_REP_INV_RADIUS = 17, 20, 23
-NODE_CHILD_A, NODE_CHILD_B, NODE_REP = 24, 25, 26
+NODE_CHILD_A, NODE_CHILD_B, NODE_REP, NODE_GRANDCHILD = 24, 25, 26, 27
+#: Grandchild slot under a leaf child (``kernels/lighttree.h`` NO_STRATUM).
+NO_STRATUM = np.iinfo(np.int32).min
 #: Most levels below a cut node that its estimate may be stratified over.
 MAX_STRATA = 4
 
@@ -71,11 +73,6 @@ class LightTree:
         Leaf index of the node's representative light.
     radiance : (n_internal, 3) float64
         Summed ``I · C`` of the node's lights.
-    centroid : (n_internal, 3) float64
-        Intensity-weighted mean position (directional nodes: the normalized mean direction;
-        the box centre where the node has no intensity): the node's *virtual light*.
-    mean_inv_radius : (n_internal,) float64
-        Intensity-weighted mean ``1 / r`` (windowed; 0 otherwise).
     ratio : (n_internal,) float64
         ``I_node / I_rep`` (scalar intensities): the estimate is ``radiance[rep] · ratio``.
     min_inv_radius, max_inv_radius : (n_internal,) float64
@@ -96,8 +93,6 @@ class LightTree:
     child: np.ndarray
     rep: np.ndarray
     radiance: np.ndarray
-    centroid: np.ndarray
-    mean_inv_radius: np.ndarray
     ratio: np.ndarray
     min_inv_radius: np.ndarray
     max_inv_radius: np.ndarray
@@ -164,8 +159,6 @@ def _build_kind(points, radiance, weight, inv_radius, leaf0: int, node0: int, rn
         "max_inv_r": inv_radius[order],
         "size": np.ones(n, np.int64),
     }
-    lev["wp"] = lev["lo"] * lev["w"][:, None]
-    lev["wir"] = lev["inv_r"] * lev["w"]
     lev["hi"] = lev["lo"]
     ref = -1 - lev["rep"]
     sizes, m = [], n  # internal nodes per level, bottom-up
@@ -187,12 +180,10 @@ def _build_kind(points, radiance, weight, inv_radius, leaf0: int, node0: int, rn
             "inv_r": np.minimum(lev["inv_r"][a], lev["inv_r"][b]),
             "max_inv_r": np.maximum(lev["max_inv_r"][a], lev["max_inv_r"][b]),
             "size": lev["size"][a] + lev["size"][b],
-            "wp": lev["wp"][a] + lev["wp"][b],
-            "wir": lev["wir"][a] + lev["wir"][b],
         }
         pick_a = (rng.random(m) * nxt["w"] < lev["w"][a]) | (nxt["w"] <= 0)
         nxt["rep"] = np.where(pick_a, lev["rep"][a], lev["rep"][b])
-        for k in ("lo", "hi", "rad", "w", "rep", "inv_r", "max_inv_r", "size", "wp", "wir"):
+        for k in ("lo", "hi", "rad", "w", "rep", "inv_r", "max_inv_r", "size"):
             out[k][idx] = nxt[k]
         out["child"][idx, 0] = ref[a]
         out["child"][idx, 1] = ref[b]
@@ -223,8 +214,6 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
         "rep": np.empty(n_int, np.int32),
         "inv_r": np.empty(n_int),
         "max_inv_r": np.empty(n_int),
-        "wp": np.empty((n_int, 3)),
-        "wir": np.empty(n_int),
         "size": np.empty(n_int, np.int64),
         "child": np.empty((n_int, 2), np.int32),
     }
@@ -248,16 +237,6 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
     order = np.concatenate(orders)
     w_rep = weight[order[out["rep"]]]
     ratio = np.divide(out["w"], w_rep, out=np.zeros(n_int), where=w_rep > 0)
-    w = out["w"]
-    has_w = w > 0
-    safe_w = np.where(has_w, w, 1.0)
-    centroid = np.where(has_w[:, None], out["wp"] / safe_w[:, None], 0.5 * (out["lo"] + out["hi"]))
-    centroid = np.clip(centroid, out["lo"], out["hi"])  # rounding: stay inside the box
-    if first[0] < n_int:
-        centroid[first[0] :] = normalize_or_zero(centroid[first[0] :])
-    mean_ir = np.clip(
-        np.where(has_w, out["wir"] / safe_w, out["inv_r"]), out["inv_r"], out["max_inv_r"]
-    )
     return LightTree(
         order=order,
         lo=out["lo"],
@@ -265,8 +244,6 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
         child=out["child"],
         rep=out["rep"],
         radiance=out["rad"],
-        centroid=centroid,
-        mean_inv_radius=mean_ir,
         ratio=ratio,
         min_inv_radius=out["inv_r"],
         max_inv_radius=out["max_inv_r"],
@@ -324,6 +301,21 @@ def strata_spread(tree: LightTree, depth: int) -> np.ndarray:
     return np.sqrt(s) / np.where(w > 0, w, 1.0)
 
 
+def grandchildren(tree: LightTree) -> np.ndarray:
+    """``(n_internal, 4)`` references: children of child a, then of child b.
+
+    Under a leaf child, its two slots hold the leaf and :data:`NO_STRATUM`.
+    """
+    out = np.empty((tree.n_internal, 4), np.int64)
+    for k in range(2):
+        c = tree.child[:, k].astype(np.int64)
+        inner = c >= 0
+        safe = np.where(inner, c, 0)
+        out[:, 2 * k] = np.where(inner, tree.child[safe, 0], c)
+        out[:, 2 * k + 1] = np.where(inner, tree.child[safe, 1], NO_STRATUM)
+    return out
+
+
 def packed_nodes(tree: LightTree, lights: Lights, eye: np.ndarray, dtype, strata: int = 0):
     """Kernel records for ``eye``: ``(nodes, leaves)``.
 
@@ -353,25 +345,21 @@ def packed_nodes(tree: LightTree, lights: Lights, eye: np.ndarray, dtype, strata
         rel[:fd] -= eye
         nodes[:, col : col + 3] = _outward(rel, sign, dtype)
     nodes[:, NODE_RADIANCE : NODE_RADIANCE + 3] = tree.radiance
-    cen = tree.centroid.copy()
-    cen[:fd] -= eye
-    nodes[:, NODE_CENTROID : NODE_CENTROID + 3] = cen
     nodes[:, NODE_RATIO] = tree.ratio
     if lights.radius is not None:
         leaves[:, layout.LIGHT_INV_RADIUS] = 1.0 / lights.radius[tree.order]
         nodes[:, NODE_MIN_INV_RADIUS] = _outward(tree.min_inv_radius, -1.0, dtype)
         nodes[:, NODE_MAX_INV_RADIUS] = _outward(tree.max_inv_radius, 1.0, dtype)
-        nodes[:, NODE_MEAN_INV_RADIUS] = tree.mean_inv_radius
     nodes[:, NODE_STRATA_SPREAD] = _outward(strata_spread(tree, strata), 1.0, dtype)
     rep = leaves[tree.rep]
     nodes[:, NODE_REP_POS : NODE_REP_POS + 3] = rep[:, layout.LIGHT_X : layout.LIGHT_Z + 1]
     nodes[:, NODE_REP_RGB : NODE_REP_RGB + 3] = rep[:, layout.LIGHT_R : layout.LIGHT_B + 1]
     nodes[:, NODE_REP_INV_RADIUS] = rep[:, layout.LIGHT_INV_RADIUS]
-    ints = np.c_[tree.child, tree.rep].astype(np.int32)
+    ints = np.c_[tree.child, tree.rep, grandchildren(tree)].astype(np.int32)
     if np.dtype(dtype) == np.float32:
-        nodes.view(np.int32)[:, NODE_CHILD_A : NODE_REP + 1] = ints
+        nodes.view(np.int32)[:, NODE_CHILD_A : NODE_GRANDCHILD + 4] = ints
     else:
-        nodes[:, NODE_CHILD_A : NODE_REP + 1] = ints
+        nodes[:, NODE_CHILD_A : NODE_GRANDCHILD + 4] = ints
     return nodes, leaves
 
 

@@ -40,9 +40,6 @@ LAUNCH_TILES = 1 << 13
 MAX_CUT = 4096
 #: Stopping rules (``kernels/lightcuts.cl``, -D CRITERION).
 CRITERIA = {"hoeffding": 0, "walter": 1}
-#: Node estimates (-D ESTIMATOR): the virtual light at the node's centroid, or Walter's
-#: random representative.
-ESTIMATORS = {"centroid": 0, "representative": 1}
 #: Work-group size: small, so that tiles of very different cost balance over the cores.
 LOCAL_SIZE = 16
 
@@ -208,13 +205,11 @@ def run(
     error_threshold,
     max_cut,
     criterion,
-    estimator,
     strata,
     tree_seed,
 ):
     """Shade with Lightcuts; see :mod:`manylights.methods.lightcuts`."""
     check_choice("criterion", criterion, tuple(CRITERIA))
-    check_choice("estimator", estimator, tuple(ESTIMATORS))
     if isinstance(strata, bool) or strata not in range(lighttree.MAX_STRATA + 1):
         raise ValueError(
             f"strata must be an integer in [0, {lighttree.MAX_STRATA}], got {strata!r}"
@@ -247,7 +242,6 @@ def run(
         options=(
             f"-DMAX_CUT={int(max_cut)}",
             f"-DCRITERION={CRITERIA[criterion]}",
-            f"-DESTIMATOR={ESTIMATORS[estimator]}",
             f"-DSTRATA={int(strata)}",
         ),
         strata=int(strata),
@@ -272,7 +266,6 @@ def run(
             max_cut=int(max_cut),
             error_threshold=float(error_threshold),
             criterion=criterion,
-            estimator=estimator,
         )
     return img
 
@@ -285,7 +278,6 @@ register(
             "error_threshold": 0.02,
             "max_cut": 1000,
             "criterion": "hoeffding",
-            "estimator": "representative",
             "strata": 2,
             "tree_seed": 0,
         },
