@@ -131,7 +131,16 @@ def run_tiles(
     st_buf = cl.Buffer(dc.context, mf.WRITE_ONLY, n_stats * n_tiles * 4)
     times["upload_s"] = time.perf_counter() - t0
     roots = list(tree.roots) + [0]
-    launches = [(s, min(LAUNCH_TILES, n_tiles - s)) for s in range(0, n_tiles, LAUNCH_TILES)]
+    launches = []  # (first tile, tiles, work-group size)
+    for start in range(0, n_tiles, LAUNCH_TILES):
+        count = min(LAUNCH_TILES, n_tiles - start)
+        whole = count // LOCAL_SIZE * LOCAL_SIZE
+        if whole:
+            launches.append((start, whole, LOCAL_SIZE))
+        if count > whole:  # the rest as one small group. Never let PoCL size a group itself:
+            # each work-item holds MAX_CUT-entry private cut queues, and a large group
+            # overflowed the worker thread's stack (a segfault on a 60x80 image).
+            launches.append((start + whole, count - whole, count - whole))
     if progress is None:
         progress = len(launches) > 32 and sys.stderr.isatty()
     bar = None
@@ -141,16 +150,11 @@ def run_tiles(
         bar = tqdm(total=n_tiles, unit="tile", unit_scale=True, desc=desc)
     t0 = time.perf_counter()
     try:
-        for first, count in launches:
-            n_items = -(-count // LOCAL_SIZE) * LOCAL_SIZE
-            if first + n_items > n_tiles:  # the last launch: exact size, default group
-                n_items, local = count, None
-            else:
-                local = (LOCAL_SIZE,)
+        for first, n_items, group in launches:
             kernel(
                 dc.queue,
                 (n_items,),
-                local,
+                (group,),
                 *bufs,
                 np.int32(roots[0]),
                 np.int32(roots[1]),
@@ -169,7 +173,7 @@ def run_tiles(
             )
             if bar is not None:
                 dc.queue.finish()
-                bar.update(count)
+                bar.update(n_items)
         dc.queue.finish()
     finally:
         if bar is not None:
