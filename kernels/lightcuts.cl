@@ -5,7 +5,10 @@
  * max_cut nodes. Leaves are exact; inner cut nodes are estimated by their representative:
  *     E_node = radiance[rep] * ratio * (Cd wd(rep) + Cs ws(rep))       (ratio = I_node / I_rep)
  * which, over the tree's random choice of representatives, has mean T_node (the truth) and
- * lies with T_node in [L, U] (node_bounds: L1 colour bounds at this lane's pixel).
+ * lies with T_node in [L, U] (node_bounds: L1 colour bounds at this lane's pixel). With
+ * STRATA = k the node is estimated by the sum of its 2^k descendants k levels down (their
+ * representatives, independent), and U - L is scaled by the node's strata spread
+ * sqrt(sum I_d^2) / I_node (lighttree.py strata_spread): the Hoeffding range of that sum.
  *
  * Stopping rules (-D CRITERION), per lane, E the lane's current estimate (RGB norm):
  *  CRITERION_HOEFFDING (0): sum over inner cut nodes of (U - L)^2 <= (eps' |E| / 2)^2,
@@ -24,7 +27,7 @@
  * the weights its children's estimates computed. Running sums are Kahan-compensated.
  *
  * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER (+ its constants),
- * MAX_CUT (heap capacity: the max_cut option), CRITERION. */
+ * MAX_CUT (queue capacity: the max_cut option), CRITERION, STRATA. */
 #ifndef MAX_CUT
 #define MAX_CUT 1000
 #endif

@@ -10,13 +10,17 @@ level by level, with array operations only (no Python loop over lights):
    sum, and its *representative* light one child's representative, picked with probability
    proportional to scalar intensity (Walter et al. 2005), from a seeded generator.
 
-Nodes are stored top-down (root first) with siblings adjacent, so a node needs only the
-index of its first child. Node estimates scale the representative's radiance so that the
-estimate is unbiased over the representative choice, channel by channel::
+Internal nodes are stored top-down (root first); children are references (internal node or
+leaf). Node estimates scale the representative's radiance so that the estimate is unbiased
+over the representative choice, channel by channel::
 
     est = radiance[rep] · (I_node / I_rep),      I = Σ_channels radiance
 
-and ``bound = max(est, Σ radiance)`` per channel bounds both the estimate and the truth.
+(the kernels bound both the estimate and the truth with ``max(est, Σ radiance)`` per
+channel). Measured alternative: a radix split at the highest differing Morton bit (Karras
+2012: octree-aligned clusters) gave 40 % smaller cuts but larger errors per cut on the demo
+scene, and needed longer than these balanced pairs to get 99 % of pixels within 2 %. Build time, 1e6
+point lights on the 2-core machine: 0.8–1.3 s (21 levels).
 
 Trees are cached per :class:`~manylights.records.Lights` object (weakly: a tree lives as
 long as its light set) and per ``seed``; :func:`packed_nodes` turns one into the kernel's
@@ -125,21 +129,25 @@ def _spread_bits(v: np.ndarray) -> np.ndarray:
     return v
 
 
-def morton_order(points: np.ndarray) -> np.ndarray:
-    """Indices sorting ``(n, 3)`` points by the Morton code of their quantized positions.
+def morton_order(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(order, sorted codes)``: ``(n, 3)`` points sorted by the Morton code of their
+    quantized positions.
 
-    Each axis is quantized over its own extent, so clusters of a flat light set are flat too.
-    Measured on the demo scene (lights in a 9 × 1.5 × 8 slab, 1e6 lights, 480×270): to reach
-    99 % of pixels within 2 %, these clusters took 1.7 s of shading, cubic Morton cells
-    (one scale for all axes: fewer cut nodes but larger errors per node) over 2.3 s.
+    One scale for all axes (the largest extent): Morton cells are cubes, so clusters stay
+    compact for flat light sets too. Measured on the demo scene (lights in a 9 × 1.5 × 8
+    slab, 480×270, error_threshold 0.2): with 1e4 lights, 0.56 s of shading against 5.3 s
+    for per-axis scaling (whose slab-shaped clusters needed 4× larger cuts); with 1e6
+    lights per-axis scaling was slightly more accurate per second (99.7 % of pixels within
+    2 % in 1.25 s, cubes 98.2 % in 1.12 s), which a smaller threshold makes up.
     """
     lo = points.min(axis=0)
-    extent = points.max(axis=0) - lo
-    scale = (2**_MORTON_BITS - 1) / np.where(extent > 0, extent, 1.0)
+    extent = float((points.max(axis=0) - lo).max())
+    scale = (2**_MORTON_BITS - 1) / (extent if extent > 0 else 1.0)
     q = ((points - lo) * scale).astype(np.uint64)
     code = _spread_bits(q[:, 0]) | (_spread_bits(q[:, 1]) << np.uint64(1))
     code |= _spread_bits(q[:, 2]) << np.uint64(2)
-    return np.argsort(code, kind="stable")
+    order = np.argsort(code, kind="stable")
+    return order, code[order]
 
 
 def _build_kind(points, radiance, weight, inv_radius, leaf0: int, node0: int, rng, out):
@@ -148,7 +156,7 @@ def _build_kind(points, radiance, weight, inv_radius, leaf0: int, node0: int, rn
     Internal nodes are written into ``out`` from index ``node0``, top-down (root first).
     Returns ``(order, root reference, number of internal nodes, levels)``.
     """
-    order = morton_order(points)
+    order, _ = morton_order(points)
     n = order.size
     lev = {
         "lo": points[order],

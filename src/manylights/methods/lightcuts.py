@@ -1,22 +1,42 @@
 """``method="lightcuts"``: Lightcuts (Walter et al. 2005) over a cached binary light tree.
 
-Design (measured choices in the module's tests and the issue report):
+Design (``kernels/lightcuts.cl``; measured alternatives in the issue report):
 
 * The tree (:mod:`manylights.lighttree`) is built once per light set, in NumPy.
 * One OpenCL work-item shades a screen tile of ``VEC`` pixels (4×4 in float32, 2×2 in
-  float64) as one vector: the tile shares one cut, and every node evaluation (estimate
-  and bound) runs for all its pixels at once. The cut is refined until the error bound of
-  every cut node is below ``error_threshold`` × the estimate *of each pixel separately*
-  (``kernels/lightcuts.cl``), so the per-pixel criterion holds for every pixel of the tile;
-  the tile's cut is the union of what its pixels need.
+  float64) as one vector: the tile shares one cut, every node evaluation (estimate and
+  bounds) runs for all its pixels at once, and the cut is refined until the stopping rule
+  holds for *every pixel separately* (a pixel's rule uses that pixel's own bounds and
+  estimate). The tile's cut is the union of what its pixels need.
+* Each inner cut node is estimated by its ``2**strata`` descendants' representatives
+  (``strata=2``: 4), each node bounded by ``L <= contribution <= U`` per pixel (attenuation
+  at the box's nearest/farthest point, cosine and Blinn-Phong/Phong lobe cones; see
+  ``kernels/lighttree.h``).
 
-Guarantee (deterministic): for every foreground pixel, unless its tile stopped at
-``max_cut`` (counted in ``stats["unmet_fraction"]``), every inner node of the cut has an
-error bound ``U <= error_threshold · max(‖E‖, 1e-30)``, ``E`` the pixel's final estimate
-(RGB norm, ambient included), and ``|E − T| <= Σ U`` over the cut. The resulting relative
-error is far below that sum in practice: ``tests/test_lightcuts.py`` checks that the
-per-pixel relative error against float64 is ``<= error_threshold`` on >= 99.9 % of pixels
-of diffuse and glossy scenes.
+Stopping rules (``criterion``), per pixel, ``E`` its estimate (RGB norm, ambient included),
+``ε`` = ``error_threshold``, ``ε' = ε / (1 + ε)``:
+
+``"hoeffding"`` (default)
+    ``Σ (spread · (U − L))² <= (ε' · max(‖E‖, 1e-15) / 2)²`` over the inner cut nodes.
+``"walter"``
+    the paper's rule: every inner cut node has ``U <= ε · ‖E‖``.
+
+Guarantee. Deterministic: a pixel whose tile did not stop at ``max_cut`` (the fraction of
+pixels that did is ``stats["unmet_fraction"]``) satisfies its rule exactly. Probabilistic:
+with ``"hoeffding"``, if the cut were fixed, Hoeffding's inequality over the tree's random
+representatives gives ``P(‖E − T‖₁ >= ε'‖E‖) <= 2e⁻⁸ < 7e-4`` per pixel, and
+``‖E − T‖ < ε'‖E‖`` implies ``‖E − T‖ < ε‖T‖`` (``T`` the truth): the per-pixel relative
+error is ``<= error_threshold`` except on about 0.07 % of pixels (the cut is chosen
+adaptively, so this is not a theorem; ``tests/test_lightcuts.py`` checks ≥ 99.9 % against
+float64 on diffuse and glossy scenes). ``"walter"`` guarantees neither: its errors reach
+the threshold (measured: 96 % of pixels within it).
+
+Options: ``error_threshold`` (0.02), ``max_cut`` (1000, at most :data:`MAX_CUT`),
+``criterion``, ``strata`` (0–4, default 2), ``tree_seed`` (representatives).
+``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per tile cut, averaged over
+foreground pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles``, ``tile``,
+``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``, ``build_s``,
+``upload_s``, ``shade_s``, ``download_s``, ``device``, ``options``, ``kernel``.
 """
 
 from __future__ import annotations

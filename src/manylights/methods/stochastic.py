@@ -5,18 +5,25 @@ child with probability proportional to an importance estimate; stochastic lightc
 (Yuksel 2019) first cut the tree into strata and draw one sample per stratum. Here, per
 screen tile of ``VEC`` pixels (4×4 in float32, one work-item, ``kernels/stochastic.cl``):
 
-1. the cut: the node with the largest upper bound (normalized per pixel) is refined until
-   the cut has ``samples`` nodes; leaves in it are added exactly;
-2. one sample per inner cut node: children are taken with probability the mean over the
-   tile's pixels of ``U_child / (U_a + U_b)`` (``U``: the node's upper bound, intensity ×
-   attenuation bound at the box × cosine and lobe bounds), the leaf reached is evaluated
-   exactly and divided by the product of the probabilities.
+1. the cut: the node with the largest bound range ``U − L`` (per pixel, relative to the
+   roots' upper bound; ``kernels/lighttree.h``) is refined until the cut has ``samples``
+   nodes; leaves in it are added exactly;
+2. one sample per inner cut node: each child is taken with probability the mean over the
+   tile's pixels of ``I_child / (I_a + I_b)``, ``I`` an importance estimate (intensity ×
+   attenuation at the box centre clamped at the box radius × the cosine of the box's most
+   forward point × the lobe towards the centre, floored), the leaf reached is evaluated
+   exactly and divided by the product of the probabilities taken.
 
-The estimate is unbiased for every pixel (a light that contributes at a pixel has ``U > 0``
-there all the way up, so it can be reached); the tile's pixels share the random path. The
+The estimate is unbiased for every pixel: ``I > 0`` wherever a light of the box may be lit,
+so every contributing light can be reached (the tile's pixels share the random path). The
 uniform numbers are a counter hash of ``(seed, tile, stratum, depth)``: the same seed gives
-the same image whatever the scheduling. Cost: about ``samples × depth`` bound evaluations
-per tile; error falls like ``1/sqrt(samples)`` or faster (stratification).
+the same image whatever the scheduling. Error falls faster than ``1/sqrt(samples)``
+(stratification); measured on the demo scene with 1e6 lights (480×270, relative RMSE
+against float64): 8.4 % at 128 samples, 2.6 % at 512, 1.0 % at 2048.
+
+Options: ``samples`` (128; at least one per light tree), ``seed`` (0), ``tree_seed`` (0).
+``stats``: ``samples``, ``seed``, ``cut_mean``, ``strata_mean``, ``depth_mean`` (tree levels
+descended per sample), ``tiles`` and the timings of ``method="lightcuts"``.
 """
 
 from __future__ import annotations
