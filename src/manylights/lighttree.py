@@ -19,8 +19,8 @@ over the representative choice, channel by channel::
 (the kernels bound both the estimate and the truth with ``max(est, Σ radiance)`` per
 channel). Measured alternative: a radix split at the highest differing Morton bit (Karras
 2012: octree-aligned clusters) gave 40 % smaller cuts but larger errors per cut on the demo
-scene, and needed longer than these balanced pairs to get 99 % of pixels within 2 %. Build time, 1e6
-point lights on the 2-core machine: 0.8–1.3 s (21 levels).
+scene, and needed longer than these balanced pairs to get 99 % of pixels within 2 %.
+Build time, 1e6 point lights on the 2-core machine: 0.8–1.3 s (21 levels).
 
 Trees are cached per :class:`~manylights.records.Lights` object (weakly: a tree lives as
 long as its light set) and per ``seed``; :func:`packed_nodes` turns one into the kernel's
