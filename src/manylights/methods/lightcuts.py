@@ -290,6 +290,7 @@ def run(
             max_cut=int(max_cut),
             error_threshold=float(error_threshold),
             criterion=criterion,
+            strata=int(strata),
         )
     return img
 
