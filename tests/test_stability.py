@@ -208,4 +208,5 @@ def test_full_suite_has_no_unexpected_failure():
     for r in result["rows"]:
         if r["verdict"] == "FAIL":
             assert run.known_bug(cases[r["case"]], r["variant"]), r
-    assert np.isfinite(result["seconds"])
+    timing = result["seconds"]  # the report records how long the suite took
+    assert np.isfinite(timing)
