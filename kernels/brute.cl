@@ -19,6 +19,7 @@
  * subtracts comp at the end). The error then grows with SUM_BLOCK, not with the light count.
  * Kahan needs the compiler not to reassociate: never build this with -cl-fast-relaxed-math. */
 #include "layout.h"
+#include "material.h"
 #include "real.h"
 #include "terms.h"
 
@@ -160,22 +161,11 @@ __kernel void shade_brute(__global const real *restrict position, /* 3 planes, e
     /* Gather each lane's material once; background lanes use material 0 and are
      * overwritten at the end. */
     int ids[VEC];
-    real a_r[VEC], a_g[VEC], a_b[VEC], d_r[VEC], d_g[VEC], d_b[VEC];
-    real s_r[VEC], s_g[VEC], s_b[VEC], s_exp[VEC];
+    MATERIAL_LANES;
     for (int k = 0; k < VEC; ++k) {
         int id = material_id[base + k];
         ids[k] = id;
-        __global const real *m = materials + (id < 0 ? 0 : id) * MATERIAL_STRIDE;
-        a_r[k] = m[MATERIAL_AMBIENT_R];
-        a_g[k] = m[MATERIAL_AMBIENT_G];
-        a_b[k] = m[MATERIAL_AMBIENT_B];
-        d_r[k] = m[MATERIAL_DIFFUSE_R];
-        d_g[k] = m[MATERIAL_DIFFUSE_G];
-        d_b[k] = m[MATERIAL_DIFFUSE_B];
-        s_r[k] = m[MATERIAL_SPECULAR_R];
-        s_g[k] = m[MATERIAL_SPECULAR_G];
-        s_b[k] = m[MATERIAL_SPECULAR_B];
-        s_exp[k] = m[MATERIAL_SHININESS];
+        LOAD_MATERIAL_LANE(materials, k, id);
     }
     const realv cd_r = VLOAD(0, d_r), cd_g = VLOAD(0, d_g), cd_b = VLOAD(0, d_b);
     const realv cs_r = VLOAD(0, s_r), cs_g = VLOAD(0, s_g), cs_b = VLOAD(0, s_b);

@@ -21,6 +21,7 @@
 #define MAX_CUT 16
 #endif
 #include "lighttree.h"
+#include "material.h"
 
 /* 32-bit hash of four words (murmur3-style mixing): the counter-based RNG. */
 ML_INLINE uint hash_mix(uint h)
@@ -150,23 +151,13 @@ __kernel void shade_stochastic(__global const real *restrict position, /* 3 plan
     const int tile = first_tile + (int)get_global_id(0);
     const int base = tile * VEC;
     int ids[VEC];
-    real a_r[VEC], a_g[VEC], a_b[VEC], d_r[VEC], d_g[VEC], d_b[VEC];
-    real s_r[VEC], s_g[VEC], s_b[VEC], s_exp[VEC], act[VEC];
+    MATERIAL_LANES;
+    real act[VEC];
     int any_active = 0;
     for (int k = 0; k < VEC; ++k) {
         int id = material_id[base + k];
         ids[k] = id;
-        __global const real *m = materials + (id < 0 ? 0 : id) * MATERIAL_STRIDE;
-        a_r[k] = m[MATERIAL_AMBIENT_R];
-        a_g[k] = m[MATERIAL_AMBIENT_G];
-        a_b[k] = m[MATERIAL_AMBIENT_B];
-        d_r[k] = m[MATERIAL_DIFFUSE_R];
-        d_g[k] = m[MATERIAL_DIFFUSE_G];
-        d_b[k] = m[MATERIAL_DIFFUSE_B];
-        s_r[k] = m[MATERIAL_SPECULAR_R];
-        s_g[k] = m[MATERIAL_SPECULAR_G];
-        s_b[k] = m[MATERIAL_SPECULAR_B];
-        s_exp[k] = m[MATERIAL_SHININESS];
+        LOAD_MATERIAL_LANE(materials, k, id);
         real nx = normal[base + k], ny = normal[plane_stride + base + k],
              nz = normal[2 * plane_stride + base + k];
         int on = id >= 0 && (nx != 0 || ny != 0 || nz != 0);
