@@ -4,10 +4,10 @@
  * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER (codes in layout.h and
  * terms.h), SUM_COMPENSATED, HAS_POINT, HAS_DIRECTIONAL, LIGHT_LIST.
  *
- * LIGHT_LIST = 1 (tiled / clustered culling): work-item g shades the pixels of list
- * workitem_list[g], whose point lights are light_index[list_offsets[list] ..
- * list_offsets[list + 1]); first_point / n_point are ignored. Directional lights are
- * never culled.
+ * LIGHT_LIST = 1 (tiled / clustered culling, shared lightcuts): work-item g shades the
+ * pixels of list workitem_list[g], whose point lights are light_index[first .. first +
+ * count) with (first, count) = list_offsets[2 list], list_offsets[2 list + 1]; first_point
+ * / n_point are ignored. Directional lights are never culled.
  *
  * Lights come in two arrays, point and directional, each a run of LIGHT_STRIDE records;
  * one launch sums lights [first, first + count) of each. The first launch (accumulate = 0)
@@ -201,7 +201,7 @@ __kernel void shade_brute(__global const real *restrict position, /* 3 planes, e
 #if HAS_POINT
 #if LIGHT_LIST
     const int list = workitem_list[get_global_id(0)];
-    const int list_first = list_offsets[list], list_count = list_offsets[list + 1] - list_first;
+    const int list_first = list_offsets[2 * list], list_count = list_offsets[2 * list + 1];
     SUM_LIGHTS(point_lights, list_first, list_count, POINT_INDEX, ADD_POINT_LIGHT)
 #else
     SUM_LIGHTS(point_lights, first_point, n_point, POINT_INDEX, ADD_POINT_LIGHT)

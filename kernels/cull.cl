@@ -50,11 +50,11 @@ __kernel void fill_lights(__global const float *restrict box,
                           __global const float *restrict light_y,
                           __global const float *restrict light_z,
                           __global const float *restrict light_r2, const int n_blocks,
-                          __global const int *restrict offsets,
+                          __global const int *restrict offsets, /* (first, count) per list */
                           __global int *restrict light_index)
 {
     LOAD_BOX()
-    int w = offsets[list];
+    int w = offsets[2 * list];
     for (int j = 0; j < n_blocks; ++j) {
         BOX_HITS(j)
         if (any(hit)) {

@@ -26,209 +26,32 @@
  * A node's representative is one of its children's, so removing the parent's estimate reuses
  * the weights its children's estimates computed. Running sums are Kahan-compensated.
  *
+ * WRITE_CUT = 1 (shared cuts): the lanes are sample pixels of a block of tiles; instead of
+ * shading them, the work-item writes its final cut as virtual-light indices (cutnodes.h
+ * write_member) to cut_out[gid * cut_stride ...] and their count to stats[4]; the brute
+ * kernel then sums that list over every pixel of the block (methods/lightcuts.py).
+ *
  * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER (+ its constants),
- * MAX_CUT (queue capacity: the max_cut option), CRITERION, STRATA. */
+ * MAX_CUT (queue capacity: the max_cut option), CRITERION, STRATA, WRITE_CUT. */
 #ifndef MAX_CUT
 #define MAX_CUT 1000
 #endif
-#include "lighttree.h"
-#include "material.h"
 #ifndef CRITERION
 #define CRITERION 0
 #endif
-#define CRITERION_HOEFFDING 0
-#define CRITERION_WALTER 1
 #ifndef STRATA
 #define STRATA 0
 #endif
-#define E_FLOOR ((real)1e-15f)
-/* Range guards: a val is clamped at VAL_MAX (so the sum of squares of up to 65536 stays
- * finite; such a node is refined first anyway) and |E| at E_CLAMP in the Hoeffding test
- * (stricter, never looser, for pixels brighter than that). */
-#define VAL_MAX ((real)1e15f)
+#ifndef WRITE_CUT
+#define WRITE_CUT 0
+#endif
+#include "lighttree.h"
+#include "cutnodes.h"
+#include "material.h"
+/* Range guard: |E| is clamped at E_CLAMP in the Hoeffding test (stricter, never looser,
+ * for pixels brighter than that). */
 #define E_CLAMP ((real)1e18f)
 #define REKEY ((real)1.25f)
-
-#define KAHAN(sum, c, term)                                                                \
-    do {                                                                                   \
-        realv y_ = (term) - (c);                                                           \
-        realv t_ = (sum) + y_;                                                             \
-        (c) = (t_ - (sum)) - y_;                                                           \
-        (sum) = t_;                                                                        \
-    } while (0)
-
-/* The running totals of one tile: exact part (leaves) and estimated part (inner cut nodes). */
-typedef struct {
-    realv xr, xg, xb, cxr, cxg, cxb; /* exact, with Kahan compensation */
-    realv er, eg, eb, cer, ceg, ceb; /* estimates of the cut's inner nodes */
-} totals_t;
-
-/* max(|E|, E_FLOOR): RGB norm of a lane's current estimate (ambient + exact + estimated). */
-ML_INLINE realv norm_e(realv amb_r, realv amb_g, realv amb_b, const totals_t *t)
-{
-    realv r = amb_r + (t->xr - t->cxr) + (t->er - t->cer);
-    realv g = amb_g + (t->xg - t->cxg) + (t->eg - t->ceg);
-    realv b = amb_b + (t->xb - t->cxb) + (t->eb - t->ceb);
-    return fmax(sqrt(r * r + g * g + b * b), (realv)(E_FLOOR));
-}
-
-
-#define TREE_ARGS nodes, leaves, first_dir_node, first_dir_leaf
-
-/* Estimate of internal node or leaf q, added to (cr, cg, cb); its radiance to (er, eg, eb).
- * Inner nodes: their representative; leaves: exact. */
-ML_INLINE void add_estimate(const int q, __global const real *nodes,
-                         __global const real *leaves, const int first_dir_node,
-                         const int first_dir_leaf, const shading_t *p, realv *cr, realv *cg,
-                         realv *cb, real *er, real *eg, real *eb, int *rep, realv *rwd,
-                         realv *rws)
-{
-    realv wd, ws, xr, xg, xb;
-    real rr, rg, rb;
-    if (q < 0) {
-        __global const real *lf = leaves + (-1 - q) * LIGHT_STRIDE;
-        *rep = -1 - q;
-        light_weights(lf, -1 - q >= first_dir_leaf, p, &wd, &ws);
-        rr = lf[LIGHT_R];
-        rg = lf[LIGHT_G];
-        rb = lf[LIGHT_B];
-    } else {
-        __global const real *nd = nodes + q * NODE_STRIDE;
-        *rep = NODE_INT(nd, NODE_REP);
-        rep_weights(nd, q >= first_dir_node, p, &wd, &ws);
-        node_est_rgb(nd, &rr, &rg, &rb);
-    }
-    *rwd = wd;
-    *rws = ws;
-    weights_rgb(rr, rg, rb, wd, ws, p, &xr, &xg, &xb);
-    *cr += xr;
-    *cg += xg;
-    *cb += xb;
-    *er += rr;
-    *eg += rg;
-    *eb += rb;
-}
-
-#define N_STRATA (1 << STRATA)
-
-/* The stratum of node r on `path` (STRATA bits, first level highest): the descendant STRATA
- * levels down, or a leaf reached earlier (counted on one path only; NO_STRATUM on the
- * others). The first two levels come from r's grandchild references (one load, not two). */
-ML_INLINE int stratum(__global const real *nodes, const int r, const int path)
-{
-#if STRATA == 0
-    return r;
-#else
-    __global const real *nd = nodes + r * NODE_STRIDE;
-#if STRATA == 1
-    int q = NODE_INT(nd, NODE_CHILD_A + path), level = 1;
-#else
-    int q = NODE_INT(nd, NODE_GRANDCHILD + ((path >> (STRATA - 2)) & 3)), level = 2;
-    if (q == NO_STRATUM)
-        return q;
-#endif
-    while (level < STRATA && q >= 0) {
-        q = NODE_INT(nodes + q * NODE_STRIDE,
-                     NODE_CHILD_A + ((path >> (STRATA - 1 - level)) & 1));
-        level++;
-    }
-    const int rest = STRATA - level; /* a leaf reached early: count it on one path */
-    return rest > 0 && (path & ((1 << rest) - 1)) != 0 ? NO_STRATUM : q;
-#endif
-}
-
-/* Estimate of internal node r: the sum of the estimates of its descendants STRATA levels
- * down (leaves reached earlier count once), each path through the tree one stratum. Each
- * stratum's representative leaf and weights go to reps[i], wds[i], wss[i] (-1: no stratum). */
-ML_INLINE void node_estimate(const int r, __global const real *nodes, __global const real *leaves,
-                             const int first_dir_node, const int first_dir_leaf,
-                             const shading_t *p, realv *cr, realv *cg, realv *cb, real *er,
-                             real *eg, real *eb, int *reps, realv *wds, realv *wss)
-{
-    *cr = *cg = *cb = ZERO;
-    *er = *eg = *eb = 0;
-    for (int path = 0; path < N_STRATA; ++path) {
-        reps[path] = -1;
-        const int q = stratum(nodes, r, path);
-        if (q == NO_STRATUM)
-            continue;
-        add_estimate(q, TREE_ARGS, p, cr, cg, cb, er, eg, eb, &reps[path], &wds[path],
-                     &wss[path]);
-    }
-}
-
-/* Add the contribution of reference r to the totals and return its val: 0 for leaves
- * (exact), else (U - L) * strata spread (CRITERION_HOEFFDING) or U (CRITERION_WALTER).
- * reps, wds, wss: N_STRATA entries, as node_estimate (a leaf: itself, then -1s). */
-ML_INLINE realv add_ref(const int r, __global const real *nodes,
-                        __global const real *leaves, const int first_dir_node,
-                        const int first_dir_leaf, const shading_t *p, totals_t *t, int *reps,
-                        realv *wds, realv *wss)
-{
-    realv cr = ZERO, cg = ZERO, cb = ZERO;
-    real er = 0, eg = 0, eb = 0;
-    if (r < 0) {
-        for (int i = 1; i < N_STRATA; ++i)
-            reps[i] = -1;
-        add_estimate(r, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, reps, wds, wss);
-        KAHAN(t->xr, t->cxr, cr);
-        KAHAN(t->xg, t->cxg, cg);
-        KAHAN(t->xb, t->cxb, cb);
-        return ZERO;
-    }
-    node_estimate(r, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, reps, wds, wss);
-    KAHAN(t->er, t->cer, cr);
-    KAHAN(t->eg, t->ceg, cg);
-    KAHAN(t->eb, t->ceb, cb);
-    realv u, l;
-    __global const real *nd = nodes + r * NODE_STRIDE;
-    inner_bounds(nd, r >= first_dir_node, er, eg, eb, p, &u, &l);
-#if CRITERION == CRITERION_HOEFFDING
-    return min(max(u - l, ZERO) * nd[NODE_STRATA_SPREAD], (realv)(VAL_MAX));
-#else
-    return min(u, (realv)(VAL_MAX));
-#endif
-}
-
-/* Remove internal node r's estimate from the totals. Each of its strata (STRATA levels down)
- * has the representative of one of its children, which are among r's children's strata:
- * their weights (reps, wds, wss: 2 N_STRATA entries) are reused; a leaf stratum (not
- * recorded as a representative) is evaluated again. */
-ML_INLINE void remove_ref(const int r, __global const real *nodes,
-                          __global const real *leaves, const int first_dir_node,
-                          const int first_dir_leaf, const shading_t *p, totals_t *t,
-                          const int *reps, const realv *wds, const realv *wss)
-{
-    realv cr = ZERO, cg = ZERO, cb = ZERO;
-    real er = 0, eg = 0, eb = 0;
-    for (int path = 0; path < N_STRATA; ++path) {
-        const int q = stratum(nodes, r, path);
-        if (q == NO_STRATUM)
-            continue;
-        int found = -1;
-        if (q >= 0) {
-            const int rep = NODE_INT(nodes + q * NODE_STRIDE, NODE_REP);
-            for (int j = 0; j < 2 * N_STRATA; ++j)
-                found = reps[j] == rep ? j : found;
-        }
-        if (found >= 0) {
-            real rr, rg, rb;
-            realv xr, xg, xb;
-            node_est_rgb(nodes + q * NODE_STRIDE, &rr, &rg, &rb);
-            weights_rgb(rr, rg, rb, wds[found], wss[found], p, &xr, &xg, &xb);
-            cr += xr;
-            cg += xg;
-            cb += xb;
-            continue;
-        }
-        int rp;
-        realv wd, ws;
-        add_estimate(q, TREE_ARGS, p, &cr, &cg, &cb, &er, &eg, &eb, &rp, &wd, &ws);
-    }
-    KAHAN(t->er, t->cer, -cr);
-    KAHAN(t->eg, t->ceg, -cg);
-    KAHAN(t->eb, t->ceb, -cb);
-}
 
 __kernel void shade_lightcuts(__global const real *restrict position, /* 3 planes */
                               __global const real *restrict normal,   /* 3 planes */
@@ -241,9 +64,19 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
                               const int max_cut, const real bg_r, const real bg_g,
                               const real bg_b, const int plane_stride, const int first_tile,
                               __global real *restrict out,       /* 3 planes */
-                              __global int *restrict tile_stats) /* 4 ints per tile */
+                              __global int *restrict tile_stats, /* 5 ints per tile */
+                              __global int *restrict cut_out, const int cut_stride,
+                              const int n_internal)
 {
     const int tile = first_tile + (int)get_global_id(0);
+#if WRITE_CUT
+    /* (the members that are never refined are written as they come, the rest at the end) */
+    __global int *members = cut_out + (long)get_global_id(0) * cut_stride;
+    int n_members = 0;
+#define FINAL_MEMBER(r) write_member(nodes, (r), n_internal, members, &n_members)
+#else
+#define FINAL_MEMBER(r) ((void)0)
+#endif
     const int base = tile * VEC;
     int ids[VEC];
     MATERIAL_LANES;
@@ -303,6 +136,8 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
             if (roots[i] >= 0 && any(v > ZERO)) {
                 queue_push(&q, roots[i], v, 0);
                 KAHAN(s2, cs2, v * v);
+            } else {
+                FINAL_MEMBER(roots[i]);
             }
         }
         realv refining = ZERO; /* lanes in w (all active ones for CRITERION_WALTER) */
@@ -364,6 +199,8 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
                 if (ch >= 0 && any(v > ZERO)) {
                     queue_push(&q, ch, v, hmax(v * w));
                     KAHAN(s2, cs2, v * v);
+                } else {
+                    FINAL_MEMBER(ch);
                 }
             }
             remove_ref(r, TREE_ARGS, &p, &t, reps, wds, wss);
@@ -371,11 +208,20 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
             since_rekey++;
         }
     }
-    __global int *st = tile_stats + 4 * tile;
+    __global int *st = tile_stats + 5 * tile;
     st[0] = cut;
     st[1] = q.size;
     st[2] = rekeys;
     st[3] = unmet;
+#if WRITE_CUT
+    for (int i = 0; i < q.n_slots; ++i)
+        if (q.ref[i] >= 0)
+            FINAL_MEMBER(q.ref[i]);
+    st[4] = n_members;
+    return;
+#else
+    st[4] = 0;
+#endif
     real bg[3] = {bg_r, bg_g, bg_b};
     realv tot[3] = {amb_r + ((t.xr - t.cxr) + (t.er - t.cer)),
                     amb_g + ((t.xg - t.cxg) + (t.eg - t.ceg)),

@@ -14,7 +14,8 @@ import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
 from manylights import layout, lighttree
 from manylights.kernel_config import kernel_config
-from manylights.methods.lightcuts import pack_tiles, tile_index
+from manylights.layout import pack_pixel_selection
+from manylights.methods.treetiles import tile_index
 from manylights.runtime import get_context, kernel_dir
 
 
@@ -205,7 +206,8 @@ def test_node_bounds_hold(attenuation, specular):
     tree = lighttree.build_tree(lights)
     nodes, leaves = lighttree.packed_nodes(tree, lights, gb.eye, np.float32)
     index = tile_index(*gb.shape, 4)
-    pos, nrm, ids = pack_tiles(gb, index, np.float32)
+    pix = pack_pixel_selection(gb, index, np.float32)
+    pos, nrm, ids = pix.position, pix.normal, pix.material_id
     mats_rec = layout.pack_materials(mats, np.zeros(3), np.float32)
     mf = cl.mem_flags
 

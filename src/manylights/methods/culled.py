@@ -153,7 +153,10 @@ def _cull(dc, lists: PixelLists, centres: np.ndarray, radii: np.ndarray):
         )
     offsets = offsets.astype(np.int32)
     index = np.zeros(max(int(offsets[-1]), 1), np.int32)
-    off_buf = cl.Buffer(dc.context, ro, hostbuf=offsets)
+    first_count = np.ascontiguousarray(np.c_[offsets[:-1], counts[:n_lists]])  # brute.cl
+    if first_count.size == 0:  # (OpenCL refuses zero-size buffers)
+        first_count = np.zeros((1, 2), np.int32)
+    off_buf = cl.Buffer(dc.context, ro, hostbuf=first_count)
     index_buf = cl.Buffer(dc.context, mf.READ_WRITE, index.nbytes)
     cl.Kernel(prog, "fill_lights")(
         dc.queue,

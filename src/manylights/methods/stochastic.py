@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import Method, register
-from .lightcuts import run_tiles
+from .treetiles import run_tiles
 
 
 def run(

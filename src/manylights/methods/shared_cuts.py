@@ -1,0 +1,236 @@
+"""Lightcuts with one cut per block of tiles (``method="lightcuts"``, ``cut_block > 1``).
+
+Per-tile lightcuts (``cut_block=1``) spends most of its time on the bounds that pick the
+cut, evaluated at every pixel. Neighbouring tiles pick nearly the same cut, so here a
+block of ``cut_block × cut_block`` tiles shares one:
+
+1. *select* (``kernels/lightcuts.cl`` built with ``WRITE_CUT=1``): one work-item per block
+   refines a cut exactly as per-tile lightcuts does, with the block's *sample pixels* as
+   its lanes (:func:`block_samples`: per lane, the foreground pixel nearest the centre of
+   one of the block's 4×4 (float64: 2×2) sub-areas), and writes the final cut as
+   *virtual lights*: each inner cut node's ``2**strata`` strata as their representatives
+   with the stratum's radiance (leaves as themselves);
+2. *shade*: the brute-force kernel (``LIGHT_LIST=1``, every specialization) sums the
+   block's virtual lights at every pixel of the block; directional lights are summed
+   exactly (the select pass uses the point-light tree only).
+
+The image is the same estimator as per-tile lightcuts (representatives, unbiased over the
+tree's random choice), with the cut of the block. The stopping rule holds at the sample
+pixels only (the other pixels of a block are not checked), so its guarantee is a measured
+one, not a per-pixel one; ``tests/test_lightcuts.py`` measures it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import pyopencl as cl
+
+from .. import layout
+from ..shading import enqueue_shade
+from .culled import group_pixels
+from .treetiles import launches, progress_bar, read_only, tile_side, tree_args, tree_program
+
+#: Device memory for one launch's cut lists (blocks × max_cut × 2^strata int32).
+CUT_BUFFER_BYTES = 1 << 25
+
+
+def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
+    """``(n_lists * vec,)`` flat pixel index of each block's sample lanes (``-1``: none).
+
+    Lane ``k`` samples sub-area ``k`` (row-major ``side × side`` grid over the block): its
+    lit foreground pixel nearest the sub-area's centre (one with a zero normal only when
+    the sub-area has no other).
+    """
+    h, w = gbuffer.shape
+    side = tile_side(vec)
+    valid = lists.index >= 0
+    pix = lists.index[valid]
+    blk = np.repeat(lists.workitem_list, vec)[valid].astype(np.int64)
+    y, x = np.divmod(pix, w)
+    sub = block_px / side
+    ly, lx = (y % block_px) // sub, (x % block_px) // sub
+    lane = (ly * side + lx).astype(np.int64)
+    cy, cx = (ly + 0.5) * sub - 0.5, (lx + 0.5) * sub - 0.5
+    score = (y % block_px - cy) ** 2 + (x % block_px - cx) ** 2
+    unlit = ~np.any(gbuffer.normal.reshape(-1, 3)[pix] != 0, axis=1)
+    score = score + np.where(unlit, 4.0 * block_px**2, 0.0)
+    order = np.lexsort((score, lane, blk))
+    key = blk[order] * vec + lane[order]
+    first = np.r_[True, key[1:] != key[:-1]] if key.size else np.zeros(0, bool)
+    out = np.full(lists.n_pixels.size * vec, -1, np.int64)
+    out[key[first]] = pix[order][first]
+    return out
+
+
+def virtual_lights(tree, lights, nodes, leaves, dt) -> np.ndarray:
+    """Light records of every tree reference (``cutnodes.h`` ``write_member`` numbering).
+
+    Row ``q < n_internal``: internal node ``q`` as its representative with the node's
+    estimate ``radiance[rep] · I_node / I_rep``; row ``n_internal + l``: leaf ``l``.
+    """
+    table = np.empty((tree.n_internal + leaves.shape[0], layout.LIGHT_STRIDE), dt)
+    inner = table[: tree.n_internal]
+    inner[:] = leaves[tree.rep]
+    rgb = slice(layout.LIGHT_R, layout.LIGHT_B + 1)
+    inner[:, rgb] = tree.estimate_radiance(lights).astype(dt)
+    table[tree.n_internal :] = leaves
+    return table
+
+
+def run_blocks(
+    dc,
+    gbuffer,
+    lights,
+    materials,
+    ambient_light,
+    background,
+    *,
+    precision,
+    specular,
+    progress,
+    cut_block: int,
+    options: tuple[str, ...],
+    args: tuple,
+    max_cut: int,
+    strata: int,
+    tree_seed: int,
+):
+    """Shade with block-shared cuts. Returns ``(image, per-block stats, fg pixels, times)``."""
+    if not gbuffer.foreground.any():  # nothing to light
+        dt = np.float64 if precision == "float64" else np.float32
+        img = np.broadcast_to(background.astype(dt), gbuffer.shape + (3,)).copy()
+        return img, np.zeros((0, 5), np.int32), np.zeros(0, np.int64), {"shade_s": 0.0}
+    cfg, tree, nodes, leaves, select, times = tree_program(
+        dc,
+        gbuffer,
+        lights,
+        materials,
+        precision=precision,
+        specular=specular,
+        kernel_file="lightcuts.cl",
+        kernel_name="shade_lightcuts",
+        options=(*options, "-DWRITE_CUT=1"),
+        tree_seed=tree_seed,
+        strata=strata,
+    )
+    dt, vec = cfg.dtype, cfg.vec
+    t0 = time.perf_counter()
+    brute_cfg = dataclasses.replace(cfg, light_list=True)
+    shade = cl.Kernel(dc.program("brute.cl", brute_cfg.options()), "shade_brute")
+    times["build_s"] += time.perf_counter() - t0
+    t0 = time.perf_counter()
+    block_px = cut_block * tile_side(vec)
+    lists = group_pixels(gbuffer, tile_size=block_px, slices=1, vec=vec)
+    n_blocks = lists.n_pixels.size
+    samples = block_samples(gbuffer, lists, block_px=block_px, vec=vec)
+    smp = layout.pack_pixel_selection(gbuffer, samples, dt)
+    pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
+    mats = read_only(dc, layout.pack_materials(materials, ambient_light, dt))
+    table = read_only(dc, virtual_lights(tree, lights, nodes, leaves, dt))
+    directional = np.ascontiguousarray(leaves[tree.first_directional_leaf :])
+    dir_buf = read_only(dc, directional)
+    smp_bufs = [read_only(dc, a) for a in (smp.position, smp.normal, smp.material_id)]
+    tree_bufs = [read_only(dc, nodes), read_only(dc, leaves)]
+    pix_bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
+    wi_list = read_only(dc, lists.workitem_list)
+    mf = cl.mem_flags
+    size = 3 * pix.stride * np.dtype(dt).itemsize
+    out_buf, comp_buf = (
+        cl.Buffer(dc.context, mf.READ_WRITE, size),
+        cl.Buffer(dc.context, mf.READ_WRITE, size),
+    )
+    cut_stride = max_cut << strata
+    per_launch = max(1, CUT_BUFFER_BYTES // (4 * cut_stride))
+    cut_buf = cl.Buffer(dc.context, mf.READ_WRITE, 4 * cut_stride * min(per_launch, n_blocks))
+    st_buf = cl.Buffer(dc.context, mf.READ_WRITE, 5 * 4 * max(n_blocks, 1))
+    first_count = np.zeros((max(n_blocks, 1), 2), np.int32)
+    fc_buf = cl.Buffer(dc.context, mf.READ_ONLY, first_count.nbytes)
+    dummy = cl.Buffer(dc.context, mf.READ_WRITE, 3 * vec * np.dtype(dt).itemsize)
+    # work-items of each block (group_pixels orders them block by block)
+    wi_start = np.searchsorted(lists.workitem_list, np.arange(n_blocks + 1))
+    times["upload_s"] = time.perf_counter() - t0
+    point_root = [r for r in tree.roots[:1] if tree.first_directional_leaf > 0]
+    stats = np.zeros((n_blocks, 5), np.int32)
+    times["select_s"] = times["shade_s"] = 0.0
+    n_dir = len(directional)
+    plan = [(a, min(a + per_launch, n_blocks)) for a in range(0, n_blocks, per_launch)]
+    bar = progress_bar(progress, len(plan) * 4, n_blocks, "block", "lightcuts")
+    try:
+        for a, b in plan:
+            t0 = time.perf_counter()
+            if point_root:
+                for first, n_items, group in launches(b - a, per_launch):
+                    select(
+                        dc.queue,
+                        (n_items,),
+                        (group,),
+                        *smp_bufs,
+                        mats,
+                        *tree_bufs,
+                        *tree_args(tree, lights, dt, roots=point_root),
+                        *args,
+                        dt(0),
+                        dt(0),
+                        dt(0),
+                        np.int32(smp.stride),
+                        np.int32(a),
+                        dummy,
+                        st_buf,
+                        cut_buf,  # (at work-item id - a: the offset is `first`)
+                        np.int32(cut_stride),
+                        np.int32(tree.n_internal),
+                        global_offset=(first,),
+                    )
+                cl.enqueue_copy(dc.queue, stats[a:b], st_buf, device_offset=5 * 4 * a)
+            t1 = time.perf_counter()
+            first_count[a:b, 0] = (np.arange(a, b) - a) * cut_stride
+            first_count[a:b, 1] = stats[a:b, 4]
+            cl.enqueue_copy(dc.queue, fc_buf, first_count)
+            enqueue_shade(
+                dc,
+                shade,
+                int(wi_start[b] - wi_start[a]),
+                dt,
+                pix_bufs,
+                mats,
+                table,
+                dir_buf,
+                (0, 0, 0, n_dir),
+                lights.d_min,
+                background,
+                accumulate=False,
+                stride=pix.stride,
+                out=out_buf,
+                comp=comp_buf,
+                lists=(cut_buf, fc_buf, wi_list),
+                offset=int(wi_start[a]),
+            )
+            dc.queue.finish()
+            times["select_s"] += t1 - t0
+            times["shade_s"] += time.perf_counter() - t0
+            if bar is not None:
+                bar.update(b - a)
+    finally:
+        if bar is not None:
+            bar.close()
+        dc.queue.finish()
+    t0 = time.perf_counter()
+    h, w = gbuffer.shape
+    img = np.empty((h * w, 3), dt)
+    img[:] = background.astype(dt)
+    planes = np.empty((3, pix.stride), dt)
+    cl.enqueue_copy(dc.queue, planes, out_buf)
+    if brute_cfg.compensated:  # Kahan: true sum = total - compensation
+        comp = np.empty_like(planes)
+        cl.enqueue_copy(dc.queue, comp, comp_buf)
+        planes = (planes.astype(np.float64) - comp).astype(dt)
+    valid = lists.index >= 0
+    img[lists.index[valid]] = planes[:, valid].T
+    times["download_s"] = time.perf_counter() - t0
+    side = tile_side(vec)
+    times.update(device=dc.describe(), tile=(side, side), block=(block_px, block_px))
+    times["tree_roots"] = len(point_root)
+    return img.reshape(h, w, 3), stats, lists.n_pixels, times
