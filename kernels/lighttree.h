@@ -94,26 +94,8 @@ HREDUCE(hmax, max)
 HREDUCE(hmin, min)
 HREDUCE(hsum, ML_ADD)
 
-/* 1/sqrt(x), x > 0: a bit-trick seed and Newton steps, since PoCL's rsqrt (a square root and
- * a division) costs about ten multiplies. Relative error: < 5e-6 after 2 steps (BOUND_STEPS,
- * with BOUND_MARGIN covering it in every bound), a few float32 ulp after 3 (EXACT_STEPS,
- * light evaluation). x = 0 gives a huge finite value, so 0 * fast_rsqrt(0) = 0. */
-#if REAL_DOUBLE
-#define fast_rsqrt(x, steps) rsqrt(x)
-#else
-ML_INLINE realv fast_rsqrt(realv x, const int steps)
-{
-    realv y = ML_CAT(as_float, VEC)((ML_CAT(int, VEC))(0x5f375a86) - (ML_CAT(as_int, VEC)(x) >> 1));
-    const realv hx = (real)0.5 * x;
-    y = y * ((real)1.5f - hx * y * y);
-    y = y * ((real)1.5f - hx * y * y);
-    if (steps > 2)
-        y = y * ((real)1.5f - hx * y * y);
-    return y;
-}
-#endif
+/* (fast_rsqrt: real.h) BOUND_MARGIN covers its error in every bound. */
 #define BOUND_STEPS 2
-#define EXACT_STEPS 3
 #define BOUND_MARGIN ((real)1e-4f)
 
 /* The VEC shaded points of one work-item and their materials. */

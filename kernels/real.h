@@ -32,5 +32,25 @@ typedef struct {
 
 inline realv dot3(v3 a, v3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
+/* 1/sqrt(x), x >= 0, from a bit-trick seed and `steps` Newton steps: PoCL expands rsqrt
+ * into a square root and a division, which cost about ten multiplies (measured: brute force
+ * 12 % faster with 3 steps). Relative error < 5e-6 after 2 steps, a few float32 ulp after
+ * 3. x = 0 gives a huge finite value (so 0 * fast_rsqrt(0) = 0; callers select it away);
+ * x is clamped at FLT_MAX, so inf gives about 5e-20, not NaN. float64: rsqrt. */
+#if REAL_DOUBLE
+#define fast_rsqrt(x, steps) rsqrt(x)
+#else
+inline __attribute__((always_inline)) realv fast_rsqrt(realv x, const int steps)
+{
+    x = fmin(x, (realv)(FLT_MAX));
+    realv y = ML_CAT(as_float, VEC)((ML_CAT(int, VEC))(0x5f375a86) - (ML_CAT(as_int, VEC)(x) >> 1));
+    const realv hx = (real)0.5f * x;
+    for (int i = 0; i < steps; ++i)
+        y = y * ((real)1.5f - hx * y * y);
+    return y;
+}
+#endif
+#define EXACT_STEPS 3
+
 
 #endif

@@ -94,12 +94,12 @@ inline realv spec_power(realv x, realv s)
 }
 
 /* Blinn-Phong: [N.L > 0] * max(0, N.H)^s, H = normalize(L + V); 0 where |L + V| = 0.
- * Guard: rsqrt(0) = inf would give 0 * inf = NaN, so the lobe is selected away there. */
+ * Guard: |L + V| = 0 has no H (fast_rsqrt(0) is huge), so the lobe is selected away there. */
 inline realv specular_blinn_phong(v3 n, v3 l, v3 v, realv n_dot_l, realv s)
 {
     v3 h = {l.x + v.x, l.y + v.y, l.z + v.z};
     realv h2 = dot3(h, h);
-    realv n_dot_h = dot3(n, h) * rsqrt(h2);
+    realv n_dot_h = dot3(n, h) * fast_rsqrt(h2, EXACT_STEPS);
     realv lobe = select(ZERO, spec_power(n_dot_h, s), h2 > ZERO);
     return select(ZERO, lobe, n_dot_l > ZERO);
 }
