@@ -197,16 +197,22 @@ ML_INLINE void remove_ref(const int r, __global const real *nodes,
 }
 
 
-/* Write cut member r as virtual lights (shared cuts, -D WRITE_CUT): its strata's indices
- * into the virtual-light table of lightcuts.py (internal node q: q, holding its
- * representative with the node's radiance; leaf l: n_internal + l). At most N_STRATA. */
+/* Write cut member r as virtual lights (shared cuts, -D WRITE_CUT): its strata `levels`
+ * levels down (as stratum(); 0: r itself) as indices into the virtual-light table of
+ * methods/shared_cuts.py (internal node q: q, its representative with the node's estimate;
+ * leaf l: n_internal + l). At most 2^levels of them. */
 ML_INLINE void write_member(__global const real *nodes, const int r, const int n_internal,
-                            __global int *out, int *n_out)
+                            const int levels, __global int *out, int *n_out)
 {
-    for (int path = 0; path < N_STRATA; ++path) {
-        const int q = r < 0 ? (path == 0 ? r : NO_STRATUM) : stratum(nodes, r, path);
-        if (q != NO_STRATUM)
-            out[(*n_out)++] = q >= 0 ? q : n_internal - 1 - q;
+    for (int path = 0; path < (1 << levels); ++path) {
+        int q = r, level = 0;
+        for (; level < levels && q >= 0; ++level)
+            q = NODE_INT(nodes + q * NODE_STRIDE,
+                         NODE_CHILD_A + ((path >> (levels - 1 - level)) & 1));
+        const int rest = levels - level; /* a leaf reached early: on one path only */
+        if (rest > 0 && (path & ((1 << rest) - 1)) != 0)
+            continue;
+        out[(*n_out)++] = q >= 0 ? q : n_internal - 1 - q;
     }
 }
 

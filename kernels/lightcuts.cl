@@ -45,6 +45,9 @@
 #ifndef WRITE_CUT
 #define WRITE_CUT 0
 #endif
+#ifndef WRITE_STRATA
+#define WRITE_STRATA STRATA
+#endif
 #include "lighttree.h"
 #include "cutnodes.h"
 #include "material.h"
@@ -73,7 +76,7 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
     /* (the members that are never refined are written as they come, the rest at the end) */
     __global int *members = cut_out + (long)get_global_id(0) * cut_stride;
     int n_members = 0;
-#define FINAL_MEMBER(r) write_member(nodes, (r), n_internal, members, &n_members)
+#define FINAL_MEMBER(r) write_member(nodes, (r), n_internal, WRITE_STRATA, members, &n_members)
 #else
 #define FINAL_MEMBER(r) ((void)0)
 #endif
@@ -216,7 +219,7 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
 #if WRITE_CUT
     for (int i = 0; i < q.n_slots; ++i)
         if (q.ref[i] >= 0)
-            FINAL_MEMBER(q.ref[i]);
+            write_member(nodes, q.ref[i], n_internal, WRITE_STRATA, members, &n_members);
     st[4] = n_members;
     return;
 #else

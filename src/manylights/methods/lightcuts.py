@@ -101,11 +101,7 @@ def run(
             "directional lights have one each): use max_cut >= 2"
         )
     dt = np.float64 if precision == "float64" else np.float32
-    options = (
-        f"-DMAX_CUT={int(max_cut)}",
-        f"-DCRITERION={CRITERIA[criterion]}",
-        f"-DSTRATA={int(strata)}",
-    )
+    options = (f"-DMAX_CUT={int(max_cut)}", f"-DCRITERION={CRITERIA[criterion]}")
     common = dict(precision=precision, specular=specular, progress=progress)
     args = (dt(error_threshold), np.int32(max_cut))
     if cut_block > 1:
@@ -136,7 +132,7 @@ def run(
             **common,
             kernel_file="lightcuts.cl",
             kernel_name="shade_lightcuts",
-            options=options,
+            options=(*options, f"-DSTRATA={int(strata)}"),
             strata=int(strata),
             args=args,
             tree_seed=tree_seed,

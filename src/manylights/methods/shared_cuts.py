@@ -15,9 +15,14 @@ block of ``cut_block × cut_block`` tiles shares one:
    exactly (the select pass uses the point-light tree only).
 
 The image is the same estimator as per-tile lightcuts (representatives, unbiased over the
-tree's random choice), with the cut of the block. The stopping rule holds at the sample
-pixels only (the other pixels of a block are not checked), so its guarantee is a measured
-one, not a per-pixel one; ``tests/test_lightcuts.py`` measures it.
+tree's random choice), with the cut of the block. What is lost: the stopping rule holds at
+the sample pixels only, so the guarantee is a measured one, not a per-pixel one
+(``tests/test_shared_cuts.py``); a node no sample pixel sees (below all their horizons,
+beyond their windows) is not refined, so it stands for every pixel of the block by its
+strata, unbiased but unrefined; a light near a pixel between samples may be left in a
+coarse node (on the demo scene the errors above 2 % sit where a light is within 0.1 of the
+surface). The select pass estimates nodes by their representatives alone
+(``SELECT_STRATA``), which only steers its stopping rule and order.
 """
 
 from __future__ import annotations
@@ -31,10 +36,21 @@ import pyopencl as cl
 from .. import layout
 from ..shading import enqueue_shade
 from .culled import group_pixels
-from .treetiles import launches, progress_bar, read_only, tile_side, tree_args, tree_program
+from .treetiles import (
+    LOCAL_SIZE,
+    progress_bar,
+    read_only,
+    tile_side,
+    tree_args,
+    tree_program,
+)
 
 #: Device memory for one launch's cut lists (blocks × max_cut × 2^strata int32).
 CUT_BUFFER_BYTES = 1 << 25
+#: Strata of the select pass's own estimates: they only steer its stopping rule, and one
+#: representative per node made the pass 1.8x cheaper (demo 960x540, 1e6 lights: 0.27 s
+#: against 0.48 s); the written cut has ``strata`` levels (-D WRITE_STRATA).
+SELECT_STRATA = 0
 
 
 def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
@@ -112,7 +128,12 @@ def run_blocks(
         specular=specular,
         kernel_file="lightcuts.cl",
         kernel_name="shade_lightcuts",
-        options=(*options, "-DWRITE_CUT=1"),
+        options=(
+            *options,
+            f"-DSTRATA={SELECT_STRATA}",
+            f"-DWRITE_STRATA={int(strata)}",
+            "-DWRITE_CUT=1",
+        ),
         tree_seed=tree_seed,
         strata=strata,
     )
@@ -125,67 +146,65 @@ def run_blocks(
     block_px = cut_block * tile_side(vec)
     lists = group_pixels(gbuffer, tile_size=block_px, slices=1, vec=vec)
     n_blocks = lists.n_pixels.size
-    samples = block_samples(gbuffer, lists, block_px=block_px, vec=vec)
+    # select launches: whole work-groups only (padding blocks have no lanes), so PoCL
+    # compiles one work-group size
+    n_padded = -(-n_blocks // LOCAL_SIZE) * LOCAL_SIZE
+    cut_stride = max_cut << strata
+    per_launch = max(1, CUT_BUFFER_BYTES // (4 * cut_stride) // LOCAL_SIZE) * LOCAL_SIZE
+    samples = np.full(n_padded * vec, -1, np.int64)
+    samples[: n_blocks * vec] = block_samples(gbuffer, lists, block_px=block_px, vec=vec)
     smp = layout.pack_pixel_selection(gbuffer, samples, dt)
     pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
     mats = read_only(dc, layout.pack_materials(materials, ambient_light, dt))
     table = read_only(dc, virtual_lights(tree, lights, nodes, leaves, dt))
-    directional = np.ascontiguousarray(leaves[tree.first_directional_leaf :])
-    dir_buf = read_only(dc, directional)
-    smp_bufs = [read_only(dc, a) for a in (smp.position, smp.normal, smp.material_id)]
-    tree_bufs = [read_only(dc, nodes), read_only(dc, leaves)]
+    directional = read_only(dc, leaves[tree.first_directional_leaf :])
+    n_dir = len(lights) - tree.first_directional_leaf
+    select_bufs = [read_only(dc, a) for a in (smp.position, smp.normal, smp.material_id)]
+    select_bufs += [mats, read_only(dc, nodes), read_only(dc, leaves)]
     pix_bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
     wi_list = read_only(dc, lists.workitem_list)
     mf = cl.mem_flags
     size = 3 * pix.stride * np.dtype(dt).itemsize
-    out_buf, comp_buf = (
-        cl.Buffer(dc.context, mf.READ_WRITE, size),
-        cl.Buffer(dc.context, mf.READ_WRITE, size),
-    )
-    cut_stride = max_cut << strata
-    per_launch = max(1, CUT_BUFFER_BYTES // (4 * cut_stride))
-    cut_buf = cl.Buffer(dc.context, mf.READ_WRITE, 4 * cut_stride * min(per_launch, n_blocks))
-    st_buf = cl.Buffer(dc.context, mf.READ_WRITE, 5 * 4 * max(n_blocks, 1))
-    first_count = np.zeros((max(n_blocks, 1), 2), np.int32)
+    out_buf = cl.Buffer(dc.context, mf.READ_WRITE, size)
+    comp_buf = cl.Buffer(dc.context, mf.READ_WRITE, size)
+    cut_buf = cl.Buffer(dc.context, mf.READ_WRITE, 4 * cut_stride * min(per_launch, n_padded))
+    st_buf = cl.Buffer(dc.context, mf.READ_WRITE, 5 * 4 * n_padded)
+    first_count = np.zeros((n_blocks, 2), np.int32)
     fc_buf = cl.Buffer(dc.context, mf.READ_ONLY, first_count.nbytes)
-    dummy = cl.Buffer(dc.context, mf.READ_WRITE, 3 * vec * np.dtype(dt).itemsize)
+    no_image = cl.Buffer(dc.context, mf.READ_WRITE, 3 * vec * np.dtype(dt).itemsize)
     # work-items of each block (group_pixels orders them block by block)
     wi_start = np.searchsorted(lists.workitem_list, np.arange(n_blocks + 1))
     times["upload_s"] = time.perf_counter() - t0
-    point_root = [r for r in tree.roots[:1] if tree.first_directional_leaf > 0]
-    stats = np.zeros((n_blocks, 5), np.int32)
+    point_root = list(tree.roots[:1]) if tree.first_directional_leaf > 0 else []
+    stats = np.zeros((n_padded, 5), np.int32)
     times["select_s"] = times["shade_s"] = 0.0
-    n_dir = len(directional)
-    plan = [(a, min(a + per_launch, n_blocks)) for a in range(0, n_blocks, per_launch)]
+    plan = [(a, min(a + per_launch, n_padded)) for a in range(0, n_padded, per_launch)]
     bar = progress_bar(progress, len(plan) * 4, n_blocks, "block", "lightcuts")
     try:
         for a, b in plan:
             t0 = time.perf_counter()
             if point_root:
-                for first, n_items, group in launches(b - a, per_launch):
-                    select(
-                        dc.queue,
-                        (n_items,),
-                        (group,),
-                        *smp_bufs,
-                        mats,
-                        *tree_bufs,
-                        *tree_args(tree, lights, dt, roots=point_root),
-                        *args,
-                        dt(0),
-                        dt(0),
-                        dt(0),
-                        np.int32(smp.stride),
-                        np.int32(a),
-                        dummy,
-                        st_buf,
-                        cut_buf,  # (at work-item id - a: the offset is `first`)
-                        np.int32(cut_stride),
-                        np.int32(tree.n_internal),
-                        global_offset=(first,),
-                    )
-                cl.enqueue_copy(dc.queue, stats[a:b], st_buf, device_offset=5 * 4 * a)
+                select(
+                    dc.queue,
+                    (b - a,),
+                    (LOCAL_SIZE,),
+                    *select_bufs,
+                    *tree_args(tree, lights, dt, roots=point_root),
+                    *args,
+                    dt(0),
+                    dt(0),
+                    dt(0),
+                    np.int32(smp.stride),
+                    np.int32(a),
+                    no_image,  # (WRITE_CUT writes the cut instead)
+                    st_buf,
+                    cut_buf,
+                    np.int32(cut_stride),
+                    np.int32(tree.n_internal),
+                )
+                cl.enqueue_copy(dc.queue, stats[a:b], st_buf, src_offset=5 * 4 * a)
             t1 = time.perf_counter()
+            b = min(b, n_blocks)
             first_count[a:b, 0] = (np.arange(a, b) - a) * cut_stride
             first_count[a:b, 1] = stats[a:b, 4]
             cl.enqueue_copy(dc.queue, fc_buf, first_count)
@@ -197,7 +216,7 @@ def run_blocks(
                 pix_bufs,
                 mats,
                 table,
-                dir_buf,
+                directional,
                 (0, 0, 0, n_dir),
                 lights.d_min,
                 background,
@@ -232,5 +251,4 @@ def run_blocks(
     times["download_s"] = time.perf_counter() - t0
     side = tile_side(vec)
     times.update(device=dc.describe(), tile=(side, side), block=(block_px, block_px))
-    times["tree_roots"] = len(point_root)
-    return img.reshape(h, w, 3), stats, lists.n_pixels, times
+    return img.reshape(h, w, 3), stats[:n_blocks], lists.n_pixels, times
