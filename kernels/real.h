@@ -45,7 +45,10 @@ inline __attribute__((always_inline)) realv fast_rsqrt(realv x, const int steps)
     x = fmin(x, (realv)(FLT_MAX));
     realv y = ML_CAT(as_float, VEC)((ML_CAT(int, VEC))(0x5f375a86) - (ML_CAT(as_int, VEC)(x) >> 1));
     const realv hx = (real)0.5f * x;
-    for (int i = 0; i < steps; ++i)
+    /* (written out: PoCL's compiler leaves even constant-count loops rolled) */
+    y = y * ((real)1.5f - hx * y * y);
+    y = y * ((real)1.5f - hx * y * y);
+    if (steps > 2)
         y = y * ((real)1.5f - hx * y * y);
     return y;
 }

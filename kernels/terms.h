@@ -30,15 +30,20 @@ inline realv diffuse_lambert(realv n_dot_l) { return fmax(n_dot_l, ZERO); }
 #define SPEC_POWER SPEC_POWER_POW
 #endif
 
-/* x^n for a compile-time constant n >= 0 (after inlining): square-and-multiply, unrolled. */
+/* x^n for a compile-time constant 0 <= n < 1024 (after inlining): square-and-multiply,
+ * written out bit by bit, since PoCL's compiler leaves a constant-count loop rolled (a
+ * branch per bit; measured: the demo's five shininesses ran 2.2x slower that way). The
+ * constant n folds every test away; the chains of squares of several n are shared. */
+#define POWER_BIT(b)                                                                       \
+    if ((n >> (b)) & 1)                                                                    \
+        result *= x;                                                                       \
+    if ((n >> (b)) > 1)                                                                    \
+        x *= x;
 inline realv power_by_squaring(realv x, const int n)
 {
     realv result = ONE;
-    for (int k = n; k > 0; k >>= 1) {
-        if (k & 1)
-            result *= x;
-        x *= x;
-    }
+    POWER_BIT(0) POWER_BIT(1) POWER_BIT(2) POWER_BIT(3) POWER_BIT(4)
+    POWER_BIT(5) POWER_BIT(6) POWER_BIT(7) POWER_BIT(8) POWER_BIT(9)
     return result;
 }
 

@@ -161,6 +161,7 @@ def enqueue_shade(
     comp,
     lists,
     offset=None,
+    local_size=None,
 ):
     """Enqueue one ``shade_brute`` launch over work-items ``[offset, offset + n_items)``.
 
@@ -172,7 +173,7 @@ def enqueue_shade(
     kernel(
         dc.queue,
         (n_items,),
-        None,
+        local_size,
         *pixel_bufs,
         mat_buf,
         point_buf,

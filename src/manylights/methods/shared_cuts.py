@@ -226,6 +226,7 @@ def run_blocks(
                 comp=comp_buf,
                 lists=(cut_buf, fc_buf, wi_list),
                 offset=int(wi_start[a]),
+                local_size=(1,),  # (any launch size, one compiled work-group size)
             )
             dc.queue.finish()
             times["select_s"] += t1 - t0
