@@ -50,7 +50,7 @@
 #endif
 #include "lighttree.h"
 #include "cutnodes.h"
-#include "material.h"
+#include "tile.h"
 /* Range guard: |E| is clamped at E_CLAMP in the Hoeffding test (stricter, never looser,
  * for pixels brighter than that). */
 #define E_CLAMP ((real)1e18f)
@@ -81,41 +81,7 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
 #define FINAL_MEMBER(r) ((void)0)
 #endif
     const int base = tile * VEC;
-    int ids[VEC];
-    MATERIAL_LANES;
-    real act[VEC];
-    int any_active = 0;
-    for (int k = 0; k < VEC; ++k) {
-        int id = material_id[base + k];
-        ids[k] = id;
-        LOAD_MATERIAL_LANE(materials, k, id);
-        real nx = normal[base + k], ny = normal[plane_stride + base + k],
-             nz = normal[2 * plane_stride + base + k];
-        int on = id >= 0 && (nx != 0 || ny != 0 || nz != 0);
-        act[k] = on ? 1 : 0;
-        any_active |= on;
-    }
-    shading_t p;
-    p.cd_r = VLOAD(0, d_r);
-    p.cd_g = VLOAD(0, d_g);
-    p.cd_b = VLOAD(0, d_b);
-    p.cs_r = VLOAD(0, s_r);
-    p.cs_g = VLOAD(0, s_g);
-    p.cs_b = VLOAD(0, s_b);
-    p.s = VLOAD(0, s_exp);
-    p.d_min2 = d_min2;
-    p.x.x = VLOAD(0, position + base);
-    p.x.y = VLOAD(0, position + plane_stride + base);
-    p.x.z = VLOAD(0, position + 2 * plane_stride + base);
-    p.n.x = VLOAD(0, normal + base);
-    p.n.y = VLOAD(0, normal + plane_stride + base);
-    p.n.z = VLOAD(0, normal + 2 * plane_stride + base);
-    const realv x2 = dot3(p.x, p.x);
-    const realv inv_x = select(ZERO, rsqrt(x2), x2 > ZERO);
-    p.v.x = -p.x.x * inv_x;
-    p.v.y = -p.x.y * inv_x;
-    p.v.z = -p.x.z * inv_x;
-    const realv active = VLOAD(0, act);
+    LOAD_TILE(base)
     const realv amb_r = VLOAD(0, a_r), amb_g = VLOAD(0, a_g), amb_b = VLOAD(0, a_b);
 
     totals_t t;
@@ -225,16 +191,7 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
 #else
     st[4] = 0;
 #endif
-    real bg[3] = {bg_r, bg_g, bg_b};
-    realv tot[3] = {amb_r + ((t.xr - t.cxr) + (t.er - t.cer)),
-                    amb_g + ((t.xg - t.cxg) + (t.eg - t.ceg)),
-                    amb_b + ((t.xb - t.cxb) + (t.eb - t.ceb))};
-    for (int ch = 0; ch < 3; ++ch) {
-        real v[VEC];
-        VSTORE(tot[ch], 0, v);
-        for (int k = 0; k < VEC; ++k)
-            if (ids[k] < 0)
-                v[k] = bg[ch];
-        VSTORE(VLOAD(0, v), 0, out + ch * plane_stride + base);
-    }
+    store_tile(out, base, plane_stride, ids, amb_r + ((t.xr - t.cxr) + (t.er - t.cer)),
+               amb_g + ((t.xg - t.cxg) + (t.eg - t.ceg)),
+               amb_b + ((t.xb - t.cxb) + (t.eb - t.ceb)), bg_r, bg_g, bg_b);
 }

@@ -21,7 +21,7 @@
 #define MAX_CUT 16
 #endif
 #include "lighttree.h"
-#include "material.h"
+#include "tile.h"
 
 /* 32-bit hash of four words (murmur3-style mixing): the counter-based RNG. */
 ML_INLINE uint hash_mix(uint h)
@@ -150,41 +150,7 @@ __kernel void shade_stochastic(__global const real *restrict position, /* 3 plan
 {
     const int tile = first_tile + (int)get_global_id(0);
     const int base = tile * VEC;
-    int ids[VEC];
-    MATERIAL_LANES;
-    real act[VEC];
-    int any_active = 0;
-    for (int k = 0; k < VEC; ++k) {
-        int id = material_id[base + k];
-        ids[k] = id;
-        LOAD_MATERIAL_LANE(materials, k, id);
-        real nx = normal[base + k], ny = normal[plane_stride + base + k],
-             nz = normal[2 * plane_stride + base + k];
-        int on = id >= 0 && (nx != 0 || ny != 0 || nz != 0);
-        act[k] = on ? 1 : 0;
-        any_active |= on;
-    }
-    shading_t p;
-    p.cd_r = VLOAD(0, d_r);
-    p.cd_g = VLOAD(0, d_g);
-    p.cd_b = VLOAD(0, d_b);
-    p.cs_r = VLOAD(0, s_r);
-    p.cs_g = VLOAD(0, s_g);
-    p.cs_b = VLOAD(0, s_b);
-    p.s = VLOAD(0, s_exp);
-    p.d_min2 = d_min2;
-    p.x.x = VLOAD(0, position + base);
-    p.x.y = VLOAD(0, position + plane_stride + base);
-    p.x.z = VLOAD(0, position + 2 * plane_stride + base);
-    p.n.x = VLOAD(0, normal + base);
-    p.n.y = VLOAD(0, normal + plane_stride + base);
-    p.n.z = VLOAD(0, normal + 2 * plane_stride + base);
-    const realv x2 = dot3(p.x, p.x);
-    const realv inv_x = select(ZERO, rsqrt(x2), x2 > ZERO);
-    p.v.x = -p.x.x * inv_x;
-    p.v.y = -p.x.y * inv_x;
-    p.v.z = -p.x.z * inv_x;
-    const realv active = VLOAD(0, act);
+    LOAD_TILE(base)
 
     realv cr = ZERO, cg = ZERO, cb = ZERO;
     queue_t q;
@@ -280,14 +246,6 @@ __kernel void shade_stochastic(__global const real *restrict position, /* 3 plan
     st[1] = q.size;
     st[2] = depth_sum;
     st[3] = 0;
-    real bg[3] = {bg_r, bg_g, bg_b};
-    realv tot[3] = {VLOAD(0, a_r) + cr, VLOAD(0, a_g) + cg, VLOAD(0, a_b) + cb};
-    for (int ch = 0; ch < 3; ++ch) {
-        real v[VEC];
-        VSTORE(tot[ch], 0, v);
-        for (int k = 0; k < VEC; ++k)
-            if (ids[k] < 0)
-                v[k] = bg[ch];
-        VSTORE(VLOAD(0, v), 0, out + ch * plane_stride + base);
-    }
+    store_tile(out, base, plane_stride, ids, VLOAD(0, a_r) + cr, VLOAD(0, a_g) + cg,
+               VLOAD(0, a_b) + cb, bg_r, bg_g, bg_b);
 }

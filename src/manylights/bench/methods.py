@@ -32,7 +32,11 @@ METHOD_SETTINGS: dict[str, list[dict]] = {
     "brute": [{}],
     "tiled": [{"epsilon": 1e-4}, {"epsilon": 1e-3}, {"epsilon": 1e-5}],
     "clustered": [{"epsilon": 1e-4}, {"epsilon": 1e-3}, {"epsilon": 1e-5}],
-    "lightcuts": [{"error_threshold": 0.02}, {"error_threshold": 0.005}],
+    "lightcuts": [
+        {"error_threshold": 0.02},
+        {"error_threshold": 0.02, "cut_block": 4},
+        {"error_threshold": 0.005},
+    ],
     "auto": [{"max_error": 0.01}],
 }
 #: Peer names accepted by ``--methods`` (besides the names in ``METHODS``).

@@ -45,8 +45,11 @@ QUICK = {
 
 
 #: Coarsest pilot (every n-th row and column) that an approximate method is timed on
-#: when the light-count scaling of its measured rate predicts it over budget.
-MAX_PILOT_STEP = 16
+#: when the light-count scaling of its measured rate predicts it over budget. The step is
+#: chosen so that a pilot scaling like brute force costs about budget / 4; at 16, light
+#: trees at 1280x720 x 1e6 lights (predicted 5,900 s from the 1e5 rate) were skipped
+#: unmeasured.
+MAX_PILOT_STEP = 64
 
 
 @dataclass

@@ -29,7 +29,10 @@ from . import MODULES, REGISTRY, Method, register
 #: Settings tried per method, cheapest (least accurate) first. ``epsilon`` ladders are
 #: relative to the pilot's mean radiance and made absolute at run time.
 LADDERS: dict[str, list[dict]] = {
-    "lightcuts": [{"error_threshold": t} for t in (0.05, 0.02, 0.01, 0.005)],
+    "lightcuts": [
+        *({"error_threshold": t, "cut_block": 4} for t in (0.05, 0.02)),
+        *({"error_threshold": t} for t in (0.05, 0.02, 0.01, 0.005)),
+    ],
     "stochastic": [{"samples": n} for n in (16, 64, 256)],
     "clustered": [{"epsilon_rel": e} for e in (1e-3, 1e-4, 1e-5)],
     "tiled": [{"epsilon_rel": e} for e in (1e-3, 1e-4, 1e-5)],

@@ -31,12 +31,23 @@ adaptively, so this is not a theorem; ``tests/test_lightcuts.py`` checks ≥ 99.
 float64 on diffuse and glossy scenes). ``"walter"`` guarantees neither: its errors reach
 the threshold (measured: 96 % of pixels within it).
 
+Shared cuts (``cut_block=k > 1``, :mod:`manylights.methods.shared_cuts`): one cut per
+block of k×k tiles, refined at 16 sample pixels of the block and summed at every pixel by
+the brute-force kernel as virtual lights. The guarantee above then holds at the sample
+pixels only; elsewhere the error is measured, not bounded. Measured on the demo scene at
+1920×1080 with 1e6 point lights (2 cores, warm tree): ``cut_block=4`` 6.0 s, rel-RMSE 0.71 %,
+99.35 % of pixels within 2 % (a seeded 2,000-pixel sample against float64); per-tile cuts
+at 960×540 took 5.3 s (about 21 s at 1080p), 0.64 %, 99.75 %.
+
 Options: ``error_threshold`` (0.02), ``max_cut`` (1000, at most :data:`MAX_CUT`),
-``criterion``, ``strata`` (0–4, default 2), ``tree_seed`` (representatives).
-``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per tile cut, averaged over
-foreground pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles``, ``tile``,
-``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``, ``build_s``,
-``upload_s``, ``shade_s``, ``download_s``, ``device``, ``options``, ``kernel``.
+``criterion``, ``strata`` (0–4, default 2), ``tree_seed`` (representatives), ``cut_block``
+(1: a cut per tile; at most :data:`MAX_CUT_BLOCK`).
+``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per cut, averaged over foreground
+pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles`` (tiles or blocks with foreground),
+``tile``, ``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``, ``build_s``,
+``upload_s``, ``shade_s``, ``download_s``, ``device``, ``options``, ``kernel``; with
+``cut_block > 1`` also ``block`` (its size in pixels), ``select_s`` (the cut-selection
+pass, part of ``shade_s``) and ``virtual_lights_mean`` (virtual lights summed per pixel).
 """
 
 from __future__ import annotations
