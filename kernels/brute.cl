@@ -94,7 +94,7 @@
     do {                                                                                   \
         v3 to_light = {(rec)[LIGHT_X] - x.x, (rec)[LIGHT_Y] - x.y, (rec)[LIGHT_Z] - x.z};  \
         realv d2 = dot3(to_light, to_light);                                               \
-        realv inv_d = fast_rsqrt(d2, EXACT_STEPS);                                         \
+        realv inv_d = fast_rsqrt(d2, DISTANCE_STEPS);                                      \
         v3 l = {to_light.x * inv_d, to_light.y * inv_d, to_light.z * inv_d};               \
         realv n_dot_l = select(ZERO, dot3(n, l), d2 > ZERO);                               \
         realv att = attenuation(d2, inv_d, (rec)[LIGHT_INV_RADIUS], d_min2);               \

@@ -54,6 +54,12 @@ inline __attribute__((always_inline)) realv fast_rsqrt(realv x, const int steps)
 }
 #endif
 #define EXACT_STEPS 3
+/* Newton steps of brute force's 1/d (-D DISTANCE_STEPS): 2 where the result is an estimate
+ * anyway, as for shared lightcuts' virtual lights (relative error < 5e-6 in L and 1e-5 in
+ * 1/d^2 per light). H keeps EXACT_STEPS: the lobe raises its error to the power s. */
+#ifndef DISTANCE_STEPS
+#define DISTANCE_STEPS EXACT_STEPS
+#endif
 
 
 #endif

@@ -51,6 +51,9 @@ CUT_BUFFER_BYTES = 1 << 25
 #: representative per node made the pass 1.8x cheaper (demo 960x540, 1e6 lights: 0.27 s
 #: against 0.48 s); the written cut has ``strata`` levels (-D WRITE_STRATA).
 SELECT_STRATA = 0
+#: Newton steps of 1/d in the shade pass (real.h DISTANCE_STEPS): 2 leave relative errors
+#: < 1e-5 per virtual light, far below the estimate's own; the pass ran ~10 % faster.
+SHADE_DISTANCE_STEPS = 2
 
 
 def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
@@ -140,7 +143,10 @@ def run_blocks(
     dt, vec = cfg.dtype, cfg.vec
     t0 = time.perf_counter()
     brute_cfg = dataclasses.replace(cfg, light_list=True)
-    shade = cl.Kernel(dc.program("brute.cl", brute_cfg.options()), "shade_brute")
+    shade = cl.Kernel(
+        dc.program("brute.cl", (*brute_cfg.options(), f"-DDISTANCE_STEPS={SHADE_DISTANCE_STEPS}")),
+        "shade_brute",
+    )
     times["build_s"] += time.perf_counter() - t0
     t0 = time.perf_counter()
     block_px = cut_block * tile_side(vec)
