@@ -314,13 +314,13 @@ def grandchildren(tree: LightTree) -> np.ndarray:
 
     Under a leaf child, its two slots hold the leaf and :data:`NO_STRATUM`.
     """
-    out = np.empty((tree.n_internal, 4), np.int64)
+    out = np.empty((tree.n_internal, 4), np.int32)
     for k in range(2):
-        c = tree.child[:, k].astype(np.int64)
+        c = tree.child[:, k]
         inner = c >= 0
-        safe = np.where(inner, c, 0)
-        out[:, 2 * k] = np.where(inner, tree.child[safe, 0], c)
-        out[:, 2 * k + 1] = np.where(inner, tree.child[safe, 1], NO_STRATUM)
+        below = tree.child[np.maximum(c, 0)]
+        out[:, 2 * k] = np.where(inner, below[:, 0], c)
+        out[:, 2 * k + 1] = np.where(inner, below[:, 1], NO_STRATUM)
     return out
 
 
@@ -363,11 +363,10 @@ def packed_nodes(tree: LightTree, lights: Lights, eye: np.ndarray, dtype, strata
     nodes[:, NODE_REP_POS : NODE_REP_POS + 3] = rep[:, layout.LIGHT_X : layout.LIGHT_Z + 1]
     nodes[:, NODE_REP_RGB : NODE_REP_RGB + 3] = rep[:, layout.LIGHT_R : layout.LIGHT_B + 1]
     nodes[:, NODE_REP_INV_RADIUS] = rep[:, layout.LIGHT_INV_RADIUS]
-    ints = np.c_[tree.child, tree.rep, grandchildren(tree)].astype(np.int32)
-    if np.dtype(dtype) == np.float32:
-        nodes.view(np.int32)[:, NODE_CHILD_A : NODE_GRANDCHILD + 4] = ints
-    else:
-        nodes[:, NODE_CHILD_A : NODE_GRANDCHILD + 4] = ints
+    ints = nodes.view(np.int32) if np.dtype(dtype) == np.float32 else nodes
+    ints[:, NODE_CHILD_A : NODE_CHILD_B + 1] = tree.child
+    ints[:, NODE_REP] = tree.rep
+    ints[:, NODE_GRANDCHILD : NODE_GRANDCHILD + 4] = grandchildren(tree)
     return nodes, leaves
 
 
