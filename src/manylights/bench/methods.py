@@ -35,6 +35,7 @@ METHOD_SETTINGS: dict[str, list[dict]] = {
     "lightcuts": [
         {"error_threshold": 0.02},
         {"error_threshold": 0.02, "cut_block": 4},
+        {"error_threshold": 0.02, "cut_block": 4, "strata": 3},
         {"error_threshold": 0.005},
     ],
     "auto": [{"max_error": 0.01}],

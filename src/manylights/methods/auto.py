@@ -31,6 +31,7 @@ from . import MODULES, REGISTRY, Method, register
 LADDERS: dict[str, list[dict]] = {
     "lightcuts": [
         *({"error_threshold": t, "cut_block": 4} for t in (0.05, 0.02)),
+        {"error_threshold": 0.02, "cut_block": 4, "strata": 3},
         *({"error_threshold": t} for t in (0.05, 0.02, 0.01, 0.005)),
     ],
     "stochastic": [{"samples": n} for n in (16, 64, 256)],
