@@ -73,11 +73,13 @@ def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
     ly, lx = (y % block_px) // sub, (x % block_px) // sub
     lane = (ly * side + lx).astype(np.int64)
     cy, cx = (ly + 0.5) * sub - 0.5, (lx + 0.5) * sub - 0.5
-    score = (y % block_px - cy) ** 2 + (x % block_px - cx) ** 2
+    # squared distance to the centre in quarter pixels (centres are on half pixels)
+    score = (4 * ((y % block_px - cy) ** 2 + (x % block_px - cx) ** 2)).astype(np.int64)
     unlit = ~np.any(gbuffer.normal.reshape(-1, 3)[pix] != 0, axis=1)
-    score = score + np.where(unlit, 4.0 * block_px**2, 0.0)
-    order = np.lexsort((score, lane, blk))
-    key = blk[order] * vec + lane[order]
+    score += np.where(unlit, 16 * block_px**2, 0)
+    group = blk * vec + lane
+    order = np.argsort((group << 32) | score, kind="stable")  # (block, lane), nearest first
+    key = group[order]
     first = np.r_[True, key[1:] != key[:-1]] if key.size else np.zeros(0, bool)
     out = np.full(lists.n_pixels.size * vec, -1, np.int64)
     out[key[first]] = pix[order][first]

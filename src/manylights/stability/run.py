@@ -103,6 +103,17 @@ def variants(methods: Iterable[str] | None = None) -> list[Variant]:
             if "epsilon" in getattr(registry.REGISTRY.get(name), "options", {}):
                 opts = {"epsilon": EPSILON}
                 out.append(Variant(f"{name} f32 ε={EPSILON:g}", name, "float32", opts, tol, source))
+            if name == "lightcuts":  # shared cuts: the rule holds at sample pixels only
+                out.append(
+                    Variant(
+                        f"{name} f32 cut_block=4",
+                        name,
+                        "float32",
+                        {"cut_block": 4},
+                        APPROXIMATE_DEFAULT,
+                        f"shared cuts (error measured, not bounded): {APPROXIMATE_DEFAULT:g}",
+                    )
+                )
     return out
 
 
