@@ -34,10 +34,20 @@ the threshold (measured: 96 % of pixels within it).
 Shared cuts (``cut_block=k > 1``, :mod:`manylights.methods.shared_cuts`): one cut per
 block of k×k tiles, refined at 16 sample pixels of the block and summed at every pixel by
 the brute-force kernel as virtual lights. The guarantee above then holds at the sample
-pixels only; elsewhere the error is measured, not bounded. Measured on the demo scene at
-1920×1080 with 1e6 point lights (2 cores, warm tree): ``cut_block=4`` 6.0 s, rel-RMSE 0.71 %,
-99.35 % of pixels within 2 % (a seeded 2,000-pixel sample against float64); per-tile cuts
-at 960×540 took 5.3 s (about 21 s at 1080p), 0.64 %, 99.75 %.
+pixels only; elsewhere the error is measured, not bounded. ``manylights bench`` at
+1920×1080 with 1e6 uniform inverse-square lights (2 cores; rel-RMSE and pixels within 2 %
+on a seeded 419-pixel sample against float64; seconds per call, tree cached):
+
+=================================  ======  ========  =============
+setting                            s/call  rel-RMSE  within 2 %
+=================================  ======  ========  =============
+per tile (``cut_block=1``)           22.5    0.98 %       97.4 %
+``cut_block=4``                       5.3    1.01 %       97.9 %
+``cut_block=4, strata=3``             8.8    0.73 %       99.8 %
+=================================  ======  ========  =============
+
+At 1e6 lights every setting stops at ``max_cut`` (``unmet_fraction`` ≈ 1), so the error
+is set by the cut size and the strata, not by ``error_threshold``.
 
 Options: ``error_threshold`` (0.02), ``max_cut`` (1000, at most :data:`MAX_CUT`),
 ``criterion``, ``strata`` (0–4, default 2), ``tree_seed`` (representatives), ``cut_block``
