@@ -2,13 +2,15 @@
 
 How it chooses (all on this scene, nothing from tables):
 
-1. A *pilot*: the G-buffer subsampled to about ``pilot_pixels`` pixels (every s-th row
-   and column, so screen tiles and depth structure survive), and a seeded sample of
-   ``truth_pixels`` of its foreground pixels shaded exactly in float64.
+1. A *pilot*: about ``pilot_pixels`` pixels in full-resolution windows of
+   :data:`PILOT_WINDOW` pixels spread over the image as a grid (so tiles and shared-cut
+   blocks keep their size), and a seeded sample of ``truth_pixels`` of its foreground
+   pixels shaded exactly in float64.
 2. Every candidate — each registered method over a ladder of its settings (see
    :data:`LADDERS`), brute force last — runs on the pilot. Its error is the rel-RMSE
    over the truth pixels with a bootstrap 95 % upper bound; its predicted full-image time
-   is the pilot time × s² (the second of two pilot runs: the first builds the kernel).
+   is the pilot time × the ratio of foreground pixels (the second of two pilot runs: the
+   first builds the kernel).
 3. The fastest candidate whose upper bound is ≤ ``max_error`` runs on the full image.
    Brute force (float32 rounding only) is the fallback, so auto never fails the target
    for lack of a method — it just gets slower.
@@ -40,16 +42,41 @@ LADDERS: dict[str, list[dict]] = {
 }
 
 
-def _pilot(gbuffer: GBuffer, pilot_pixels: int) -> tuple[GBuffer, int]:
+#: Edge of the pilot's windows in pixels: a multiple of every screen tile and block the
+#: methods use by default (4x4 tiles, 16x16 shared-cut blocks), so they see full-size ones.
+PILOT_WINDOW = 16
+
+
+def _pilot(gbuffer: GBuffer, pilot_pixels: int) -> tuple[GBuffer, float]:
+    """A mosaic of full-resolution windows spread over the image, and the factor from its
+    foreground pixels to the image's.
+
+    Windows, not every s-th pixel: methods that group pixels (tiles, blocks sharing a cut)
+    then work on groups of their real size, so the pilot's error and time are theirs (a
+    stride-8 pilot made 16x16-pixel blocks span 128x128 pixels and tripled their error).
+    """
     h, w = gbuffer.shape
-    s = max(1, int(round(np.sqrt(h * w / pilot_pixels))))
-    sub = GBuffer(
-        gbuffer.position[::s, ::s],
-        gbuffer.normal[::s, ::s],
-        gbuffer.material_id[::s, ::s],
+    win = PILOT_WINDOW
+    k = max(1, int(pilot_pixels) // (win * win))
+    if h * w <= k * win * win or h < win or w < win:  # small image: the whole of it
+        return gbuffer, 1.0
+    gy = max(1, min(int(round(np.sqrt(k * h / w))), h // win))
+    gx = max(1, min(k // gy, w // win))
+    # window origins: the centre of each grid cell, snapped down to the window grid
+    oy = ((np.arange(gy) + 0.5) * h / gy - win / 2).astype(int) // win * win
+    ox = ((np.arange(gx) + 0.5) * w / gx - win / 2).astype(int) // win * win
+    oy, ox = np.clip(oy, 0, h - win), np.clip(ox, 0, w - win)
+    rows = (oy[:, None] + np.arange(win)[None, :]).reshape(-1)
+    cols = (ox[:, None] + np.arange(win)[None, :]).reshape(-1)
+    mosaic = GBuffer(
+        gbuffer.position[np.ix_(rows, cols)],
+        gbuffer.normal[np.ix_(rows, cols)],
+        gbuffer.material_id[np.ix_(rows, cols)],
         gbuffer.eye,
     )
-    return sub, s
+    n_full = int((gbuffer.material_id >= 0).sum())
+    n_pilot = int((mosaic.material_id >= 0).sum())
+    return mosaic, n_full / max(n_pilot, 1)
 
 
 def _bootstrap_upper(err2: np.ndarray, ref2: np.ndarray, rng, n_boot: int = 200) -> float:
@@ -102,7 +129,7 @@ def _run(
     common = dict(
         ambient_light=ambient_light, background=background, specular=specular, device=dc.device
     )
-    pilot, s = _pilot(gbuffer, int(pilot_pixels))
+    pilot, scale = _pilot(gbuffer, int(pilot_pixels))
     fg = np.flatnonzero(pilot.material_id.reshape(-1) >= 0)
     if fg.size == 0:  # nothing lit: any method gives the background
         return shade(gbuffer, lights, materials, precision=precision, **common)
@@ -139,7 +166,7 @@ def _run(
                 "method": name,
                 "options": opts,
                 "pilot_s": t_pilot,
-                "predicted_s": t_pilot * s * s,
+                "predicted_s": t_pilot * scale,
                 "rel_rmse": rel_rmse(got, truth),
                 "rel_rmse_upper95": _bootstrap_upper(err2, ref2, rng),
             }
@@ -167,7 +194,8 @@ def _run(
         stats["auto"] = {
             "chosen": choice,
             "max_error": max_error,
-            "pilot_stride": s,
+            "pilot_shape": pilot.shape,
+            "pilot_scale": scale,
             "truth_pixels": int(pick.size),
             "candidates": tried,
         }
