@@ -51,15 +51,9 @@
 #endif
 #define SAME_INDEX(i) (i)
 
-/* Kahan step: sum += term, with c carrying the rounding error lost so far (negated). */
+/* Block sums into the totals: a Kahan step (real.h), or a plain sum. */
 #if SUM_COMPENSATED
-#define KAHAN_ADD(sum, c, term)                                                            \
-    do {                                                                                   \
-        realv y_ = (term) - (c);                                                           \
-        realv t_ = (sum) + y_;                                                             \
-        (c) = (t_ - (sum)) - y_;                                                           \
-        (sum) = t_;                                                                        \
-    } while (0)
+#define KAHAN_ADD(sum, c, term) KAHAN(sum, c, term)
 #else
 #define KAHAN_ADD(sum, c, term) ((sum) += (term))
 #endif

@@ -15,14 +15,6 @@
  * finite; such a node is refined first anyway). */
 #define VAL_MAX ((real)1e15f)
 
-#define KAHAN(sum, c, term)                                                                \
-    do {                                                                                   \
-        realv y_ = (term) - (c);                                                           \
-        realv t_ = (sum) + y_;                                                             \
-        (c) = (t_ - (sum)) - y_;                                                           \
-        (sum) = t_;                                                                        \
-    } while (0)
-
 /* The running totals of one tile: exact part (leaves) and estimated part (inner cut nodes). */
 typedef struct {
     realv xr, xg, xb, cxr, cxg, cxb; /* exact, with Kahan compensation */

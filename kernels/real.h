@@ -32,6 +32,16 @@ typedef struct {
 
 inline realv dot3(v3 a, v3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
+/* Kahan step (Kahan 1965): sum += term, c carrying the rounding error lost so far
+ * (negated). Needs a compiler that does not reassociate: no -cl-fast-relaxed-math. */
+#define KAHAN(sum, c, term)                                                                \
+    do {                                                                                   \
+        realv y_ = (term) - (c);                                                           \
+        realv t_ = (sum) + y_;                                                             \
+        (c) = (t_ - (sum)) - y_;                                                           \
+        (sum) = t_;                                                                        \
+    } while (0)
+
 /* 1/sqrt(x), x >= 0, from a bit-trick seed and `steps` Newton steps: PoCL expands rsqrt
  * into a square root and a division, which cost about ten multiplies (measured: brute force
  * 12 % faster with 3 steps). Relative error < 5e-6 after 2 steps, a few float32 ulp after

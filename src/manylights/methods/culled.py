@@ -94,6 +94,20 @@ def group_pixels(gbuffer, *, tile_size: int, slices: int, vec: int) -> PixelList
     return PixelLists(index, workitem_list, np.ascontiguousarray(box), counts)
 
 
+def download_lists(dc, out_buf, comp_buf, lists: PixelLists, out: np.ndarray, *, compensated):
+    """Copy the brute kernel's list-ordered output planes into ``out`` (``(h*w, 3)``), taking
+    off the Kahan compensation when the build kept one (true sum = total - compensation)."""
+    stride = lists.index.size
+    planes = np.empty((3, stride), out.dtype)
+    cl.enqueue_copy(dc.queue, planes, out_buf)
+    if compensated:
+        comp = np.empty_like(planes)
+        cl.enqueue_copy(dc.queue, comp, comp_buf)
+        planes = (planes.astype(np.float64) - comp).astype(out.dtype)
+    valid = lists.index >= 0
+    out[lists.index[valid]] = planes[:, valid].T
+
+
 def influence_radii(lights, materials, gbuffer, epsilon) -> np.ndarray:
     """Radius beyond which each point light adds nothing (windowed) or < ``epsilon``."""
     pts = lights.is_point
@@ -285,14 +299,7 @@ def _run(
             if bar is not None:
                 bar.close()
         t_shade = time.perf_counter() - t0
-        planes = np.empty((3, pix.stride), dt)
-        cl.enqueue_copy(dc.queue, planes, out_buf)
-        if cfg.compensated:  # Kahan: true sum = total - compensation
-            comp = np.empty_like(planes)
-            cl.enqueue_copy(dc.queue, comp, comp_buf)
-            planes = (planes.astype(np.float64) - comp).astype(dt)
-        valid = lists.index >= 0
-        out[lists.index[valid]] = planes[:, valid].T
+        download_lists(dc, out_buf, comp_buf, lists, out, compensated=cfg.compensated)
     else:
         t_shade = 0.0
     if stats is not None:

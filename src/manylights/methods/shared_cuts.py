@@ -35,7 +35,7 @@ import pyopencl as cl
 
 from .. import layout
 from ..shading import enqueue_shade
-from .culled import group_pixels
+from .culled import download_lists, group_pixels
 from .treetiles import (
     LOCAL_SIZE,
     progress_bar,
@@ -249,14 +249,7 @@ def run_blocks(
     h, w = gbuffer.shape
     img = np.empty((h * w, 3), dt)
     img[:] = background.astype(dt)
-    planes = np.empty((3, pix.stride), dt)
-    cl.enqueue_copy(dc.queue, planes, out_buf)
-    if brute_cfg.compensated:  # Kahan: true sum = total - compensation
-        comp = np.empty_like(planes)
-        cl.enqueue_copy(dc.queue, comp, comp_buf)
-        planes = (planes.astype(np.float64) - comp).astype(dt)
-    valid = lists.index >= 0
-    img[lists.index[valid]] = planes[:, valid].T
+    download_lists(dc, out_buf, comp_buf, lists, img, compensated=brute_cfg.compensated)
     times["download_s"] = time.perf_counter() - t0
     side = tile_side(vec)
     times.update(device=dc.describe(), tile=(side, side), block=(block_px, block_px))
