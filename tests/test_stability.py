@@ -90,7 +90,6 @@ def test_variants_follow_methods():
     ]
     for m in ml.conventions.METHODS:
         assert any(v.method == m for v in VARIANTS)
-    assert run.TOLERANCE == {"float32": 1e-4, "float64": 1e-10}
 
 
 def test_judge_verdicts():
@@ -99,6 +98,9 @@ def test_judge_verdicts():
     assert run.judge(5e-4, 0, 1e-4, lim, None)[:2] == ("limit", "why (bound 0.001)")
     assert run.judge(5e-3, 0, 1e-4, lim, None)[0] == "FAIL"
     assert run.judge(0.0, 2, 1e-4, lim, "bug")[1] == "2 NaN/Inf values; known bug: bug"
+    absolute = Limit(1e-38, "flushed", absolute=True)  # relative error 100 %, absolute tiny
+    assert run.judge(1.0, 0, 1e-4, absolute, None, abs_err=5e-39)[0] == "limit"
+    assert run.judge(1.0, 0, 1e-4, absolute, None, abs_err=2e-38)[0] == "FAIL"
 
 
 def test_limits_are_where_the_issue_says(tmp_path):

@@ -143,7 +143,7 @@ def _run(
     )
     truth = shade(sample, lights, materials, precision="float64", **common)[0]
     level = float(np.sqrt(np.mean(np.sum(truth**2, axis=1))))
-    tried = []
+    tried, refusals = [], {}
     for name, setting in _candidates(lights):
         opts = dict(setting)
         if "epsilon_rel" in opts:
@@ -157,6 +157,7 @@ def _run(
                 t_pilot = time.perf_counter() - t0
         except ValueError as exc:  # the method refuses this scene: say so, move on
             tried.append({"method": name, "options": opts, "refused": str(exc)})
+            refusals[name] = exc
             continue
         got = img[rows, cols].astype(np.float64)
         err2 = np.sum((got - truth) ** 2, axis=1)
@@ -176,6 +177,8 @@ def _run(
         for c in tried
         if "refused" not in c and (c["method"] == "brute" or c["rel_rmse_upper95"] <= max_error)
     ]
+    if not ok:  # brute force itself refused (e.g. values beyond float32): so does auto
+        raise refusals["brute"]
     choice = min(ok, key=lambda c: c["predicted_s"])
     full_stats: dict = {}
     image = shade(

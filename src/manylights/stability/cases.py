@@ -80,6 +80,13 @@ CASES: tuple[Case, ...] = (
         "summation",
         "1e6 lights of intensity ~1e-6 (quick: 1e5)",
         s.million_lights,
+        known_bug={
+            f"{m} f32 ε=*": "epsilon is per light: each of these lights adds less than "
+            "epsilon = 1e-6, so all are culled and the image is black (the stated "
+            "error_bound, epsilon × lights dropped, holds but exceeds the image); "
+            "issue 11 item 17, issue 15"
+            for m in ("tiled", "clustered")
+        },
     ),
     Case("dynamic-range-1e8", "summation", "intensities 1e4 and 1e-4 mixed", s.dynamic_range),
     Case(
@@ -90,7 +97,17 @@ CASES: tuple[Case, ...] = (
     ),
     Case("single-pixel", "image", "1 × 1 image", s.single_pixel),
     Case("one-light", "image", "a single light", s.one_light),
-    Case("no-lights", "image", "empty light set: ambient only", s.no_lights),
+    Case(
+        "no-lights",
+        "image",
+        "empty light set: ambient only",
+        s.no_lights,
+        known_bug={
+            f"{m} f32*": "an empty light set is valid (ambient only) but the light-tree "
+            "methods refuse it ('a light tree needs at least one light'); issue 15"
+            for m in ("lightcuts", "stochastic")
+        },
+    ),
     Case(
         "tiled-image",
         "image",

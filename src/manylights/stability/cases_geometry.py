@@ -88,9 +88,21 @@ def near(att: str, d: float, eye_dist: float, radius=2.0) -> Scene:
     rad = {"radius": [radius, radius]} if att == "windowed" else {}
     p = x + d * unit([0.6, 0, 0.8])
     lights = Lights([[*p, 1], [0.5, 0.5, 1.5, 1]], WHITE * 2, attenuation=att, **rad)
-    bound = {p: 2 * eye_dist * e / d for p, e in (("float32", EPS32), ("float64", EPS64))}
+    # The light's offset from x is rounded with |x − eye|·2^-24 (float32) while it is d_p
+    # away from pixel p: its direction there is off by ~2·|x − eye|·2^-24 / d_p (all of it
+    # once that exceeds 1), so its term, at most ‖Cd + Cs‖·I·att(d_p) (N·L, lobe <= 1),
+    # may be off by that fraction: relative to the pixel's true value, per pixel.
+    dp = np.linalg.norm(gb.position[0] - p, axis=-1)
+    window = np.clip(1 - (dp / radius) ** 4, 0, 1) ** 2 if att == "windowed" else 1.0
+    att_d = np.ones_like(dp) if att == "none" else window / np.maximum(dp, lights.d_min) ** 2
+    share = np.linalg.norm(MAT.diffuse[0] + MAT.specular[0]) * att_d
+    share = share / np.linalg.norm(reference.shade(gb, lights, MAT)[0], axis=-1)
     why = "d from float32 eye-relative coordinates: rel. error ~ |x − eye|·2^-24 / d"
-    return Scene(gb, lights, MAT, limits={p: Limit(min(b, 1.0), why) for p, b in bound.items()})
+    limits = {}
+    for prec, e in (("float32", EPS32), ("float64", EPS64)):
+        bound = float(np.max(share * np.minimum(1.0, 2 * eye_dist * e / dp)))
+        limits[prec] = Limit(bound, why)
+    return Scene(gb, lights, MAT, limits=limits)
 
 
 def on_point(att: str) -> Callable[[bool], Scene]:
@@ -212,7 +224,8 @@ def denormal_results(quick: bool) -> Scene:
     gb = gb1([[0, 0, 0], [0.1, 0, 0]], [0, 0, 1], (0, 0, 3))
     lights = Lights([[0, 0, 1, 1], [0.2, 0, 1, 0]], WHITE * 2, [1e-40, 2e-40])
     why = "-cl-denorms-are-zero: results below 2^-126 ≈ 1.2e-38 are flushed (abs. error ≤ 1.2e-38)"
-    return Scene(gb, lights, MAT, limits={"float32": Limit(1.0, why)})
+    # every term (2 lights × diffuse and specular) may be flushed: 4 × 2^-126 per channel
+    return Scene(gb, lights, MAT, limits={"float32": Limit(4 * 2.0**-126, why, absolute=True)})
 
 
 def windowed_edge(quick: bool) -> Scene:

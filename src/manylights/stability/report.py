@@ -67,12 +67,15 @@ def to_markdown(result: dict, summation: dict | None = None) -> str:
         "(`metrics.max_rel_error`: ‖c − r‖ / max(‖r‖, floor · RMS‖r‖), floor "
         f"{result['floor']:g}) and the verdict. Tolerances: float32 {tol['float32']:g}, "
         f"float64 {tol['float64']:g}; approximate methods: the float32 tolerance plus the "
-        "error they state in `stats['error_bound']`, else a default "
+        "relative error asked for through their option, else a default; fixed before the "
+        "run, never scaled by what a method reports "
         "(per column: " + "; ".join(f"{k}: {v}" for k, v in sources.items()) + ").",
         "",
         "Verdicts: **ok** within tolerance; **limit** beyond it but within a documented "
-        "limit (listed below); **refused** a clear `ValueError` (acceptable); **FAIL** NaN/Inf, "
-        "a crash, or an error beyond tolerance and limit.",
+        "limit (listed below); **refused** the refusal `stability/refusals.py` lists for this "
+        "input (type and message; listed below); **FAIL** NaN/Inf, a crash, an unexpected "
+        "refusal, a listed refusal that did not happen, an error beyond tolerance and limit, "
+        "or beyond the method's own stated `error_bound`.",
         "",
         *_table(result),
         "",
@@ -85,9 +88,18 @@ def to_markdown(result: dict, summation: dict | None = None) -> str:
     ]
     fails = [r for r in result["rows"] if r["verdict"] == "FAIL"]
     lines += [f"- **{r['case']}** × {r['variant']}: {r['note']}" for r in fails] or ["- none"]
-    refusals = {(r["method"], r["note"]) for r in result["rows"] if r["verdict"] == "refused"}
-    lines += ["", "## Refusals", ""]
-    lines += [f"- {m}: {note}" for m, note in sorted(refusals)] or ["- none"]
+    refusals: dict[tuple[str, str], list[str]] = {}
+    for r in result["rows"]:
+        if r["verdict"] == "refused":
+            refusals.setdefault((r["method"], r["note"]), []).append(r["case"])
+    lines += ["", "## Refusals (expected: type, message and reason listed)", ""]
+    lines += [
+        f"- {m}: {note} — cases: {', '.join(sorted(set(cases)))}"
+        for (m, note), cases in sorted(refusals.items())
+    ] or ["- none"]
+    loose = [r for r in result["rows"] if r.get("finding")]
+    lines += ["", "## Findings: stated error bounds far above the measured error", ""]
+    lines += [f"- **{r['case']}** × {r['variant']}: {r['finding']}" for r in loose] or ["- none"]
     notes = {k: v for k, v in result["cases"].items() if v}
     if notes:
         lines += ["", "## Truth", ""] + [f"- {k}: {v}" for k, v in notes.items()]

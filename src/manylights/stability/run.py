@@ -6,21 +6,27 @@ to ``METHODS`` gets its rows with no change here.
 
 Verdicts (per case × variant), from the largest per-pixel relative error against float64
 truth (:func:`manylights.metrics.max_rel_error`, floor :data:`manylights.metrics.REL_FLOOR`
-× the image's RMS for pixels black in the truth):
+× the image's RMS for pixels black in the truth), against a tolerance fixed before the run
+(never scaled by what the method reports about itself):
 
 ``ok``
-    finite, error ≤ the variant's tolerance: :data:`TOLERANCE` for exact methods; for
-    an approximate method, the float32 tolerance plus its own stated error — the
-    per-pixel relative error named by its option (:data:`RELATIVE_ERROR_OPTIONS`), or the
-    absolute per-channel bound it reports in ``stats["error_bound"]``, turned into this
-    metric as ``sqrt(3)·bound / min_p max(‖r_p‖, floor·RMS)`` — or, when it states
-    none, :data:`APPROXIMATE_DEFAULT`.
+    finite, error ≤ the variant's tolerance: :data:`TOLERANCE` for exact methods (and
+    for culling without ``epsilon``, exact for windowed lights); for an approximate
+    method the float32 tolerance plus the relative error the user asked for through its
+    option (:data:`RELATIVE_ERROR_OPTIONS`), else :data:`APPROXIMATE_DEFAULT`.
 ``limit``
     finite, error above the tolerance but within the case's documented limit.
 ``refused``
-    the method raised a ``ValueError`` (a clear refusal: acceptable).
+    the method raised the exception that a rule of :mod:`.refusals` says it raises for
+    this input (type and message); any other exception is a FAIL, and so is a listed
+    refusal that did not happen.
 ``FAIL``
-    NaN/Inf, any other exception, or an error beyond tolerance and documented limit.
+    NaN/Inf, an unexpected exception, an error beyond tolerance and documented limit, or a
+    stated ``stats["error_bound"]`` (absolute, per channel) that the error exceeds.
+
+A stated ``error_bound`` more than :data:`LOOSE_FACTOR` × the measured absolute error is
+reported as a finding (``Row.finding``; the report lists them): a bound that loose says
+little about the image.
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ from .. import reference, shading
 from ..conventions import METHODS
 from ..metrics import REL_FLOOR, max_rel_error, rel_rmse
 from ..records import GBuffer
+from . import refusals
 from .cases import CASES
 from .scenes import Case, Scene
 
@@ -51,6 +58,8 @@ RELATIVE_ERROR_OPTIONS = ("max_rel_error", "error_threshold", "max_error")
 EPSILON = 1e-6
 #: The float64 kernel used as truth must agree with the reference this closely (rel-RMSE).
 TRUTH_VALIDATION = 1e-12
+#: A stated error_bound this many times the measured absolute error is reported as loose.
+LOOSE_FACTOR = 100.0
 
 
 @dataclass(frozen=True)
@@ -74,12 +83,13 @@ def _approximate_tolerance(name: str) -> tuple[float, str]:
         return APPROXIMATE_DEFAULT, "default (method not found in the registry)"
     if m.exact:
         return TOLERANCE["float32"], "exact method, float32"
-    stated = "float32 tolerance + stats['error_bound'] when reported"
     for attr in RELATIVE_ERROR_OPTIONS:
         value = m.options.get(attr)
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return TOLERANCE["float32"] + float(value), f"float32 tolerance + option {attr}"
-    return APPROXIMATE_DEFAULT, f"{stated}, else {APPROXIMATE_DEFAULT:g}"
+    if "epsilon" in m.options and m.options["epsilon"] is None:
+        return TOLERANCE["float32"], "exact culling without epsilon (windowed lights), float32"
+    return APPROXIMATE_DEFAULT, f"no stated relative error: default {APPROXIMATE_DEFAULT:g}"
 
 
 def variants(methods: Iterable[str] | None = None) -> list[Variant]:
@@ -102,7 +112,12 @@ def variants(methods: Iterable[str] | None = None) -> list[Variant]:
             out.append(Variant(f"{name} f32", name, "float32", {}, tol, source))
             if "epsilon" in getattr(registry.REGISTRY.get(name), "options", {}):
                 opts = {"epsilon": EPSILON}
-                out.append(Variant(f"{name} f32 ε={EPSILON:g}", name, "float32", opts, tol, source))
+                source = (
+                    f"epsilon is absolute radiance, not a relative error: default "
+                    f"{APPROXIMATE_DEFAULT:g} (stats['error_bound'] checked, not added)"
+                )
+                label = f"{name} f32 ε={EPSILON:g}"
+                out.append(Variant(label, name, "float32", opts, APPROXIMATE_DEFAULT, source))
             if name == "lightcuts":  # shared cuts: the rule holds at sample pixels only
                 out.append(
                     Variant(
@@ -117,15 +132,41 @@ def variants(methods: Iterable[str] | None = None) -> list[Variant]:
     return out
 
 
-def stated_tolerance(variant: Variant, stats: dict, truth: np.ndarray) -> float:
-    """The tolerance of ``variant`` once its run filled ``stats`` (module docstring)."""
-    bound = stats.get("error_bound") if variant.method != "brute" else None
-    if not isinstance(bound, (int, float)):
-        return variant.tolerance
-    norms = np.linalg.norm(truth.reshape(-1, 3), axis=1)
-    denom = max(norms.min(), REL_FLOOR * float(np.sqrt(np.mean(norms**2)))) if norms.size else 0
-    rel = np.sqrt(3) * bound / denom if denom > 0 else (0.0 if bound == 0 else np.inf)
-    return TOLERANCE[variant.precision] + float(rel)
+def check_error_bound(
+    stats: dict, out: np.ndarray, truth: np.ndarray, precision: str, limit=None
+) -> tuple[float | None, bool, str]:
+    """``(error_bound, violated, finding)`` for a method's stated ``stats["error_bound"]``.
+
+    The bound is absolute radiance per channel at any pixel, on top of rounding. It is
+    violated when some channel's error exceeds it by more than rounding can explain: the
+    precision's :data:`TOLERANCE`, or the case's documented ``limit`` where larger (both
+    relative to ``max(‖r_p‖, floor · RMS‖r‖)`` as in the metric; an absolute limit
+    adds itself). It is loose when more than :data:`LOOSE_FACTOR` × the largest error.
+    """
+    bound = stats.get("error_bound")
+    if isinstance(bound, bool) or not isinstance(bound, (int, float)):
+        return None, False, ""
+    bound = float(bound)
+    rel = TOLERANCE[precision]
+    absolute = 0.0
+    if limit is not None:
+        if limit.absolute:
+            absolute = limit.bound
+        else:
+            rel = max(rel, limit.bound)
+    flat_truth = truth.reshape(-1, 3)
+    norms = np.linalg.norm(flat_truth, axis=1)
+    rms = float(np.sqrt(np.mean(norms**2))) if norms.size else 0.0
+    scale = np.maximum(norms, REL_FLOOR * rms)[:, None]
+    with np.errstate(invalid="ignore", over="ignore"):
+        err = np.abs(out.reshape(-1, 3).astype(np.float64) - flat_truth)
+        violated = bool(np.any(err > bound + rel * scale + absolute))
+    worst = float(err.max()) if err.size else 0.0
+    finding = ""
+    if bound > 0 and bound > LOOSE_FACTOR * worst:
+        ratio = f"{bound / worst:.1e}×" if worst > 0 else "∞×"
+        finding = f"stated error_bound {bound:.2g} is {ratio} the measured error {worst:.2g}"
+    return bound, violated, finding
 
 
 @dataclass
@@ -144,6 +185,8 @@ class Row:
     tolerance: float
     bound: float | None = None
     note: str = ""
+    error_bound: float | None = None
+    finding: str = ""
     warnings: list[str] = field(default_factory=list)
     seconds: float = 0.0
 
@@ -204,26 +247,40 @@ def known_bug(case: Case, label: str) -> str | None:
 
 
 def judge(
-    err: float, nonfinite: int, tol: float, limit, known_bug: str | None
+    err: float, nonfinite: int, tol: float, limit, known_bug: str | None, abs_err: float = 0.0
 ) -> tuple[str, str, float | None]:
-    """``(verdict, note, bound)`` for one result (see the module docstring)."""
+    """``(verdict, note, bound)`` for one result (see the module docstring).
+
+    A limit with ``absolute=True`` bounds ``abs_err`` (the largest absolute error of any
+    channel) instead of the relative error.
+    """
     bound = None if limit is None else limit.bound
+    within_limit = limit is not None and (
+        abs_err <= limit.bound if limit.absolute else err <= limit.bound
+    )
     if nonfinite:
         verdict, note = "FAIL", f"{nonfinite} NaN/Inf values"
     elif err <= tol:
         verdict, note = "ok", ""
-    elif limit is not None and err <= limit.bound:
-        verdict, note = "limit", f"{limit.reason} (bound {limit.bound:.2g})"
+    elif within_limit:
+        kind = "absolute " if limit.absolute else ""
+        verdict, note = "limit", f"{limit.reason} ({kind}bound {limit.bound:.2g})"
     else:
         verdict = "FAIL"
         note = f"max rel error {err:.3g} > tolerance {tol:g}"
         if limit is not None:
-            note += f" and > documented bound {limit.bound:.3g}"
+            got = f"abs. error {abs_err:.3g}" if limit.absolute else "it"
+            note += f", and {got} > documented bound {limit.bound:.3g}"
+    return (*with_known_bug(verdict, note, known_bug), bound)
+
+
+def with_known_bug(verdict: str, note: str, known_bug: str | None) -> tuple[str, str]:
+    """``(verdict, note)`` with the known bug named (or flagged as perhaps fixed)."""
     if known_bug:
         note = (
             f"{note}; known bug: {known_bug}" if verdict == "FAIL" else f"{note} (known bug fixed?)"
         )
-    return verdict, note.strip(" ;"), bound
+    return verdict, note.strip(" ;")
 
 
 def run_case(case: Case, variant: Variant, scene: Scene, truth: np.ndarray) -> Row:
@@ -239,6 +296,7 @@ def run_case(case: Case, variant: Variant, scene: Scene, truth: np.ndarray) -> R
     )
     limit = scene.limits.get(variant.precision)
     bug = known_bug(case, variant.label)
+    rules = refusals.expected(scene, variant.label)
     t0 = time.perf_counter()
     stats: dict = {}
     with warnings.catch_warnings(record=True) as caught, patched(scene.patch):
@@ -254,19 +312,31 @@ def run_case(case: Case, variant: Variant, scene: Scene, truth: np.ndarray) -> R
                 **variant.options,
                 **scene.options,
             )
-        except ValueError as exc:
-            return Row(**base, max_rel_error=None, nonfinite=0, verdict="refused", note=str(exc))
-        except Exception as exc:  # a crash is a failure, recorded, not raised
-            note = f"crash: {type(exc).__name__}: {exc}" + (f"; known bug: {bug}" if bug else "")
-            return Row(**base, max_rel_error=None, nonfinite=0, verdict="FAIL", note=note)
+        except Exception as exc:  # a refusal is judged against the rules; a crash is a FAIL
+            rule = refusals.accepted(exc, rules)
+            if rule is not None:
+                note = f"{exc} [expected: {rule.name}: {rule.why}]"
+                verdict, note = with_known_bug("refused", note, bug)
+            else:
+                kind = "unexpected refusal" if isinstance(exc, ValueError) else "crash"
+                verdict, note = with_known_bug("FAIL", f"{kind}: {type(exc).__name__}: {exc}", bug)
+            return Row(**base, max_rel_error=None, nonfinite=0, verdict=verdict, note=note)
     seconds = time.perf_counter() - t0
     msgs = sorted({f"{w.category.__name__}: {w.message}" for w in caught})
     nonfinite = int(np.count_nonzero(~np.isfinite(out)))
     with np.errstate(invalid="ignore", over="ignore"):
-        err = max_rel_error(out, truth) if out.shape == truth.shape else float("inf")
-    tol = stated_tolerance(variant, stats, truth)
-    base["tolerance"] = tol
-    verdict, note, bound = judge(err, nonfinite, tol, limit, bug)
+        same = out.shape == truth.shape
+        err = max_rel_error(out, truth) if same else float("inf")
+        abs_err = float(np.max(np.abs(out.astype(np.float64) - truth))) if same else np.inf
+    tol = variant.tolerance
+    verdict, note, bound = judge(err, nonfinite, tol, limit, None, abs_err)
+    error_bound, violated, finding = check_error_bound(stats, out, truth, variant.precision, limit)
+    if violated:
+        verdict, note = "FAIL", f"{note}; error exceeds the stated error_bound {error_bound:.3g}"
+    if rules:
+        names = ", ".join(r.name for r, _ in rules)
+        verdict, note = "FAIL", f"{note}; expected a refusal ({names}) but it returned an image"
+    verdict, note = with_known_bug(verdict, note, bug)
     err_value = float(err) if np.isfinite(err) else None
     return Row(
         **base,
@@ -275,6 +345,8 @@ def run_case(case: Case, variant: Variant, scene: Scene, truth: np.ndarray) -> R
         verdict=verdict,
         bound=bound,
         note=note,
+        error_bound=error_bound,
+        finding=finding,
         warnings=msgs,
         seconds=seconds,
     )

@@ -27,10 +27,16 @@ EPS64 = 2.0**-53
 
 @dataclass(frozen=True)
 class Limit:
-    """A documented limit: the error may reach ``bound`` (and why)."""
+    """A documented limit: the error may reach ``bound`` (and why).
+
+    ``bound`` is a max per-pixel relative error, or with ``absolute=True`` the largest
+    absolute error of any channel (for results a precision cannot hold at all, where
+    every relative error is 100 %).
+    """
 
     bound: float
     reason: str
+    absolute: bool = False
 
 
 @dataclass
