@@ -120,6 +120,9 @@ def test_modes_and_options_close_to_reference(rng, attenuation, options):
 
 
 def test_float64(rng):
+    """float64 lightcuts at the default threshold: its approximation error (1 %) hides the
+    precision; float64 arithmetic itself is checked at 1e-14 where the cut is refined to the
+    leaves (tests/test_methods_modes.py)."""
     gb, lights = lit_scene(rng, n=200, h=8, w=12)
     mats = random_materials(rng)
     truth = ml.reference.shade(gb, lights, mats)

@@ -14,10 +14,14 @@ from manylights.peers import c_brute, numba_brute
 
 ATTENUATIONS = ("none", "inverse_square", "windowed")
 SPECULARS = ("blinn-phong", "phong", "none")
-#: Observed rel-RMSE against the float64 reference: <= 3e-7 for both peers (float32 inputs
-#: and arithmetic; -ffast-math's rsqrt/reciprocal refinements stay within a few ulp), so
-#: 1e-5 leaves a 30x margin; shininess up to 100 amplifies the lobe's relative error by s.
-REL_RMSE = 1e-5
+#: Observed rel-RMSE against the float64 reference: up to 5.5e-7 for both peers over 8 seeds
+#: x 9 modes (float32 inputs and arithmetic; -ffast-math's rsqrt/reciprocal refinements stay
+#: within a few ulp; shininess up to 100 amplifies the lobe's relative error by s), the
+#: brute kernel's ~1e-7 claim times that amplification: 1.5e-6 is 2.7x the worst measured,
+#: so a 10x regression fails.
+REL_RMSE = 1.5e-6
+#: The edge scene's exact conventions: measured 1.1e-7 relative, allowed 1e-6.
+EDGE_RTOL = 1e-6
 SHADE_KW = dict(ambient_light=(0.1, 0.2, 0.3), background=(0.5, -1.0, 2.0))
 
 needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
@@ -119,7 +123,7 @@ def test_peer_edge_conventions(peer, attenuation, specular):
     ref = ml.reference.shade(gb, lights, mats, specular=specular, **SHADE_KW)
     got = peer(gb, lights, mats, specular=specular, **SHADE_KW)
     assert np.all(np.isfinite(got))
-    np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(got, ref, rtol=EDGE_RTOL, atol=EDGE_RTOL * np.abs(ref).max())
 
 
 def test_peer_stats(peer):

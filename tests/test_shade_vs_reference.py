@@ -1,7 +1,10 @@
 """The OpenCL brute force against the float64 reference on random G-buffers.
 
-Tolerances (metrics defined in manylights.metrics): float32 rel-RMSE <= 1e-5 and max
-per-pixel relative error <= 1e-4; float64 both <= 1e-12.
+Tolerances (metrics defined in manylights.metrics) sit a small stated factor above what
+the README claims, so a 10x regression fails: float32 "rel-RMSE ~1e-7" (measured here
+1.1-2.1e-7 over 12 seeds x 9 modes, max per-pixel 2-4.2e-6) gets rel-RMSE <= 5e-7 (5x the
+claim) and max <= 1e-5 (2.4x the worst measured); float64 (measured <= 1e-15 rel-RMSE,
+1.5e-14 max) gets 1e-14 and 1e-13.
 """
 
 from __future__ import annotations
@@ -13,7 +16,8 @@ import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
 from manylights.metrics import max_rel_error, rel_rmse
 
-TOL = {"float32": (1e-5, 1e-4), "float64": (1e-12, 1e-12)}
+TOL = {"float32": (5e-7, 1e-5), "float64": (1e-14, 1e-13)}
+RMSE32 = TOL["float32"][0]
 
 
 @pytest.mark.parametrize("precision", ["float32", "float64"])
@@ -46,7 +50,7 @@ def test_light_kinds_alone(rng, kind):
         rng, attenuation="inverse_square", directional=1.0 if kind == "directional" else 0.0
     )
     ref = ml.reference.shade(gb, lights, mats)
-    assert rel_rmse(ml.shade(gb, lights, mats), ref) <= 1e-5
+    assert rel_rmse(ml.shade(gb, lights, mats), ref) <= RMSE32
 
 
 def test_many_launches_accumulate(rng, monkeypatch):
@@ -63,8 +67,8 @@ def test_many_launches_accumulate(rng, monkeypatch):
     chunked = ml.shade(gb, lights, mats, ambient_light=(0.1, 0.1, 0.1), stats=stats)
     assert stats["launches"] > 20
     ref = ml.reference.shade(gb, lights, mats, ambient_light=(0.1, 0.1, 0.1))
-    assert rel_rmse(chunked, ref) <= 1e-5
-    np.testing.assert_allclose(chunked, whole, rtol=1e-5, atol=1e-7)
+    assert rel_rmse(chunked, ref) <= RMSE32
+    np.testing.assert_allclose(chunked, whole, rtol=1e-6, atol=1e-8)
 
 
 def test_deterministic(rng):
@@ -87,4 +91,4 @@ def test_far_from_origin_stays_accurate(rng):
     pos[lights.is_point, :3] += off
     lights_far = ml.Lights(pos, lights.color, lights.intensity, attenuation="inverse_square")
     ref = ml.reference.shade(gb, lights, mats)
-    assert rel_rmse(ml.shade(gb_far, lights_far, mats), ref) <= 1e-5
+    assert rel_rmse(ml.shade(gb_far, lights_far, mats), ref) <= RMSE32
