@@ -1,167 +1,187 @@
-"""Property-based tests (hypothesis): random small scenes, OpenCL == reference, always finite.
+"""Property-based tests (hypothesis): random scenes large enough to exercise the machinery.
 
-Scenes are tiny (≤ 3 × 4 pixels, ≤ 6 lights) so each example is milliseconds. The
-tolerances are the stability suite's (``manylights.stability.run.TOLERANCE``: float32
-1e-4, float64 1e-10 max per-pixel relative error). Drawn scenes stay clear of the
-documented float32 limits (``manylights stability`` measures those), by construction or
-by ``assume``:
+Each example draws a *layout* (image up to 9 × 40 pixels, i.e. up to 23 work-items of
+16 pixels; up to 200 lights, i.e. several Kahan blocks of 64; attenuation, specular mode,
+light kinds) and a seed; the arrays come from ``numpy.random.default_rng(seed)``, so a
+failure prints the layout and seed that reproduce it. The launch size
+(``manylights.shading.LAUNCH_WORK``) and the device tile (``PIXEL_TILE``) are drawn too,
+so a scene is split into several launches (each takes at least 64 lights) and tiles.
 
-* lights ≥ 0.6 from every surface point, eye ≤ ~6 away (``|x − eye|·2^-24 / d`` ≤ 1e-6);
-* ``|N·L| ≥ 1e-3`` for every pixel-light pair (the ``[N·L > 0]`` gate is decided exactly);
-* ``|L + V| ≥ 1e-2`` (Blinn-Phong's H well defined) and shininess 0 or in [1, 256]
-  (``x^s`` conditioning ``s·2^-24``; ``s < 1`` is ill-conditioned near ``x = 0``);
-* windowed lights not within 1e-3 of their radius (``1 − (d/r)^4`` well conditioned).
-
-The general kernel (``specialize=False``) is used for the comparisons, so the number of
-distinct kernel builds stays small; specialization is checked in ``test_specialize.py``.
+Drawn scenes stay clear of the documented float32 limits (``manylights stability``
+measures those): lights >= 0.6 from every surface point, the eye <= ~6 away; pixels that
+see some light at ``|N·L| < 1e-3`` (the ``[N·L > 0]`` gate), with ``|L + V| < 1e-2``
+(Blinn-Phong's H) or within 1e-3 of a windowed light's radius are made background;
+shininess 0 or in [1, 256]. Tolerances: float32 max per-pixel relative error <= 1e-4
+(the stability suite's, set by ``s·2^-24`` at s = 256) and rel-RMSE <= 2e-6; float64
+1e-12 and 1e-14.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import HealthCheck, Phase, assume, given, settings
+import pytest
+from hypothesis import HealthCheck, Phase, find, given, note, settings
 from hypothesis import strategies as st
 
 import manylights as ml
-from manylights.conventions import METHODS, SPECULARS
-from manylights.metrics import max_rel_error
-from manylights.stability import run as stability_run
+from manylights.conventions import ATTENUATIONS, SPECULARS
+from manylights.metrics import max_rel_error, rel_rmse
+from manylights.stability.run import patched
 
 SETTINGS = settings(
-    max_examples=25,
+    max_examples=50,
     deadline=None,
     derandomize=True,
     database=None,
-    phases=[Phase.explicit, Phase.generate],  # no shrinking: examples are already tiny
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+    phases=[Phase.explicit, Phase.generate, Phase.shrink],
+    suppress_health_check=[HealthCheck.too_slow],
 )
-unit_float = st.floats(-1, 1, allow_nan=False, allow_subnormal=False)
+TOL = {"float32": (1e-4, 2e-6), "float64": (1e-12, 1e-14)}
+SHININESS = (0.0, 1.0, 2.0, 8.5, 16.0, 64.0, 200.0)
 
 
 @st.composite
-def scenes(draw, attenuation=None, safe=True):
-    """A small random scene; ``safe`` keeps it clear of the documented limits."""
-    h, w = draw(st.integers(1, 3)), draw(st.integers(1, 4))
-    n_mat = draw(st.integers(1, 3))
-    ids = np.array(draw(st.lists(st.integers(-1, n_mat - 1), min_size=h * w, max_size=h * w)))
-    pos = np.array(
-        draw(
-            st.lists(st.tuples(unit_float, unit_float, unit_float), min_size=h * w, max_size=h * w)
-        )
+def layouts(draw, attenuation=None, max_lights=200, specular=None):
+    """The structure of a scene; its numbers come from ``seed`` (see :func:`build`)."""
+    return {
+        "seed": draw(st.integers(0, 2**32 - 1)),
+        "h": draw(st.integers(1, 9)),
+        "w": draw(st.integers(1, 40)),
+        "n": draw(st.integers(0, max_lights)),
+        "directional": draw(st.sampled_from([0.0, 0.25, 1.0])),
+        "attenuation": attenuation or draw(st.sampled_from(ATTENUATIONS)),
+        "specular": specular or draw(st.sampled_from(SPECULARS)),
+        "n_mat": draw(st.integers(1, 3)),
+        # None: the defaults (one launch, one tile); else forced small
+        "launch_work": draw(st.sampled_from([None, 1 << 10, 1 << 13])),
+        "pixel_tile": draw(st.sampled_from([None, 16, 53, 100])),
+    }
+
+
+def build(layout, safe=True):
+    """``(gbuffer, lights, materials, shade options)`` of ``layout``."""
+    rng = np.random.default_rng(layout["seed"])
+    h, w, n, n_mat = layout["h"], layout["w"], layout["n"], layout["n_mat"]
+    pos = np.c_[rng.uniform(-1, 1, (h * w, 2)), rng.uniform(-0.2, 0.2, h * w)]
+    nrm = rng.normal(size=(h * w, 3)) * 10.0 ** rng.integers(-20, 21, (h * w, 1))
+    nrm[rng.uniform(size=h * w) < 0.1] = 0.0  # unlit pixels: ambient only
+    ids = rng.integers(0, n_mat, h * w)
+    ids[rng.uniform(size=h * w) < 0.15] = -1
+    eye = np.array([0.3, 0.2, 4.0]) + rng.uniform(-1, 1, 3)
+    is_point = rng.uniform(size=n) >= layout["directional"]
+    xyz = np.c_[rng.uniform(-2, 2, (n, 2)), rng.choice([-1.0, 1.0], n) * rng.uniform(0.8, 3, n)]
+    if not safe and n and is_point[0]:
+        xyz[0] = pos[0]  # a point light exactly on a pixel (d = 0)
+    att = layout["attenuation"]
+    radius = rng.uniform(0.5, 4.0, n) if att == "windowed" else None
+    lights = ml.Lights(
+        np.c_[xyz, is_point.astype(float)],
+        rng.uniform(0, 1, (n, 3)),
+        rng.uniform(0, 2, n),
+        attenuation=att,
+        radius=radius,
     )
-    pos[:, 2] *= 0.2
-    raw_n = np.array(
-        draw(
-            st.lists(st.tuples(unit_float, unit_float, unit_float), min_size=h * w, max_size=h * w)
-        )
-    )
-    scale = 10.0 ** np.array(draw(st.lists(st.integers(-20, 20), min_size=h * w, max_size=h * w)))
-    zero_normal = np.array(draw(st.lists(st.booleans(), min_size=h * w, max_size=h * w)))
-    assume(np.all((np.linalg.norm(raw_n, axis=1) >= 0.1) | zero_normal))
-    nrm = np.where(zero_normal[:, None], 0.0, raw_n * scale[:, None])
-    eye = np.array([0.3, 0.2, 4.0]) + np.array(draw(st.tuples(unit_float, unit_float, unit_float)))
+    if safe:
+        ids[~clear_of_limits(pos, nrm, eye, lights)] = -1
     gb = ml.GBuffer(
         pos.reshape(h, w, 3).astype(np.float32),
         nrm.reshape(h, w, 3).astype(np.float32),
         ids.reshape(h, w),
         eye,
     )
-    n = draw(st.integers(0, 6))
-    att = attenuation or draw(st.sampled_from(["none", "inverse_square", "windowed"]))
-    xy = (
-        np.array(draw(st.lists(st.tuples(unit_float, unit_float), min_size=n, max_size=n))).reshape(
-            n, 2
-        )
-        * 2
-    )
-    z = np.array(draw(st.lists(st.floats(0.8, 3.0), min_size=n, max_size=n)))
-    z *= np.array(draw(st.lists(st.sampled_from([-1.0, 1.0]), min_size=n, max_size=n)))
-    is_dir = np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n)), bool)
-    lpos = np.c_[xy, z, (~is_dir).astype(float)]
-    if not safe and n and draw(st.booleans()):
-        lpos[0] = [*gb.position[0, 0], 1.0]  # a point light exactly on a pixel (d = 0)
-    radius = (
-        np.array(draw(st.lists(st.floats(0.5, 4.0), min_size=n, max_size=n)))
-        if att == "windowed"
-        else None
-    )
-    colors = np.array(
-        draw(st.lists(st.tuples(*[st.floats(0, 1)] * 3), min_size=n, max_size=n))
-    ).reshape(n, 3)
-    intensity = np.array(draw(st.lists(st.floats(0, 2), min_size=n, max_size=n)))
-    lights = ml.Lights(lpos, colors, intensity, attenuation=att, radius=radius)
-    shin = st.one_of(st.sampled_from([0.0, 1.0, 2.0, 8.5, 16.0, 64.0]), st.floats(1.0, 256.0))
-    cols = [
-        st.lists(st.tuples(*[st.floats(0, 1)] * 3), min_size=n_mat, max_size=n_mat)
-        for _ in range(3)
-    ]
     mats = ml.Materials(
-        *(draw(c) for c in cols), draw(st.lists(shin, min_size=n_mat, max_size=n_mat))
+        rng.uniform(0, 1, (n_mat, 3)),
+        rng.uniform(0, 1, (n_mat, 3)),
+        rng.uniform(0, 1, (n_mat, 3)),
+        rng.choice(SHININESS, n_mat),
     )
     options = {
-        "specular": draw(st.sampled_from(SPECULARS)),
-        "ambient_light": draw(st.tuples(*[st.floats(0, 1)] * 3)),
-        "background": draw(st.tuples(*[unit_float] * 3)),
+        "specular": layout["specular"],
+        "ambient_light": rng.uniform(0, 1, 3),
+        "background": rng.uniform(-1, 1, 3),
     }
-    if safe:
-        assume(_clear_of_limits(gb, lights))
     return gb, lights, mats, options
 
 
-def _clear_of_limits(gb, lights) -> bool:
-    fg = gb.foreground.reshape(-1)
-    x = gb.position.reshape(-1, 3)[fg].astype(np.float64)
-    nrm = gb.normal.reshape(-1, 3)[fg].astype(np.float64)
-    nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
-    if x.size == 0 or len(lights) == 0:
-        return True
+def clear_of_limits(pos, nrm, eye, lights) -> np.ndarray:
+    """Pixels whose every light is clear of the documented float32 limits (module doc)."""
+    x = pos.astype(np.float32).astype(np.float64)
+    n = nrm.astype(np.float32).astype(np.float64)
+    length = np.linalg.norm(n, axis=1)
+    n = n / np.where(length > 0, length, 1.0)[:, None]
+    if len(lights) == 0:
+        return np.ones(len(x), bool)
     p = lights.position
     to_l = np.where(lights.is_point[None, :, None], p[None, :, :3] - x[:, None], p[None, :, :3])
     d = np.linalg.norm(to_l, axis=2)
     l_dir = to_l / d[..., None]
-    v = gb.eye - x
+    v = eye - x
     v = v / np.linalg.norm(v, axis=1, keepdims=True)
-    n_dot_l = np.einsum("pk,plk->pl", nrm, l_dir)
-    ok = np.all((np.abs(n_dot_l) >= 1e-3) | (np.linalg.norm(nrm, axis=1) == 0)[:, None])
-    ok &= np.all(np.linalg.norm(l_dir + v[:, None], axis=2) >= 1e-2)
+    n_dot_l = np.einsum("pk,plk->pl", n, l_dir)
+    ok = np.all((np.abs(n_dot_l) >= 1e-3) | (length == 0)[:, None], axis=1)
+    ok &= np.all(np.linalg.norm(l_dir + v[:, None], axis=2) >= 1e-2, axis=1)
     if lights.radius is not None:
         ratio4 = (d / lights.radius) ** 4
-        ok &= np.all((np.abs(1 - ratio4) >= 1e-3) | ~lights.is_point[None, :])
-    return bool(ok)
+        ok &= np.all((np.abs(1 - ratio4) >= 1e-3) | ~lights.is_point[None, :], axis=1)
+    return ok
 
 
-@SETTINGS
-@given(scenes())
-def test_float32_general_kernel_matches_reference(scene):
-    gb, lights, mats, opts = scene
-    out = ml.shade(gb, lights, mats, specialize=False, **opts)
-    assert np.all(np.isfinite(out))
-    assert (
-        max_rel_error(out, ml.reference.shade(gb, lights, mats, **opts))
-        <= stability_run.TOLERANCE["float32"]
-    )
+def limits(layout) -> dict:
+    """The module constants this layout forces small (``manylights.shading``)."""
+    return {k.upper(): layout[k] for k in ("launch_work", "pixel_tile") if layout[k] is not None}
 
 
-@SETTINGS
-@given(scenes())
-def test_float64_kernel_matches_reference(scene):
-    gb, lights, mats, opts = scene
-    out = ml.shade(gb, lights, mats, precision="float64", specialize=False, **opts)
-    assert np.all(np.isfinite(out))
-    assert (
-        max_rel_error(out, ml.reference.shade(gb, lights, mats, **opts))
-        <= stability_run.TOLERANCE["float64"]
-    )
+def assert_matches_reference(out, ref, precision):
+    max_tol, rmse_tol = TOL[precision]
+    assert out.dtype == np.dtype(precision) and np.all(np.isfinite(out))
+    assert max_rel_error(out, ref) <= max_tol
+    assert rel_rmse(out, ref) <= rmse_tol
 
 
-@settings(SETTINGS, max_examples=15)
-@given(scenes(safe=False), st.integers(-10, 20), st.sampled_from([0.0, 0.5, 1e3, 1e4]))
-def test_every_output_is_finite(scene, log_intensity, shininess):
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_kernel_matches_reference(precision):
+    """The general kernel (``specialize=False``: few distinct builds) against the reference."""
+
+    @SETTINGS
+    @given(layouts())
+    def check(layout):
+        gb, lights, mats, opts = build(layout)
+        stats: dict = {}
+        with patched(limits(layout)):
+            out = ml.shade(
+                gb, lights, mats, precision=precision, specialize=False, stats=stats, **opts
+            )
+        note(f"launches={stats['launches']}")
+        assert_matches_reference(out, ml.reference.shade(gb, lights, mats, **opts), precision)
+
+    check()
+
+
+def test_strategy_reaches_several_work_items_blocks_launches_and_tiles():
+    """The layouts do reach what the issue asked: > 3 work-items, > 2 light blocks of 64, and
+    several launches (each at least 64 lights) over several device tiles."""
+
+    def big(layout):
+        gb, lights, mats, opts = build(layout)
+        if gb.foreground.sum() <= 48 or len(lights) <= 128 or layout["pixel_tile"] is None:
+            return False
+        stats: dict = {}
+        with patched(limits(layout)):
+            ml.shade(gb, lights, mats, specialize=False, stats=stats, **opts)
+        tiles = -(-gb.shape[0] * gb.shape[1] // layout["pixel_tile"])
+        return tiles >= 2 and stats["launches"] >= 2 * tiles
+
+    find(layouts(), big, settings=settings(SETTINGS, phases=[Phase.generate]))
+
+
+@settings(SETTINGS, max_examples=20)
+@given(layouts(), st.integers(-10, 20), st.sampled_from([0.0, 0.5, 1e3, 1e4]))
+def test_every_output_is_finite(layout, log_intensity, shininess):
     """Anywhere inside the float32 range (lights on pixels, grazing, s up to 1e4): finite.
 
-    Intensities up to 1e20 with ``d_min = 1e-6`` keep every true value below ~1e33.
+    Intensities up to 4e20 with ``d_min = 1e-6`` keep every true value below ~1e34.
     """
-    gb, lights, mats, opts = scene
+    gb, lights, mats, opts = build(layout, safe=False)
     lights = ml.Lights(
         lights.position,
         lights.color,
@@ -171,21 +191,68 @@ def test_every_output_is_finite(scene, log_intensity, shininess):
         d_min=1e-6,
     )
     mats = ml.Materials(mats.ambient, mats.diffuse, mats.specular, np.full(len(mats), shininess))
-    for precision in ("float32", "float64"):
-        assert np.all(np.isfinite(ml.shade(gb, lights, mats, precision=precision, **opts)))
+    with patched(limits(layout)):
+        for precision in ("float32", "float64"):
+            assert np.all(np.isfinite(ml.shade(gb, lights, mats, precision=precision, **opts)))
 
 
-@settings(SETTINGS, max_examples=15)
-@given(scenes(attenuation="windowed"))
-def test_approximate_methods_within_their_stated_error(scene):
-    """Every other method: its stated tolerance (or a clear ValueError), never NaN/Inf."""
-    gb, lights, mats, opts = scene
-    truth = ml.reference.shade(gb, lights, mats, **opts)
-    for v in stability_run.variants([m for m in METHODS if m != "brute"]):
-        stats: dict = {}
-        try:
-            out = ml.shade(gb, lights, mats, method=v.method, stats=stats, **v.options, **opts)
-        except ValueError:
-            continue
-        assert np.all(np.isfinite(out)), v.label
-        assert max_rel_error(out, truth) <= stability_run.stated_tolerance(v, stats, truth), v.label
+#: One material table for the method tests: each distinct table is another kernel build.
+FIXED_MATERIALS = ml.Materials(
+    [[0.1, 0.2, 0.1]] * 3, [[0.6, 0.5, 0.4]] * 3, [[0.4, 0.5, 0.6]] * 3, [0.0, 8.0, 64.0]
+)
+
+#: Settings where each approximate method is exact (float32 rounding only).
+EXACT = {
+    "tiled": {"tile_size": 4},
+    "clustered": {"tile_size": 4, "slices": 3},
+    "lightcuts": {"error_threshold": 1e-7, "max_cut": 1000},
+    "stochastic": {"samples": 256},  # more than the lights: every leaf in the cut
+}
+
+
+#: Examples of the method properties: few by default (each new image size or light mix is
+#: a new PoCL build of the method's kernels: ~100 s cold for 30 examples here), many when slow.
+METHOD_EXAMPLES = [12, pytest.param(100, marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize("examples", METHOD_EXAMPLES)
+def test_approximate_methods_in_exact_settings_match_the_reference(examples):
+    """Culling windowed lights, Lightcuts refined to the leaves, stochastic with a sample per
+    light: the reference within float32's tolerance (light-tree methods refuse an empty
+    light set: a known bug, the stability case no-lights)."""
+
+    @settings(SETTINGS, max_examples=examples)
+    @given(layouts(attenuation="windowed", specular="blinn-phong"))
+    def check(layout):
+        gb, lights, _, opts = build(layout)
+        ref = ml.reference.shade(gb, lights, FIXED_MATERIALS, **opts)
+        for name, options in EXACT.items():
+            if len(lights) == 0 and name in ("lightcuts", "stochastic"):
+                continue  # known bug (issue 15): strict xfail in test_stability.py
+            out = ml.shade(gb, lights, FIXED_MATERIALS, method=name, **options, **opts)
+            assert_matches_reference(out, ref, "float32")
+
+    check()
+
+
+@pytest.mark.parametrize("examples", METHOD_EXAMPLES)
+def test_culling_error_within_its_stated_bound(examples):
+    """Inverse-square culling drops lights adding < epsilon: every channel's error is within
+    ``stats["error_bound"]`` (plus float32 rounding), and culling only darkens."""
+
+    @settings(SETTINGS, max_examples=examples)
+    @given(layouts(attenuation="inverse_square", specular="blinn-phong"), st.integers(-6, -2))
+    def check(layout, log_epsilon):
+        gb, lights, _, opts = build(layout)
+        ref = ml.reference.shade(gb, lights, FIXED_MATERIALS, **opts)
+        for name in ("tiled", "clustered"):
+            stats: dict = {}
+            out = ml.shade(
+                gb, lights, FIXED_MATERIALS, method=name, epsilon=10.0**log_epsilon,
+                stats=stats, **opts,
+            )  # fmt: skip
+            rounding = 1e-5 * np.abs(ref) + 1e-7
+            assert np.all(np.abs(out - ref) <= stats["error_bound"] + rounding), name
+            assert np.all(out <= ref + rounding), name
+
+    check()

@@ -15,12 +15,19 @@ How it chooses (all on this scene, nothing from tables):
    Brute force (float32 rounding only) is the fallback, so auto never fails the target
    for lack of a method — it just gets slower.
 
+The decision is kept per input signature (the records' contents and the settings), so
+the same call in one process makes the same choice and gives the same image
+(``stats["auto"]["cached"]``); the pilot timings it compares vary from run to run.
+
 ``stats["auto"]`` reports the choice, its pilot error and bound, and every candidate.
 """
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import time
+from collections import OrderedDict
 
 import numpy as np
 
@@ -104,6 +111,35 @@ def _candidates(lights) -> list[tuple[str, dict]]:
     return [*out, ("brute", {})]
 
 
+#: Recent decisions by input signature (:func:`_signature`): the same inputs get the same
+#: choice, hence the same image, within a process — the choice compares pilot timings,
+#: which vary from run to run (issue 11 item 7). Across processes it may still differ
+#: where candidates' timings are within noise (a cost model instead: issue 12).
+DECISIONS: OrderedDict[str, dict] = OrderedDict()
+MAX_DECISIONS = 32
+
+
+def _signature(dc, gbuffer, lights, materials, ambient_light, background, **settings) -> str:
+    """A digest of everything the decision depends on: the records' contents and settings."""
+    h = hashlib.blake2b(digest_size=20)
+    arrays = (
+        gbuffer.position, gbuffer.normal, gbuffer.material_id, gbuffer.eye,
+        lights.position, lights.color, lights.intensity, lights.radius,
+        materials.ambient, materials.diffuse, materials.specular, materials.shininess,
+        ambient_light, background,
+    )  # fmt: skip
+    for a in arrays:
+        if a is None:
+            h.update(b"None")
+            continue
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(memoryview(a).cast("B"))
+    h.update(repr((lights.attenuation, lights.d_min, sorted(settings.items()))).encode())
+    h.update(dc.describe().encode())
+    return h.hexdigest()
+
+
 def _run(
     dc,
     gbuffer,
@@ -125,21 +161,65 @@ def _run(
 
     if not (isinstance(max_error, (int, float)) and 0 < max_error < 1):
         raise ValueError(f"max_error must be a number in (0, 1), got {max_error!r}")
-    rng = np.random.default_rng(seed)
     common = dict(
         ambient_light=ambient_light, background=background, specular=specular, device=dc.device
     )
     pilot, scale = _pilot(gbuffer, int(pilot_pixels))
-    fg = np.flatnonzero(pilot.material_id.reshape(-1) >= 0)
-    if fg.size == 0:  # nothing lit: any method gives the background
+    if not pilot.foreground.any():  # nothing lit: any method gives the background
         return shade(gbuffer, lights, materials, precision=precision, **common)
+    settings = dict(
+        precision=precision, specular=specular, max_error=max_error,
+        pilot_pixels=pilot_pixels, truth_pixels=truth_pixels, seed=seed,
+    )  # fmt: skip
+    key = _signature(dc, gbuffer, lights, materials, ambient_light, background, **settings)
+    decision = DECISIONS.get(key)
+    cached = decision is not None
+    if not cached:
+        decision = _decide(shade, pilot, scale, lights, materials, common, **settings)
+        DECISIONS[key] = decision
+        while len(DECISIONS) > MAX_DECISIONS:
+            DECISIONS.popitem(last=False)
+    else:
+        DECISIONS.move_to_end(key)
+    choice = decision["chosen"]
+    full_stats: dict = {}
+    image = shade(
+        gbuffer,
+        lights,
+        materials,
+        method=choice["method"],
+        precision=precision,
+        stats=full_stats,
+        progress=progress,
+        **common,
+        **choice["options"],
+    )
+    if stats is not None:
+        stats.update(full_stats)
+        stats["auto"] = {
+            **copy.deepcopy(decision),  # (the cached decision stays as it was made)
+            "max_error": max_error,
+            "pilot_shape": pilot.shape,
+            "pilot_scale": scale,
+            "cached": cached,
+        }
+    return image
+
+
+def _decide(
+    shade, pilot, scale, lights, materials, common, *, precision, max_error, truth_pixels, seed,
+    **_,
+) -> dict:  # fmt: skip
+    """Run every candidate on the pilot; the fastest whose error bound meets ``max_error``."""
+    rng = np.random.default_rng(seed)
+    fg = np.flatnonzero(pilot.material_id.reshape(-1) >= 0)
     pick = np.sort(rng.choice(fg, size=min(int(truth_pixels), fg.size), replace=False))
     rows, cols = np.divmod(pick, pilot.shape[1])
     sample = GBuffer(
         pilot.position[rows, cols][None],
         pilot.normal[rows, cols][None],
         pilot.material_id[rows, cols][None],
-        gbuffer.eye,
+        pilot.eye,
     )
     truth = shade(sample, lights, materials, precision="float64", **common)[0]
     level = float(np.sqrt(np.mean(np.sum(truth**2, axis=1))))
@@ -179,30 +259,11 @@ def _run(
     ]
     if not ok:  # brute force itself refused (e.g. values beyond float32): so does auto
         raise refusals["brute"]
-    choice = min(ok, key=lambda c: c["predicted_s"])
-    full_stats: dict = {}
-    image = shade(
-        gbuffer,
-        lights,
-        materials,
-        method=choice["method"],
-        precision=precision,
-        stats=full_stats,
-        progress=progress,
-        **common,
-        **choice["options"],
-    )
-    if stats is not None:
-        stats.update(full_stats)
-        stats["auto"] = {
-            "chosen": choice,
-            "max_error": max_error,
-            "pilot_shape": pilot.shape,
-            "pilot_scale": scale,
-            "truth_pixels": int(pick.size),
-            "candidates": tried,
-        }
-    return image
+    return {
+        "chosen": min(ok, key=lambda c: c["predicted_s"]),
+        "truth_pixels": int(pick.size),
+        "candidates": tried,
+    }
 
 
 register(
