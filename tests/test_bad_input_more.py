@@ -220,29 +220,32 @@ def test_stats_must_be_a_dict():
 
 
 FLOAT32_RANGE = [
-    ("intensity 1e39", ml.Lights([[0, 0, 1, 1]], [[1, 1, 1]], [1e39]), {}),
-    ("light z 1e39", ml.Lights([[0, 0, 1e39, 1]], [[1, 1, 1]]), {}),
-    ("background 1e39", LIGHTS, {"background": (1e39, 0, 0)}),
-    ("ambient 1e40", LIGHTS, {"ambient_light": (1e40, 0, 0)}),
+    ("intensity 1e39", ml.Lights([[0, 0, 1, 1]], [[1, 1, 1]], [1e39]), {}, r"lights \("),
+    ("light z 1e39", ml.Lights([[0, 0, 1e39, 1]], [[1, 1, 1]]), {}, r"lights \("),
+    ("background 1e39", LIGHTS, {"background": (1e39, 0, 0)}, "background"),
+    ("ambient 1e40", LIGHTS, {"ambient_light": (1e40, 0, 0)}, r"materials \(Ca·A"),
 ]
 
 
 @pytest.mark.parametrize(
-    ("name", "lights", "kwargs"), FLOAT32_RANGE, ids=[c[0] for c in FLOAT32_RANGE]
+    ("name", "lights", "kwargs", "argument"), FLOAT32_RANGE, ids=[c[0] for c in FLOAT32_RANGE]
 )
-def test_values_beyond_float32_are_refused_or_exact(name, lights, kwargs):
-    """Either a ValueError naming float32 (suggesting float64), or a finite, correct image."""
+def test_values_beyond_float32_are_refused_naming_the_argument(name, lights, kwargs, argument):
+    """float32 refuses (conventions.py), naming what is out of range and suggesting float64;
+    float64 takes the same input and gives the reference."""
     ids = IDS.copy()
     ids[0, 0] = -1
     gb = ml.GBuffer(P, N, ids, EYE)
-    try:
-        out = ml.shade(gb, lights, MATS, **kwargs)
-    except ValueError as exc:
-        assert "float32" in str(exc) and "float64" in str(exc)
-        return
+    with pytest.raises(
+        ValueError,
+        match=rf"^{argument}.* has values up to 1e\+(39|40), beyond the float32 range "
+        r"\(±3\.4e\+38\); rescale the scene or use precision='float64'$",
+    ):
+        ml.shade(gb, lights, MATS, **kwargs)
+    out = ml.shade(gb, lights, MATS, precision="float64", **kwargs)
     ref = ml.reference.shade(gb, lights, MATS, **kwargs)
     assert np.all(np.isfinite(out))
-    np.testing.assert_allclose(out, ref, rtol=1e-5)
+    np.testing.assert_allclose(out, ref, rtol=1e-12)
 
 
 # ------------------------------------------------------------------ scene files

@@ -41,7 +41,7 @@ def test_bad_build_option_is_reported_with_the_option():
 def test_failed_build_says_what_to_do():
     with pytest.raises(RuntimeError) as info:
         runtime.get_context().program("brute.cl", ("-DSPEC_POWER=3",))
-    assert runtime.INSTALL_HINT in str(info.value) or "PYOPENCL_CTX" in str(info.value)
+    assert runtime.BUILD_FAILURE_HINT in str(info.value)
 
 
 def _no_platform(*args, **kwargs):
@@ -138,17 +138,17 @@ class _SmallDevice:
         return self.real(context, flags, size, hostbuf)
 
 
-def test_more_lights_than_one_buffer_holds_are_chunked_or_refused(monkeypatch, rng):
+def test_more_lights_than_one_buffer_holds_are_chunked(monkeypatch, rng):
+    """Brute force splits a light set larger than one device buffer over launches, each with
+    buffers of its own (other methods: issue 11 item 5)."""
     gb = random_gbuffer(rng, h=4, w=4)
     lights, mats = random_lights(rng, 20_000, "inverse_square"), random_materials(rng)
     monkeypatch.setattr(cl, "Buffer", _SmallDevice(256 * 1024))  # 20k lights = 640 KB
     monkeypatch.setattr(shading, "max_buffer_bytes", lambda dc: 256 * 1024)
-    try:
-        out = ml.shade(gb, lights, mats)
-    except (ValueError, RuntimeError) as exc:
-        assert "memory" in str(exc) or "buffer" in str(exc)
-        return
-    assert max_rel_error(out, ml.reference.shade(gb, lights, mats)) <= 1e-4
+    stats: dict = {}
+    out = ml.shade(gb, lights, mats, stats=stats)
+    assert stats["launches"] >= 640 // 256 + 1
+    assert max_rel_error(out, ml.reference.shade(gb, lights, mats)) <= 1e-5
 
 
 # ------------------------------------------------------------------ Ctrl-C
