@@ -22,7 +22,11 @@ from manylights.bench import accuracy, charts, scenes, schema, vtk_peer  # noqa:
 from manylights.bench.methods import build_runners  # noqa: E402
 from manylights.bench.report import CSV_COLUMNS  # noqa: E402
 from manylights.bench.sweep import BenchConfig, Group, Sweep  # noqa: E402
-from manylights.bench.timing import FLOPS_BLINN_CONST32_POINT, power_flops  # noqa: E402
+from manylights.bench.timing import (  # noqa: E402
+    FLOPS_BLINN_CONST32_POINT,
+    FLOPS_DIFFUSE_POINT,
+    power_flops,
+)
 from manylights.cli import main  # noqa: E402
 
 
@@ -211,8 +215,49 @@ def test_subset_interval_covers_the_full_image_value():
     assert lo < full < hi and hi - lo < 0.2 * full
 
 
-def test_flop_counts_and_vtk_prediction():
-    assert power_flops("constant", 32) == 5 and power_flops("constant", 7) == 4
-    assert FLOPS_BLINN_CONST32_POINT == 52
-    first, frame = vtk_peer.predict(400, [(100, 2.0, 0.1)])
-    assert first == pytest.approx(0.1 + 1.9 * 8) and frame == pytest.approx(0.4)
+def kernel_power_multiplies(n: int) -> int:
+    """Multiplies ``power_by_squaring(x, n)`` (kernels/terms.h) executes, by running its
+    steps: bit b multiplies the result by x^(2^b) (the first such is ``ONE * x``, folded by
+    the compiler), and x is squared while higher bits remain."""
+    result_is_one, count = True, 0
+    for b in range(10):
+        if (n >> b) & 1:
+            count += 0 if result_is_one else 1
+            result_is_one = False
+        if (n >> b) > 1:
+            count += 1
+    return count
+
+
+def test_power_flops_count_the_kernels_squarings():
+    for s in range(1024):
+        assert power_flops("constant", s) == kernel_power_multiplies(s), s
+    assert power_flops("table", table=(2, 7, 32)) == sum(map(kernel_power_multiplies, (2, 7, 32)))
+
+
+def test_blinn_phong_flops_from_its_operations():
+    """The count in bench/timing.py, rebuilt from the kernel's operations: sub/add/mul 1,
+    fma 2, rsqrt 1 (a dot3 is 3 mul + 2 add; an RGB accumulation 3 fma)."""
+    dot3, accumulate = 3 + 2, 3 * 2
+    diffuse = 3 + dot3 + 1 + 3 + dot3 + 1 + 1 + accumulate  # to_light .. dr,dg,db
+    blinn = 3 + dot3 + (dot3 + 1 + 1) + kernel_power_multiplies(32) + 1 + accumulate
+    assert FLOPS_DIFFUSE_POINT == diffuse
+    assert FLOPS_BLINN_CONST32_POINT == diffuse + blinn
+
+
+def test_vtk_prediction_passes_through_the_last_measurement():
+    """The first-frame model FIRST_BASE + k·n^FIRST_EXPONENT is refitted to the last
+    measurement (it returns it at that n), frames scale with n, and neither is predicted
+    below what was measured."""
+    n0, first0, frame0 = 100, 2.0, 0.1
+    history = [(10, 0.5, 0.01), (n0, first0, frame0)]
+    assert vtk_peer.predict(n0, history) == pytest.approx((first0, frame0))
+    base, exponent = vtk_peer.FIRST_BASE, vtk_peer.FIRST_EXPONENT
+    for n in (200, 400, 1000):
+        first, frame = vtk_peer.predict(n, history)
+        assert first == pytest.approx(base + (first0 - base) * (n / n0) ** exponent)
+        assert frame == pytest.approx(frame0 * n / n0)
+    first, frame = vtk_peer.predict(10, history)
+    assert first >= first0 and frame >= frame0
+    nominal = [vtk_peer.predict(n, []) for n in (1, 10, 100, 1000)]
+    assert all(a < b for (a, _), (b, _) in zip(nominal, nominal[1:], strict=False))

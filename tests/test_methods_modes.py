@@ -58,3 +58,31 @@ def test_exact_settings_match_the_reference(scene, name, precision, specular):
     )
     if name in ("tiled", "clustered"):
         assert stats["mean_lights_per_pixel"] < 0.9 * N_LIGHTS  # lights really were culled
+
+
+@pytest.mark.parametrize("name", ["tiled", "clustered"])
+def test_inverse_square_culling_never_drops_directional_lights(name):
+    """Point lights far from most pixels are culled at this epsilon; the directional lights
+    reach every pixel: the image is at least their (uncullable) share, and within the stated
+    bound of the truth."""
+    rng = np.random.default_rng(5)
+    gb, mats = random_gbuffer(rng, h=24, w=40), random_materials(rng)
+    point = random_lights(rng, n=200, attenuation="inverse_square", directional=0.0)
+    sun = ml.Lights([[0.3, 0.2, 1, 0], [-0.5, 0.1, 1, 0]], [[1, 0.8, 0.6], [0.2, 0.3, 0.9]])
+    both = ml.Lights(
+        np.r_[point.position, sun.position],
+        np.r_[point.color, sun.color],
+        np.r_[0.02 * point.intensity, sun.intensity],  # dim points: small radii
+        attenuation="inverse_square",
+    )
+    stats = {}
+    img = ml.shade(gb, both, mats, method=name, epsilon=0.05, stats=stats)
+    assert stats["mean_lights_per_pixel"] < 0.5 * len(both)  # most point lights culled
+    truth = ml.reference.shade(gb, both, mats)
+    sun_only = ml.reference.shade(
+        gb, ml.Lights(sun.position, sun.color, attenuation="inverse_square"), mats
+    )
+    rounding = 1e-5 * np.abs(truth) + 1e-7
+    assert np.all(img >= sun_only - rounding)
+    assert np.all(np.abs(img - truth) <= stats["error_bound"] + rounding)
+    assert np.abs(img - truth).max() > 1e-3  # and culling did change the image
