@@ -134,7 +134,8 @@ def _signature(dc, gbuffer, lights, materials, ambient_light, background, **sett
             continue
         a = np.ascontiguousarray(a)
         h.update(f"{a.dtype.str}{a.shape}".encode())
-        h.update(memoryview(a).cast("B"))
+        if a.size:  # (a memoryview of an empty array cannot be cast)
+            h.update(memoryview(a).cast("B"))
     h.update(repr((lights.attenuation, lights.d_min, sorted(settings.items()))).encode())
     h.update(dc.describe().encode())
     return h.hexdigest()
