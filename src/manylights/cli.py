@@ -15,6 +15,7 @@ os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 EXTRA_COMMANDS: dict[str, str] = {
     "bench": "manylights.bench.cli",
     "stability": "manylights.stability.cli",
+    "relight": "manylights.batch.cli",
 }
 
 
@@ -60,6 +61,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .raster import rasterize
     from .scene import Camera
 
+    if args.frames is not None:  # a frame sequence, as a batch (manylights.batch)
+        from .batch.cli import run_frames
+
+        return run_frames(args, _parse_options(args.option))
     times: dict[str, float] = {}
     if args.demo == (args.scene is not None):
         print("manylights render: give either --demo or a SCENE file", file=sys.stderr)
@@ -118,6 +123,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .batch.cli import add_render_arguments
+
     parser = argparse.ArgumentParser(prog="manylights", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="list OpenCL platforms and devices, and which one is used")
@@ -139,6 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops")
     p.add_argument("--out", default="out", help="output folder (default: out)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
+    add_render_arguments(p)  # --frames, --workers, --scheduler: frame sequences as a batch
     p.set_defaults(func=_cmd_render)
     for name, module in EXTRA_COMMANDS.items():
         mod = importlib.import_module(module)

@@ -36,6 +36,8 @@ Layout (paths are relative to the scene file)::
     precision = "float32"
     output = "out/scene.png"      # an .exr is written beside it as well
 
+    [animation]                   # optional: see manylights.batch.animation
+
 Every error names the file and the key.
 """
 
@@ -65,6 +67,8 @@ class SceneFile:
     materials: Materials
     lights: Lights
     render: dict = field(default_factory=dict)
+    #: The raw ``[animation]`` table (parsed by :mod:`manylights.batch.animation`), or None.
+    animation: dict | None = None
 
 
 class SceneFileError(ValueError):
@@ -182,4 +186,5 @@ def load_scene_file(path: str | Path) -> SceneFile:
         raise SceneFileError(f"{path}: [render] has unknown keys {sorted(unknown)}")
     if "output" in render:
         render["output"] = str(path.parent / render["output"])
-    return SceneFile(scene, camera, materials, lights, render)
+    animation = _section(path, data, "animation", dict) if "animation" in data else None
+    return SceneFile(scene, camera, materials, lights, render, animation)
