@@ -17,8 +17,9 @@ import pytest
 from distributed import Client, LocalCluster
 
 import manylights as ml
+from batch_scenes import ORBIT, materials_toml, write_scene
 from conftest import random_gbuffer, random_lights, random_materials
-from manylights.batch import manifest, relight
+from manylights.batch import manifest, relight, render_frames
 from manylights.batch.cli import pocl_environment
 
 N_GBUFFERS = 4
@@ -51,14 +52,7 @@ def data(tmp_path_factory):
     rng = np.random.default_rng(2024)
     for i in range(N_GBUFFERS):
         random_gbuffer(rng, h=24, w=32).to_exr(root / "passes" / f"view{i}.exr")
-    mats = random_materials(rng)
-    lines = []
-    for i in range(len(mats)):
-        lines += ["[[materials]]"] + [
-            f"{k} = {np.asarray(getattr(mats, k)[i]).tolist()}"
-            for k in ("ambient", "diffuse", "specular", "shininess")
-        ]
-    (root / "materials.toml").write_text("\n".join(lines) + "\n")
+    (root / "materials.toml").write_text(materials_toml(random_materials(rng)))
     return root
 
 
@@ -272,3 +266,16 @@ def test_ctrl_c_on_a_cluster_cancels_cleanly(data, light_sets, reference, tmp_pa
     assert 1 <= len(got) < len(reference["heavy"])
     for name, image in got.items():  # whole (its manifest entry may not be written yet)
         assert np.array_equal(image, reference["heavy"][name])
+
+
+def test_frames_on_the_cluster_equal_the_in_process_run(client, tmp_path):
+    scene = write_scene(tmp_path / "scene", ORBIT, frames=3)  # frame 3's lights are missing
+    local = render_frames(scene, None, tmp_path / "local", progress=False)
+    remote = render_frames(scene, range(4), tmp_path / "remote", client=client, progress=False)
+    for summary in (local, remote):
+        assert sorted(summary.done) == [f"scene.{f:04d}.exr" for f in range(3)]
+        assert [f.name for f in summary.failed] == ["scene.0003.exr"]
+        assert "lights_0003.npy" in summary.failed[0].error
+    a, b = images(tmp_path / "local"), images(tmp_path / "remote")
+    assert sorted(a) == sorted(b) and all(np.array_equal(a[n], b[n]) for n in a)
+    assert not np.array_equal(a["scene.0000.exr"], a["scene.0001.exr"])

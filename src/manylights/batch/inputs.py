@@ -173,9 +173,9 @@ def load_materials(path: str | os.PathLike[str]) -> Materials:
 
     Examples
     --------
-    >>> import os, tempfile
-    >>> path = os.path.join(tempfile.mkdtemp(), "m.toml")
-    >>> _ = open(path, "w").write(
+    >>> import tempfile, pathlib
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "m.toml"
+    >>> _ = path.write_text(
     ...     "[[materials]]\\nambient = [0, 0, 0]\\ndiffuse = [0.8, 0.8, 0.8]\\n"
     ...     "specular = [0.2, 0.2, 0.2]\\nshininess = 16\\n")
     >>> load_materials(path)
