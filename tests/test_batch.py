@@ -19,7 +19,7 @@ from distributed import Client, LocalCluster
 import manylights as ml
 from batch_scenes import ORBIT, materials_toml, write_scene
 from conftest import random_gbuffer, random_lights, random_materials
-from manylights.batch import manifest, relight, render_frames
+from manylights.batch import manifest, relight, render_frames, runner
 from manylights.batch.cli import pocl_environment
 
 N_GBUFFERS = 4
@@ -279,3 +279,14 @@ def test_frames_on_the_cluster_equal_the_in_process_run(client, tmp_path):
     a, b = images(tmp_path / "local"), images(tmp_path / "remote")
     assert sorted(a) == sorted(b) and all(np.array_equal(a[n], b[n]) for n in a)
     assert not np.array_equal(a["scene.0000.exr"], a["scene.0001.exr"])
+
+
+def test_light_sets_fetched_from_peers_past_the_broadcast_limit(
+    client, data, light_sets, reference, monkeypatch
+):
+    monkeypatch.setattr(runner, "BROADCAST_MAX_WORKERS", 1)  # 2 workers: no broadcast
+    out = data / "peers"
+    summary = run(data, [light_sets["key"], light_sets["fill"]], out, client=client)
+    assert sorted(summary.done) == sorted(reference["small"])
+    got = images(out)
+    assert all(np.array_equal(got[n], ref) for n, ref in reference["small"].items())

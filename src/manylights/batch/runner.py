@@ -3,7 +3,8 @@
 * ``client=None``: tasks run one after another in this process, each tried up to
   ``retries + 1`` times, under a tqdm bar.
 * ``client=distributed.Client``: the light sets and materials are scattered to every worker
-  once (``broadcast=True``); each task is submitted with ``retries=`` (Dask re-runs a task
+  once (``broadcast=True``; past :data:`BROADCAST_MAX_WORKERS` workers, to one and fetched
+  from peers once per worker); each task is submitted with ``retries=`` (Dask re-runs a task
   that raised) and the scheduler re-runs a task whose worker died. Results are collected as
   they arrive (``as_completed``) and released at once, so a worker lost later never makes
   Dask recompute finished work. The tqdm bar counts finished tasks; Dask's dashboard
@@ -22,6 +23,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import manifest
+
+#: Up to this many workers, the light sets and materials go to every worker at the start
+#: (``scatter(broadcast=True)``: the client uploads one copy per worker). Past it they go to
+#: one worker each and the others fetch a set from a peer the first time they need it, so the
+#: client's uplink does not carry N copies.
+BROADCAST_MAX_WORKERS = 32
 
 
 @dataclass
@@ -152,9 +159,9 @@ def run_on_client(client, tasks: list[Task], shared: dict, summary: BatchSummary
     from distributed import as_completed
 
     names = sorted({t.lights for t in tasks if t.lights} | {t.materials for t in tasks})
-    scattered = dict(
-        zip(names, client.scatter([shared[n] for n in names], broadcast=True), strict=True)
-    )
+    broadcast = len(client.scheduler_info()["workers"]) <= BROADCAST_MAX_WORKERS
+    data = client.scatter([shared[n] for n in names], broadcast=broadcast)
+    scattered = dict(zip(names, data, strict=True))
     by_key: dict[str, Task] = {}
     futures = []
     try:
