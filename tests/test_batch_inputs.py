@@ -210,8 +210,10 @@ def test_relight_and_render_command_lines(small_batch, capsys):
     assert main(cmd) == 1  # frames 2 and 3 have no lights file
     out = capsys.readouterr().out
     assert "4 tasks: 2 done" in out and "FAILED: scene.0002.exr" in out and "lights_0002" in out
+    assert main(["render", str(scene), "--workers", "2"]) == 1
+    assert "give --frames too" in capsys.readouterr().err
     assert parse_frames("0:10:3") == [0, 3, 6, 9] and parse_frames("4,2") == [4, 2]
-    assert parse_frames("all") is None
+    assert parse_frames("all") == "all"
     env = pocl_environment(8, None)
     assert env["POCL_MAX_PTHREAD_COUNT"] == env["POCL_CPU_MAX_CU_COUNT"] == "1"
 

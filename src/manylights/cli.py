@@ -61,8 +61,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .raster import rasterize
     from .scene import Camera
 
-    if args.frames is not None:  # a frame sequence, as a batch (manylights.batch)
-        from .batch.cli import run_frames
+    if any(getattr(args, k) is not None for k in ("frames", "workers", "scheduler")):
+        from .batch.cli import run_frames  # frame sequences, as a batch (manylights.batch)
 
         return run_frames(args, _parse_options(args.option))
     times: dict[str, float] = {}

@@ -39,10 +39,10 @@ def parse_option_items(items: list[str]) -> dict:
     return out
 
 
-def parse_frames(text: str) -> list[int] | None:
-    """``"0:240"`` (stop exclusive), ``"0:240:2"``, ``"7"``, ``"1,5,9"``; ``"all"`` → None."""
+def parse_frames(text: str) -> list[int] | str:
+    """``"0:240"`` (stop exclusive), ``"0:240:2"``, ``"7"``, ``"1,5,9"``, or ``"all"``."""
     if text == "all":
-        return None
+        return text
     try:
         if ":" in text:
             parts = [int(p) for p in text.split(":")]
@@ -206,6 +206,8 @@ def run_frames(args: argparse.Namespace, options: dict) -> int:
     """``manylights render SCENE --frames ...`` (``options``: the parsed ``--option``s)."""
     from .frames import render_frames
 
+    if args.frames is None:
+        raise ValueError("--workers/--scheduler render frame sequences: give --frames too")
     if args.scene is None or args.demo:
         raise ValueError("--frames renders a scene file's [animation]; give SCENE, not --demo")
     opts = dict(options)
@@ -216,7 +218,7 @@ def run_frames(args: argparse.Namespace, options: dict) -> int:
     def call(client):
         return render_frames(
             args.scene,
-            args.frames,
+            None if args.frames == "all" else args.frames,
             args.out,
             client=client,
             retries=args.retries,
