@@ -75,7 +75,7 @@ def dask_overheads(client, n_noop: int, n_sets: int, n_lights: int):
         lat.append(time.perf_counter() - t0)
     sets = [demo_lights(n_lights, seed=1000 + s) for s in range(n_sets)]
     nbytes = sum(ls.position.nbytes + ls.color.nbytes + ls.intensity.nbytes for ls in sets)
-    n_workers = len(client.scheduler_info()["workers"])
+    n_workers = len(client.nthreads())
     t0 = time.perf_counter()
     futures = client.scatter(sets, broadcast=True)
     client.wait_for_workers(n_workers)

@@ -32,7 +32,7 @@ def check_shade_options(options: dict, materials: Materials) -> dict:
     """Canonical shade options, after one 1-pixel :func:`manylights.shade` with them.
 
     A misspelt method, option or value fails here, once, with ``shade``'s own message,
-    instead of in every task.
+    instead of in every task. (A driver machine without an OpenCL device skips the probe.)
     """
     given = sorted(set(options) & set(RESERVED))
     if given:
@@ -53,6 +53,8 @@ def check_shade_options(options: dict, materials: Materials) -> dict:
         shade(probe, lights, materials, progress=False, **merged)
     except (TypeError, ValueError) as exc:
         raise type(exc)(f"shade options {options!r}: {exc}") from exc
+    except RuntimeError:  # no OpenCL device on this (driver) machine: the tasks will check
+        pass
     return recorded
 
 

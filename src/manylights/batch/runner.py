@@ -159,7 +159,7 @@ def run_on_client(client, tasks: list[Task], shared: dict, summary: BatchSummary
     from distributed import as_completed
 
     names = sorted({t.lights for t in tasks if t.lights} | {t.materials for t in tasks})
-    broadcast = len(client.scheduler_info()["workers"]) <= BROADCAST_MAX_WORKERS
+    broadcast = len(client.nthreads()) <= BROADCAST_MAX_WORKERS
     data = client.scatter([shared[n] for n in names], broadcast=broadcast)
     scattered = dict(zip(names, data, strict=True))
     by_key: dict[str, Task] = {}
