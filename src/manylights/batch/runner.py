@@ -113,6 +113,12 @@ def _bar(total: int, progress: bool | None, desc: str):
     return tqdm(total=total, unit="task", desc=desc, disable=not progress, file=sys.stderr)
 
 
+def _fail(summary: BatchSummary, failure: Failure, bar) -> None:
+    summary.failed.append(failure)
+    if not bar.disable:
+        bar.write(f"FAILED: {failure.describe()}", file=sys.stderr)
+
+
 def _record(summary: BatchSummary, task: Task, entry: dict) -> None:
     summary.done.append(task.name)
     summary.entries[task.name] = entry
@@ -134,7 +140,7 @@ def run_in_process(tasks: list[Task], shared: dict, summary: BatchSummary, *, re
         if len(errors) > 0:
             summary.retried.append(task.name)
         if len(errors) == retries + 1:
-            summary.failed.append(Failure(task.name, task.spec["inputs"], errors[-1], len(errors)))
+            _fail(summary, Failure(task.name, task.spec["inputs"], errors[-1], len(errors)), bar)
         bar.update(1)
 
 
@@ -189,7 +195,7 @@ def run_on_client(client, tasks: list[Task], shared: dict, summary: BatchSummary
                     _record(summary, task, result)
                 else:
                     error = f"{type(result).__name__}: {result}"
-                    summary.failed.append(Failure(task.name, task.spec["inputs"], error, n))
+                    _fail(summary, Failure(task.name, task.spec["inputs"], error, n), bar)
                 if n is not None and n > 1:
                     summary.retried.append(task.name)
                 future.release()
