@@ -90,19 +90,69 @@ def dask_overheads(client, n_noop: int, n_sets: int, n_lights: int):
     }
 
 
-def scaling(t1: float, o_task: float, o_sched: float, set_bytes: float, task_io: float,
-            n_sets: int, n_tasks: int, n: int, net: float, storage: float) -> dict:  # fmt: skip
-    """Predicted speed-up of N single-threaded workers over one, and what limits it."""
-    compute = -(-n_tasks // n) * (t1 + o_task)  # tasks in waves over N workers
+def scaling(m: dict, n_tasks: int, n_sets: int, n: int, net: float, storage: float) -> dict:
+    """Predicted speed-up of N single-threaded workers over one, and what limits it.
+
+    Wall = the largest of: compute (tasks in waves of N, each ``t1 + o_task``), the
+    scheduler (``o_sched`` per task, one at a time), shared storage (every task reads its
+    G-buffer and writes its output), and the light sets (sent from the client to each of up
+    to 32 workers; past that to one, and workers fetch them from peers in parallel).
+    """
+    t1, o_task, o_sched = m["task_mean_s"], m["overhead_per_task_s"], m["dask"]["noop_per_task_s"]
     limits = {
-        "compute": compute,
-        "scheduler": n_tasks * o_sched,  # the scheduler handles tasks one at a time
-        "storage": n_tasks * task_io / storage,  # all G-buffer reads and output writes
-        # light sets: broadcast from the client up to 32 workers, else peer-to-peer fetches
-        "light sets": (min(n, 32) * n_sets * set_bytes) / net,
+        "compute": -(-n_tasks // n) * (t1 + o_task),
+        "scheduler": n_tasks * o_sched,
+        "storage": n_tasks * m["task_io_bytes"] / storage,
+        "light sets": (n if n <= 32 else 1) * n_sets * m["light_set_bytes"] / net,
     }
     wall = max(limits.values())
     return {"n": n, "speedup": n_tasks * t1 / wall, "limit": max(limits, key=limits.get)}
+
+
+def summarize(m: dict, net_gbs: float, storage_gbs: float) -> dict:
+    """Print the table, ratios, overheads and the scaling estimate of measurements ``m``."""
+    tot = {c: [r for r in m["rounds"] if r["config"] == c] for c in "AB"}
+    rate = {
+        c: sum(r["pixel_lights"] for r in v) / sum(r["wall_s"] for r in v) for c, v in tot.items()
+    }
+    ratios = [rb["pixel_lights"] / rb["wall_s"] / (ra["pixel_lights"] / ra["wall_s"])
+              for ra, rb in zip(tot["A"], tot["B"], strict=True)]  # fmt: skip
+    b_task = [t for r in tot["B"] for t in r["task_s"]]
+    b_wall = sum(r["wall_s"] for r in tot["B"])
+    m["overhead_per_task_s"] = (2 * b_wall - sum(b_task)) / len(b_task)  # worker time not in tasks
+    m["task_mean_s"] = t1 = statistics.mean(b_task)
+    o_task, over, a = m["overhead_per_task_s"], m["dask"], m["args"]
+    print(f"\n{a['tasks']} relights of {a['resolution']} ({m['foreground_px']} foreground px) x "
+          f"{int(a['lights'])} lights; cluster start {m['cluster_start_s']:.1f} s")  # fmt: skip
+    print("| config | tasks | wall s | M pixel-lights/s |\n|---|---:|---:|---:|")
+    for c, label in (("A", "1 process, PoCL 2 threads"), ("B", "2 Dask workers x 1 thread")):
+        print(f"| {label} | {sum(r['tasks'] for r in tot[c])} | "
+              f"{sum(r['wall_s'] for r in tot[c]):.1f} | {rate[c] / 1e6:,.0f} |")  # fmt: skip
+    print(f"B/A throughput: {rate['B'] / rate['A']:.3f} overall; per round (A B, B A, ...) "
+          + ", ".join(f"{x:.3f}" for x in ratios))  # fmt: skip
+    print(
+        f"task (1 worker thread): {t1:.3f} s mean; per-task overhead in B (scheduling, "
+        f"transfer, tail idle): {o_task * 1e3:.1f} ms = {o_task / t1:.1%} of a task"
+    )
+    print(f"Dask no-op tasks: {over['noop_per_task_s'] * 1e3:.2f} ms each (throughput), "
+          f"{over['roundtrip_median_s'] * 1e3:.1f} ms round trip; scatter "
+          f"{over['scatter_bytes_per_s'] / 1e6:,.0f} MB/s; light set "
+          f"{m['light_set_bytes'] / 1e6:.2f} MB; task I/O "
+          f"{m['task_io_bytes'] / 1e6:.2f} MB")  # fmt: skip
+    net, storage = net_gbs * 1e9, storage_gbs * 1e9
+    print(f"stops scaling (large jobs) where the scheduler saturates, N = t1 / o_sched = "
+          f"{t1 / over['noop_per_task_s']:,.0f}, or shared storage at {storage_gbs} GB/s, "
+          f"N = B t1 / io = {storage * t1 / m['task_io_bytes']:,.0f}")  # fmt: skip
+    model = {}
+    for job, n_tasks in ((f"{a['tasks']} tasks", a["tasks"]), ("64 sets x 1000 G-buffers", 64000)):
+        rows = [scaling(m, n_tasks, min(64, n_tasks), n, net, storage) for n in (2, 8, 64, 512)]
+        model[job] = rows
+        print(f"predicted speed-up over 1 worker, {job} (net {net_gbs} GB/s, storage "
+              f"{storage_gbs} GB/s): "
+              + ", ".join(f"N={r['n']}: {r['speedup']:.1f}x ({r['limit']})"
+                          for r in rows))  # fmt: skip
+    m.update(rate=rate, ratio_B_over_A=rate["B"] / rate["A"], round_ratios=ratios, model=model)
+    return m
 
 
 def main(argv=None) -> int:
@@ -114,13 +164,27 @@ def main(argv=None) -> int:
     p.add_argument("--noop", type=int, default=400, help="no-op tasks for the overhead")
     p.add_argument("--net-gbs", type=float, default=1.25, help="assumed cluster link, GB/s")
     p.add_argument("--storage-gbs", type=float, default=1.0, help="assumed shared FS, GB/s")
+    p.add_argument("--from-json", help="summarize a saved batch_bench.json instead of measuring")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
+    out = Path(args.out)
+    if args.from_json:
+        m = json.loads(Path(args.from_json).read_text())
+    else:
+        m = measure(args, out)
+    m = summarize(m, args.net_gbs, args.storage_gbs)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "batch_bench.json").write_text(json.dumps(m, indent=1))
+    return 0
+
+
+def measure(args, out: Path) -> dict:
+    """Run the interleaved rounds and the Dask overhead probes; return the raw figures."""
     from distributed import Client, LocalCluster
 
     from manylights.batch.cli import pocl_environment
+    from manylights.image import read_image
 
-    out = Path(args.out)
     work = out / "work"
     work.mkdir(parents=True, exist_ok=True)
     w, h = (int(v) for v in args.resolution.split("x"))
@@ -144,72 +208,24 @@ def main(argv=None) -> int:
             chunk = {n: sets[n] for n in names[r * per_round : (r + 1) * per_round]}
             if not chunk:
                 break
-            order = ("A", "B") if r % 2 == 0 else ("B", "A")
-            for cfg in order:
+            for cfg in ("A", "B") if r % 2 == 0 else ("B", "A"):
                 res = run_config(cfg, client if cfg == "B" else None, path, chunk, mats,
                                  work / f"r{r}{cfg}", opts)  # fmt: skip
                 res["round"] = r
                 results.append(res)
                 print(f"round {r} {cfg}: {res['tasks']} tasks {res['wall_s']:.2f} s "
-                      f"{res['pixel_lights'] / res['wall_s'] / 1e6:,.0f} M px-light/s")  # fmt: skip
-            a, b = (work / f"r{r}A", work / f"r{r}B")
-            for f in sorted(a.glob("*.exr")):
-                from manylights.image import read_image
-
-                assert np.array_equal(read_image(f), read_image(b / f.name)), f.name
+                      f"{res['pixel_lights'] / res['wall_s'] / 1e6:,.0f} M px-light/s",
+                      flush=True)  # fmt: skip
+            for f in sorted((work / f"r{r}A").glob("*.exr")):
+                assert np.array_equal(read_image(f), read_image(work / f"r{r}B" / f.name)), f
         over = dask_overheads(client, args.noop, min(args.tasks, 16), int(args.lights))
-    tot = {c: [r for r in results if r["config"] == c] for c in "AB"}
-    rate = {
-        c: sum(r["pixel_lights"] for r in v) / sum(r["wall_s"] for r in v) for c, v in tot.items()
-    }
-    ratios = [rb["pixel_lights"] / rb["wall_s"] / (ra["pixel_lights"] / ra["wall_s"])
-              for ra, rb in zip(tot["A"], tot["B"], strict=True)]  # fmt: skip
-    b_task = [t for r in tot["B"] for t in r["task_s"]]
-    b_wall = sum(r["wall_s"] for r in tot["B"])
-    o_task = (2 * b_wall - sum(b_task)) / len(b_task)  # per task: worker time not in tasks
-    t1 = statistics.mean(b_task)
-    set_bytes = over["scatter_bytes_per_worker"] / min(args.tasks, 16)
     task_io = path.stat().st_size + statistics.mean(
         f.stat().st_size for f in (work / "r0B").glob("*.exr")
     )
-    print(f"\n{args.tasks} relights of {w}x{h} ({fg} foreground px) x {int(args.lights)} lights;"
-          f" cluster start {cluster_start_s:.1f} s")  # fmt: skip
-    print("| config | tasks | wall s | M pixel-lights/s |\n|---|---:|---:|---:|")
-    for c, label in (("A", "1 process, PoCL 2 threads"), ("B", "2 Dask workers x 1 thread")):
-        print(f"| {label} | {sum(r['tasks'] for r in tot[c])} | "
-              f"{sum(r['wall_s'] for r in tot[c]):.1f} | {rate[c] / 1e6:,.0f} |")  # fmt: skip
-    print(f"B/A throughput: {rate['B'] / rate['A']:.3f} overall; per round "
-          + ", ".join(f"{x:.3f}" for x in ratios))  # fmt: skip
-    print(
-        f"task (1 worker thread): {t1:.3f} s mean; per-task overhead in B (scheduling, "
-        f"transfer, tail idle): {o_task * 1e3:.1f} ms = {o_task / t1:.1%} of a task"
-    )
-    print(f"Dask no-op tasks: {over['noop_per_task_s'] * 1e3:.2f} ms each (throughput), "
-          f"{over['roundtrip_median_s'] * 1e3:.1f} ms round trip; scatter "
-          f"{over['scatter_bytes_per_s'] / 1e6:,.0f} MB/s; light set {set_bytes / 1e6:.2f} MB; "
-          f"task I/O {task_io / 1e6:.2f} MB")  # fmt: skip
-    model = {}
-    for job, n_tasks in ((f"{args.tasks} tasks", args.tasks), ("64 sets x 1000 G-buffers", 64000)):
-        n_sets = min(64, n_tasks)
-        net, storage = args.net_gbs * 1e9, args.storage_gbs * 1e9
-        rows = [
-            scaling(t1, o_task, over["noop_per_task_s"], set_bytes, task_io, n_sets, n_tasks, n,
-                    net, storage)
-            for n in (2, 8, 64, 512)
-        ]  # fmt: skip
-        model[job] = rows
-        print(f"predicted speed-up over 1 worker, {job} (net {args.net_gbs} GB/s, storage "
-              f"{args.storage_gbs} GB/s): "
-              + ", ".join(f"N={r['n']}: {r['speedup']:.1f}x ({r['limit']})"
-                          for r in rows))  # fmt: skip
-    report = {"args": vars(args), "foreground_px": fg, "cluster_start_s": cluster_start_s,
-              "rounds": results, "rate": rate, "ratio_B_over_A": rate["B"] / rate["A"],
-              "round_ratios": ratios, "task_mean_s": t1, "overhead_per_task_s": o_task,
-              "dask": over, "task_io_bytes": task_io, "light_set_bytes": set_bytes,
-              "model": model}  # fmt: skip
-    (out / "batch_bench.json").write_text(json.dumps(report, indent=1))
     shutil.rmtree(work)
-    return 0
+    return {"args": vars(args), "foreground_px": fg, "cluster_start_s": cluster_start_s,
+            "rounds": results, "dask": over, "task_io_bytes": task_io,
+            "light_set_bytes": over["scatter_bytes_per_worker"] / min(args.tasks, 16)}  # fmt: skip
 
 
 if __name__ == "__main__":
