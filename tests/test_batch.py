@@ -242,13 +242,14 @@ def test_light_trees_are_built_once_per_worker_and_light_set(client, data, light
     assert {e["worker"] for e in built} == workers
 
 
-def test_ctrl_c_on_a_cluster_cancels_cleanly(data, light_sets, reference, tmp_path):
+@pytest.mark.parametrize("where", [["--workers", "2"], []], ids=["cluster", "in-process"])
+def test_ctrl_c_cancels_cleanly(data, light_sets, reference, tmp_path, where):
     out = tmp_path / "out"
     cmd = [
         sys.executable, "-m", "manylights.cli", "relight", str(data / "passes" / "*.exr"),
         "--lights", str(light_sets["heavyA"]), "--lights", str(light_sets["heavyB"]),
         "--materials", str(data / "materials.toml"), "--attenuation", "inverse_square",
-        "--out", str(out), "--workers", "2", "--no-progress",
+        "--out", str(out), "--no-progress", *where,
     ]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 90
