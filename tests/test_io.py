@@ -129,7 +129,10 @@ def test_reads_blender_style_channels(tmp_path, prefix, id_pass):
         read_gbuffer_exr(path)
     gb = read_gbuffer_exr(path, eye=(1, 2, 3))
     np.testing.assert_array_equal(gb.position, pos)
-    np.testing.assert_array_equal(gb.normal, nrm)
+    # Another renderer's non-unit normals are rescaled to unit length (and counted).
+    unit = nrm / np.linalg.norm(nrm.astype(np.float64), axis=2, keepdims=True)
+    np.testing.assert_array_equal(gb.normal, unit.astype(np.float32))
+    assert gb.report.normals_rescaled == nrm.shape[0] * nrm.shape[1]
     want = ids if id_pass else np.zeros_like(ids)
     np.testing.assert_array_equal(gb.material_id, want)
     assert gb.eye.tolist() == [1.0, 2.0, 3.0]

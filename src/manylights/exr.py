@@ -13,20 +13,28 @@ Layout written by :func:`write_gbuffer_exr` (single part, scanline, ZIP = lossle
   which round-trip exactly (OpenImageIO's EXR writer drops double-typed attributes).
   ``manylights:eye_v3f`` (float vector) repeats it, rounded, for other tools.
 
-EXR stores channels sorted by name; they are always looked up by name.
+:func:`read_gbuffer_exr` reads these and the G-buffers of other renderers (Blender,
+Mitsuba 3, ...): channel names in :mod:`manylights.exr_channels`, background rules and
+normal clean-up in :mod:`manylights.exr_pixels`. It returns arrays, not a
+:class:`~manylights.records.GBuffer` (``GBuffer.from_exr`` wraps it), so this module
+does not import the records. EXR stores channels sorted by name; they are always looked
+up by name.
 """
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 import OpenImageIO as oiio
 
+from ._validate import as_float_array
+from .exr_channels import ChannelMap, find_channels
+from .exr_pixels import FAR_DEPTH, background_mask, background_rules, clean_normals
 from .image import _atomic_write, _write_oiio
-from .records import GBuffer
 
 #: Channel names written, in the order given to OpenImageIO.
 CHANNELS: tuple[str, ...] = ("P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "material_id")
@@ -34,25 +42,78 @@ CHANNELS: tuple[str, ...] = ("P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "material
 EYE_ATTRIBUTE = "manylights:eye"
 #: Metadata attribute holding the eye rounded to float32 (a v3f), for other tools.
 EYE_V3F_ATTRIBUTE = "manylights:eye_v3f"
+#: The standard OpenEXR header attribute (an M44f) other renderers store the camera in.
+WORLD_TO_CAMERA = "worldToCamera"
 #: Largest material id stored exactly in a float32 channel.
 MAX_MATERIAL_ID = 2**24
-
-_POSITION_PASSES = ("P", "Position")
-_NORMAL_PASSES = ("N", "Normal")
-_ID_PASSES = ("material_id", "IndexMA", "IndexOB")
-_COMPONENTS = (("X", "Y", "Z"), ("x", "y", "z"), ("R", "G", "B"), ("r", "g", "b"))
-_EXPECTED = {
-    "position": "P.X P.Y P.Z or Position.X/Y/Z",
-    "normal": "N.X N.Y N.Z or Normal.X/Y/Z",
+#: Default largest display or data window read (pixels): 8K UHD (7680 x 4320) fits. A
+#: header can claim any size in a few bytes; this refuses it before anything is allocated.
+MAX_PIXELS = 2**25
+_RULE_TEXT = {
+    "nan": "non-finite position",
+    "id": "id < 0",
+    "object_index": "id = 0",
+    "alpha": "alpha = 0",
+    "depth": f"depth >= {FAR_DEPTH:g} or <= 0",
+    "zero": "position and normal all 0",
 }
 
 
-def write_gbuffer_exr(gbuffer: GBuffer, path: str | os.PathLike[str]) -> None:
+@dataclass(frozen=True)
+class ExrReport:
+    """What :func:`read_gbuffer_exr` found and did (``GBuffer.exr_report``)."""
+
+    path: str
+    channels: dict[str, object]  # kind -> channel name(s) read
+    eye_source: str  # "eye=", "worldToCamera", "manylights:eye" or "manylights:eye_v3f"
+    id_mapping: str
+    background_rules: dict[str, int] = field(default_factory=dict)  # rule -> pixels
+    background_pixels: int = 0
+    outside_data_window: int = 0
+    normals_rescaled: int = 0  # foreground normals rescaled to unit length
+    unlit_pixels: int = 0  # foreground pixels with a zero normal (ambient only)
+
+    @property
+    def background_source(self) -> str:
+        """One line: each rule applied, its channel and how many pixels it marked."""
+        parts = []
+        for rule, count in self.background_rules.items():
+            chan = {"id": "id", "object_index": "id", "alpha": "alpha", "depth": "depth"}
+            names = self.channels.get(chan.get(rule, "position"))
+            where = f" ({names})" if isinstance(names, str) else ""
+            parts.append(f"{_RULE_TEXT[rule]}{where}: {count}")
+        if self.outside_data_window:
+            parts.append(f"outside the data window: {self.outside_data_window}")
+        return "; ".join(parts) + f" -> {self.background_pixels} background pixels"
+
+
+@dataclass(frozen=True)
+class ExrGBuffer:
+    """The arrays read from a G-buffer EXR; ``GBuffer.from_exr`` validates them once."""
+
+    position: np.ndarray  # (H, W, 3) float32
+    normal: np.ndarray  # (H, W, 3) float32
+    material_id: np.ndarray  # (H, W) int32, -1 = background
+    eye: np.ndarray  # (3,) float64
+    report: ExrReport
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.material_id.shape  # type: ignore[return-value]
+
+    @property
+    def foreground(self) -> np.ndarray:
+        return self.material_id >= 0
+
+
+def write_gbuffer_exr(gbuffer: object, path: str | os.PathLike[str]) -> None:
     """Write ``gbuffer`` to one multi-channel EXR (see the module docstring for the layout).
 
     Parameters
     ----------
     gbuffer : GBuffer
+        (Or any object with the same ``position``, ``normal``, ``material_id``, ``eye``
+        and ``foreground``; this module does not import the records.)
     path : str or path-like
         Destination, must end in ``.exr``. The parent directory is created if
         missing; the write is atomic (temporary file + :func:`os.replace`).
@@ -76,22 +137,24 @@ def write_gbuffer_exr(gbuffer: GBuffer, path: str | os.PathLike[str]) -> None:
     Examples
     --------
     >>> import os, tempfile, numpy as np
-    >>> from manylights.records import GBuffer
-    >>> from manylights.exr import write_gbuffer_exr, read_gbuffer_exr
+    >>> from manylights import GBuffer
+    >>> from manylights.exr import write_gbuffer_exr
     >>> p = np.zeros((2, 3, 3), np.float32); n = np.tile(np.float32([0, 0, 1]), (2, 3, 1))
     >>> gb = GBuffer(p, n, [[0, 1, -1], [2, 0, -1]], eye=(0.1, 0.2, 5.0))
     >>> path = os.path.join(tempfile.mkdtemp(), "gb.exr")
     >>> write_gbuffer_exr(gb, path)
-    >>> back = read_gbuffer_exr(path)
+    >>> back = GBuffer.from_exr(path)
     >>> back.material_id.tolist(), back.eye.tolist()
     ([[0, 1, -1], [2, 0, -1]], [0.1, 0.2, 5.0])
     """
-    if not isinstance(gbuffer, GBuffer):
+    if not all(
+        hasattr(gbuffer, a) for a in ("position", "normal", "material_id", "eye", "foreground")
+    ):
         raise TypeError(f"gbuffer must be a GBuffer, got {type(gbuffer).__name__}")
     final = os.fspath(path)
     if Path(final).suffix.lower() != ".exr":
         raise ValueError(f"G-buffer path must end in .exr, got {final!r}")
-    ids = gbuffer.material_id
+    ids = np.asarray(gbuffer.material_id)
     if ids.max() > MAX_MATERIAL_ID:
         raise ValueError(
             f"material_id {int(ids.max())} exceeds {MAX_MATERIAL_ID} (2**24), the largest id "
@@ -116,54 +179,72 @@ def write_gbuffer_exr(gbuffer: GBuffer, path: str | os.PathLike[str]) -> None:
     _atomic_write(final, lambda tmp: _write_oiio(tmp, final, pixels, CHANNELS, attrs))
 
 
-def _vector_pass(names: list[str], passes: tuple[str, ...]) -> dict[str, list[int]]:
-    """``{layer: [ix, iy, iz]}`` for every ``[layer.]PASS.X/Y/Z`` triple in ``names``."""
-    index = {n: i for i, n in enumerate(names)}
-    found: dict[str, list[int]] = {}
-    for name in names:
-        for pass_ in passes:
-            for comps in _COMPONENTS:
-                tail = f"{pass_}.{comps[0]}"
-                if name != tail and not name.endswith("." + tail):
-                    continue
-                layer = name[: -len(tail)]
-                triple = [index.get(f"{layer}{pass_}.{c}") for c in comps]
-                if layer not in found and None not in triple:
-                    found[layer] = triple  # type: ignore[assignment]
-    return found
+def _check_max_pixels(max_pixels: object) -> int:
+    if isinstance(max_pixels, bool) or not isinstance(max_pixels, (int, np.integer)):
+        raise TypeError(f"max_pixels must be an integer, got {max_pixels!r}")
+    if max_pixels < 1:
+        raise ValueError(f"max_pixels must be >= 1, got {max_pixels!r}")
+    return int(max_pixels)
 
 
-def _id_channel(names: list[str], layer: str) -> int | None:
-    """Index of the id channel of ``layer`` (``""`` or ``"Name."``), by pass priority."""
-    for pass_ in _ID_PASSES:
-        for i, name in enumerate(names):
-            if not name.startswith(layer):
-                continue
-            rest = name[len(layer) :]
-            if rest == pass_ or (rest.startswith(pass_ + ".") and len(rest) == len(pass_) + 2):
-                return i
-    return None
+def _check_size(name: str, spec: oiio.ImageSpec, max_pixels: int) -> None:
+    """Refuse windows beyond ``max_pixels`` before anything is allocated."""
+    for what, w, h in (
+        ("display window", spec.full_width, spec.full_height),
+        ("data window", spec.width, spec.height),
+    ):
+        if w * h > max_pixels:
+            size = os.path.getsize(name)
+            raise ValueError(
+                f"G-buffer EXR {name!r} ({size:,} bytes) has a {what} of {w} x {h} = "
+                f"{w * h:,} pixels, more than max_pixels={max_pixels:,}; pass a larger "
+                "max_pixels= to read it (about 30 bytes per pixel)"
+            )
+        if w < 1 or h < 1:
+            raise ValueError(f"G-buffer EXR {name!r} has an empty {what} ({w} x {h})")
 
 
-def _describe(names: list[str]) -> str:
-    shown = " ".join(names[:40])
-    return shown + (f" ... ({len(names)} in all)" if len(names) > 40 else "")
-
-
-def _read(inp: oiio.ImageInput, name: str, chans: list[int], fmt: object) -> np.ndarray:
-    """Read channels ``chans`` (one contiguous-range read) as ``(H, W, len(chans))``."""
-    lo, hi = min(chans), max(chans) + 1
-    data = inp.read_image(0, 0, lo, hi, fmt)
-    if data is None:
-        raise ValueError(
-            f"cannot read G-buffer EXR {name!r} (corrupt or truncated?): {inp.geterror()}"
-        )
+def _read_channels(
+    inp: oiio.ImageInput, name: str, names: list[str], wanted: list[str], native: bool = False
+) -> np.ndarray:
+    """``(h, w, len(wanted))`` of the data window; one read per run of adjacent channels."""
     spec = inp.spec()
-    data = np.asarray(data).reshape(spec.height, spec.width, hi - lo)
-    return data[..., [c - lo for c in chans]]
+    idx = [names.index(c) for c in wanted]
+    out = np.empty((spec.height, spec.width, len(idx)), np.float64 if native else np.float32)
+    for k, i in enumerate(idx):
+        if k and idx[k - 1] == i - 1 and not native:
+            continue  # read with the run it belongs to
+        j = k
+        while j + 1 < len(idx) and idx[j + 1] == idx[j] + 1 and not native:
+            j += 1
+        fmt = spec.channelformat(i) if native else oiio.FLOAT
+        data = inp.read_image(0, 0, i, idx[j] + 1, fmt)
+        if data is None:
+            raise ValueError(
+                f"cannot read G-buffer EXR {name!r} (corrupt or truncated?): {inp.geterror()}"
+            )
+        out[..., k : j + 1] = np.asarray(data).reshape(spec.height, spec.width, j + 1 - k)
+    return out
 
 
-def _parse_eye(name: str, spec: oiio.ImageSpec) -> np.ndarray | None:
+def _eye_from_world_to_camera(name: str, values: object) -> np.ndarray:
+    """The camera position of a ``worldToCamera`` matrix, either vector convention."""
+    m = np.asarray(values, np.float64).reshape(4, 4)
+    if not np.all(np.isfinite(m)) or abs(np.linalg.det(m)) < 1e-30:
+        raise ValueError(f"{name!r}: {WORLD_TO_CAMERA} {m.tolist()} is not invertible")
+    inv = np.linalg.inv(m)
+    if np.allclose(m[:3, 3], 0) and m[3, 3] != 0:  # OpenEXR/Imath: row vectors, p * M
+        return inv[3, :3] / inv[3, 3]
+    if np.allclose(m[3, :3], 0) and m[3, 3] != 0:  # column vectors, M @ p (transposed)
+        return inv[:3, 3] / inv[3, 3]
+    raise ValueError(f"{name!r}: {WORLD_TO_CAMERA} {m.tolist()} is not an affine transform")
+
+
+def _file_eye(name: str, spec: oiio.ImageSpec) -> tuple[np.ndarray | None, str]:
+    """The eye the file states, and from where: worldToCamera, then manylights' own."""
+    matrix = spec.getattribute(WORLD_TO_CAMERA)
+    if matrix is not None:
+        return _eye_from_world_to_camera(name, matrix), WORLD_TO_CAMERA
     text = spec.getattribute(EYE_ATTRIBUTE)
     if text is not None:
         try:
@@ -174,78 +255,64 @@ def _parse_eye(name: str, spec: oiio.ImageSpec) -> np.ndarray | None:
             raise ValueError(
                 f"{name!r}: malformed {EYE_ATTRIBUTE} metadata {text!r}; expected three numbers"
             )
-        return np.array(values)
+        return np.array(values), EYE_ATTRIBUTE
     vec = spec.getattribute(EYE_V3F_ATTRIBUTE)
     if vec is not None and len(vec) == 3:
-        return np.array([float(v) for v in vec])
-    return None
+        return np.array([float(v) for v in vec]), EYE_V3F_ATTRIBUTE
+    return None, ""
+
+
+def _material_ids(name: str, chmap: ChannelMap, raw: np.ndarray) -> np.ndarray:
+    """Material ids from the id channel's values (see ``GBuffer.from_exr``)."""
+    low = 0 if chmap.shape_index else -1
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(raw) | (raw != np.round(raw)) | (raw < low) | (raw > 2**31 - 1)
+    if np.any(bad):
+        r, c = (int(i) for i in np.argwhere(bad)[0])
+        hint = (
+            " (a filtered id pass? render ids with a box filter and 1 sample per pixel, or "
+            "pass channels={'id': None})"
+            if np.any(np.isfinite(raw) & (raw != np.round(raw)))
+            else ""
+        )
+        raise ValueError(
+            f"{name!r}: id channel {chmap.id!r} must hold integers >= {low}, got "
+            f"{raw[r, c]!r} at row {r}, column {c} ({int(bad.sum())} bad pixels){hint}"
+        )
+    return raw - 1 if chmap.shape_index else raw
+
+
+def _first_bad(name: str, kind: str, array: np.ndarray, foreground: np.ndarray) -> None:
+    bad = foreground & ~np.all(np.isfinite(array), axis=2)
+    if np.any(bad):
+        r, c = (int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(
+            f"{name!r}: invalid G-buffer: {kind} contains NaN or Inf at foreground pixels "
+            f"({int(bad.sum())}, first at row {r}, column {c})"
+        )
 
 
 def read_gbuffer_exr(
-    path: str | os.PathLike[str], *, eye: npt.ArrayLike | None = None, layer: str | None = None
-) -> GBuffer:
-    """Read a G-buffer EXR written by :func:`write_gbuffer_exr` or by another renderer.
+    path: str | os.PathLike[str],
+    *,
+    eye: npt.ArrayLike | None = None,
+    layer: str | None = None,
+    channels: dict | None = None,
+    background: object = "auto",
+    max_pixels: int = MAX_PIXELS,
+) -> ExrGBuffer:
+    """Read the arrays of a G-buffer EXR; :meth:`GBuffer.from_exr` is the public entry.
 
-    Parameters
-    ----------
-    path : str or path-like
-        The EXR file (the first subimage/part is read).
-    eye : (3,) array_like, optional
-        The camera position. Required when the file has no ``manylights:eye``
-        metadata (e.g. a Blender render); overrides the metadata when given.
-    layer : str, optional
-        Layer (channel-name prefix, e.g. ``"ViewLayer"``) to read when the file holds
-        G-buffer passes of several layers; ``""`` selects unprefixed channels.
-
-    Returns
-    -------
-    GBuffer
-        Positions and normals as float32, ids as int32, eye as float64.
-
-    Notes
-    -----
-    Accepted channel names, optionally prefixed by a layer (``ViewLayer.Position.X``):
-
-    * position: ``P.X/Y/Z`` or ``Position.X/Y/Z`` (components ``XYZ`` or ``RGB``);
-    * normal: ``N.X/Y/Z`` or ``Normal.X/Y/Z``;
-    * id (optional; first found of): ``material_id``, ``IndexMA``, ``IndexOB``, either
-      bare or with one component suffix (``IndexMA.X``). Float, half or integer
-      channels are accepted; values must be integers >= -1.
-
-    Without an id channel, pixels whose position is non-finite are background (-1)
-    and all others material 0. Blender writes 0, not NaN, at background pixels, and
-    0 in ``IndexMA``/``IndexOB`` for the background, so its background pixels read as
-    material 0 unless the ids are remapped. Pixels outside the EXR data window (when
-    it is smaller than the display window) are background with NaN position/normal.
-
-    Raises
-    ------
-    FileNotFoundError
-        ``path`` does not exist.
-    ValueError
-        Unreadable/corrupt/truncated file; missing or ambiguous channels (the message
-        lists the channels found and those expected); non-integer or < -1 ids; no eye
-        (neither metadata nor ``eye=``); non-finite foreground positions/normals.
-
-    Examples
-    --------
-    >>> import os, tempfile, numpy as np, OpenImageIO as oiio
-    >>> from manylights.exr import read_gbuffer_exr
-    >>> names = ("ViewLayer.Position.X", "ViewLayer.Position.Y", "ViewLayer.Position.Z",
-    ...          "ViewLayer.Normal.X", "ViewLayer.Normal.Y", "ViewLayer.Normal.Z",
-    ...          "ViewLayer.IndexMA.X")
-    >>> spec = oiio.ImageSpec(2, 1, 7, oiio.FLOAT); spec.channelnames = names
-    >>> path = os.path.join(tempfile.mkdtemp(), "blender.exr")
-    >>> out = oiio.ImageOutput.create(path)
-    >>> out.open(path, spec) and out.write_image(np.ones((1, 2, 7), np.float32)) and out.close()
-    True
-    >>> gb = read_gbuffer_exr(path, eye=(0, 0, 10))
-    >>> gb.shape, gb.material_id.tolist()
-    ((1, 2), [[1, 1]])
+    Takes the arguments of :meth:`~manylights.records.GBuffer.from_exr` (documented
+    there) and returns an :class:`ExrGBuffer` (arrays plus the :class:`ExrReport`).
     """
     name = os.fspath(path)
+    max_pixels = _check_max_pixels(max_pixels)
     if not os.path.exists(name):
         raise FileNotFoundError(2, "G-buffer EXR file not found", name)
+    if os.path.isdir(name):
+        raise ValueError(f"G-buffer EXR {name!r} is a directory, not an EXR file")
+    user_eye = None if eye is None else as_float_array("eye", eye, (3,))
     inp = oiio.ImageInput.open(name)
     if inp is None:
         raise ValueError(
@@ -253,80 +320,76 @@ def read_gbuffer_exr(
             f"truncated?): {oiio.geterror()}"
         )
     try:
-        return _read_gbuffer(inp, name, eye, layer)
+        return _read(inp, name, user_eye, layer, channels, background, max_pixels)
     finally:
         inp.close()
 
 
-def _read_gbuffer(
-    inp: oiio.ImageInput, name: str, eye: npt.ArrayLike | None, layer: str | None
-) -> GBuffer:
+def _read(inp, name, user_eye, layer, channels, background, max_pixels) -> ExrGBuffer:
     spec = inp.spec()
-    names = list(spec.channelnames)
     if spec.deep or spec.depth != 1:
         raise ValueError(f"{name!r} is a deep or volume image; G-buffers must be flat 2-D")
-    found = {
-        "position": _vector_pass(names, _POSITION_PASSES),
-        "normal": _vector_pass(names, _NORMAL_PASSES),
-    }
-    layers = sorted(found["position"])
-    if layer is not None:
-        prefix = layer + "." if layer and not layer.endswith(".") else layer
-    elif len(layers) == 1:
-        prefix = layers[0]
-    elif not layers:
-        prefix = ""
-    else:
-        shown = ", ".join(repr(lay[:-1]) for lay in layers)
+    _check_size(name, spec, max_pixels)
+    names = list(spec.channelnames)
+    generator = str(spec.getattribute("generatedBy") or "")
+    chmap = find_channels(name, names, layer=layer, channels=channels, generator=generator)
+    rules = background_rules(name, chmap, background)
+    file_eye, eye_source = _file_eye(name, spec)
+    if user_eye is not None:
+        file_eye, eye_source = user_eye, "eye="
+    if file_eye is None:
         raise ValueError(
-            f"{name!r} holds position passes of several layers ({shown}); pass layer= to choose one"
+            f"{name!r} has no eye metadata ({EYE_ATTRIBUTE}); pass eye=(x, y, z), the "
+            f"camera position of the render (the file has no {WORLD_TO_CAMERA} header "
+            "attribute either: Blender and Mitsuba store no camera)"
         )
-    chans = {}
-    for kind in ("position", "normal"):
-        if prefix not in found[kind]:
-            where = f" in layer {prefix[:-1]!r}" if prefix else ""
-            raise ValueError(
-                f"G-buffer EXR {name!r} has no {kind} channels{where}; expected "
-                f"{_EXPECTED[kind]} (optionally prefixed by a layer name, e.g. "
-                f"ViewLayer.Position.X) and optionally material_id/IndexMA/IndexOB; "
-                f"found channels: {_describe(names)}"
-            )
-        chans[kind] = found[kind][prefix]
-    id_chan = _id_channel(names, prefix)
 
-    full_h, full_w = spec.full_height, spec.full_width
-    pos = np.full((full_h, full_w, 3), np.nan, np.float32)
-    nrm = np.full((full_h, full_w, 3), np.nan, np.float32)
-    ids = np.full((full_h, full_w), -1.0)
+    pos = _read_channels(inp, name, names, list(chmap.position))
+    nrm = _read_channels(inp, name, names, list(chmap.normal))
+    if chmap.id is None:
+        ids = np.zeros(pos.shape[:2])
+        id_mapping = "material 0 everywhere (no id channel)"
+    else:
+        raw = _read_channels(inp, name, names, [chmap.id], native=True)[..., 0]
+        ids = _material_ids(name, chmap, raw)
+        id_mapping = f"material_id = {chmap.id}" + (" - 1" if chmap.shape_index else "")
+    scalars = {}
+    for kind in ("depth", "alpha"):
+        chan = getattr(chmap, kind)
+        scalars[kind] = None if chan is None else _read_channels(inp, name, names, [chan])[..., 0]
+    background_px, counts = background_mask(rules, pos, nrm, ids, **scalars)
+    ids[background_px] = -1
+    fg = ids >= 0
+    _first_bad(name, "position", pos, fg)
+    _first_bad(name, "normal", nrm, fg)
+    rescaled = 0
+    if not chmap.own_format:
+        nrm, rescaled, _ = clean_normals(nrm, fg)
+    unlit = int(np.sum(fg & np.all(nrm == 0, axis=2)))
+
     # Paste the data window into the display window (they are usually equal).
+    full_h, full_w = spec.full_height, spec.full_width
+    position = np.full((full_h, full_w, 3), np.nan, np.float32)
+    normal = np.full((full_h, full_w, 3), np.nan, np.float32)
+    material_id = np.full((full_h, full_w), -1, np.int32)
     y0, x0 = spec.y - spec.full_y, spec.x - spec.full_x
     ys = slice(max(y0, 0), max(min(y0 + spec.height, full_h), y0, 0))
     xs = slice(max(x0, 0), max(min(x0 + spec.width, full_w), x0, 0))
     src = (slice(ys.start - y0, ys.stop - y0), slice(xs.start - x0, xs.stop - x0))
-    pos[ys, xs] = _read(inp, name, chans["position"], oiio.FLOAT)[src]
-    nrm[ys, xs] = _read(inp, name, chans["normal"], oiio.FLOAT)[src]
-    if id_chan is None:
-        ids[ys, xs] = np.where(np.all(np.isfinite(pos[ys, xs]), axis=2), 0.0, -1.0)
-    else:
-        # Native type: an integer id channel must not be normalized to [0, 1].
-        fmt = spec.channelformat(id_chan)
-        ids[ys, xs] = _read(inp, name, [id_chan], fmt)[src][..., 0].astype(np.float64)
-        bad = ~np.isfinite(ids) | (ids != np.round(ids)) | (ids < -1) | (ids > 2**31 - 1)
-        if np.any(bad):
-            r, c = (int(i) for i in np.argwhere(bad)[0])
-            raise ValueError(
-                f"{name!r}: id channel {names[id_chan]!r} must hold integers >= -1, got "
-                f"{ids[r, c]!r} at row {r}, column {c} ({int(bad.sum())} bad pixels)"
-            )
-
-    if eye is None:
-        eye = _parse_eye(name, spec)
-        if eye is None:
-            raise ValueError(
-                f"{name!r} has no eye metadata ({EYE_ATTRIBUTE}); pass "
-                "eye=(x, y, z) to read_gbuffer_exr"
-            )
-    try:
-        return GBuffer(pos, nrm, ids.astype(np.int32), eye)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name!r}: invalid G-buffer: {exc}") from exc
+    position[ys, xs] = pos[src]
+    normal[ys, xs] = nrm[src]
+    material_id[ys, xs] = ids[src]
+    used = {"position": chmap.position, "normal": chmap.normal}
+    used.update({k: getattr(chmap, k) for k in ("id", "depth", "alpha") if getattr(chmap, k)})
+    report = ExrReport(
+        path=name,
+        channels=used,
+        eye_source=eye_source,
+        id_mapping=id_mapping,
+        background_rules=counts,
+        background_pixels=int(np.sum(material_id < 0)),
+        outside_data_window=full_h * full_w - (ys.stop - ys.start) * (xs.stop - xs.start),
+        normals_rescaled=rescaled,
+        unlit_pixels=unlit,
+    )
+    return ExrGBuffer(position, normal, material_id, np.asarray(file_eye, np.float64), report)

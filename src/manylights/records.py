@@ -65,6 +65,7 @@ class GBuffer:
         self._eye = as_float_array("eye", eye, (3,))
         for a in (self._position, self._normal, self._material_id, self._eye):
             a.flags.writeable = False
+        self._exr_report = None
 
     position = property(lambda self: self._position, doc="(H, W, 3) world-space positions.")
     normal = property(lambda self: self._normal, doc="(H, W, 3) world-space normals.")
@@ -88,6 +89,18 @@ class GBuffer:
             f"eye={self._eye.tolist()})"
         )
 
+    @property
+    def exr_report(self):
+        """What :meth:`from_exr` found and did (:class:`manylights.exr.ExrReport`), or None."""
+        return self._exr_report
+
+    @property
+    def background_source(self) -> str:
+        """How background pixels were told apart: the rules applied and their counts."""
+        if self._exr_report is not None:
+            return self._exr_report.background_source
+        return f"material_id = -1 (given): {int((~self.foreground).sum())} background pixels"
+
     def to_exr(self, path: str | Path) -> None:
         """Write one multi-channel EXR (``P.X P.Y P.Z N.X N.Y N.Z material_id``)."""
         from .exr import write_gbuffer_exr
@@ -95,11 +108,114 @@ class GBuffer:
         write_gbuffer_exr(self, path)
 
     @classmethod
-    def from_exr(cls, path: str | Path) -> GBuffer:
-        """Read a G-buffer EXR written by :meth:`to_exr` or by another renderer."""
-        from .exr import read_gbuffer_exr
+    def from_exr(
+        cls,
+        path: str | Path,
+        *,
+        eye=None,
+        layer: str | None = None,
+        channels: dict | None = None,
+        background="auto",
+        max_pixels: int | None = None,
+    ) -> GBuffer:
+        """Read a G-buffer EXR written by :meth:`to_exr` or by another renderer.
 
-        return read_gbuffer_exr(path)
+        Parameters
+        ----------
+        path : str or path-like
+            The EXR file (its first part).
+        eye : (3,) array_like, optional
+            The camera position. Taken, in this order, from ``eye=``, the file's standard
+            ``worldToCamera`` header attribute, manylights' ``manylights:eye`` metadata;
+            Blender and Mitsuba store none, so their files need ``eye=``.
+        layer : str, optional
+            The layer (channel-name prefix, e.g. ``"ViewLayer"``) when several layers
+            hold position passes; ``""`` selects unprefixed channels.
+        channels : dict, optional
+            Channel names for renderers whose passes users name themselves:
+            ``{"position": "P", "normal": ("nx", "ny", "nz"), "id": "obj.I",
+            "depth": "Z", "alpha": "A"}``; a pass name stands for its ``.X/.Y/.Z``
+            channels; ``None`` ignores that kind. Kinds not given are recognized by name
+            (:mod:`manylights.exr_channels`: Blender/Cycles, Mitsuba 3, manylights,
+            ``P``/``N``, ``position``/``normal``).
+        background : "auto", str or sequence of str
+            The rules that mark background pixels (:mod:`manylights.exr_pixels`):
+            ``"nan"`` (non-finite position), ``"id"`` (id < 0), ``"alpha"`` (alpha = 0),
+            ``"depth"`` (depth >= 1e9 or <= 0), ``"object_index"`` (id = 0), ``"zero"``
+            (position and normal all 0). ``"auto"`` applies all the file has channels
+            for except ``"object_index"``; only ``"id"`` for manylights' own files.
+        max_pixels : int, optional
+            Largest display or data window read (default
+            :data:`manylights.exr.MAX_PIXELS` = 2**25, 8K UHD fits): a header claiming
+            more is refused before anything is allocated.
+
+        Returns
+        -------
+        GBuffer
+            float32 positions and normals, int32 ids; :attr:`exr_report` says which
+            channels were read, where the eye came from, each background rule's pixel
+            count (:attr:`background_source`), how many non-unit (filtered) normals were
+            rescaled to unit length and how many foreground normals are zero (unlit:
+            ambient only, :mod:`manylights.conventions`).
+
+        Notes
+        -----
+        Material ids: manylights' ``material_id`` and Blender's ``IndexMA`` (material
+        Pass Index, 0 by default) or ``IndexOB`` (object Pass Index, if there is no
+        ``IndexMA``) are the material index as they are; Mitsuba's ``shape_index``
+        (``S.I`` or ``shape_index.I``; 1, 2, ... in ``scene.shapes()`` order, 0 where no
+        shape is hit) becomes ``shape_index - 1``, so 0 is background. No id channel:
+        material 0 everywhere. Ids must be whole numbers: a filtered id pass (Mitsuba's
+        default gaussian filter) is refused; render ids with 1 sample per pixel and a
+        box filter, or pass ``channels={"id": None}``.
+
+        Raises
+        ------
+        FileNotFoundError
+            ``path`` does not exist.
+        ValueError
+            Unreadable, corrupt or truncated file (the message names it); a window over
+            ``max_pixels``; missing, unknown or ambiguous channels or layers (the message
+            lists the channels found); an unknown ``channels`` key or ``background``
+            rule; non-integer ids; no eye; NaN/Inf at foreground pixels.
+        TypeError
+            ``channels``, ``layer``, ``background`` or ``max_pixels`` of the wrong type.
+
+        Examples
+        --------
+        >>> import os, tempfile, numpy as np, OpenImageIO as oiio, manylights as ml
+        >>> names = ["ViewLayer." + c for c in ("Combined.A", "Depth.Z", "IndexMA.X",
+        ...     "Normal.X", "Normal.Y", "Normal.Z", "Position.X", "Position.Y", "Position.Z")]
+        >>> pix = np.zeros((1, 3, 9), np.float32)  # Blender's empty pixel: zeros, depth 1e10
+        >>> pix[0, :, 1] = 1e10
+        >>> pix[0, 1] = [1, 4.5, 2, 0, 0, 1, 0.1, 0.2, 0]  # a surface with material 2
+        >>> spec = oiio.ImageSpec(3, 1, 9, oiio.FLOAT); spec.channelnames = names
+        >>> path = os.path.join(tempfile.mkdtemp(), "blender.exr")
+        >>> out = oiio.ImageOutput.create(path)
+        >>> out.open(path, spec) and out.write_image(pix) and out.close()
+        True
+        >>> gb = ml.GBuffer.from_exr(path, eye=(0, -5, 2))
+        >>> gb.material_id.tolist()
+        [[-1, 2, -1]]
+        >>> gb.exr_report.background_rules  # pixels each rule marks as background
+        {'nan': 0, 'id': 0, 'alpha': 2, 'depth': 2, 'zero': 2}
+        """
+        from .exr import MAX_PIXELS, read_gbuffer_exr
+
+        read = read_gbuffer_exr(
+            path,
+            eye=eye,
+            layer=layer,
+            channels=channels,
+            background=background,
+            max_pixels=MAX_PIXELS if max_pixels is None else max_pixels,
+        )
+        try:
+            gbuffer = cls(read.position, read.normal, read.material_id, read.eye)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{read.report.path!r}: invalid G-buffer: {exc}") from exc
+        gbuffer._exr_report = read.report
+        return gbuffer
 
 
 class Lights:
