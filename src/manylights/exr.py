@@ -78,7 +78,7 @@ class ExrReport:
         """One line: each rule applied, its channel and how many pixels it marked."""
         parts = []
         for rule, count in self.background_rules.items():
-            chan = {"id": "id", "object_index": "id", "alpha": "alpha", "depth": "depth"}
+            chan = {k: k for k in ("id", "object_index", "alpha", "depth")}
             names = self.channels.get(chan.get(rule, "position"))
             where = f" ({names})" if isinstance(names, str) else ""
             parts.append(f"{_RULE_TEXT[rule]}{where}: {count}")
@@ -354,8 +354,8 @@ def _read(inp, name, user_eye, layer, channels, background, max_pixels) -> ExrGB
         ids = _material_ids(name, chmap, raw)
         id_mapping = f"material_id = {chmap.id}" + (" - 1" if chmap.shape_index else "")
     scalars = {}
-    for kind in ("depth", "alpha"):
-        chan = getattr(chmap, kind)
+    for kind in ("depth", "alpha", "object_index"):
+        chan = getattr(chmap, kind) if kind != "object_index" or kind in rules else None
         scalars[kind] = None if chan is None else _read_channels(inp, name, names, [chan])[..., 0]
     background_px, counts = background_mask(rules, pos, nrm, ids, **scalars)
     ids[background_px] = -1
@@ -381,6 +381,8 @@ def _read(inp, name, user_eye, layer, channels, background, max_pixels) -> ExrGB
     material_id[ys, xs] = ids[src]
     used = {"position": chmap.position, "normal": chmap.normal}
     used.update({k: getattr(chmap, k) for k in ("id", "depth", "alpha") if getattr(chmap, k)})
+    if "object_index" in rules:
+        used["object_index"] = chmap.object_index
     report = ExrReport(
         path=name,
         channels=used,

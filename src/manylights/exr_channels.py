@@ -18,6 +18,8 @@ id          ``material_id`` (manylights), ``IndexMA``, ``IndexOB`` (Blender: mat
 depth       ``Depth`` (Blender ``Depth.Z``), ``depth`` (Mitsuba ``depth.T``), ``D.T``,
             ``Z`` (the OpenEXR standard name)
 alpha       ``Combined.A`` (Blender), ``A``
+object_     ``IndexOB`` (Blender), ``shape_index``, ``S.I`` (Mitsuba): only for the
+index       ``object_index`` background rule (0 = no object)
 ==========  ============================================================================
 
 ``channels=`` names any of these explicitly (see :func:`find_channels`).
@@ -29,7 +31,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 #: The keys ``channels=`` accepts.
-KINDS: tuple[str, ...] = ("position", "normal", "id", "depth", "alpha")
+KINDS: tuple[str, ...] = ("position", "normal", "id", "depth", "alpha", "object_index")
 POSITION_PASSES = ("P", "Position", "position")
 NORMAL_PASSES = ("N", "Normal", "normal", "sh_normal", "geo_normal")
 COMPONENTS = (("X", "Y", "Z"), ("x", "y", "z"), ("R", "G", "B"), ("r", "g", "b"))
@@ -43,6 +45,8 @@ ID_PASSES = (
 )
 DEPTH_PASSES = (("Depth", ("", ".Z", ".V")), ("depth", ("", ".T")), ("D", (".T",)), ("Z", ("",)))
 ALPHA_PASSES = (("Combined", (".A",)), ("A", ("",)))
+#: Object indices whose 0 means "no object" (for the ``object_index`` background rule).
+OBJECT_PASSES = (("IndexOB", ("", ".X", ".V")), ("shape_index", ("", ".I")), ("S", (".I",)))
 #: How ids map to material indices, by the id pass (see ``GBuffer.from_exr``).
 MITSUBA_ID_PASSES = ("shape_index", "S")
 
@@ -57,6 +61,7 @@ class ChannelMap:
     id: str | None = None
     depth: str | None = None
     alpha: str | None = None
+    object_index: str | None = None
     shape_index: bool = False  # the id is Mitsuba's shape_index (0 = no shape)
     own_format: bool = False  # manylights' own layout: material_id, -1 = background
 
@@ -177,9 +182,10 @@ def find_channels(
     """Pick the G-buffer channels of ``names`` (an EXR's channel list).
 
     ``channels`` maps kinds (:data:`KINDS`) to names: ``position``/``normal`` take a pass
-    name (``"P"`` for ``P.X/P.Y/P.Z``) or three channel names; ``id``/``depth``/``alpha``
-    take one channel name, or ``None`` to ignore that kind. Kinds not given are found
-    automatically in ``layer`` (or the one layer that has a position pass).
+    name (``"P"`` for ``P.X/P.Y/P.Z``) or three channel names; ``id``, ``depth``,
+    ``alpha`` and ``object_index`` take one channel name, or ``None`` to ignore that
+    kind. Kinds not given are found automatically in ``layer`` (or the one layer that
+    has a position pass).
     ``generator`` is the file's ``generatedBy`` header (Mitsuba's ids are recognized
     by it too). Raises ``ValueError`` naming the file, what is missing and what exists.
     """
@@ -215,7 +221,13 @@ def find_channels(
         normal = normals[prefix]
     found: dict[str, str | None] = {}
     id_pass = None
-    for kind, passes in (("id", ID_PASSES), ("depth", DEPTH_PASSES), ("alpha", ALPHA_PASSES)):
+    scalar_kinds = (
+        ("id", ID_PASSES),
+        ("depth", DEPTH_PASSES),
+        ("alpha", ALPHA_PASSES),
+        ("object_index", OBJECT_PASSES),
+    )
+    for kind, passes in scalar_kinds:
         if kind in channels:
             found[kind] = _explicit_scalar(file, names, kind, channels[kind])
             pass_ = None
@@ -234,6 +246,7 @@ def find_channels(
         id=id_name,
         depth=found["depth"],
         alpha=found["alpha"],
+        object_index=found["object_index"],
         shape_index=id_name is not None and (id_pass in MITSUBA_ID_PASSES or from_mitsuba),
         own_format=id_pass == "material_id",
     )

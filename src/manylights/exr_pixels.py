@@ -13,9 +13,9 @@ rule            a pixel is background where
 ``alpha``       alpha is exactly 0 (no sample of the pixel hit a surface)
 ``depth``       depth is >= :data:`FAR_DEPTH` (Blender writes 1e10), <= 0 (Mitsuba
                 writes 0) or not finite
-``object_index`` the id is exactly 0 — only on request: Blender's default pass index
-                is 0 for every object, so 0 marks "no object" only where the user set
-                every object's pass index to 1 or more
+``object_index`` the object index (Blender ``IndexOB``, Mitsuba ``shape_index``) is 0 —
+                only on request: Blender's default pass index is 0 for every object, so
+                0 marks "no object" only where the user set every object's to 1 or more
 ``zero``        position and normal are all exactly 0 (Mitsuba and Blender write zeros
                 at empty pixels; a real surface point at the origin has a normal)
 ==============  =========================================================================
@@ -49,10 +49,12 @@ NORMAL_TOLERANCE = 1e-4
 
 
 def available_rules(chmap: ChannelMap) -> tuple[str, ...]:
-    """The rules ``chmap``'s channels support (``object_index`` needs an id channel)."""
+    """The rules ``chmap``'s channels support."""
     rules = ["nan", "zero"]
     if chmap.id is not None:
-        rules += ["id", "object_index"]
+        rules.append("id")
+    if chmap.object_index is not None:
+        rules.append("object_index")
     if chmap.alpha is not None:
         rules.append("alpha")
     if chmap.depth is not None:
@@ -80,7 +82,7 @@ def background_rules(file: str, chmap: ChannelMap, background: object) -> tuple[
                 f"rules from {', '.join(RULES)}"
             )
         if rule not in have:
-            need = {"id": "an id", "object_index": "an id", "alpha": "an alpha"}
+            need = {"id": "an id", "object_index": "an object index", "alpha": "an alpha"}
             raise ValueError(
                 f"background rule {rule!r} needs {need.get(rule, 'a depth')} channel, and "
                 f"{file!r} has none that manylights recognizes; name one with channels= "
@@ -96,6 +98,7 @@ def background_mask(
     ids: np.ndarray | None,
     depth: np.ndarray | None,
     alpha: np.ndarray | None,
+    object_index: np.ndarray | None,
 ) -> tuple[np.ndarray, dict[str, int]]:
     """Boolean ``(H, W)`` background mask (the union of ``rules``) and each rule's count.
 
@@ -109,7 +112,7 @@ def background_mask(
         elif rule == "id":
             masks[rule] = ids < 0
         elif rule == "object_index":
-            masks[rule] = ids == 0
+            masks[rule] = object_index == 0
         elif rule == "alpha":
             masks[rule] = alpha == 0
         elif rule == "depth":
