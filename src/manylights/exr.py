@@ -277,7 +277,7 @@ def _material_ids(name: str, chmap: ChannelMap, raw: np.ndarray) -> np.ndarray:
         )
         raise ValueError(
             f"{name!r}: id channel {chmap.id!r} must hold integers >= {low}, got "
-            f"{raw[r, c]!r} at row {r}, column {c} ({int(bad.sum())} bad pixels){hint}"
+            f"{float(raw[r, c])!r} at row {r}, column {c} ({int(bad.sum())} bad pixels){hint}"
         )
     return raw - 1 if chmap.shape_index else raw
 
