@@ -239,3 +239,16 @@ def test_eye_from_world_to_camera_header(tmp_path, convention):
     np.testing.assert_allclose(gb.eye, cam["eye"], rtol=1e-6, atol=1e-6)
     assert gb.exr_report.eye_source == "worldToCamera"
     assert ml.GBuffer.from_exr(tmp_path / "w2c.exr", eye=(0, 0, 9)).eye.tolist() == [0, 0, 9]
+
+
+def test_from_exr_docstring_example():
+    import doctest
+
+    from manylights import records
+
+    finder = doctest.DocTestFinder()
+    tests = [t for t in finder.find(records) if t.name.endswith("GBuffer.from_exr")]
+    runner = doctest.DocTestRunner(optionflags=doctest.NORMALIZE_WHITESPACE)
+    for t in tests:
+        runner.run(t)
+    assert tests and runner.failures == 0 and runner.tries > 5

@@ -134,14 +134,15 @@ class GBuffer:
         channels : dict, optional
             Channel names for renderers whose passes users name themselves:
             ``{"position": "P", "normal": ("nx", "ny", "nz"), "id": "obj.I",
-            "depth": "Z", "alpha": "A"}``; a pass name stands for its ``.X/.Y/.Z``
-            channels; ``None`` ignores that kind. Kinds not given are recognized by name
-            (:mod:`manylights.exr_channels`: Blender/Cycles, Mitsuba 3, manylights,
-            ``P``/``N``, ``position``/``normal``).
+            "depth": "Z", "alpha": "A", "object_index": "IndexOB.X"}``; a pass name
+            stands for its ``.X/.Y/.Z`` channels; ``None`` ignores that kind. Kinds not
+            given are recognized by name (:mod:`manylights.exr_channels`: Blender/Cycles,
+            Mitsuba 3, manylights, ``P``/``N``, ``position``/``normal``).
         background : "auto", str or sequence of str
             The rules that mark background pixels (:mod:`manylights.exr_pixels`):
             ``"nan"`` (non-finite position), ``"id"`` (id < 0), ``"alpha"`` (alpha = 0),
-            ``"depth"`` (depth >= 1e9 or <= 0), ``"object_index"`` (id = 0), ``"zero"``
+            ``"depth"`` (depth >= 1e9 or <= 0), ``"object_index"`` (Blender's
+            ``IndexOB`` or Mitsuba's ``shape_index`` = 0), ``"zero"``
             (position and normal all 0). ``"auto"`` applies all the file has channels
             for except ``"object_index"``; only ``"id"`` for manylights' own files.
         max_pixels : int, optional
