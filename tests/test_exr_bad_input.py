@@ -218,3 +218,18 @@ def test_report_of_manylights_own_file(tmp_path):
     assert gb.background_source.startswith("non-finite position: 0; id < 0 (S.I): ")
     plain = ml.GBuffer(gb.position, gb.normal, gb.material_id, gb.eye)
     assert plain.exr_report is None and "material_id = -1 (given)" in plain.background_source
+
+
+def test_exr_modules_do_not_import_the_records():
+    """records.GBuffer.from_exr imports exr lazily; exr must not import records back."""
+    import ast
+    import importlib.util
+    from pathlib import Path
+
+    src = Path(importlib.util.find_spec("manylights.exr").origin).parent
+    for name in ("exr.py", "exr_channels.py", "exr_pixels.py"):
+        tree = ast.parse((src / name).read_text())
+        imported = {
+            (node.module or "") for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
+        }
+        assert not any(m.split(".")[-1] == "records" for m in imported), name

@@ -14,6 +14,8 @@ Symbols
 x        shaded point (G-buffer position), world space.
 N        ``normalize(normal)``. A normal of exactly zero length is *unlit*: it
          receives the ambient term only (documented limit, both implementations).
+         In G-buffers read from other renderers' files (``GBuffer.from_exr``) a pixel
+         whose position and normal are both all zero is background (their empty pixel).
 V        ``normalize(eye − x)``.
 L_i      point light (``w = 1``): ``normalize(p_i − x)``, with ``d = |p_i − x|``;
          directional light (``w = 0``): ``normalize(p_i.xyz)``; xyz points *towards*
