@@ -204,6 +204,7 @@ def test_singular_world_to_camera_is_refused(tmp_path):
     assert out.open(str(tmp_path / "z.exr"), spec) and out.write_image(pixels) and out.close()
     with pytest.raises(ValueError, match=r"z\.exr': worldToCamera .* is not invertible"):
         ml.GBuffer.from_exr(tmp_path / "z.exr")
+    assert ml.GBuffer.from_exr(tmp_path / "z.exr", eye=EYE).eye.tolist() == list(EYE)
 
 
 def test_report_of_manylights_own_file(tmp_path):

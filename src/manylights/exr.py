@@ -334,9 +334,10 @@ def _read(inp, name, user_eye, layer, channels, background, max_pixels) -> ExrGB
     generator = str(spec.getattribute("generatedBy") or "")
     chmap = find_channels(name, names, layer=layer, channels=channels, generator=generator)
     rules = background_rules(name, chmap, background)
-    file_eye, eye_source = _file_eye(name, spec)
-    if user_eye is not None:
-        file_eye, eye_source = user_eye, "eye="
+    if user_eye is None:
+        file_eye, eye_source = _file_eye(name, spec)
+    else:
+        file_eye, eye_source = user_eye, "eye="  # the file's own eye is not even parsed
     if file_eye is None:
         raise ValueError(
             f"{name!r} has no eye metadata ({EYE_ATTRIBUTE}); pass eye=(x, y, z), the "
