@@ -156,13 +156,13 @@ def read_mesh(path: str | os.PathLike[str]):
 
     Examples
     --------
-    >>> import os, tempfile, pyvista as pv
+    >>> import pathlib, tempfile, pyvista as pv
     >>> from manylights.inputfiles import read_mesh
-    >>> path = os.path.join(tempfile.mkdtemp(), "box.stl")
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "box.stl"
     >>> pv.Cube().triangulate().save(path)
     >>> read_mesh(path).n_cells
     12
-    >>> open(path, "wb").write(b"solid x\\n" + b"\\0" * 90)
+    >>> path.write_bytes(b"solid x\\n" + b"\\0" * 90)
     98
     >>> read_mesh(path)
     Traceback (most recent call last):
@@ -218,13 +218,13 @@ def load_npy_table(path: str | os.PathLike[str], what: str) -> np.ndarray:
 
     Examples
     --------
-    >>> import os, tempfile, numpy as np
+    >>> import pathlib, tempfile, numpy as np
     >>> from manylights.inputfiles import load_npy_table
-    >>> path = os.path.join(tempfile.mkdtemp(), "lights.npy")
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "lights.npy"
     >>> np.save(path, np.ones((2, 7)))
     >>> load_npy_table(path, "lights file").shape
     (2, 7)
-    >>> open(path, "w").write("0 0 1 1 1 1 1\\n")
+    >>> path.write_text("0 0 1 1 1 1 1\\n")
     14
     >>> load_npy_table(path, "lights file")
     Traceback (most recent call last):

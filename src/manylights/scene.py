@@ -2,8 +2,11 @@
 
 A :class:`Scene` holds world-space triangle meshes, each tagged with an index into the
 :class:`~manylights.records.Materials` table and a choice of smooth (interpolated point)
-or flat (per-facet) normals. A :class:`Camera` is a pinhole camera with a vertical view
-angle and an output resolution. :func:`manylights.raster.rasterize` turns both into a
+or flat (per-facet) normals. Smooth meshes keep the normals they come with; normals that
+have to be computed are split at a feature angle so sharp edges stay sharp, and
+:attr:`Scene.mesh_info` says which is which. A :class:`~manylights.camera.Camera` (also
+importable from here) is a pinhole camera with a vertical view angle and an output
+resolution. :func:`manylights.raster.rasterize` turns both into a
 :class:`~manylights.records.GBuffer`.
 """
 
@@ -13,7 +16,6 @@ import os
 
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
-from collections.abc import Sequence  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -21,10 +23,18 @@ import numpy as np  # noqa: E402
 import pyvista as pv  # noqa: E402
 from vtkmodules.vtkFiltersGeometry import vtkDataSetSurfaceFilter  # noqa: E402
 
-from ._validate import as_float_array  # noqa: E402
+from .camera import Camera  # noqa: E402
+from .inputfiles import read_mesh  # noqa: E402
+from .plotter import PlotterScene, scene_from_plotter  # noqa: E402
+from .transforms import check_affine, transform_normals, transform_points  # noqa: E402
 
 #: Material ids are carried through float32 framebuffers as ``id + 1``; keep them exact.
 MAX_MATERIAL_ID = 2**24 - 2
+#: Computed normals are split where neighbouring faces differ by more than this (degrees).
+DEFAULT_FEATURE_ANGLE = 30.0
+NORMALS_MODES = ("auto", "given", "compute")
+
+__all__ = ["Camera", "MeshInfo", "Scene", "DEFAULT_FEATURE_ANGLE", "MAX_MATERIAL_ID"]
 
 
 @dataclass(frozen=True)
@@ -35,6 +45,40 @@ class _Mesh:
     material: int
 
 
+@dataclass(frozen=True)
+class MeshInfo:
+    """What :meth:`Scene.add_mesh` did with one mesh.
+
+    Attributes
+    ----------
+    material : int
+    n_points, n_triangles : int
+        After triangulation (and vertex splitting, for computed or flat normals).
+    normals : {"given", "computed", "flat"}
+        ``"given"``: the mesh's own point normals (see :attr:`normals_from`);
+        ``"computed"``: area-weighted point normals computed by VTK, split at
+        :attr:`feature_angle`; ``"flat"``: one normal per triangle (``smooth=False``).
+    normals_from : str
+        Where the normals came from, e.g. ``"point_data['Normals']"`` or
+        ``"compute_normals(feature_angle=30.0)"``.
+    feature_angle : float or None
+        The split angle used for computed normals (``None``: not split or not computed).
+    n_split : int
+        Vertices added by splitting at the feature angle.
+    source : str
+        The file path, or the dataset's type name.
+    """
+
+    material: int
+    n_points: int
+    n_triangles: int
+    normals: str
+    normals_from: str
+    feature_angle: float | None
+    n_split: int
+    source: str
+
+
 def _check_material(material: object) -> int:
     if isinstance(material, bool) or not isinstance(material, (int, np.integer)):
         raise TypeError(f"material must be a non-negative int, got {type(material).__name__}")
@@ -43,12 +87,34 @@ def _check_material(material: object) -> int:
     return int(material)
 
 
-def _as_polydata(mesh: object) -> pv.PolyData:
+def _check_options(smooth: object, feature_angle: object, normals: object) -> float | None:
+    if not isinstance(smooth, (bool, np.bool_)):
+        raise TypeError(f"smooth must be a bool, got {type(smooth).__name__}")
+    if normals not in NORMALS_MODES:
+        raise ValueError(f"normals must be one of {NORMALS_MODES}, got {normals!r}")
+    if not smooth and normals != "auto":
+        raise ValueError(
+            f"normals={normals!r} applies to smooth meshes; smooth=False always uses facet normals"
+        )
+    if feature_angle is None:
+        return None
+    if isinstance(feature_angle, bool) or not isinstance(
+        feature_angle, (int, float, np.integer, np.floating)
+    ):
+        raise TypeError(
+            f"feature_angle must be a number of degrees or None, got {type(feature_angle).__name__}"
+        )
+    if not 0 <= feature_angle <= 180:
+        raise ValueError(f"feature_angle must be in [0, 180] degrees, got {feature_angle!r}")
+    return float(feature_angle)
+
+
+def _as_polydata(mesh: object) -> tuple[pv.PolyData, str]:
     if isinstance(mesh, (str, Path)):
-        path = Path(mesh)
-        if not path.is_file():
-            raise FileNotFoundError(f"mesh file not found: {str(path)!r}")
-        mesh = pv.read(path)
+        source = str(mesh)
+        mesh = read_mesh(mesh)
+    else:
+        source = type(mesh).__name__
     if isinstance(mesh, pv.MultiBlock):
         mesh = mesh.combine()
     if not isinstance(mesh, pv.DataSet):
@@ -60,22 +126,31 @@ def _as_polydata(mesh: object) -> pv.PolyData:
         surface.SetInputData(mesh)
         surface.Update()
         mesh = pv.wrap(surface.GetOutput())
-    return mesh
+    return mesh, source
 
 
-def _triangles(poly: pv.PolyData) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Points, (m, 3) triangles and active point normals (or None) of ``poly``'s surface.
+def _given_normals(poly: pv.PolyData) -> tuple[np.ndarray | None, str]:
+    """The mesh's own point normals: the active ones, else a 3-component ``"Normals"``."""
+    active = poly.point_data.active_normals
+    if active is not None:
+        name = poly.point_data.active_normals_name
+        return np.asarray(active, np.float64), f"point_data[{name!r}]"
+    named = poly.point_data.get("Normals")
+    if named is not None and np.ndim(named) == 2 and np.shape(named)[1] == 3:
+        return np.asarray(named, np.float64), "point_data['Normals']"
+    return None, ""
 
-    Polygons and strips are triangulated; lines and vertices are dropped.
-    """
+
+def _triangles(poly: pv.PolyData) -> tuple[np.ndarray, np.ndarray]:
+    """Points and (m, 3) triangles of ``poly``'s surface (point data is kept by VTK's
+    triangle filter, so point normals index the same points). Lines and vertices dropped."""
     if poly.GetNumberOfPolys() == 0 and poly.GetNumberOfStrips() == 0:
-        return np.asarray(poly.points, np.float64), np.empty((0, 3), np.int64), None
+        return np.asarray(poly.points, np.float64), np.empty((0, 3), np.int64)
     tri = poly.triangulate()
+    if tri.n_points != poly.n_points:
+        raise RuntimeError("triangulation changed the point count; point normals would not match")
     faces = np.asarray(tri.faces).reshape(-1, 4)
-    normals = tri.point_data.active_normals
-    if normals is not None:
-        normals = np.asarray(normals, np.float64)
-    return np.asarray(tri.points, np.float64), faces[:, 1:].astype(np.int64), normals
+    return np.asarray(tri.points, np.float64), faces[:, 1:].astype(np.int64)
 
 
 def _facet_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -83,6 +158,21 @@ def _facet_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     n = np.cross(p1 - p0, p2 - p0)
     length = np.linalg.norm(n, axis=1, keepdims=True)
     return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+
+def _computed_normals(points: np.ndarray, tris: np.ndarray, feature_angle: float | None):
+    """VTK's area-weighted point normals, split at ``feature_angle`` (points duplicated)."""
+    surf = pv.PolyData.from_regular_faces(points, tris)
+    out = surf.compute_normals(
+        cell_normals=False,
+        point_normals=True,
+        split_vertices=feature_angle is not None,
+        feature_angle=180.0 if feature_angle is None else feature_angle,
+        consistent_normals=False,
+        auto_orient_normals=False,
+    )
+    faces = np.asarray(out.faces).reshape(-1, 4)[:, 1:].astype(np.int64)
+    return np.asarray(out.points, np.float64), faces, np.asarray(out.point_data["Normals"])
 
 
 class Scene:
@@ -95,65 +185,144 @@ class Scene:
     >>> import pyvista as pv
     >>> from manylights.scene import Scene
     >>> scene = Scene()
-    >>> scene.add_mesh(pv.Sphere(radius=0.5), material=0)
-    >>> scene.add_mesh(pv.Cube(), material=1, smooth=False)
+    >>> scene.add_mesh(pv.Sphere(radius=0.5), material=0).normals
+    'given'
+    >>> info = scene.add_mesh(pv.Cone(resolution=24), material=1)
+    >>> info.normals, info.normals_from, info.n_split
+    ('computed', 'compute_normals(feature_angle=30.0)', 24)
     >>> len(scene), scene.n_triangles
-    (2, 1692)
+    (2, 1726)
     """
 
     def __init__(self) -> None:
         self._meshes: list[_Mesh] = []
+        self._info: list[MeshInfo] = []
+
+    @classmethod
+    def from_plotter(cls, plotter: object) -> PlotterScene:
+        """A :class:`pyvista.Plotter`'s meshes, camera, materials and lights, ready to shade.
+
+        Returns a :class:`~manylights.plotter.PlotterScene`, which unpacks as
+        ``scene, camera, materials, lights``; see :func:`manylights.plotter.scene_from_plotter`
+        for how actors, properties and lights map, and what is refused.
+
+        Examples
+        --------
+        >>> import numpy as np, pyvista as pv, manylights as ml
+        >>> pl = pv.Plotter(off_screen=True, window_size=(64, 48))
+        >>> _ = pl.add_mesh(pv.Sphere(), color="gold", specular=0.6)
+        >>> ps = ml.Scene.from_plotter(pl)
+        >>> lights = ml.Lights(np.c_[np.random.default_rng(0).normal(0, 2, (1000, 3)),
+        ...                          np.ones(1000)], np.ones((1000, 3)), np.full(1000, 1e-3))
+        >>> image = ml.shade(ml.rasterize(ps.scene, ps.camera), lights, ps.materials)
+        >>> image.shape
+        (48, 64, 3)
+        """
+        return scene_from_plotter(plotter, scene_type=cls)
 
     def add_mesh(
-        self, mesh: pv.DataSet | str | Path, material: int = 0, *, smooth: bool = True
-    ) -> None:
+        self,
+        mesh: pv.DataSet | str | Path,
+        material: int = 0,
+        *,
+        smooth: bool = True,
+        feature_angle: float | None = DEFAULT_FEATURE_ANGLE,
+        normals: str = "auto",
+        transform: object = None,
+    ) -> MeshInfo:
         """Add a mesh.
 
         Parameters
         ----------
         mesh : pyvista.DataSet or str or pathlib.Path
             A ``PolyData``, any other dataset (its outer surface is used, as by
-            ``extract_surface()``), or a path to a mesh file readable by :func:`pyvista.read`.
+            ``extract_surface()``), or a path to a mesh file (see
+            :func:`manylights.inputfiles.read_mesh`; PLY files are validated first).
         material : int, default 0
             Index into the materials table, ``0 <= material <= 2**24 - 2``.
         smooth : bool, default True
-            ``True``: smooth point normals (the mesh's own active point normals if it has
-            them, else area-weighted ones computed by VTK), interpolated across triangles.
-            ``False``: flat facet normals, each triangle gets its own vertices.
+            ``True``: point normals interpolated across triangles. ``False``: flat facet
+            normals, each triangle gets its own vertices.
+        feature_angle : float or None, default 30
+            For computed normals: edges between faces whose normals differ by more than
+            this many degrees stay sharp (their vertices are split). ``None``: never split.
+        normals : {"auto", "given", "compute"}, default "auto"
+            ``"auto"``: the mesh's own point normals (its active normals, else a
+            3-component point array ``"Normals"``) if it has them, else computed;
+            ``"given"``: the mesh's own, error if it has none; ``"compute"``: computed
+            even if it has some.
+        transform : (4, 4) array_like, optional
+            An affine transform to world space: points ``M @ [x, 1]``, normals by the
+            inverse transpose (computed normals are computed after it).
+
+        Returns
+        -------
+        MeshInfo
+            Also kept in :attr:`mesh_info`: where the normals came from, the split count.
 
         Raises
         ------
         FileNotFoundError
             If ``mesh`` is a path that does not exist.
         TypeError, ValueError
-            For a bad ``material`` or ``mesh``, or a mesh without triangles.
+            For a bad ``material``, option or ``transform``, a damaged mesh file, a mesh
+            without triangles, non-finite points, or given normals with NaN/Inf (or none
+            with ``normals="given"``).
         """
         material = _check_material(material)
-        if not isinstance(smooth, (bool, np.bool_)):
-            raise TypeError(f"smooth must be a bool, got {type(smooth).__name__}")
-        poly = _as_polydata(mesh)
-        points, tris, normals = _triangles(poly)
+        feature_angle = _check_options(smooth, feature_angle, normals)
+        matrix = None if transform is None else check_affine(transform)
+        poly, source = _as_polydata(mesh)
+        given, given_from = _given_normals(poly)
+        points, tris = _triangles(poly)
         if tris.shape[0] == 0:
             raise ValueError(
-                f"mesh has no polygons to render ({poly.n_points} points, {poly.n_cells} cells)"
+                f"mesh {source} has no polygons to render ({poly.n_points} points, "
+                f"{poly.n_cells} cells)"
             )
         if not np.all(np.isfinite(points)):
-            raise ValueError("mesh points contain NaN or Inf")
-        if smooth:
-            if normals is None or not np.all(np.isfinite(normals)):
-                surf = pv.PolyData.from_regular_faces(points, tris)
-                normals = surf.compute_normals(
-                    cell_normals=False,
-                    point_normals=True,
-                    split_vertices=False,
-                    consistent_normals=False,
-                    auto_orient_normals=False,
-                ).point_data["Normals"]
+            raise ValueError(f"mesh {source} points contain NaN or Inf")
+        if matrix is not None:
+            points = transform_points(matrix, points)
+        flip = matrix is not None and np.linalg.det(matrix[:3, :3]) < 0
+        n_before, angle = len(points), None
+        if smooth and normals != "compute" and given is not None:
+            if not np.all(np.isfinite(given)):
+                bad = int((~np.isfinite(given)).any(axis=1).sum())
+                raise ValueError(
+                    f"mesh {source} {given_from} has NaN or Inf at {bad} points; fix them "
+                    'or pass normals="compute"'
+                )
+            kind, result = "given", given if matrix is None else transform_normals(matrix, given)
+            origin = given_from
+        elif smooth:
+            if normals == "given":
+                raise ValueError(
+                    f'normals="given" but mesh {source} has no point normals (no active '
+                    "normals, no 3-component point array 'Normals')"
+                )
+            points, tris, result = _computed_normals(points, tris, feature_angle)
+            kind, angle = "computed", feature_angle
+            origin = f"compute_normals(feature_angle={feature_angle})"
+            result = -result if flip else result  # a reflection reversed the winding
         else:
-            normals = np.repeat(_facet_normals(points, tris), 3, axis=0)
+            result = np.repeat(_facet_normals(points, tris), 3, axis=0)
+            result = -result if flip else result
             points = points[tris.reshape(-1)]
             tris = np.arange(points.shape[0], dtype=np.int64).reshape(-1, 3)
-        self._meshes.append(_Mesh(points.copy(), np.asarray(normals, np.float32), tris, material))
+            kind, origin = "flat", "facets"
+        self._meshes.append(_Mesh(points.copy(), np.asarray(result, np.float32), tris, material))
+        info = MeshInfo(
+            material, len(points), len(tris), kind, origin, angle,
+            len(points) - n_before if kind == "computed" else 0, source,
+        )  # fmt: skip
+        self._info.append(info)
+        return info
+
+    @property
+    def mesh_info(self) -> tuple[MeshInfo, ...]:
+        """One :class:`MeshInfo` per mesh, in insertion order."""
+        return tuple(self._info)
 
     def __len__(self) -> int:
         return len(self._meshes)
@@ -200,90 +369,3 @@ class Scene:
 
     def __repr__(self) -> str:
         return f"Scene({len(self)} meshes, {self.n_triangles} triangles)"
-
-
-class Camera:
-    """A pinhole camera.
-
-    Parameters
-    ----------
-    position, focal_point : (3,) array_like
-        Eye position and the point looked at (must differ).
-    view_up : (3,) array_like, default (0, 1, 0)
-        Up direction; must not be parallel to ``focal_point - position``.
-    view_angle : float, default 30
-        Vertical field of view in degrees, in (0, 180).
-    resolution : (int, int), default (640, 480)
-        ``(W, H)`` in pixels.
-
-    Examples
-    --------
-    >>> from manylights.scene import Camera
-    >>> cam = Camera((0, 0, 5), (0, 0, 0), resolution=(320, 240))
-    >>> cam.resolution, cam.aspect
-    ((320, 240), 1.3333333333333333)
-    """
-
-    def __init__(
-        self,
-        position: Sequence[float],
-        focal_point: Sequence[float],
-        view_up: Sequence[float] = (0, 1, 0),
-        view_angle: float = 30.0,
-        resolution: tuple[int, int] = (640, 480),
-    ) -> None:
-        self.position = as_float_array("position", position, (3,))
-        self.focal_point = as_float_array("focal_point", focal_point, (3,))
-        self.view_up = as_float_array("view_up", view_up, (3,))
-        d = self.focal_point - self.position
-        dist = np.linalg.norm(d)
-        if dist == 0:
-            raise ValueError(
-                f"position and focal_point must differ, both are {self.position.tolist()}"
-            )
-        up_len = np.linalg.norm(self.view_up)
-        if up_len == 0 or np.linalg.norm(np.cross(d, self.view_up)) <= 1e-9 * dist * up_len:
-            raise ValueError(
-                f"view_up {self.view_up.tolist()} must be non-zero and not parallel "
-                f"to the view direction {(d / dist).tolist()}"
-            )
-        if (
-            isinstance(view_angle, bool)
-            or not isinstance(view_angle, (int, float, np.number))
-            or not 0 < view_angle < 180
-        ):
-            raise ValueError(
-                f"view_angle must be a number of degrees in (0, 180), got {view_angle!r}"
-            )
-        self.view_angle = float(view_angle)
-        res = tuple(resolution) if isinstance(resolution, (tuple, list, np.ndarray)) else None
-        if (
-            res is None
-            or len(res) != 2
-            or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in res)
-            or not all(1 <= v <= 16384 for v in res)
-        ):
-            raise ValueError(
-                f"resolution must be (W, H), two ints in [1, 16384], got {resolution!r}"
-            )
-        self.resolution = (int(res[0]), int(res[1]))
-        for a in (self.position, self.focal_point, self.view_up):
-            a.flags.writeable = False
-
-    @property
-    def direction(self) -> np.ndarray:
-        """Unit view direction ``normalize(focal_point - position)``."""
-        d = self.focal_point - self.position
-        return d / np.linalg.norm(d)
-
-    @property
-    def aspect(self) -> float:
-        """``W / H``."""
-        return self.resolution[0] / self.resolution[1]
-
-    def __repr__(self) -> str:
-        return (
-            f"Camera(position={self.position.tolist()}, "
-            f"focal_point={self.focal_point.tolist()}, view_up={self.view_up.tolist()}, "
-            f"view_angle={self.view_angle}, resolution={self.resolution})"
-        )
