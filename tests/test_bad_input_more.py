@@ -314,9 +314,9 @@ SCENE_CASES = [
     ),
     (
         "render key",
-        {"[lights]": "[render]\nexposure = 2\n[lights]"},
+        {"[lights]": "[render]\nexposur = 2\n[lights]"},
         ValueError,
-        r"\[render\] has unknown keys \['exposure'\]",
+        r"\[render\] has unknown keys \['exposur'\] \(did you mean 'exposur' → 'exposure'\?\)",
     ),
     (
         "toml syntax",

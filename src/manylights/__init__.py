@@ -18,6 +18,7 @@ _LAZY = {
     "rasterize": "raster",
     "write_image": "image",
     "read_image": "image",
+    "resolve": "image",
 }
 
 __all__ = ["GBuffer", "Lights", "Materials", "reference", "shade", *_LAZY]

@@ -55,6 +55,44 @@ def _parse_options(items: list[str]) -> dict:
     return out
 
 
+def _scene_source(args: argparse.Namespace):
+    """``(scene, camera, lights, materials, settings)`` of ``--demo`` or the scene file;
+    ``settings`` holds the shade keywords, method, options, output, supersample, filter
+    and exposure the source asks for (command-line flags override them later)."""
+    if args.demo:
+        from .demo import DEMO_MATERIALS, DEMO_SETTINGS, demo_lights, demo_scene
+
+        scene, camera = demo_scene()
+        settings = {**DEMO_SETTINGS, "options": {}}
+        settings["output"] = Path(args.out or "out") / "demo.png"
+        return scene, camera, demo_lights(args.lights), DEMO_MATERIALS, settings
+    from .scenefile import load_scene_file
+
+    sf = load_scene_file(args.scene)
+    settings = dict(sf.render)
+    stem = Path(args.scene).stem + ".png"
+    if args.out is not None or "output" not in settings:
+        name = Path(settings["output"]).name if "output" in settings else stem
+        settings["output"] = Path(args.out or "out") / name
+    settings["output"] = Path(settings["output"])
+    settings.update(method=sf.method, options=sf.options, supersample=sf.supersample)
+    settings.update(filter=sf.filter, exposure=sf.exposure)
+    return sf.scene, sf.camera, sf.lights, sf.materials, settings
+
+
+def _normals_summary(scene) -> str:
+    kinds = [m.normals for m in scene.mesh_info]
+    split = sum(m.n_split for m in scene.mesh_info)
+    angles = sorted({m.feature_angle for m in scene.mesh_info if m.normals == "computed"}, key=str)
+    parts = [f"{kinds.count(k)} {k}" for k in ("given", "computed", "flat") if k in kinds]
+    if "computed" in kinds:
+        parts[-2 if "flat" in kinds else -1] += (
+            f" (split at {', '.join(f'{a:g}°' if a is not None else 'none' for a in angles)}: "
+            f"{split} vertices added)"
+        )
+    return "normals: " + ", ".join(parts)
+
+
 def _cmd_render(args: argparse.Namespace) -> int:
     from . import image, shade
     from .raster import rasterize
@@ -64,22 +102,20 @@ def _cmd_render(args: argparse.Namespace) -> int:
     if args.demo == (args.scene is not None):
         print("manylights render: give either --demo or a SCENE file", file=sys.stderr)
         return 2
-    opts: dict = {}
-    if args.demo:
-        from .demo import DEMO_MATERIALS, demo_lights, demo_scene
-
-        scene, camera = demo_scene()
-        lights, materials = demo_lights(args.lights), DEMO_MATERIALS
-        opts.update(ambient_light=(0.03, 0.03, 0.04), background=(0.02, 0.02, 0.03))
-        output = Path(args.out) / "demo.png"
-    else:
-        from .scenefile import load_scene_file
-
-        sf = load_scene_file(args.scene)
-        scene, camera, lights, materials = sf.scene, sf.camera, sf.lights, sf.materials
-        render = dict(sf.render)
-        output = Path(render.pop("output", Path(args.out) / (Path(args.scene).stem + ".png")))
-        opts.update(render)
+    scene, camera, lights, materials, settings = _scene_source(args)
+    output = settings.pop("output")
+    method, options = settings.pop("method"), settings.pop("options")
+    if args.method is not None and method is not None and args.method != method and options:
+        print(f"note: --method {args.method} replaces the file's method {method!r}; "
+              f"its options {options} are not used")  # fmt: skip
+        options = {}
+    file_k, file_filter, file_exposure = (
+        settings.pop(key, None) for key in ("supersample", "filter", "exposure")
+    )
+    k = args.supersample if args.supersample is not None else file_k or 2
+    filt = args.filter or file_filter or "box"
+    exposure = args.exposure if args.exposure is not None else file_exposure or 0.0
+    opts = dict(settings)  # the shade keywords: ambient_light, background, ...
     if args.resolution is not None:
         camera = Camera(
             camera.position,
@@ -90,13 +126,15 @@ def _cmd_render(args: argparse.Namespace) -> int:
         )
     if args.precision is not None:
         opts["precision"] = args.precision
-    if args.method is not None:
-        opts["method"] = args.method
+    if args.method is not None or method is not None:
+        opts["method"] = args.method or method
+    opts.update(options)
     opts.update(_parse_options(args.option))
     w, h = camera.resolution
     print(f"scene: {len(scene)} meshes, {scene.n_triangles} triangles; {lights}; {w}x{h}")
+    print(_normals_summary(scene))
     t0 = time.perf_counter()
-    gbuffer = rasterize(scene, camera)
+    gbuffer = rasterize(scene, camera, supersample=k)
     times["raster"] = time.perf_counter() - t0
     stats: dict = {}
     radiance = shade(gbuffer, lights, materials, stats=stats, progress=args.progress, **opts)
@@ -104,7 +142,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
         if f"{stage}_s" in stats:  # approximate methods report the stages they have
             times[stage] = stats[f"{stage}_s"]
     t0 = time.perf_counter()
-    image.write_image(output, radiance, exposure=args.exposure)
+    radiance = image.resolve(radiance, k, filter=filt)
+    times["resolve"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    image.write_image(output.with_suffix(".png"), radiance, exposure=exposure)
     image.write_image(output.with_suffix(".exr"), radiance)
     times["write"] = time.perf_counter() - t0
     print(f"device: {stats['device']}")
@@ -112,8 +153,15 @@ def _cmd_render(args: argparse.Namespace) -> int:
     for stage, t in times.items():
         print(f"  {stage:9s} {t * 1e3:9.1f} ms")
     rate = n_eval / times["shade"] / 1e6 if times["shade"] > 0 else float("inf")
-    print(f"  effective rate {rate:,.0f} M pixel-lights/s (foreground pixels × lights: {n_eval:,})")
-    print(f"wrote {output} and {output.with_suffix('.exr')}")
+    print(
+        f"  effective rate {rate:,.0f} M pixel-lights/s (foreground samples × lights: {n_eval:,})"
+    )
+    if k > 1:
+        print(
+            f"anti-aliasing: {k}x{k} samples per pixel ({k * w}x{k * h} G-buffer, {filt} filter): "
+            f"raster and shading do {k * k}x the work of one sample (--supersample 1 turns it off)"
+        )
+    print(f"wrote {output.with_suffix('.png')} and {output.with_suffix('.exr')}")
     return 0
 
 
@@ -136,8 +184,17 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="a method option, e.g. --option max_error=0.01 (repeatable)",
     )
-    p.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops")
-    p.add_argument("--out", default="out", help="output folder (default: out)")
+    p.add_argument(
+        "--supersample",
+        type=int,
+        metavar="K",
+        help="anti-aliasing: KxK samples per pixel (default 2, or the scene file's; 1 = off)",
+    )
+    p.add_argument("--filter", choices=["box", "tent"], help="anti-aliasing filter (default box)")
+    p.add_argument(
+        "--exposure", type=float, help="PNG exposure in stops (default: the scene's, else 0)"
+    )
+    p.add_argument("--out", help="output folder (default: out, or the scene file's output)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
     p.set_defaults(func=_cmd_render)
     for name, module in EXTRA_COMMANDS.items():

@@ -1,4 +1,5 @@
-"""Write and read shaded images: linear float EXR, or sRGB-encoded 8-bit PNG.
+"""Write and read shaded images (linear float EXR, or sRGB-encoded 8-bit PNG), and
+:func:`resolve` supersampled ones down to their pixel size (anti-aliasing).
 
 Arrays are ``(H, W, C)`` with row 0 at the top of the image (OpenImageIO's
 convention, so no flip is ever needed). Every write is atomic: the image goes to a
@@ -173,6 +174,124 @@ def write_image(path: str | os.PathLike[str], image: np.ndarray, *, exposure: fl
         attrs = {"oiio:ColorSpace": "sRGB"}
 
     _atomic_write(path, lambda tmp: _write_oiio(tmp, final, pixels, ("R", "G", "B"), attrs))
+
+
+#: Filters :func:`resolve` knows.
+RESOLVE_FILTERS: tuple[str, ...] = ("box", "tent")
+
+
+def tent_taps(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-pixel offsets (from a pixel's first sub-pixel) and weights of the tent filter.
+
+    The tent is ``max(0, 1 - |d|)`` with ``d`` the distance from the pixel centre in
+    output pixels, so it reaches one pixel into each neighbour; the weights are sampled
+    at the sub-pixel centres and normalized to sum to 1.
+
+    Examples
+    --------
+    >>> from manylights.image import tent_taps
+    >>> offsets, weights = tent_taps(2)
+    >>> offsets.tolist(), weights.tolist()
+    ([-1, 0, 1, 2], [0.125, 0.375, 0.375, 0.125])
+    """
+    offsets = np.arange(-k, 2 * k)
+    weights = np.maximum(0.0, 1.0 - np.abs(offsets + 0.5 - k / 2) / k)
+    keep = weights > 0
+    return offsets[keep], weights[keep] / weights[keep].sum()
+
+
+def _tent_axis(a: np.ndarray, k: int, axis: int) -> np.ndarray:
+    """Tent-filter and decimate ``a`` by ``k`` along ``axis``; taps falling off the image
+    are dropped and the remaining weights renormalized."""
+    offsets, weights = tent_taps(k)
+    a = np.moveaxis(a, axis, 0)
+    n = a.shape[0] // k
+    lo, hi = int(-offsets.min()), int(offsets.max() - (k - 1))
+    padded = np.pad(a, [(lo, hi)] + [(0, 0)] * (a.ndim - 1))
+    inside = np.pad(np.ones(a.shape[0]), (lo, hi))
+    out = np.zeros((n, *a.shape[1:]))
+    norm = np.zeros(n)
+    base = np.arange(n) * k + lo
+    for o, w in zip(offsets, weights, strict=True):
+        out += w * padded[base + o]
+        norm += w * inside[base + o]
+    out /= norm.reshape((n,) + (1,) * (a.ndim - 1))
+    return np.moveaxis(out, 0, axis)
+
+
+def resolve(image: np.ndarray, k: int, *, filter: str = "box") -> np.ndarray:
+    """Filter a supersampled linear image down by ``k`` per side (anti-aliasing).
+
+    Parameters
+    ----------
+    image : (k·H, k·W, C) or (k·H, k·W) float array
+        Linear radiance, e.g. :func:`manylights.shade` of a G-buffer from
+        ``rasterize(..., supersample=k)``. Resolve before the sRGB conversion (that is,
+        before :func:`write_image`): averaging encoded values darkens edges.
+    k : int
+        Samples per pixel side, ``>= 1`` (``1`` returns a copy).
+    filter : {"box", "tent"}, keyword-only
+        ``"box"``: each pixel is the mean of its ``k × k`` sub-pixels. ``"tent"``: a
+        separable tent reaching one pixel into each neighbour (weights
+        :func:`tent_taps`, sum 1; renormalized at the image border): smoother edges,
+        slightly softer texture.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W[, C])``, computed in float64, returned in the input's float dtype.
+
+    Raises
+    ------
+    TypeError
+        ``image`` is not a float array (8-bit images are sRGB-encoded: resolve the
+        radiance instead), or ``k`` is not an int.
+    ValueError
+        ``k < 1``, image sides not multiples of ``k``, a wrong number of dimensions,
+        NaN/Inf in ``image``, or an unknown ``filter``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from manylights.image import resolve
+    >>> edge = np.zeros((2, 4, 3)); edge[:, :1] = 1.0  # one of a pixel's 4 samples lit
+    >>> resolve(edge, 2)[..., 0].tolist()
+    [[0.5, 0.0]]
+    >>> resolve(edge, 2, filter="tent")[..., 0].round(4).tolist()
+    [[0.4286, 0.0]]
+    """
+    arr = np.asarray(image)
+    if not np.issubdtype(arr.dtype, np.floating):
+        raise TypeError(
+            f"image must be a float array of linear radiance, got dtype {arr.dtype} "
+            "(resolve before encoding to 8 bits)"
+        )
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+        raise TypeError(f"k must be an int >= 1, got {type(k).__name__}")
+    if k < 1:
+        raise ValueError(f"k must be >= 1, got {k}")
+    if filter not in RESOLVE_FILTERS:
+        raise ValueError(f"filter must be one of {RESOLVE_FILTERS}, got {filter!r}")
+    if arr.ndim not in (2, 3) or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise ValueError(f"image must have shape (k*H, k*W[, C]), got {arr.shape}")
+    if arr.shape[0] % k or arr.shape[1] % k:
+        raise ValueError(
+            f"image sides {arr.shape[:2]} must be multiples of k={k} "
+            "(rasterize with supersample=k gives such an image)"
+        )
+    if not np.all(np.isfinite(arr)):
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        raise ValueError(f"image contains NaN or Inf (first at index {bad})")
+    k = int(k)
+    a = arr.astype(np.float64)
+    if k == 1:
+        return arr.copy()
+    h, w = a.shape[0] // k, a.shape[1] // k
+    if filter == "box":
+        out = a.reshape(h, k, w, k, *a.shape[2:]).mean(axis=(1, 3))
+    else:
+        out = _tent_axis(_tent_axis(a, k, 0), k, 1)
+    return out.astype(arr.dtype)
 
 
 def srgb_to_linear(encoded: np.ndarray) -> np.ndarray:

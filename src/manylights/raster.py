@@ -2,7 +2,9 @@
 
 All meshes are merged into one ``PolyData`` whose point arrays carry the world-space
 position, the normal and ``material + 1``; the GPU interpolates them per pixel (no
-lighting, no anti-aliasing) into float32 render targets. Two methods:
+lighting, no MSAA) into float32 render targets; ``supersample=k`` renders ``k × k``
+samples per pixel for anti-aliasing after shading (:func:`manylights.image.resolve`).
+Two methods:
 
 ``"framebuffer"`` (default)
     A ``vtkFramebufferPass`` with an RGBA32F colour texture and a fragment-shader
@@ -42,6 +44,8 @@ from .records import GBuffer  # noqa: E402
 from .scene import Camera, Scene  # noqa: E402
 
 METHODS = ("framebuffer", "value_pass")
+#: Largest ``supersample`` and G-buffer side ``rasterize`` accepts.
+MAX_SUPERSAMPLE, MAX_SIDE = 8, 16384
 _GL_BLEND = 0x0BE2
 
 _VS_DEC = """//VTK::Normal::Dec
@@ -187,7 +191,23 @@ def _render_value_pass(pl: pv.Plotter, poly: pv.PolyData) -> tuple[np.ndarray, .
     return position, normal, ids
 
 
-def rasterize(scene: Scene, camera: Camera, *, method: str = "framebuffer") -> GBuffer:
+def _check_supersample(supersample: object, camera: Camera) -> int:
+    if isinstance(supersample, bool) or not isinstance(supersample, (int, np.integer)):
+        raise TypeError(f"supersample must be an int >= 1, got {type(supersample).__name__}")
+    w, h = camera.resolution
+    if not 1 <= supersample <= MAX_SUPERSAMPLE:
+        raise ValueError(f"supersample must be in [1, {MAX_SUPERSAMPLE}], got {supersample}")
+    if max(w, h) * supersample > MAX_SIDE:
+        raise ValueError(
+            f"supersample={supersample} at {w}x{h} needs a {w * supersample}x{h * supersample} "
+            f"G-buffer; sides are limited to {MAX_SIDE} pixels"
+        )
+    return int(supersample)
+
+
+def rasterize(
+    scene: Scene, camera: Camera, *, method: str = "framebuffer", supersample: int = 1
+) -> GBuffer:
     """Rasterize ``scene`` as seen by ``camera`` into a :class:`~manylights.records.GBuffer`.
 
     Parameters
@@ -199,22 +219,28 @@ def rasterize(scene: Scene, camera: Camera, *, method: str = "framebuffer") -> G
     method : {"framebuffer", "value_pass"}, keyword-only
         ``"framebuffer"`` (2 renders into an RGBA32F target) or ``vtkValuePass`` (7 renders);
         both give the same buffers.
+    supersample : int, keyword-only, default 1
+        ``k`` samples per pixel side: the G-buffer is ``k·W × k·H``, samples at the
+        centres of a regular ``k × k`` grid in each pixel. Shade it, then bring the image
+        back to ``W × H`` with :func:`manylights.image.resolve` (``ml.resolve``) for
+        anti-aliased silhouettes at about ``k²`` times the shading cost.
 
     Returns
     -------
     GBuffer
         float32 world-space ``position`` and raw interpolated (not renormalized) ``normal``,
         ``material_id`` exact (``-1`` background, where position and normal are NaN),
-        ``eye = camera.position``. Row 0 is the top of the image. One sample per pixel, at
-        the pixel centre; no anti-aliasing. Back faces are rendered as they are: normals are
-        not flipped towards the eye.
+        ``eye = camera.position``. Row 0 is the top of the image. One sample per pixel
+        (sub-pixel) centre, no MSAA (it would blend ids at silhouettes). Back faces are
+        rendered as they are: normals are not flipped towards the eye.
 
     Raises
     ------
     TypeError
-        If ``scene`` or ``camera`` has the wrong type.
+        If ``scene`` or ``camera`` has the wrong type, or ``supersample`` is not an int.
     ValueError
-        For an empty scene or an unknown ``method``.
+        For an empty scene, an unknown ``method``, or ``supersample`` outside
+        ``[1, 8]`` or making a side longer than 16384 pixels.
 
     Examples
     --------
@@ -222,10 +248,12 @@ def rasterize(scene: Scene, camera: Camera, *, method: str = "framebuffer") -> G
     >>> from manylights.scene import Camera, Scene
     >>> from manylights.raster import rasterize
     >>> scene = Scene()
-    >>> scene.add_mesh(pv.Sphere(radius=1.0), material=2)
+    >>> _ = scene.add_mesh(pv.Sphere(radius=1.0), material=2)
     >>> gb = rasterize(scene, Camera((0, 0, 5), (0, 0, 0), resolution=(64, 48)))
     >>> gb.shape, int(gb.material_id[24, 32]), int(gb.material_id[0, 0])
     ((48, 64), 2, -1)
+    >>> rasterize(scene, Camera((0, 0, 5), (0, 0, 0), resolution=(64, 48)), supersample=2).shape
+    (96, 128)
     """
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a manylights.scene.Scene, got {type(scene).__name__}")
@@ -233,8 +261,18 @@ def rasterize(scene: Scene, camera: Camera, *, method: str = "framebuffer") -> G
         raise TypeError(f"camera must be a manylights.scene.Camera, got {type(camera).__name__}")
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    k = _check_supersample(supersample, camera)
     if len(scene) == 0:
         raise ValueError("scene is empty: add meshes with Scene.add_mesh before rasterizing")
+    if k > 1:
+        w, h = camera.resolution
+        camera = Camera(
+            camera.position,
+            camera.focal_point,
+            camera.view_up,
+            camera.view_angle,
+            resolution=(w * k, h * k),
+        )
     poly = scene.merged()
     pl = _plotter(camera, poly)
     try:
