@@ -104,7 +104,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
         return 2
     scene, camera, lights, materials, settings = _scene_source(args)
     output = settings.pop("output")
-    method, options = settings.pop("method"), settings.pop("options")
+    method, options = settings.pop("method", None), settings.pop("options", {})
     if args.method is not None and method is not None and args.method != method and options:
         print(f"note: --method {args.method} replaces the file's method {method!r}; "
               f"its options {options} are not used")  # fmt: skip
