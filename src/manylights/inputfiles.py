@@ -6,8 +6,11 @@ unreadable, empty, the wrong kind of file, truncated) in a :class:`ValueError` (
 
 Meshes: PLY is read by :func:`manylights.plyfile.read_ply` (VTK's PLY reader segfaults
 on truncated binary files); every other format goes to :func:`pyvista.read` after a
-header check for the formats whose headers are simple (STL, OBJ, legacy VTK, VTK XML,
-glTF), with VTK's own errors and warnings turned into a ``ValueError``.
+header check for the formats whose headers are simple (STL: binary size or ASCII
+``solid … endsolid``; OBJ: text; legacy VTK; VTK XML; glTF JSON; GLB length), with VTK's
+own errors and warnings turned into a ``ValueError``. Formats without declared counts
+(OBJ, ASCII legacy VTK) cut exactly at a line boundary cannot be told from a smaller
+complete file; they read as what is there.
 """
 
 from __future__ import annotations
@@ -84,6 +87,10 @@ def _check_header(path: Path, ext: str) -> None:
                 f"mesh file {name!r} is not an STL file: neither ASCII ('solid ...') nor "
                 f"binary with 84 + 50 * {max(n_tri, 0)} bytes (it has {size})"
             )
+        with open(path, "rb") as f:
+            f.seek(max(size - 512, 0))
+            if b"endsolid" not in f.read().lower():
+                raise ValueError(f"mesh file {name!r}: ASCII STL is truncated (no 'endsolid')")
     elif ext == ".obj":
         if b"\0" in head:
             raise ValueError(
