@@ -35,7 +35,7 @@ rendering something else:
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -46,14 +46,29 @@ from .records import Lights, Materials
 _SURFACE, _FLAT, _PBR = 2, 0, 3
 
 
-class PlotterScene(NamedTuple):
-    """What :func:`scene_from_plotter` returns; unpacks as ``scene, camera, materials, lights``."""
+@dataclass(frozen=True)
+class PlotterScene:
+    """What :func:`scene_from_plotter` returns; unpacks as ``scene, camera, materials, lights``.
+
+    Attributes
+    ----------
+    scene : Scene
+    camera : Camera
+    materials : Materials
+        One per mesh, in actor order (``scene.materials`` are their ids).
+    lights : Lights
+        The plotter's own lights (possibly none).
+    shade_kwargs : dict
+        ``ambient_light``, ``specular`` and ``background`` that light it as VTK does.
+    skipped : tuple of str
+        Actors left out: 2-D ones, hidden ones, ones without a dataset.
+    """
 
     scene: object
     camera: Camera
     materials: Materials
     lights: Lights
-    shade_kwargs: dict
+    shade_kwargs: dict = field(default_factory=dict)
     skipped: tuple[str, ...] = ()
 
     def __iter__(self):
@@ -62,6 +77,16 @@ class PlotterScene(NamedTuple):
 
 def _matrix(vtk_matrix) -> np.ndarray:
     return np.array([[vtk_matrix.GetElement(i, j) for j in range(4)] for i in range(4)])
+
+
+def _mapper_input(mapper):
+    """What the mapper draws: its input, brought up to date if a pipeline produces it."""
+    if mapper.GetNumberOfInputConnections(0) == 0:
+        return None
+    producer = mapper.GetInputAlgorithm()
+    if producer is not None:
+        producer.Update()
+    return mapper.GetInputDataObject(0, 0)
 
 
 def _check_actor(name: str, actor, mesh) -> None:
@@ -226,7 +251,7 @@ def scene_from_plotter(plotter, *, scene_type, feature_angle=30.0) -> PlotterSce
     scene, mats, skipped = scene_type(), [], []
     for name, actor in plotter.renderer.actors.items():
         mapper = actor.GetMapper() if isinstance(actor, vtkActor) else None
-        data = mapper.GetInputDataObject(0, 0) if mapper is not None else None
+        data = _mapper_input(mapper) if mapper is not None else None
         if data is None or not actor.GetVisibility():
             skipped.append(name)
             continue
