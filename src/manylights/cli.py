@@ -106,8 +106,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     output = settings.pop("output")
     method, options = settings.pop("method", None), settings.pop("options", {})
     if args.method is not None and method is not None and args.method != method and options:
-        print(f"note: --method {args.method} replaces the file's method {method!r}; "
-              f"its options {options} are not used")  # fmt: skip
+        note = f"--method {args.method} replaces the file's method {method!r}"
+        print(f"note: {note}; its options {options} are not used")
         options = {}
     file_k, file_filter, file_exposure = (
         settings.pop(key, None) for key in ("supersample", "filter", "exposure")
