@@ -222,3 +222,16 @@ def test_relight_and_render_command_lines(small_batch, capsys):
 def test_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_frame_zero_equals_a_plain_render_of_the_scene(tmp_path, capsys):
+    scene = write_scene(tmp_path, "[animation]\n[animation.orbit]\nperiod = 8\n", frames=0)
+    assert main(["render", str(scene), "--out", str(tmp_path / "one"), "--supersample", "2"]) == 0
+    cmd = ["render", str(scene), "--frames", "0", "--out", str(tmp_path / "seq"), "--no-progress"]
+    assert main(cmd) == 0
+    capsys.readouterr()
+    single = ml.read_image(tmp_path / "one" / "scene.exr")
+    frame = ml.read_image(tmp_path / "seq" / "scene.0000.exr")
+    assert single.shape == frame.shape == (24, 32, 3) and np.array_equal(single, frame)
+    entry = manifest.read_entry(tmp_path / "seq" / "scene.0000.exr")
+    assert entry["samples"] == [48, 64] and entry["identity"]["output"]["filter"] == "box"

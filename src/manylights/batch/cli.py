@@ -219,12 +219,14 @@ def run_frames(args: argparse.Namespace, options: dict) -> int:
         return render_frames(
             args.scene,
             None if args.frames == "all" else args.frames,
-            args.out,
+            args.out or "out",
             client=client,
             retries=args.retries,
             progress=args.progress,
             exposure=args.exposure,
             resolution=args.resolution,
+            supersample=getattr(args, "supersample", None),
+            filter=getattr(args, "filter", None),
             **opts,
         )
 

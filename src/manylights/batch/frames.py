@@ -13,6 +13,10 @@ from .inputs import file_hash, record_hash, scene_hash
 from .runner import BatchSummary, Failure, Task, run_tasks
 from .tasks import frame_task
 
+#: Samples per pixel side when neither the call nor the scene file says (as ``render``).
+DEFAULT_SUPERSAMPLE = 2
+FILTERS = ("box", "tent")
+
 
 def check_frames(frames, animation) -> list[int]:
     """``None`` (the animation's ``frames``), a range or an iterable of ints >= 0 → list."""
@@ -42,8 +46,10 @@ def render_frames(
     retries: int = 2,
     progress: bool | None = None,
     suffix: str = ".exr",
-    exposure: float = 0.0,
+    exposure: float | None = None,
     resolution: tuple[int, int] | None = None,
+    supersample: int | None = None,
+    filter: str | None = None,
     **shade_options,
 ) -> BatchSummary:
     """Rasterize and shade frames of a scene file's ``[animation]``; skip current outputs.
@@ -60,12 +66,19 @@ def render_frames(
         Outputs ``{scene stem}.{frame:04d}{suffix}``, each with a manifest entry beside it.
     client : distributed.Client, optional
         Run on this Dask cluster; ``None`` runs in this process, without Dask.
-    retries, progress, suffix, exposure
+    retries, progress, suffix
         As for :func:`manylights.batch.relight`.
+    exposure, supersample, filter : optional
+        As ``manylights render`` does them: default the scene file's ``[render]`` values,
+        else 0 stops, 2x2 samples per pixel and the ``"box"`` filter
+        (:func:`manylights.image.resolve`).
     resolution : (W, H), optional
         Overrides ``[camera] resolution``.
     **shade_options
-        Passed to :func:`manylights.shade`, over the scene file's ``[render]`` options.
+        Passed to :func:`manylights.shade`, over the scene file's ``[render]`` method,
+        options and shade keywords.
+
+    Each frame is what ``manylights render SCENE`` gives for that frame's camera and lights.
 
     Returns
     -------
@@ -81,8 +94,18 @@ def render_frames(
     anim = parse_animation(sf.animation, sf.camera, path)
     frame_list = check_frames(frames, anim)
     render = {k: v for k, v in sf.render.items() if k != "output"}
+    if sf.method is not None:
+        render.update(method=sf.method, **sf.options)
+    if "method" in shade_options and shade_options["method"] != render.get("method"):
+        render = {k: v for k, v in render.items() if k not in sf.options}  # another method's
     shade_opts = options.check_shade_options({**render, **shade_options}, sf.materials)
+    if exposure is None:
+        exposure = sf.exposure if sf.exposure is not None else 0.0
     output_opts = options.check_output_options(suffix, exposure)
+    output_opts["supersample"] = supersample or sf.supersample or DEFAULT_SUPERSAMPLE
+    output_opts["filter"] = filter or sf.filter or "box"
+    if output_opts["filter"] not in FILTERS:
+        raise ValueError(f"filter must be one of {FILTERS}, got {output_opts['filter']!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     shared: dict = {"materials": sf.materials, "lights": sf.lights}
@@ -133,6 +156,8 @@ def render_frames(
             "shade": shade_opts,
             "output": str(output),
             "exposure": output_opts["exposure"],
+            "supersample": output_opts["supersample"],
+            "filter": output_opts["filter"],
         }
         tasks.append(Task(output.name, output, key, frame_task, spec, lights_key, "materials"))
     return run_tasks(

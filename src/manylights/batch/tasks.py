@@ -25,7 +25,7 @@ from pathlib import Path
 
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
-from ..image import write_image  # noqa: E402
+from ..image import resolve, write_image  # noqa: E402
 from ..records import GBuffer, Lights, Materials  # noqa: E402
 from ..shading import shade  # noqa: E402
 from . import manifest  # noqa: E402
@@ -63,13 +63,18 @@ def write_output(path: Path, radiance, *, exposure: float) -> dict:
 
 
 def shade_and_write(spec: dict, gbuffer: GBuffer, lights: Lights, materials: Materials) -> dict:
-    """Shade ``gbuffer``, write the output and its manifest entry; return the entry."""
+    """Shade ``gbuffer``, resolve ``spec["supersample"]``, write the output and its entry."""
     timings = dict(spec.get("timings_before", {}))
     stats: dict = {}
     t0 = time.perf_counter()
     with PROCESS_LOCK:
         radiance = shade(gbuffer, lights, materials, stats=stats, progress=False, **spec["shade"])
     timings["shade_s"] = time.perf_counter() - t0
+    k = spec.get("supersample", 1)
+    if k > 1:  # anti-aliasing: k x k samples per pixel, filtered down
+        t0 = time.perf_counter()
+        radiance = resolve(radiance, k, filter=spec["filter"])
+        timings["resolve_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     output = Path(spec["output"])
     written = write_output(output, radiance, exposure=spec["exposure"])
@@ -81,7 +86,7 @@ def shade_and_write(spec: dict, gbuffer: GBuffer, lights: Lights, materials: Mat
         "method": spec["shade"].get("method", "brute"),
         "pixel_lights": int(gbuffer.foreground.sum()) * len(lights),
         "lights": len(lights),
-        "shape": list(gbuffer.shape),
+        "samples": list(gbuffer.shape),
         "timings": timings,
         "stats": {k: v for k, v in stats.items() if isinstance(v, STAT_TYPES)},
         "output": written,
@@ -138,6 +143,6 @@ def frame_task(spec: dict, lights: Lights | None, materials: Materials) -> dict:
     t1 = time.perf_counter()
     camera = Camera(**spec["camera"])
     with PROCESS_LOCK:
-        gbuffer = rasterize(scene, camera)
+        gbuffer = rasterize(scene, camera, supersample=spec["supersample"])
     timings = {"read_s": t1 - t0, "raster_s": time.perf_counter() - t1}
     return shade_and_write({**spec, "timings_before": timings}, gbuffer, lights, materials)
