@@ -15,6 +15,7 @@ os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 EXTRA_COMMANDS: dict[str, str] = {
     "bench": "manylights.bench.cli",
     "stability": "manylights.stability.cli",
+    "relight": "manylights.batch.cli",
 }
 
 
@@ -98,6 +99,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .raster import rasterize
     from .scene import Camera
 
+    if any(getattr(args, k) is not None for k in ("frames", "workers", "scheduler")):
+        from .batch.cli import run_frames  # frame sequences, as a batch (manylights.batch)
+
+        return run_frames(args, _parse_options(args.option))
     times: dict[str, float] = {}
     if args.demo == (args.scene is not None):
         print("manylights render: give either --demo or a SCENE file", file=sys.stderr)
@@ -166,6 +171,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .batch.cli import add_render_arguments
+
     parser = argparse.ArgumentParser(prog="manylights", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="list OpenCL platforms and devices, and which one is used")
@@ -196,6 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", help="output folder (default: out, or the scene file's output)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
+    add_render_arguments(p)  # --frames, --workers, --scheduler: frame sequences as a batch
     p.set_defaults(func=_cmd_render)
     for name, module in EXTRA_COMMANDS.items():
         mod = importlib.import_module(module)
