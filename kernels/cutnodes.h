@@ -31,13 +31,12 @@ ML_INLINE realv norm_e(realv amb_r, realv amb_g, realv amb_b, const totals_t *t)
 }
 
 
-#define TREE_ARGS nodes, leaves, first_dir_node, first_dir_leaf
+#define TREE_ARGS nodes, leaves
 
 /* Estimate of internal node or leaf q, added to (cr, cg, cb); its radiance to (er, eg, eb).
  * Inner nodes: their representative; leaves: exact. */
 ML_INLINE void add_estimate(const int q, __global const real *nodes,
-                         __global const real *leaves, const int first_dir_node,
-                         const int first_dir_leaf, const shading_t *p, realv *cr, realv *cg,
+                         __global const real *leaves, const surface_t *p, realv *cr, realv *cg,
                          realv *cb, real *er, real *eg, real *eb, int *rep, realv *rwd,
                          realv *rws)
 {
@@ -46,14 +45,14 @@ ML_INLINE void add_estimate(const int q, __global const real *nodes,
     if (q < 0) {
         __global const real *lf = leaves + (-1 - q) * LIGHT_STRIDE;
         *rep = -1 - q;
-        light_weights(lf, -1 - q >= first_dir_leaf, p, &wd, &ws);
+        light_weights(lf, p, &wd, &ws);
         rr = lf[LIGHT_R];
         rg = lf[LIGHT_G];
         rb = lf[LIGHT_B];
     } else {
         __global const real *nd = nodes + q * NODE_STRIDE;
         *rep = NODE_INT(nd, NODE_REP);
-        rep_weights(nd, q >= first_dir_node, p, &wd, &ws);
+        rep_weights(nd, p, &wd, &ws);
         node_est_rgb(nd, &rr, &rg, &rb);
     }
     *rwd = wd;
@@ -98,9 +97,7 @@ ML_INLINE int stratum(__global const real *nodes, const int r, const int path)
 /* Estimate of internal node r: the sum of the estimates of its descendants STRATA levels
  * down (leaves reached earlier count once), each path through the tree one stratum. Each
  * stratum's representative leaf and weights go to reps[i], wds[i], wss[i] (-1: no stratum). */
-ML_INLINE void node_estimate(const int r, __global const real *nodes, __global const real *leaves,
-                             const int first_dir_node, const int first_dir_leaf,
-                             const shading_t *p, realv *cr, realv *cg, realv *cb, real *er,
+ML_INLINE void node_estimate(const int r, __global const real *nodes, __global const real *leaves, const surface_t *p, realv *cr, realv *cg, realv *cb, real *er,
                              real *eg, real *eb, int *reps, realv *wds, realv *wss)
 {
     *cr = *cg = *cb = ZERO;
@@ -119,8 +116,7 @@ ML_INLINE void node_estimate(const int r, __global const real *nodes, __global c
  * (exact), else (U - L) * strata spread (CRITERION_HOEFFDING) or U (CRITERION_WALTER).
  * reps, wds, wss: N_STRATA entries, as node_estimate (a leaf: itself, then -1s). */
 ML_INLINE realv add_ref(const int r, __global const real *nodes,
-                        __global const real *leaves, const int first_dir_node,
-                        const int first_dir_leaf, const shading_t *p, totals_t *t, int *reps,
+                        __global const real *leaves, const surface_t *p, totals_t *t, int *reps,
                         realv *wds, realv *wss)
 {
     realv cr = ZERO, cg = ZERO, cb = ZERO;
@@ -140,7 +136,7 @@ ML_INLINE realv add_ref(const int r, __global const real *nodes,
     KAHAN(t->eb, t->ceb, cb);
     realv u, l;
     __global const real *nd = nodes + r * NODE_STRIDE;
-    inner_bounds(nd, r >= first_dir_node, er, eg, eb, p, &u, &l);
+    inner_bounds(nd, er, eg, eb, p, &u, &l);
 #if CRITERION == CRITERION_HOEFFDING
     return min(max(u - l, ZERO) * nd[NODE_STRATA_SPREAD], (realv)(VAL_MAX));
 #else
@@ -153,8 +149,7 @@ ML_INLINE realv add_ref(const int r, __global const real *nodes,
  * their weights (reps, wds, wss: 2 N_STRATA entries) are reused; a leaf stratum (not
  * recorded as a representative) is evaluated again. */
 ML_INLINE void remove_ref(const int r, __global const real *nodes,
-                          __global const real *leaves, const int first_dir_node,
-                          const int first_dir_leaf, const shading_t *p, totals_t *t,
+                          __global const real *leaves, const surface_t *p, totals_t *t,
                           const int *reps, const realv *wds, const realv *wss)
 {
     realv cr = ZERO, cg = ZERO, cb = ZERO;

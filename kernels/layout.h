@@ -1,15 +1,26 @@
-/* Host <-> kernel data layout. Mirrored by src/manylights/layout.py; tests/test_layout.py
- * parses this file and checks that both agree. Change both together. */
+/* Host <-> kernel records: the one place their layouts live. Mirrored by
+ * src/manylights/layout.py; tests/test_layout.py parses this file and checks that both
+ * agree. Change both together. Plain C: the C peer (peers/brute_omp.c) includes it too. */
 #ifndef MANYLIGHTS_LAYOUT_H
 #define MANYLIGHTS_LAYOUT_H
 
+/* Light kinds: a light record's LIGHT_KIND field holds one of these codes. */
+#define LIGHT_KIND_POINT 0
+#define LIGHT_KIND_DIRECTIONAL 1
+#define LIGHT_KINDS 2
+/* X(code) for every kind, in code order (brute force sums each kind with its own loop). */
+#define FOR_EACH_LIGHT_KIND(X) X(LIGHT_KIND_POINT) X(LIGHT_KIND_DIRECTIONAL)
+
 /* One light record: `real` values, LIGHT_STRIDE per light.
  * Point lights:       xyz = position relative to the eye, RGB = I*C, INV_RADIUS = 1/r (windowed).
- * Directional lights: xyz = unit direction towards the light,  RGB = I*C. */
+ * Directional lights: xyz = unit direction towards the light,  RGB = I*C.
+ * KIND: the LIGHT_KIND_* code (a small integer as a real). Arrays of records are sorted
+ * by kind; a kernel taking them gets each kind's (first, count) in light_ranges. */
 #define LIGHT_STRIDE 8
 #define LIGHT_X 0
 #define LIGHT_Y 1
 #define LIGHT_Z 2
+#define LIGHT_KIND 3
 #define LIGHT_R 4
 #define LIGHT_G 5
 #define LIGHT_B 6
@@ -28,6 +39,47 @@
 #define MATERIAL_SPECULAR_G 7
 #define MATERIAL_SPECULAR_B 8
 #define MATERIAL_SHININESS 9
+
+/* One light-tree internal node (lighttree.h; built by lighttree.py): NODE_STRIDE `real`
+ * values (128 bytes in float32) holding all that evaluating it needs: its box (point
+ * nodes: eye-relative positions; directional ones: unit directions), summed radiance,
+ * the ratio I_node / I_rep, smallest and largest 1/radius, the strata spread, a copy of
+ * its representative's record (position, radiance, 1/radius), its kind, and int fields
+ * (child and grandchild references, the representative's leaf index) stored as bit
+ * patterns (float32) or values (float64). Tree references: r >= 0 is internal node r,
+ * r < 0 is leaf -1 - r; leaves are light records in tree order. */
+#define NODE_STRIDE 32
+#define NODE_LO 0
+#define NODE_HI 3
+#define NODE_RADIANCE 6
+#define NODE_RATIO 12
+#define NODE_MIN_INV_RADIUS 13
+#define NODE_MAX_INV_RADIUS 14
+#define NODE_KIND 15
+#define NODE_STRATA_SPREAD 16
+#define NODE_REP_POS 17
+#define NODE_REP_RGB 20
+#define NODE_REP_INV_RADIUS 23
+#define NODE_CHILD_A 24
+#define NODE_CHILD_B 25
+#define NODE_REP 26
+#define NODE_GRANDCHILD 27 /* 4 references: children of child a, then of child b */
+#define NO_STRATUM (-2147483647 - 1) /* a grandchild slot under a leaf child */
+
+/* Per-tile statistics, ints. lightcuts.cl: LIGHTCUTS_STATS per tile (or block); with
+ * WRITE_CUT the cut itself goes to cut_out as entries of the virtual-light table
+ * (methods/shared_cuts.py): internal node q is entry q, leaf l entry n_internal + l. */
+#define LIGHTCUTS_STATS 5
+#define LIGHTCUTS_STAT_CUT 0     /* nodes the cut reached */
+#define LIGHTCUTS_STAT_QUEUE 1   /* inner nodes left in it */
+#define LIGHTCUTS_STAT_REKEYS 2  /* re-keyings of the refinement queue */
+#define LIGHTCUTS_STAT_UNMET 3   /* 1: stopped at max_cut */
+#define LIGHTCUTS_STAT_MEMBERS 4 /* cut entries written (WRITE_CUT) */
+/* stochastic.cl: STOCHASTIC_STATS per tile. */
+#define STOCHASTIC_STATS 4
+#define STOCHASTIC_STAT_CUT 0    /* nodes of the stratifying cut */
+#define STOCHASTIC_STAT_STRATA 1 /* inner nodes in it (one sample each) */
+#define STOCHASTIC_STAT_DEPTH 2  /* tree levels descended, summed over samples */
 
 /* Option codes for -D ATTENUATION=... and -D SPECULAR=... */
 #define ATTENUATION_NONE 0

@@ -28,8 +28,9 @@
  *
  * WRITE_CUT = 1 (shared cuts): the lanes are sample pixels of a block of tiles; instead of
  * shading them, the work-item writes its final cut as virtual-light indices (cutnodes.h
- * write_member) to cut_out[gid * cut_stride ...] and their count to stats[4]; the brute
- * kernel then sums that list over every pixel of the block (methods/lightcuts.py).
+ * write_member) to cut_out[gid * cut_stride ...] and their count to its
+ * LIGHTCUTS_STAT_MEMBERS; the brute
+ * kernel then sums that list over every pixel of the block (methods/shared_cuts.py).
  *
  * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER (+ its constants),
  * MAX_CUT (queue capacity: the max_cut option), CRITERION, STRATA, WRITE_CUT. */
@@ -49,8 +50,9 @@
 #define WRITE_STRATA STRATA
 #endif
 #include "lighttree.h"
+#include "cut_queue.h"
 #include "cutnodes.h"
-#include "tile.h"
+#include "surface.h"
 /* Range guard: |E| is clamped at E_CLAMP in the Hoeffding test (stricter, never looser,
  * for pixels brighter than that). */
 #define E_CLAMP ((real)1e18f)
@@ -61,13 +63,13 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
                               __global const int *restrict material_id,
                               __global const real *restrict materials,
                               __global const real *restrict nodes,
-                              __global const real *restrict leaves, const int root0,
-                              const int root1, const int n_roots, const int first_dir_node,
-                              const int first_dir_leaf, const real d_min2, const real eps,
+                              __global const real *restrict leaves,
+                              __global const int *restrict roots, /* one tree per kind */
+                              const int n_roots, const real d_min2, const real eps,
                               const int max_cut, const real bg_r, const real bg_g,
                               const real bg_b, const int plane_stride, const int first_tile,
                               __global real *restrict out,       /* 3 planes */
-                              __global int *restrict tile_stats, /* 5 ints per tile */
+                              __global int *restrict tile_stats, /* LIGHTCUTS_STATS each */
                               __global int *restrict cut_out, const int cut_stride,
                               const int n_internal)
 {
@@ -81,8 +83,10 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
 #define FINAL_MEMBER(r) ((void)0)
 #endif
     const int base = tile * VEC;
-    LOAD_TILE(base)
-    const realv amb_r = VLOAD(0, a_r), amb_g = VLOAD(0, a_g), amb_b = VLOAD(0, a_b);
+    int ids[VEC];
+    const surface_t p =
+        load_surface(position, normal, material_id, materials, plane_stride, base, d_min2, ids);
+    const realv amb_r = p.amb_r, amb_g = p.amb_g, amb_b = p.amb_b, active = p.active;
 
     totals_t t;
     t.xr = t.xg = t.xb = t.cxr = t.cxg = t.cxb = ZERO;
@@ -93,9 +97,8 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
     realv s2_fresh = ZERO;       /* its last recomputed value */
     int cut = 0, rekeys = 0, unmet = 0, since_rekey = 0;
     const real tol = eps / (1 + eps) * (real)0.5; /* Hoeffding: eps' / 2 */
-    if (any_active) {
+    if (p.any_active) {
         realv w = select(ZERO, ONE / norm_e(amb_r, amb_g, amb_b, &t), active != ZERO);
-        int roots[2] = {root0, root1};
         for (int i = 0; i < n_roots; ++i) {
             int rep[N_STRATA];
             realv wd[N_STRATA], ws[N_STRATA];
@@ -177,21 +180,21 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
             since_rekey++;
         }
     }
-    __global int *st = tile_stats + 5 * tile;
-    st[0] = cut;
-    st[1] = q.size;
-    st[2] = rekeys;
-    st[3] = unmet;
+    __global int *st = tile_stats + LIGHTCUTS_STATS * tile;
+    st[LIGHTCUTS_STAT_CUT] = cut;
+    st[LIGHTCUTS_STAT_QUEUE] = q.size;
+    st[LIGHTCUTS_STAT_REKEYS] = rekeys;
+    st[LIGHTCUTS_STAT_UNMET] = unmet;
 #if WRITE_CUT
     for (int i = 0; i < q.n_slots; ++i)
         if (q.ref[i] >= 0)
             write_member(nodes, q.ref[i], n_internal, WRITE_STRATA, members, &n_members);
-    st[4] = n_members;
+    st[LIGHTCUTS_STAT_MEMBERS] = n_members;
     return;
 #else
-    st[4] = 0;
+    st[LIGHTCUTS_STAT_MEMBERS] = 0;
 #endif
-    store_tile(out, base, plane_stride, ids, amb_r + ((t.xr - t.cxr) + (t.er - t.cer)),
+    store_surface(out, base, plane_stride, ids, amb_r + ((t.xr - t.cxr) + (t.er - t.cer)),
                amb_g + ((t.xg - t.cxg) + (t.eg - t.ceg)),
                amb_b + ((t.xb - t.cxb) + (t.eb - t.ceb)), bg_r, bg_g, bg_b);
 }

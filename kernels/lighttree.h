@@ -1,14 +1,12 @@
 /* Light-tree records and the per-node bounds shared by lightcuts.cl and stochastic.cl.
- * Mirrored by src/manylights/lighttree.py (NODE_* there). One work-item shades VEC pixels
- * (a small screen tile) as one vector; tree nodes are shared by all its lanes.
+ * The records' layout is in layout.h (NODE_*; built by src/manylights/lighttree_pack.py). One
+ * work-item shades VEC pixels (a small screen tile) as one vector; tree nodes are shared by
+ * all its lanes.
  *
  * Tree references: r >= 0 is internal node r, r < 0 is leaf -1 - r. Leaves are light records
- * (layout.h LIGHT_*) in tree order; internal node r is one record of NODE_STRIDE reals (128
- * bytes in float32) holding all that evaluating it needs: box, radiance, ratio
- * I_node / I_rep, radii, a copy of its representative's light record and the references of
- * its two children, so refining a node reads its children's records and nothing else. Point
- * nodes (r < first_dir_node, leaves < first_dir_leaf) hold eye-relative positions,
- * directional ones unit directions.
+ * (layout.h LIGHT_*) in tree order; internal node r is one record of NODE_STRIDE reals
+ * holding all that evaluating it needs, so refining a node reads its children's records and
+ * nothing else. A node's kind (NODE_KIND) is that of all its lights (one tree per kind).
  *
  * Bounds (node_bounds: over every light of a node, at each lane's shaded point x):
  *   attenuation  at the box's nearest / farthest point: 1 / max(d^2, d_min^2), times the
@@ -26,25 +24,11 @@
 #define MANYLIGHTS_LIGHTTREE_H
 
 #include "layout.h"
+#include "lights.h"
 #include "real.h"
+#include "surface.h"
 #include "terms.h"
 
-#define NODE_STRIDE 32
-#define NODE_LO 0
-#define NODE_HI 3
-#define NODE_RADIANCE 6
-#define NODE_RATIO 12
-#define NODE_MIN_INV_RADIUS 13
-#define NODE_MAX_INV_RADIUS 14
-#define NODE_STRATA_SPREAD 16
-#define NODE_REP_POS 17
-#define NODE_REP_RGB 20
-#define NODE_REP_INV_RADIUS 23
-#define NODE_CHILD_A 24
-#define NODE_CHILD_B 25
-#define NODE_REP 26
-#define NODE_GRANDCHILD 27 /* 4 references: children of child a, then of child b */
-#define NO_STRATUM (-0x7fffffff - 1) /* a grandchild slot under a leaf child */
 /* The int fields (child references, representative leaf): bit patterns in float32 records,
  * exact integer values in float64 ones. */
 #if REAL_DOUBLE
@@ -52,9 +36,8 @@
 #else
 #define NODE_INT(nd, k) as_int((nd)[k])
 #endif
-
-/* Force inlining: PoCL leaves these calls out of line otherwise, passing vectors in memory. */
-#define ML_INLINE inline __attribute__((always_inline))
+/* The kind of internal node nd (a leaf's: lights.h record_kind). */
+#define NODE_KIND_OF(nd) ((int)(nd)[NODE_KIND])
 
 #if REAL_DOUBLE
 #define REAL_MAX DBL_MAX
@@ -98,62 +81,21 @@ HREDUCE(hsum, ML_ADD)
 #define BOUND_STEPS 2
 #define BOUND_MARGIN ((real)1e-4f)
 
-/* The VEC shaded points of one work-item and their materials. */
-typedef struct {
-    v3 x, n, v;
-    realv cd_r, cd_g, cd_b, cs_r, cs_g, cs_b, s;
-    real d_min2;
-} shading_t;
-
-/* Unit-radiance weights of a light at (lx, ly, lz) (eye-relative; a unit direction if is_dir)
- * with 1/radius inv_r at the lanes: diffuse wd = att * max(0, N.L), specular
- * ws = att * lobe (the model of conventions.py, as in brute.cl). */
-ML_INLINE void light_weights_at(const real lx, const real ly, const real lz, const real inv_r,
-                             const int is_dir, const shading_t *p, realv *wd, realv *ws)
+/* Unit-radiance weights of a light sample at the lanes (lights.h): diffuse wd, specular ws. */
+ML_INLINE void sample_weights(const light_sample_t s, const surface_t *p, realv *wd, realv *ws)
 {
-    v3 l;
-    realv n_dot_l, att;
-    if (is_dir) {
-        l.x = (realv)(lx);
-        l.y = (realv)(ly);
-        l.z = (realv)(lz);
-        n_dot_l = dot3(p->n, l);
-        att = ONE;
-    } else {
-        v3 t = {lx - p->x.x, ly - p->x.y, lz - p->x.z};
-        realv d2 = dot3(t, t);
-        realv inv_d = fast_rsqrt(d2, EXACT_STEPS);
-        l.x = t.x * inv_d;
-        l.y = t.y * inv_d;
-        l.z = t.z * inv_d;
-        n_dot_l = select(ZERO, dot3(p->n, l), d2 > ZERO);
-        att = attenuation(d2, inv_d, inv_r, p->d_min2);
-    }
-    *wd = att * diffuse_lambert(n_dot_l);
-#if SPECULAR == SPECULAR_BLINN_PHONG
-    /* terms.h specular_blinn_phong with fast_rsqrt */
-    v3 h = {l.x + p->v.x, l.y + p->v.y, l.z + p->v.z};
-    realv h2 = dot3(h, h);
-    realv lobe = select(ZERO, spec_power(dot3(p->n, h) * fast_rsqrt(h2, EXACT_STEPS), p->s),
-                        h2 > ZERO);
-    *ws = att * select(ZERO, lobe, n_dot_l > ZERO);
-#elif SPECULAR == SPECULAR_PHONG
-    *ws = att * specular_phong(p->n, l, p->v, n_dot_l, p->s);
-#else
-    *ws = ZERO;
-#endif
+    *wd = diffuse_weight(&s);
+    *ws = specular_weight(&s, p);
 }
 
-/* light_weights_at for a light record (layout.h). */
-ML_INLINE void light_weights(__global const real *rec, const int is_dir, const shading_t *p,
-                          realv *wd, realv *ws)
+/* sample_weights of a light record (a leaf). */
+ML_INLINE void light_weights(__global const real *rec, const surface_t *p, realv *wd, realv *ws)
 {
-    light_weights_at(rec[LIGHT_X], rec[LIGHT_Y], rec[LIGHT_Z], rec[LIGHT_INV_RADIUS], is_dir, p,
-                     wd, ws);
+    sample_weights(record_sample(record_kind(rec), rec, p, EXACT_STEPS), p, wd, ws);
 }
 
 /* Colour of weights (wd, ws) for radiance (r, g, b): c = rgb * (Cd wd + Cs ws). */
-ML_INLINE void weights_rgb(real r, real g, real b, realv wd, realv ws, const shading_t *p,
+ML_INLINE void weights_rgb(real r, real g, real b, realv wd, realv ws, const surface_t *p,
                         realv *cr, realv *cg, realv *cb)
 {
     *cr = r * (p->cd_r * wd + p->cs_r * ws);
@@ -176,11 +118,12 @@ ML_INLINE void cone_cos_range(v3 u, v3 a, realv ct, realv st, realv all, realv *
 /* Bounds, per lane, of the L1 colour (sum over channels) of a node's lights, holding for
  * both its true contribution and its estimate: *u >= both >= *l. lo, hi: the box; rad: the
  * node's summed radiance; est: its estimate's radiance (representative * ratio); min_ir,
- * max_ir: smallest and largest 1/radius (windowed). */
+ * max_ir: smallest and largest 1/radius (windowed); kind: the lights' kind (directional:
+ * the box holds their unit directions, and nothing attenuates). */
 ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
                         __global const real *rad, const real est_r, const real est_g,
                         const real est_b, const real min_ir, const real max_ir,
-                        const int is_dir, const shading_t *p, realv *u, realv *l)
+                        const int kind, const surface_t *p, realv *u, realv *l)
 {
     const real cx = (real)0.5 * (lo[0] + hi[0]), cy = (real)0.5 * (lo[1] + hi[1]),
                cz = (real)0.5 * (lo[2] + hi[2]);
@@ -192,7 +135,7 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
     const real lin_ex = (real)0.5 * ex, lin_ey = (real)0.5 * ey, lin_ez = (real)0.5 * ez;
     const realv lin_e = fabs(p->n.x) * lin_ex + fabs(p->n.y) * lin_ey + fabs(p->n.z) * lin_ez;
     realv inv_near = ONE, inv_far = ONE, near2 = ZERO, far2 = ZERO; /* (nearest, farthest) */
-    if (is_dir) {
+    if (kind == LIGHT_KIND_DIRECTIONAL) {
         c.x = (realv)(cx);
         c.y = (realv)(cy);
         c.z = (realv)(cz);
@@ -292,100 +235,21 @@ ML_INLINE void node_est_rgb(__global const real *nd, real *er, real *eg, real *e
     *eb = nd[NODE_REP_RGB + 2] * ratio;
 }
 
-/* light_weights_at for internal node nd's representative (a copy of its leaf record). */
-ML_INLINE void rep_weights(__global const real *nd, const int is_dir, const shading_t *p,
-                           realv *wd, realv *ws)
+/* sample_weights for internal node nd's representative (a copy of its leaf record). */
+ML_INLINE void rep_weights(__global const real *nd, const surface_t *p, realv *wd, realv *ws)
 {
-    light_weights_at(nd[NODE_REP_POS], nd[NODE_REP_POS + 1], nd[NODE_REP_POS + 2],
-                     nd[NODE_REP_INV_RADIUS], is_dir, p, wd, ws);
+    const light_sample_t s =
+        light_sample(NODE_KIND_OF(nd), nd[NODE_REP_POS], nd[NODE_REP_POS + 1],
+                     nd[NODE_REP_POS + 2], nd[NODE_REP_INV_RADIUS], p, EXACT_STEPS);
+    sample_weights(s, p, wd, ws);
 }
 
 /* node_bounds of internal node nd for an estimate of radiance (er, eg, eb). */
-ML_INLINE void inner_bounds(__global const real *nd, const int is_dir, const real er,
-                         const real eg, const real eb, const shading_t *p, realv *u, realv *l)
+ML_INLINE void inner_bounds(__global const real *nd, const real er, const real eg,
+                            const real eb, const surface_t *p, realv *u, realv *l)
 {
     node_bounds(nd + NODE_LO, nd + NODE_HI, nd + NODE_RADIANCE, er, eg, eb,
-                nd[NODE_MIN_INV_RADIUS], nd[NODE_MAX_INV_RADIUS], is_dir, p, u, l);
+                nd[NODE_MIN_INV_RADIUS], nd[NODE_MAX_INV_RADIUS], NODE_KIND_OF(nd), p, u, l);
 }
-
-#ifdef MAX_CUT
-/* Cut queue (needs -D MAX_CUT): the cut's inner nodes live in slots (tree reference, per-lane
- * val); a bucket queue keyed by max over lanes of val * w orders their refinement. Buckets
- * are quarter octaves of the key (float exponent and two mantissa bits): push and pop are
- * O(1) and branch-light; one bucket's nodes come out in any order (only the cost depends
- * on the order, never the stopping rules). */
-#define N_BUCKETS 512
-#define BUCKET_BIAS 252 /* bucket 0: keys below 2^-64; bucket N_BUCKETS - 1: 2^64 and up */
-
-ML_INLINE int bucket_of(real key)
-{
-    return clamp((as_int((float)key) >> 21) - BUCKET_BIAS, 0, N_BUCKETS - 1);
-}
-
-/* Upper edge of bucket b's keys. */
-ML_INLINE real bucket_top(int b) { return (real)as_float((b + BUCKET_BIAS + 1) << 21); }
-
-typedef struct {
-    int head[N_BUCKETS];
-    int next[MAX_CUT];
-    int ref[MAX_CUT];
-    realv val[MAX_CUT];
-    int free_slot[MAX_CUT];
-    int n_free, n_slots, size, top;
-} queue_t;
-
-ML_INLINE void queue_init(queue_t *q)
-{
-    for (int b = 0; b < N_BUCKETS; ++b)
-        q->head[b] = -1;
-    q->n_free = q->n_slots = q->size = q->top = 0;
-}
-
-ML_INLINE void queue_link(queue_t *q, int slot, real key)
-{
-    int b = bucket_of(key);
-    q->next[slot] = q->head[b];
-    q->head[b] = slot;
-    q->top = max(q->top, b);
-}
-
-ML_INLINE void queue_push(queue_t *q, int r, realv v, real key)
-{
-    int slot = q->n_free > 0 ? q->free_slot[--q->n_free] : q->n_slots++;
-    q->ref[slot] = r;
-    q->val[slot] = v;
-    q->size++;
-    queue_link(q, slot, key);
-}
-
-/* The slot of a node of the highest non-empty bucket (the queue must not be empty). */
-ML_INLINE int queue_peek(queue_t *q)
-{
-    while (q->head[q->top] < 0)
-        q->top--;
-    return q->head[q->top];
-}
-
-ML_INLINE void queue_pop(queue_t *q, int slot)
-{
-    q->head[q->top] = q->next[slot];
-    q->ref[slot] = -1;
-    q->free_slot[q->n_free++] = slot;
-    q->size--;
-}
-
-/* Re-key every node with lane weights w. */
-ML_INLINE void queue_rekey(queue_t *q, realv w)
-{
-    int n_free = q->n_free, n_slots = q->n_slots, size = q->size;
-    queue_init(q);
-    q->n_free = n_free;
-    q->n_slots = n_slots;
-    q->size = size;
-    for (int s = 0; s < q->n_slots; ++s)
-        if (q->ref[s] >= 0)
-            queue_link(q, s, hmax(q->val[s] * w));
-}
-#endif
 
 #endif

@@ -20,6 +20,9 @@ typedef float real;
 typedef ML_CAT(float, VEC) realv;
 #endif
 
+/* Force inlining: PoCL leaves calls out of line otherwise, passing vectors in memory. */
+#define ML_INLINE inline __attribute__((always_inline))
+
 #define VLOAD ML_CAT(vload, VEC)
 #define VSTORE ML_CAT(vstore, VEC)
 #define ZERO ((realv)(0))
@@ -50,7 +53,7 @@ inline realv dot3(v3 a, v3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 #if REAL_DOUBLE
 #define fast_rsqrt(x, steps) rsqrt(x)
 #else
-inline __attribute__((always_inline)) realv fast_rsqrt(realv x, const int steps)
+ML_INLINE realv fast_rsqrt(realv x, const int steps)
 {
     x = fmin(x, (realv)(FLT_MAX));
     realv y = ML_CAT(as_float, VEC)((ML_CAT(int, VEC))(0x5f375a86) - (ML_CAT(as_int, VEC)(x) >> 1));

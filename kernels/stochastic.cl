@@ -21,7 +21,8 @@
 #define MAX_CUT 16
 #endif
 #include "lighttree.h"
-#include "tile.h"
+#include "cut_queue.h"
+#include "surface.h"
 
 /* 32-bit hash of four words (murmur3-style mixing): the counter-based RNG. */
 ML_INLINE uint hash_mix(uint h)
@@ -45,7 +46,7 @@ ML_INLINE uint hash4(uint a, uint b, uint c, uint d)
 /* Uniform in [0, 1) with 24 random bits. */
 ML_INLINE real uniform01(uint h) { return (real)(h >> 8) * (real)(1.0f / 16777216.0f); }
 
-#define TREE_ARGS_UPPER nodes, leaves, first_dir_node, first_dir_leaf
+#define TREE_ARGS_UPPER nodes, leaves
 /* Strata sampled in lockstep; DONE marks a finished (or empty) one. */
 #define BATCH 4
 #define DONE (-0x7fffffff - 1)
@@ -53,19 +54,18 @@ ML_INLINE real uniform01(uint h) { return (real)(h >> 8) * (real)(1.0f / 1677721
 /* Bounds of reference r (node_bounds with the node's own radiance; a leaf: its point):
  * *u upper, *l lower. */
 ML_INLINE void ref_bounds(const int r, __global const real *nodes, __global const real *leaves,
-                          const int first_dir_node, const int first_dir_leaf,
-                          const shading_t *p, realv *u, realv *l)
+                          const surface_t *p, realv *u, realv *l)
 {
     if (r >= 0) {
         __global const real *nd = nodes + r * NODE_STRIDE;
         node_bounds(nd + NODE_LO, nd + NODE_HI, nd + NODE_RADIANCE, nd[NODE_RADIANCE],
                     nd[NODE_RADIANCE + 1], nd[NODE_RADIANCE + 2], nd[NODE_MIN_INV_RADIUS],
-                    nd[NODE_MAX_INV_RADIUS], r >= first_dir_node, p, u, l);
+                    nd[NODE_MAX_INV_RADIUS], NODE_KIND_OF(nd), p, u, l);
     } else {
         __global const real *lf = leaves + (-1 - r) * LIGHT_STRIDE;
         node_bounds(lf + LIGHT_X, lf + LIGHT_X, lf + LIGHT_R, lf[LIGHT_R], lf[LIGHT_G],
-                    lf[LIGHT_B], lf[LIGHT_INV_RADIUS], lf[LIGHT_INV_RADIUS],
-                    -1 - r >= first_dir_leaf, p, u, l);
+                    lf[LIGHT_B], lf[LIGHT_INV_RADIUS], lf[LIGHT_INV_RADIUS], record_kind(lf),
+                    p, u, l);
     }
 }
 
@@ -79,7 +79,7 @@ ML_INLINE void ref_bounds(const int r, __global const real *nodes, __global cons
  * centre distance, and the lobe towards the centre (floored). It is > 0 wherever some light
  * of the box may be lit (N.(p - x) > 0 somewhere in the box) and has radiance; 0 elsewhere. */
 ML_INLINE realv importance(__global const real *lo, __global const real *hi,
-                           __global const real *rad, const int is_dir, const shading_t *p)
+                           __global const real *rad, const int kind, const surface_t *p)
 {
     const real ex = (real)0.5 * (hi[0] - lo[0]), ey = (real)0.5 * (hi[1] - lo[1]),
                ez = (real)0.5 * (hi[2] - lo[2]);
@@ -87,7 +87,7 @@ ML_INLINE realv importance(__global const real *lo, __global const real *hi,
     v3 c = {(real)0.5 * (lo[0] + hi[0]), (real)0.5 * (lo[1] + hi[1]),
             (real)0.5 * (lo[2] + hi[2])};
     realv att = ONE, inv_d = ONE;
-    if (!is_dir) {
+    if (kind != LIGHT_KIND_DIRECTIONAL) {
         c.x -= p->x.x;
         c.y -= p->x.y;
         c.z -= p->x.z;
@@ -111,24 +111,23 @@ ML_INLINE realv importance(__global const real *lo, __global const real *hi,
 
 /* importance() of reference r (a leaf: its own point). */
 ML_INLINE realv ref_importance(const int r, __global const real *nodes,
-                               __global const real *leaves, const int first_dir_node,
-                               const int first_dir_leaf, const shading_t *p)
+                               __global const real *leaves, const surface_t *p)
 {
     if (r >= 0) {
         __global const real *nd = nodes + r * NODE_STRIDE;
-        return importance(nd + NODE_LO, nd + NODE_HI, nd + NODE_RADIANCE, r >= first_dir_node, p);
+        return importance(nd + NODE_LO, nd + NODE_HI, nd + NODE_RADIANCE, NODE_KIND_OF(nd), p);
     }
     __global const real *lf = leaves + (-1 - r) * LIGHT_STRIDE;
-    return importance(lf + LIGHT_X, lf + LIGHT_X, lf + LIGHT_R, -1 - r >= first_dir_leaf, p);
+    return importance(lf + LIGHT_X, lf + LIGHT_X, lf + LIGHT_R, record_kind(lf), p);
 }
 
 /* Exact colour of leaf `leaf` at the lanes, scaled by `scale`, added to (cr, cg, cb). */
-ML_INLINE void add_leaf(const int leaf, __global const real *leaves, const int first_dir_leaf,
-                        const shading_t *p, const realv scale, realv *cr, realv *cg, realv *cb)
+ML_INLINE void add_leaf(const int leaf, __global const real *leaves, const surface_t *p,
+                        const realv scale, realv *cr, realv *cg, realv *cb)
 {
     __global const real *lf = leaves + leaf * LIGHT_STRIDE;
     realv wd, ws, xr, xg, xb;
-    light_weights(lf, leaf >= first_dir_leaf, p, &wd, &ws);
+    light_weights(lf, p, &wd, &ws);
     weights_rgb(lf[LIGHT_R], lf[LIGHT_G], lf[LIGHT_B], wd, ws, p, &xr, &xg, &xb);
     *cr += scale * xr;
     *cg += scale * xg;
@@ -140,27 +139,29 @@ __kernel void shade_stochastic(__global const real *restrict position, /* 3 plan
                                __global const int *restrict material_id,
                                __global const real *restrict materials,
                                __global const real *restrict nodes,
-                               __global const real *restrict leaves, const int root0,
-                               const int root1, const int n_roots, const int first_dir_node,
-                               const int first_dir_leaf, const real d_min2, const uint seed,
+                               __global const real *restrict leaves,
+                               __global const int *restrict roots, /* one tree per kind */
+                               const int n_roots, const real d_min2, const uint seed,
                                const int samples, const real bg_r, const real bg_g,
                                const real bg_b, const int plane_stride, const int first_tile,
                                __global real *restrict out,       /* 3 planes */
-                               __global int *restrict tile_stats) /* 4 ints per tile */
+                               __global int *restrict tile_stats) /* STOCHASTIC_STATS each */
 {
     const int tile = first_tile + (int)get_global_id(0);
     const int base = tile * VEC;
-    LOAD_TILE(base)
+    int ids[VEC];
+    const surface_t p =
+        load_surface(position, normal, material_id, materials, plane_stride, base, d_min2, ids);
+    const realv active = p.active;
 
     realv cr = ZERO, cg = ZERO, cb = ZERO;
     queue_t q;
     queue_init(&q);
     int cut = 0, depth_sum = 0;
-    if (any_active) {
+    if (p.any_active) {
         /* 1. the cut, by refining the largest bound range U - L (the stratum's spread),
          * relative to the roots' upper bound at each lane */
-        int roots[2] = {root0, root1};
-        realv u_root[2], l_root[2], u_sum = ZERO;
+        realv u_root[LIGHT_KINDS], l_root[LIGHT_KINDS], u_sum = ZERO; /* (a root per kind) */
         for (int i = 0; i < n_roots; ++i) {
             ref_bounds(roots[i], TREE_ARGS_UPPER, &p, &u_root[i], &l_root[i]);
             u_root[i] = select(ZERO, min(u_root[i], (realv)(1e30f)), active != ZERO);
@@ -171,7 +172,7 @@ __kernel void shade_stochastic(__global const real *restrict position, /* 3 plan
             cut++;
             const realv v = max(u_root[i] - l_root[i], ZERO);
             if (roots[i] < 0)
-                add_leaf(-1 - roots[i], leaves, first_dir_leaf, &p, ONE, &cr, &cg, &cb);
+                add_leaf(-1 - roots[i], leaves, &p, ONE, &cr, &cg, &cb);
             else if (any(u_root[i] > ZERO))
                 queue_push(&q, roots[i], v, hmax(v * w));
         }
@@ -182,7 +183,7 @@ __kernel void shade_stochastic(__global const real *restrict position, /* 3 plan
             for (int c = 0; c < 2; ++c) {
                 int ch = NODE_INT(nodes + r * NODE_STRIDE, NODE_CHILD_A + c);
                 if (ch < 0) {
-                    add_leaf(-1 - ch, leaves, first_dir_leaf, &p, ONE, &cr, &cg, &cb);
+                    add_leaf(-1 - ch, leaves, &p, ONE, &cr, &cg, &cb);
                     continue;
                 }
                 realv u, l;
@@ -231,8 +232,7 @@ __kernel void shade_stochastic(__global const real *restrict position, /* 3 plan
                     if (r[j] < 0) { /* a leaf: the sample */
                         depth_sum += depth[j];
                         if (prob[j] > (real)1e-30f) /* (keeps 1 / P finite) */
-                            add_leaf(-1 - r[j], leaves, first_dir_leaf, &p, (realv)(1 / prob[j]),
-                                     &cr, &cg, &cb);
+                            add_leaf(-1 - r[j], leaves, &p, (realv)(1 / prob[j]), &cr, &cg, &cb);
                         r[j] = DONE;
                     } else {
                         live = 1;
@@ -241,11 +241,12 @@ __kernel void shade_stochastic(__global const real *restrict position, /* 3 plan
             }
         }
     }
-    __global int *st = tile_stats + 4 * tile;
-    st[0] = cut;
-    st[1] = q.size;
-    st[2] = depth_sum;
-    st[3] = 0;
-    store_tile(out, base, plane_stride, ids, VLOAD(0, a_r) + cr, VLOAD(0, a_g) + cg,
-               VLOAD(0, a_b) + cb, bg_r, bg_g, bg_b);
+    __global int *st = tile_stats + STOCHASTIC_STATS * tile;
+    for (int k = 0; k < STOCHASTIC_STATS; ++k)
+        st[k] = 0;
+    st[STOCHASTIC_STAT_CUT] = cut;
+    st[STOCHASTIC_STAT_STRATA] = q.size;
+    st[STOCHASTIC_STAT_DEPTH] = depth_sum;
+    store_surface(out, base, plane_stride, ids, p.amb_r + cr, p.amb_g + cg, p.amb_b + cb, bg_r,
+                  bg_g, bg_b);
 }

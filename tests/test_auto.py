@@ -36,7 +36,7 @@ def test_auto_meets_max_error(attenuation, max_error):
     truth = ml.shade(gb, lights, mats, precision="float64")
     assert rel_rmse(img, truth) <= max_error
     chosen = stats["auto"]["chosen"]
-    assert chosen["method"] in ml.conventions.METHODS
+    assert chosen["method"] in ml.methods.names()
     assert chosen["method"] == "brute" or chosen["rel_rmse_upper95"] <= max_error
     assert len(stats["auto"]["candidates"]) >= 2
 

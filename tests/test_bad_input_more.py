@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import manylights as ml
-from manylights.conventions import METHODS
+from manylights.methods import names
 
 P = np.zeros((2, 3, 3), np.float32)
 N = np.tile(np.float32([0, 0, 1]), (2, 3, 1))
@@ -137,7 +137,7 @@ def test_materials_reject_more(kwargs, exc, match):
 
 
 SHADE_CASES = [
-    ({"method": 3}, ValueError, f"method=3 is not valid; expected one of {', '.join(METHODS)}"),
+    ({"method": 3}, ValueError, f"method=3 is not valid; expected one of {', '.join(names())}"),
     ({"method": "BRUTE"}, ValueError, "method='BRUTE' is not valid; expected one of brute"),
     (
         {"precision": None},
@@ -167,7 +167,7 @@ def test_shade_rejects_more(kwargs, exc, match):
         ml.shade(GB, LIGHTS, MATS, **kwargs)
 
 
-@pytest.mark.parametrize("method", [m for m in METHODS if m != "brute"])
+@pytest.mark.parametrize("method", names())
 def test_unknown_method_option_lists_the_valid_ones(method):
     with pytest.raises(
         TypeError, match=rf"method='{method}' takes no option 'foo'; its options are"

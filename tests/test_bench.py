@@ -19,11 +19,13 @@ import pytest  # noqa: E402
 import manylights as ml  # noqa: E402
 from manylights import metrics  # noqa: E402
 from manylights.bench import accuracy, charts, scenes, schema, vtk_peer  # noqa: E402
-from manylights.bench.methods import build_runners  # noqa: E402
+from manylights.bench.groups import Group  # noqa: E402
 from manylights.bench.report import CSV_COLUMNS  # noqa: E402
-from manylights.bench.sweep import BenchConfig, Group, Sweep  # noqa: E402
+from manylights.bench.runners import build_runners  # noqa: E402
+from manylights.bench.sweep import BenchConfig, Sweep  # noqa: E402
 from manylights.bench.timing import FLOPS_BLINN_CONST32_POINT, power_flops  # noqa: E402
 from manylights.cli import main  # noqa: E402
+from manylights.pixels import select_pixels  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +81,7 @@ def test_report_embeds_every_chart_and_the_table(quick):
     assert text.count("| manylights brute float32 specialized |") == sum(
         r["key"] == "brute/float32/specialized" for r in doc["runs"]
     )
-    assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporary files
+    assert not list(out.glob(".*.tmp*"))  # atomic writes leave no temporary files
 
 
 def test_brute_force_error_columns_agree_with_direct_reference(quick):
@@ -108,7 +110,7 @@ def test_brute_force_error_columns_agree_with_direct_reference(quick):
         if acc["mode"] == "subset":
             pixels = accuracy.sample_pixels(scene.foreground, acc["pixels"], seed)
         truth = ml.reference.shade(
-            accuracy.subset_gbuffer(scene.gbuffer, pixels),
+            select_pixels(scene.gbuffer, pixels),
             lights,
             scene.materials,
             **scene.shade_kwargs,

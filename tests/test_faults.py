@@ -16,6 +16,7 @@ import pytest
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
 from manylights import cli, image, runtime, shading
+from manylights.methods import brute
 from manylights.metrics import max_rel_error
 from manylights.stability import run as stability_run
 
@@ -142,7 +143,7 @@ def test_more_lights_than_one_buffer_holds_are_chunked_or_refused(monkeypatch, r
     gb = random_gbuffer(rng, h=4, w=4)
     lights, mats = random_lights(rng, 20_000, "inverse_square"), random_materials(rng)
     monkeypatch.setattr(cl, "Buffer", _SmallDevice(256 * 1024))  # 20k lights = 640 KB
-    monkeypatch.setattr(shading, "max_buffer_bytes", lambda dc: 256 * 1024)
+    monkeypatch.setattr(brute, "max_buffer_bytes", lambda dc: 256 * 1024)
     try:
         out = ml.shade(gb, lights, mats)
     except (ValueError, RuntimeError) as exc:

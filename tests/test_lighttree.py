@@ -12,10 +12,10 @@ import pytest
 
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
-from manylights import layout, lighttree
+from manylights import layout, lighttree, lighttree_pack
 from manylights.kernel_config import kernel_config
 from manylights.layout import pack_pixel_selection
-from manylights.methods.treetiles import tile_index
+from manylights.methods.tree_driver import tile_index
 from manylights.runtime import get_context, kernel_dir
 
 
@@ -55,7 +55,7 @@ def test_tree_structure(rng, n):
     for r in range(tree.n_internal):
         under = subtree_lights(tree, r)
         assert len({bool(lights.is_point[i]) for i in under}) == 1  # one kind per tree
-        assert (r >= tree.first_directional_node) == (not lights.is_point[under[0]])
+        assert tree.node_kind[r] == lights.kind[under[0]]
         assert np.all(pts[under] >= tree.lo[r] - 1e-12) and np.all(pts[under] <= tree.hi[r] + 1e-12)
         np.testing.assert_allclose(tree.radiance[r], lights.radiance[under].sum(0), rtol=1e-12)
         assert tree.size[r] == under.size
@@ -95,18 +95,18 @@ def test_packed_boxes_contain_rounded_lights():
         np.c_[rng.uniform(-1, 1, (300, 3)) + base, np.ones(300)], rng.uniform(0, 1, (300, 3))
     )
     tree = lighttree.build_tree(lights)
-    nodes, leaves = lighttree.packed_nodes(tree, lights, base + 0.5, np.float32)
+    nodes, leaves = lighttree_pack.packed_nodes(tree, lights, base + 0.5, np.float32)
     for r in range(tree.n_internal):
         idx = np.flatnonzero(np.isin(tree.order, subtree_lights(tree, r)))
         p = leaves[idx, :3]
         assert np.all(p >= nodes[r, 0:3]) and np.all(p <= nodes[r, 3:6])
     ints = nodes.view(np.int32)
     np.testing.assert_array_equal(
-        ints[:, lighttree.NODE_CHILD_A : lighttree.NODE_CHILD_B + 1], tree.child
+        ints[:, layout.NODE_CHILD_A : layout.NODE_CHILD_B + 1], tree.child
     )
-    np.testing.assert_array_equal(ints[:, lighttree.NODE_REP], tree.rep)
+    np.testing.assert_array_equal(ints[:, layout.NODE_REP], tree.rep)
     np.testing.assert_array_equal(
-        nodes[:, lighttree.NODE_REP_POS : lighttree.NODE_REP_POS + 3], leaves[tree.rep, :3]
+        nodes[:, layout.NODE_REP_POS : layout.NODE_REP_POS + 3], leaves[tree.rep, :3]
     )
 
 
@@ -115,19 +115,19 @@ def test_strata_spread():
     lights = ml.Lights(np.c_[np.arange(n), np.zeros((n, 2)), np.ones(n)], np.ones((n, 3)))
     tree = lighttree.build_tree(lights)
     root = tree.roots[0]
-    assert lighttree.strata_spread(tree, 0)[root] == 1
+    assert lighttree_pack.strata_spread(tree, 0)[root] == 1
     for k in (1, 2, 3):  # 2^k equal inner descendants: sqrt(2^k / 4^k)
-        np.testing.assert_allclose(lighttree.strata_spread(tree, k)[root], 2 ** (-k / 2))
+        np.testing.assert_allclose(lighttree_pack.strata_spread(tree, k)[root], 2 ** (-k / 2))
     # a node whose descendants k levels down are all leaves has no variance left
     bottom = [r for r in range(tree.n_internal) if np.all(tree.child[r] < 0)]
-    assert np.all(lighttree.strata_spread(tree, 1)[bottom] == 0)
+    assert np.all(lighttree_pack.strata_spread(tree, 1)[bottom] == 0)
 
 
 def test_too_large_for_float32_is_refused():
     lights = ml.Lights([[0, 0, 1, 1], [0, 0, 2, 1]], [[1, 1, 1]] * 2, [1.0, 1e39])
     tree = lighttree.build_tree(lights)
     with pytest.raises(ValueError, match="float32 range"):
-        lighttree.packed_nodes(tree, lights, np.zeros(3), np.float32)
+        lighttree_pack.packed_nodes(tree, lights, np.zeros(3), np.float32)
 
 
 @pytest.mark.slow
@@ -152,37 +152,19 @@ PROBE = r"""
 #include "lighttree.h"
 __kernel void probe(__global const real *pos, __global const real *nrm, __global const int *mid,
                     __global const real *materials, __global const real *nodes,
-                    __global const real *leaves,
-                    const int first_dir_node, const int first_dir_leaf, const real d_min2,
-                    const int n_nodes, const int stride, __global real *u_out,
-                    __global real *l_out, __global real *e_out)
+                    const real d_min2, const int n_nodes, const int stride,
+                    __global real *u_out, __global real *l_out, __global real *e_out)
 {
     const int base = get_global_id(0) * VEC;
-    shading_t p;
-    real c[7][VEC];
-    for (int k = 0; k < VEC; ++k) {
-        int id = mid[base + k];
-        __global const real *m = materials + (id < 0 ? 0 : id) * MATERIAL_STRIDE;
-        for (int j = 0; j < 6; ++j)
-            c[j][k] = m[MATERIAL_DIFFUSE_R + j];
-        c[6][k] = m[MATERIAL_SHININESS];
-    }
-    p.cd_r = VLOAD(0, c[0]); p.cd_g = VLOAD(0, c[1]); p.cd_b = VLOAD(0, c[2]);
-    p.cs_r = VLOAD(0, c[3]); p.cs_g = VLOAD(0, c[4]); p.cs_b = VLOAD(0, c[5]);
-    p.s = VLOAD(0, c[6]); p.d_min2 = d_min2;
-    p.x.x = VLOAD(0, pos + base); p.x.y = VLOAD(0, pos + stride + base);
-    p.x.z = VLOAD(0, pos + 2 * stride + base);
-    p.n.x = VLOAD(0, nrm + base); p.n.y = VLOAD(0, nrm + stride + base);
-    p.n.z = VLOAD(0, nrm + 2 * stride + base);
-    realv x2 = dot3(p.x, p.x), ix = select(ZERO, rsqrt(x2), x2 > ZERO);
-    p.v.x = -p.x.x * ix; p.v.y = -p.x.y * ix; p.v.z = -p.x.z * ix;
+    int ids[VEC];
+    const surface_t p = load_surface(pos, nrm, mid, materials, stride, base, d_min2, ids);
     for (int r = 0; r < n_nodes; ++r) {
         __global const real *nd = nodes + r * NODE_STRIDE;
         real er, eg, eb;
         node_est_rgb(nd, &er, &eg, &eb);
         realv u, l, wd, ws, cr, cg, cb;
-        inner_bounds(nd, r >= first_dir_node, er, eg, eb, &p, &u, &l);
-        rep_weights(nd, r >= first_dir_node, &p, &wd, &ws);
+        inner_bounds(nd, er, eg, eb, &p, &u, &l);
+        rep_weights(nd, &p, &wd, &ws);
         weights_rgb(er, eg, eb, wd, ws, &p, &cr, &cg, &cb);
         VSTORE(u, 0, u_out + r * stride + base);
         VSTORE(l, 0, l_out + r * stride + base);
@@ -204,7 +186,7 @@ def test_node_bounds_hold(attenuation, specular):
     cfg = kernel_config(gb, lights, mats, precision="float32", specular=specular, specialize=False)
     prog = cl.Program(dc.context, PROBE).build(options=[*cfg.options(), "-I", kernel_dir()])
     tree = lighttree.build_tree(lights)
-    nodes, leaves = lighttree.packed_nodes(tree, lights, gb.eye, np.float32)
+    nodes, leaves = lighttree_pack.packed_nodes(tree, lights, gb.eye, np.float32)
     index = tile_index(*gb.shape, 4)
     pix = pack_pixel_selection(gb, index, np.float32)
     pos, nrm, ids = pix.position, pix.normal, pix.material_id
@@ -218,8 +200,7 @@ def test_node_bounds_hold(attenuation, specular):
     outs = [cl.Buffer(dc.context, mf.WRITE_ONLY, n * stride * 4) for _ in range(3)]
     cl.Kernel(prog, "probe")(
         dc.queue, (stride // 16,), None,
-        *[buf(np.ascontiguousarray(a)) for a in (pos, nrm, ids, mats_rec, nodes, leaves)],
-        np.int32(tree.first_directional_node), np.int32(tree.first_directional_leaf),
+        *[buf(np.ascontiguousarray(a)) for a in (pos, nrm, ids, mats_rec, nodes)],
         np.float32(lights.d_min**2), np.int32(n), np.int32(stride), *outs,
     )  # fmt: skip
     u, lo, est = (np.empty((n, stride), np.float32) for _ in range(3))

@@ -23,7 +23,8 @@ from hypothesis import HealthCheck, Phase, assume, given, settings
 from hypothesis import strategies as st
 
 import manylights as ml
-from manylights.conventions import METHODS, SPECULARS
+from manylights.conventions import SPECULARS
+from manylights.methods import names
 from manylights.metrics import max_rel_error
 from manylights.stability import run as stability_run
 
@@ -181,7 +182,7 @@ def test_approximate_methods_within_their_stated_error(scene):
     """Every other method: its stated tolerance (or a clear ValueError), never NaN/Inf."""
     gb, lights, mats, opts = scene
     truth = ml.reference.shade(gb, lights, mats, **opts)
-    for v in stability_run.variants([m for m in METHODS if m != "brute"]):
+    for v in stability_run.variants([m for m in names() if m != "brute"]):
         stats: dict = {}
         try:
             out = ml.shade(gb, lights, mats, method=v.method, stats=stats, **v.options, **opts)

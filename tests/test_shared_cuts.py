@@ -7,8 +7,8 @@ import pytest
 
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
-from manylights import lighttree
-from manylights.methods.culled import group_pixels
+from manylights import lighttree, lighttree_pack
+from manylights.methods.light_lists import group_pixels
 from manylights.methods.shared_cuts import block_samples, virtual_lights
 from manylights.metrics import per_pixel_rel_error, rel_rmse
 from test_lightcuts import AMBIENT, DIFFUSE, GLOSSY, spread_lights
@@ -84,7 +84,7 @@ def test_virtual_lights_carry_each_nodes_intensity(rng):
     lights = random_lights(rng, n=500, attenuation="windowed", directional=0.0)
     tree = lighttree.build_tree(lights, seed=3)
     eye = np.array([0.1, -0.2, 3.0])
-    nodes, leaves = lighttree.packed_nodes(tree, lights, eye, np.float64)
+    nodes, leaves = lighttree_pack.packed_nodes(tree, lights, eye, np.float64)
     table = virtual_lights(tree, lights, nodes, leaves, np.float64)
     n = tree.n_internal
     assert table.shape == (n + len(lights), leaves.shape[1])

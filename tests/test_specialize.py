@@ -44,8 +44,8 @@ def test_specialized_equals_general(rng, case, attenuation):
     lights = random_lights(rng, n=80, attenuation=attenuation, directional=directional)
     cfg = kernel_config(gb, lights, mats, precision="float32", specular="blinn-phong")
     assert cfg.spec_power == power
-    assert cfg.has_directional == bool((~lights.is_point).any())
-    assert cfg.has_point == bool(lights.is_point.any())
+    assert ("directional" in cfg.light_kinds) == bool((~lights.is_point).any())
+    assert ("point" in cfg.light_kinds) == bool(lights.is_point.any())
     assert (cfg.specular == "none") == (spec_scale == 0)
     general = ml.shade(gb, lights, mats, specialize=False)
     special = ml.shade(gb, lights, mats)

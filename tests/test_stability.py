@@ -88,7 +88,7 @@ def test_variants_follow_methods():
         "brute f64",
         "brute f64 general",
     ]
-    for m in ml.conventions.METHODS:
+    for m in ml.methods.names():
         assert any(v.method == m for v in VARIANTS)
     assert run.TOLERANCE == {"float32": 1e-4, "float64": 1e-10}
 

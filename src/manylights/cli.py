@@ -25,7 +25,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_resolution(text: str) -> tuple[int, int]:
+def parse_resolution(text: str) -> tuple[int, int]:
+    """``"640x480"`` → ``(640, 480)``; an argparse type (``ArgumentTypeError`` otherwise)."""
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
@@ -126,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene", nargs="?", help="a scene file (.toml or .json)")
     p.add_argument("--demo", action="store_true", help="render the built-in demo scene")
     p.add_argument("--lights", type=int, default=2048, help="light count of the demo")
-    p.add_argument("--resolution", type=_parse_resolution, help="override, e.g. 1280x720")
+    p.add_argument("--resolution", type=parse_resolution, help="override, e.g. 1280x720")
     p.add_argument("--precision", choices=["float32", "float64"])
     p.add_argument("--method", help="shading method (default brute; see README)")
     p.add_argument(

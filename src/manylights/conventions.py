@@ -46,9 +46,10 @@ Numerics shared by both implementations
 from __future__ import annotations
 
 ATTENUATIONS: tuple[str, ...] = ("none", "inverse_square", "windowed")
+#: Light kinds; a light's kind code is its index here (``Lights.kind``, ``layout.h``).
+LIGHT_KINDS: tuple[str, ...] = ("point", "directional")
 SPECULARS: tuple[str, ...] = ("blinn-phong", "phong", "none")
 PRECISIONS: tuple[str, ...] = ("float32", "float64")
-METHODS: tuple[str, ...] = ("brute", "tiled", "clustered", "auto", "lightcuts", "stochastic")
 
 #: Kernel-side integer codes (``-D`` values); ``layout.py`` checks they match.
 ATTENUATION_CODES: dict[str, int] = {"none": 0, "inverse_square": 1, "windowed": 2}

@@ -25,7 +25,8 @@ import numpy as np
 import numpy.typing as npt
 import OpenImageIO as oiio
 
-from .image import _atomic_write, _write_oiio
+from .files import atomic_write
+from .image import _write_oiio
 from .records import GBuffer
 
 #: Channel names written, in the order given to OpenImageIO.
@@ -113,7 +114,7 @@ def write_gbuffer_exr(gbuffer: GBuffer, path: str | os.PathLike[str]) -> None:
         EYE_V3F_ATTRIBUTE: ("vector", tuple(float(np.float32(v)) for v in eye)),
         "Software": "manylights",
     }
-    _atomic_write(final, lambda tmp: _write_oiio(tmp, final, pixels, CHANNELS, attrs))
+    atomic_write(final, lambda tmp: _write_oiio(tmp, final, pixels, CHANNELS, attrs))
 
 
 def _vector_pass(names: list[str], passes: tuple[str, ...]) -> dict[str, list[int]]:

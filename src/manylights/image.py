@@ -1,21 +1,21 @@
 """Write and read shaded images: linear float EXR, or sRGB-encoded 8-bit PNG.
 
 Arrays are ``(H, W, C)`` with row 0 at the top of the image (OpenImageIO's
-convention, so no flip is ever needed). Every write is atomic: the image goes to a
-temporary file in the destination directory, which is then renamed over the target
-with :func:`os.replace`, so an interrupted write never leaves a half-written image.
+convention, so no flip is ever needed). Every write is atomic
+(:func:`manylights.files.atomic_write`), so an interrupted write never leaves a
+half-written image.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import secrets
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import OpenImageIO as oiio
+
+from .files import atomic_write
 
 #: File extensions :func:`write_image` and :func:`read_image` accept (case-insensitive).
 SUPPORTED_EXTENSIONS: tuple[str, ...] = (".exr", ".png")
@@ -29,29 +29,6 @@ def _extension(path: str | os.PathLike[str], what: str) -> str:
             f"supported: {', '.join(SUPPORTED_EXTENSIONS)}"
         )
     return ext
-
-
-def _atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> None:
-    """Call ``write(tmp)`` on a temporary path beside ``path``, then rename it over ``path``.
-
-    The temporary name keeps the target's extension (``.NAME.<random>.tmp.EXT``) so that
-    OpenImageIO picks the right format. The parent directory is created if missing. On
-    any error the temporary file is removed and ``path`` is left as it was.
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(f".{target.name}.{secrets.token_hex(6)}.tmp{target.suffix}")
-    try:
-        write(os.fspath(tmp))
-        fd = os.open(tmp, os.O_RDWR)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def _write_oiio(
@@ -172,7 +149,7 @@ def write_image(path: str | os.PathLike[str], image: np.ndarray, *, exposure: fl
         pixels = np.round(np.clip(srgb, 0.0, 1.0) * 255.0).astype(np.uint8)
         attrs = {"oiio:ColorSpace": "sRGB"}
 
-    _atomic_write(path, lambda tmp: _write_oiio(tmp, final, pixels, ("R", "G", "B"), attrs))
+    atomic_write(path, lambda tmp: _write_oiio(tmp, final, pixels, ("R", "G", "B"), attrs))
 
 
 def srgb_to_linear(encoded: np.ndarray) -> np.ndarray:

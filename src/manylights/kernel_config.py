@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import ATTENUATION_CODES, SPECULAR_CODES
+from .conventions import ATTENUATION_CODES, LIGHT_KINDS, SPECULAR_CODES
 from .records import GBuffer, Lights, Materials
 
 #: Pixels per work-item in float64. PoCL 3.1 (LLVM 15, AVX-512) miscompiles the kernel
@@ -59,14 +59,18 @@ class KernelConfig:
     shininess: int = 0  # the constant, with spec_power="constant"
     shininess_table: tuple[int, ...] = ()  # the constants, with spec_power="table"
     shininess_bits: int = 0  # with spec_power="binary"
-    has_point: bool = True
-    has_directional: bool = True
+    light_kinds: tuple[str, ...] = LIGHT_KINDS  # the kinds the scene has (``LIGHT_KINDS_USED``)
     compensated: bool = True
     light_list: bool = False  # per-work-item light lists (tiled / clustered culling)
 
     @property
     def dtype(self):
         return np.float64 if self.precision == "float64" else np.float32
+
+    @property
+    def kinds_mask(self) -> int:
+        """Bit ``k`` set for kind code ``k`` (``kernels/lights.h`` HAS_KIND)."""
+        return sum(1 << LIGHT_KINDS.index(k) for k in self.light_kinds)
 
     def options(self) -> tuple[str, ...]:
         opts = [
@@ -75,8 +79,7 @@ class KernelConfig:
             f"-DATTENUATION={ATTENUATION_CODES[self.attenuation]}",
             f"-DSPECULAR={SPECULAR_CODES[self.specular]}",
             f"-DSPEC_POWER={SPEC_POWER_CODES[self.spec_power]}",
-            f"-DHAS_POINT={int(self.has_point)}",
-            f"-DHAS_DIRECTIONAL={int(self.has_directional)}",
+            f"-DLIGHT_KINDS_USED={self.kinds_mask}",
             f"-DSUM_COMPENSATED={int(self.compensated)}",
             f"-DLIGHT_LIST={int(self.light_list)}",
         ]
@@ -103,9 +106,8 @@ class KernelConfig:
             "exp2_log2": "s:exp2/log2",
             "pow": "s:pow",
         }[self.spec_power]
-        kinds = "+".join(
-            k for k, on in (("point", self.has_point), ("dir", self.has_directional)) if on
-        )
+        short = {"directional": "dir"}
+        kinds = "+".join(short.get(k, k) for k in LIGHT_KINDS if k in self.light_kinds)
         spec = self.specular if self.specular == "none" else f"{self.specular} {power}"
         return f"{self.precision} {self.attenuation} {spec} {kinds}"
 
@@ -154,7 +156,7 @@ def kernel_config(
             spec_power, table = "table", distinct
         else:
             spec_power, bits = "binary", max(distinct).bit_length()
-    is_point = lights.is_point
+    present = np.unique(lights.kind)
     return KernelConfig(
         precision=precision,
         vec=vec,
@@ -164,7 +166,6 @@ def kernel_config(
         shininess=constant,
         shininess_table=table,
         shininess_bits=bits,
-        has_point=bool(is_point.any()),
-        has_directional=bool((~is_point).any()),
+        light_kinds=tuple(LIGHT_KINDS[k] for k in present),
         compensated=compensated,
     )

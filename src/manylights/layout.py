@@ -1,8 +1,9 @@
 """Host ↔ kernel data layout: the one place that packs records for the kernels.
 
-Mirrors ``kernels/layout.h`` (``tests/test_layout.py`` checks both agree). Packing
-does the shared float64 preparation of :mod:`manylights.shading_inputs` first and
-rounds to the kernel precision last.
+Mirrors ``kernels/layout.h``, the one header of every host↔kernel record (lights,
+materials, light-tree nodes, per-tile statistics; ``tests/test_layout.py`` checks that
+both agree). Packing does the shared float64 preparation of
+:mod:`manylights.shading_inputs` first and rounds to the kernel precision last.
 """
 
 from __future__ import annotations
@@ -15,8 +16,15 @@ from .conventions import ATTENUATION_CODES, SPECULAR_CODES
 from .records import GBuffer, Lights, Materials
 from .shading_inputs import eye_relative_light_vectors, normalize_or_zero
 
+#: Light kind codes (a light record's ``LIGHT_KIND`` field), by name.
+LIGHT_KIND_POINT, LIGHT_KIND_DIRECTIONAL = 0, 1
+LIGHT_KINDS = 2
+#: Kinds whose records hold positions (taken relative to the eye), not directions.
+POSITIONAL_KINDS = (LIGHT_KIND_POINT,)
+
 LIGHT_STRIDE = 8
 LIGHT_X, LIGHT_Y, LIGHT_Z = 0, 1, 2
+LIGHT_KIND = 3
 LIGHT_R, LIGHT_G, LIGHT_B = 4, 5, 6
 LIGHT_INV_RADIUS = 7
 
@@ -25,6 +33,25 @@ MATERIAL_AMBIENT_R, MATERIAL_AMBIENT_G, MATERIAL_AMBIENT_B = 0, 1, 2
 MATERIAL_DIFFUSE_R, MATERIAL_DIFFUSE_G, MATERIAL_DIFFUSE_B = 3, 4, 5
 MATERIAL_SPECULAR_R, MATERIAL_SPECULAR_G, MATERIAL_SPECULAR_B = 6, 7, 8
 MATERIAL_SHININESS = 9
+
+#: Light-tree internal node (``lighttree.h``): ``NODE_STRIDE`` reals per node.
+NODE_STRIDE = 32
+NODE_LO, NODE_HI, NODE_RADIANCE = 0, 3, 6
+NODE_RATIO, NODE_MIN_INV_RADIUS, NODE_MAX_INV_RADIUS = 12, 13, 14
+NODE_KIND = 15
+NODE_STRATA_SPREAD = 16
+NODE_REP_POS, NODE_REP_RGB, NODE_REP_INV_RADIUS = 17, 20, 23
+NODE_CHILD_A, NODE_CHILD_B, NODE_REP, NODE_GRANDCHILD = 24, 25, 26, 27
+#: Grandchild slot under a leaf child.
+NO_STRATUM = int(np.iinfo(np.int32).min)
+
+#: Per-tile statistics of ``lightcuts.cl`` (ints, ``LIGHTCUTS_STATS`` per tile or block).
+LIGHTCUTS_STATS = 5
+LIGHTCUTS_STAT_CUT, LIGHTCUTS_STAT_QUEUE, LIGHTCUTS_STAT_REKEYS = 0, 1, 2
+LIGHTCUTS_STAT_UNMET, LIGHTCUTS_STAT_MEMBERS = 3, 4
+#: Per-tile statistics of ``stochastic.cl``.
+STOCHASTIC_STATS = 4
+STOCHASTIC_STAT_CUT, STOCHASTIC_STAT_STRATA, STOCHASTIC_STAT_DEPTH = 0, 1, 2
 
 #: ``-D`` codes, named as in layout.h (``ATTENUATION_INVERSE_SQUARE`` etc.).
 OPTION_CODES: dict[str, int] = {
@@ -50,26 +77,47 @@ def to_precision(name: str, values: np.ndarray, dtype) -> np.ndarray:
     return np.ascontiguousarray(values, dtype=dtype)
 
 
-@dataclass(frozen=True)
-class PackedLights:
-    """Point and directional light records, ``(n, LIGHT_STRIDE)`` each."""
-
-    point: np.ndarray
-    directional: np.ndarray
-
-
-def pack_lights(lights: Lights, eye: np.ndarray, dtype) -> PackedLights:
-    """Split ``lights`` into point and directional records (point positions eye-relative)."""
-    vec = eye_relative_light_vectors(lights, eye)
+def light_records(lights: Lights, eye: np.ndarray) -> np.ndarray:
+    """``(N, LIGHT_STRIDE)`` float64 records of ``lights`` in their order (positions of
+    positional kinds eye-relative, directions unit)."""
     rec = np.zeros((len(lights), LIGHT_STRIDE), dtype=np.float64)
-    rec[:, LIGHT_X : LIGHT_Z + 1] = vec
+    rec[:, LIGHT_X : LIGHT_Z + 1] = eye_relative_light_vectors(lights, eye)
+    rec[:, LIGHT_KIND] = lights.kind
     rec[:, LIGHT_R : LIGHT_B + 1] = lights.radiance
     if lights.radius is not None:
         rec[:, LIGHT_INV_RADIUS] = 1.0 / lights.radius
-    pt = lights.is_point
+    return rec
+
+
+@dataclass(frozen=True)
+class PackedLights:
+    """Light records sorted by kind, ``(n, LIGHT_STRIDE)``, and each kind's
+    ``(first, count)`` among them (``ranges``, ``(LIGHT_KINDS, 2)`` int32)."""
+
+    records: np.ndarray
+    ranges: np.ndarray
+
+    def of_kind(self, kind: int) -> np.ndarray:
+        """The records of one kind (a ``LIGHT_KIND_*`` code)."""
+        first, count = self.ranges[kind]
+        return self.records[first : first + count]
+
+
+def kind_ranges(kinds: np.ndarray) -> np.ndarray:
+    """``(LIGHT_KINDS, 2)`` int32 ``(first, count)`` of each kind in kind-sorted codes."""
+    counts = np.bincount(kinds, minlength=LIGHT_KINDS)[:LIGHT_KINDS]
+    first = np.r_[0, np.cumsum(counts)[:-1]]
+    return np.ascontiguousarray(np.c_[first, counts], dtype=np.int32)
+
+
+def pack_lights(lights: Lights, eye: np.ndarray, dtype) -> PackedLights:
+    """Records of ``lights`` sorted by kind (stable: each kind keeps its order)."""
+    kinds = lights.kind
+    order = np.argsort(kinds, kind="stable")
+    rec = light_records(lights, eye)[order]
     return PackedLights(
-        point=to_precision("lights (positions relative to the eye, I·C)", rec[pt], dtype),
-        directional=to_precision("lights (I·C)", rec[~pt], dtype),
+        to_precision("lights (positions relative to the eye, I·C)", rec, dtype),
+        kind_ranges(kinds[order]),
     )
 
 

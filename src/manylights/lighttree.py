@@ -1,7 +1,7 @@
 """Binary light trees for the light-tree methods (``"lightcuts"``, ``"stochastic"``).
 
-One tree per light kind: point lights clustered by position, directional lights by
-direction (their unit vectors, treated as points around the origin). Built bottom-up,
+One tree per light kind (``Lights.kind``): point lights clustered by position, directional
+lights by direction (their unit vectors, treated as points around the origin). Built bottom-up,
 level by level, with array operations only (no Python loop over lights):
 
 1. Sort the lights by the 63-bit Morton code of their quantized positions.
@@ -23,8 +23,8 @@ scene, and needed longer than these balanced pairs to get 99 % of pixels within 
 Build time, 1e6 point lights on the 2-core machine: 0.8–1.3 s (21 levels).
 
 Trees are cached per :class:`~manylights.records.Lights` object (weakly: a tree lives as
-long as its light set) and per ``seed``; :func:`packed_nodes` turns one into the kernel's
-eye-relative records (``kernels/lighttree.h``).
+long as its light set) and per ``seed``; :mod:`manylights.lighttree_pack` turns one into
+the kernels' eye-relative records (``kernels/layout.h`` NODE_*).
 """
 
 from __future__ import annotations
@@ -34,24 +34,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import layout
+from .layout import LIGHT_KINDS, POSITIONAL_KINDS
 from .records import Lights
 from .shading_inputs import normalize_or_zero
 
-#: Internal-node record of the kernels (``kernels/lighttree.h`` mirrors these): NODE_STRIDE
-#: ``real`` values per node (box, summed radiance, ratio ``I_node / I_rep``, smallest and
-#: largest ``1 / r``, strata spread, a copy of the representative's light record), and
-#: ``int`` fields (child and grandchild references, the representative's leaf index) stored
-#: as bit patterns (float32) or values (float64): a node is one 128-byte record. Leaves are
-#: light records (``layout.LIGHT_*``) in tree order.
-NODE_STRIDE = 32
-NODE_LO, NODE_HI, NODE_RADIANCE = 0, 3, 6
-NODE_RATIO, NODE_MIN_INV_RADIUS, NODE_MAX_INV_RADIUS = 12, 13, 14
-NODE_STRATA_SPREAD = 16
-NODE_REP_POS, NODE_REP_RGB, NODE_REP_INV_RADIUS = 17, 20, 23
-NODE_CHILD_A, NODE_CHILD_B, NODE_REP, NODE_GRANDCHILD = 24, 25, 26, 27
-#: Grandchild slot under a leaf child (``kernels/lighttree.h`` NO_STRATUM).
-NO_STRATUM = np.iinfo(np.int32).min
 #: Most levels below a cut node that its estimate may be stratified over.
 MAX_STRATA = 4
 
@@ -60,10 +46,11 @@ _MORTON_BITS = 21
 
 @dataclass(frozen=True, eq=False)
 class LightTree:
-    """A flattened light tree over both light kinds (world coordinates, float64).
+    """A flattened light tree, one per light kind (world coordinates, float64).
 
     Children are *references*: ``r >= 0`` is internal node ``r``, ``r < 0`` is leaf
-    ``-1 - r``. Leaf ``k`` is light ``order[k]``; point leaves come first.
+    ``-1 - r``. Leaf ``k`` is light ``order[k]``; leaves and internal nodes are grouped by
+    kind, in kind-code order.
 
     Attributes
     ----------
@@ -84,9 +71,12 @@ class LightTree:
     size : (n_internal,) int64
         Number of lights under the node.
     roots : tuple of int
-        Root reference of each non-empty kind, point tree first.
-    first_directional_node, first_directional_leaf : int
-        Internal nodes / leaves from these indices on belong to the directional tree.
+        Root reference of each non-empty kind, in kind-code order.
+    root_kinds : tuple of int
+        The kind code of each root.
+    kind_nodes, kind_leaves : tuple of int
+        ``LIGHT_KINDS + 1`` boundaries: kind ``k``'s internal nodes are
+        ``kind_nodes[k]:kind_nodes[k + 1]``, its leaves likewise.
     depth : int
         Number of levels (leaves included) of the deepest tree.
     """
@@ -102,13 +92,27 @@ class LightTree:
     max_inv_radius: np.ndarray
     size: np.ndarray
     roots: tuple[int, ...]
-    first_directional_node: int
-    first_directional_leaf: int
+    root_kinds: tuple[int, ...]
+    kind_nodes: tuple[int, ...]
+    kind_leaves: tuple[int, ...]
     depth: int
 
     @property
     def n_internal(self) -> int:
         return int(self.child.shape[0])
+
+    @property
+    def node_kind(self) -> np.ndarray:
+        """``(n_internal,)`` kind code of each internal node."""
+        return np.repeat(np.arange(LIGHT_KINDS), np.diff(self.kind_nodes))
+
+    def leaves_of(self, kind: int) -> slice:
+        """The leaves of kind ``kind``."""
+        return slice(self.kind_leaves[kind], self.kind_leaves[kind + 1])
+
+    def roots_of(self, kinds) -> list[int]:
+        """Root references of the trees of ``kinds`` (empty kinds have none)."""
+        return [r for r, k in zip(self.roots, self.root_kinds, strict=True) if k in kinds]
 
     def estimate_radiance(self, lights: Lights) -> np.ndarray:
         """``(n_internal, 3)``: ``radiance[rep] · ratio``, the estimate per unit geometry."""
@@ -211,8 +215,8 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
     rad = lights.radiance
     weight = rad.sum(axis=1)
     inv_r = 1.0 / lights.radius if lights.radius is not None else np.zeros(len(lights))
-    is_point = lights.is_point
-    kinds = [np.flatnonzero(is_point), np.flatnonzero(~is_point)]
+    kind = lights.kind
+    kinds = [np.flatnonzero(kind == k) for k in range(LIGHT_KINDS)]
     n_int = sum(max(k.size - 1, 0) for k in kinds)
     out = {
         "lo": np.empty((n_int, 3)),
@@ -225,23 +229,23 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
         "size": np.empty(n_int, np.int64),
         "child": np.empty((n_int, 2), np.int32),
     }
-    orders, roots, depth, node0, leaf0 = [], [], 0, 0, 0
-    first = (n_int, len(lights))
+    orders, roots, root_kinds, depth = [], [], [], 0
+    kind_nodes, kind_leaves = [0], [0]
     for k, idx in enumerate(kinds):
-        if k == 1:
-            first = (node0, leaf0)
-        if idx.size == 0:
-            continue
-        xyz = lights.position[idx, :3]
-        pts = xyz if k == 0 else normalize_or_zero(xyz)
-        order, root, count, levels = _build_kind(
-            pts, rad[idx], weight[idx], inv_r[idx], leaf0, node0, rng, out
-        )
-        orders.append(idx[order])
-        roots.append(root)
-        depth = max(depth, levels)
-        node0 += count
-        leaf0 += idx.size
+        node0, leaf0 = kind_nodes[-1], kind_leaves[-1]
+        count = 0
+        if idx.size:
+            xyz = lights.position[idx, :3]
+            pts = xyz if k in POSITIONAL_KINDS else normalize_or_zero(xyz)
+            order, root, count, levels = _build_kind(
+                pts, rad[idx], weight[idx], inv_r[idx], leaf0, node0, rng, out
+            )
+            orders.append(idx[order])
+            roots.append(root)
+            root_kinds.append(k)
+            depth = max(depth, levels)
+        kind_nodes.append(node0 + count)
+        kind_leaves.append(leaf0 + idx.size)
     order = np.concatenate(orders)
     w_rep = weight[order[out["rep"]]]
     ratio = np.divide(out["w"], w_rep, out=np.zeros(n_int), where=w_rep > 0)
@@ -257,8 +261,9 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
         max_inv_radius=out["max_inv_r"],
         size=out["size"],
         roots=tuple(roots),
-        first_directional_node=first[0],
-        first_directional_leaf=first[1],
+        root_kinds=tuple(root_kinds),
+        kind_nodes=tuple(kind_nodes),
+        kind_leaves=tuple(kind_leaves),
         depth=depth,
     )
 
@@ -275,119 +280,3 @@ def get_tree(lights: Lights, seed: int = 0) -> tuple[LightTree, bool]:
     per_lights.clear()  # keep one tree per light set
     per_lights[seed] = tree
     return tree, False
-
-
-#: Relative outward widening of rounded boxes: more than half an ulp of float32 (2^-24),
-#: plus an absolute margin for values near zero.
-_WIDEN_REL, _WIDEN_ABS = 2.0**-22, 1e-30
-
-
-def _outward(a: np.ndarray, sign: float, dtype) -> np.ndarray:
-    """``a`` rounded to ``dtype`` so the result is <= a (``sign = -1``) or >= a (``+1``)."""
-    if np.dtype(dtype) == np.float64:
-        return a
-    return (a + sign * (np.abs(a) * _WIDEN_REL + _WIDEN_ABS)).astype(dtype)
-
-
-def strata_spread(tree: LightTree, depth: int) -> np.ndarray:
-    """``sqrt(Σ_d I_d² / I_node²)`` over each node's inner descendants ``depth`` levels down.
-
-    A node estimated as the sum of its descendants' estimates (the *strata*; leaves among
-    them are exact) has a Hoeffding range term this factor times the node's own
-    (``kernels/lightcuts.cl``); 1 for ``depth = 0``.
-    """
-    n = tree.n_internal
-    w = tree.radiance.sum(axis=1)
-    if depth == 0 or n == 0:
-        return np.ones(n)
-    # s_k(node) = sum of I_d^2 over inner descendants d exactly k levels down (leaves: 0)
-    s = w * w
-    a, b = tree.child[:, 0], tree.child[:, 1]
-    ia, ib = np.maximum(a, 0), np.maximum(b, 0)
-    for _ in range(depth):
-        s = np.where(a >= 0, s[ia], 0.0) + np.where(b >= 0, s[ib], 0.0)
-    return np.sqrt(s) / np.where(w > 0, w, 1.0)
-
-
-def grandchildren(tree: LightTree) -> np.ndarray:
-    """``(n_internal, 4)`` references: children of child a, then of child b.
-
-    Under a leaf child, its two slots hold the leaf and :data:`NO_STRATUM`.
-    """
-    out = np.empty((tree.n_internal, 4), np.int32)
-    for k in range(2):
-        c = tree.child[:, k]
-        inner = c >= 0
-        below = tree.child[np.maximum(c, 0)]
-        out[:, 2 * k] = np.where(inner, below[:, 0], c)
-        out[:, 2 * k + 1] = np.where(inner, below[:, 1], NO_STRATUM)
-    return out
-
-
-def packed_nodes(tree: LightTree, lights: Lights, eye: np.ndarray, dtype, strata: int = 0):
-    """Kernel records for ``eye``: ``(nodes, leaves)``.
-
-    ``nodes`` is ``(n_internal, NODE_STRIDE)`` of ``dtype`` with point-node boxes relative to
-    ``eye``, rounded outwards (the rounded box still contains every light of the node);
-    ``leaves`` the light records ``(n_lights, layout.LIGHT_STRIDE)`` in tree order (point
-    positions eye-relative).
-    """
-    eye = np.asarray(eye, np.float64)
-    n, fd = tree.n_internal, tree.first_directional_node
-    leaves = np.zeros((len(lights), layout.LIGHT_STRIDE), dtype=dtype)
-    vec = lights.position[tree.order, :3] - eye
-    fl = tree.first_directional_leaf
-    if fl < len(lights):
-        vec[fl:] = normalize_or_zero(lights.position[tree.order[fl:], :3])
-    for name, a in (
-        ("lights (positions relative to the eye)", vec),
-        ("lights (I·C)", lights.radiance),
-        ("light-tree radiance sums", tree.radiance),
-    ):  # beyond the kernel precision's range: a clear refusal, not inf
-        layout.to_precision(name, a[:0] if a.size == 0 else a, dtype)
-    leaves[:, layout.LIGHT_X : layout.LIGHT_Z + 1] = vec
-    leaves[:, layout.LIGHT_R : layout.LIGHT_B + 1] = lights.radiance[tree.order]
-    nodes = np.zeros((n, NODE_STRIDE), dtype=dtype)
-    for col, box, sign in ((NODE_LO, tree.lo, -1.0), (NODE_HI, tree.hi, 1.0)):
-        rel = box.copy()
-        rel[:fd] -= eye
-        nodes[:, col : col + 3] = _outward(rel, sign, dtype)
-    nodes[:, NODE_RADIANCE : NODE_RADIANCE + 3] = tree.radiance
-    nodes[:, NODE_RATIO] = tree.ratio
-    if lights.radius is not None:
-        leaves[:, layout.LIGHT_INV_RADIUS] = 1.0 / lights.radius[tree.order]
-        nodes[:, NODE_MIN_INV_RADIUS] = _outward(tree.min_inv_radius, -1.0, dtype)
-        nodes[:, NODE_MAX_INV_RADIUS] = _outward(tree.max_inv_radius, 1.0, dtype)
-    nodes[:, NODE_STRATA_SPREAD] = _outward(strata_spread(tree, strata), 1.0, dtype)
-    rep = leaves[tree.rep]
-    nodes[:, NODE_REP_POS : NODE_REP_POS + 3] = rep[:, layout.LIGHT_X : layout.LIGHT_Z + 1]
-    nodes[:, NODE_REP_RGB : NODE_REP_RGB + 3] = rep[:, layout.LIGHT_R : layout.LIGHT_B + 1]
-    nodes[:, NODE_REP_INV_RADIUS] = rep[:, layout.LIGHT_INV_RADIUS]
-    ints = nodes.view(np.int32) if np.dtype(dtype) == np.float32 else nodes
-    ints[:, NODE_CHILD_A : NODE_CHILD_B + 1] = tree.child
-    ints[:, NODE_REP] = tree.rep
-    ints[:, NODE_GRANDCHILD : NODE_GRANDCHILD + 4] = grandchildren(tree)
-    return nodes, leaves
-
-
-def get_packed(lights: Lights, eye: np.ndarray, dtype, seed: int = 0, strata: int = 0) -> tuple:
-    """``(tree, records, timings)``: the cached tree and its records for this eye and dtype.
-
-    ``timings`` has ``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``.
-    """
-    import time
-
-    t0 = time.perf_counter()
-    tree, cached = get_tree(lights, seed)
-    t1 = time.perf_counter()
-    key = (tuple(np.asarray(eye, np.float64).tolist()), np.dtype(dtype).name, strata)
-    entry = _packed.get(tree)
-    if entry is None or entry[0] != key:
-        entry = (key, packed_nodes(tree, lights, eye, dtype, strata))
-        _packed[tree] = entry
-    t2 = time.perf_counter()
-    times = {"tree_build_s": 0.0 if cached else t1 - t0, "tree_pack_s": t2 - t1}
-    return tree, entry[1], {**times, "tree_cached": cached}
-
-
-_packed: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

@@ -188,6 +188,12 @@ class Lights:
         return self.position[:, 3] == 1
 
     @property
+    def kind(self) -> np.ndarray:
+        """``(N,)`` int8 kind codes: the index in ``conventions.LIGHT_KINDS`` (0 point,
+        1 directional)."""
+        return np.where(self.is_point, 0, 1).astype(np.int8)
+
+    @property
     def radiance(self) -> np.ndarray:
         """``(N, 3)`` float64 ``I_i · C_i``."""
         return self.color * self.intensity[:, None]

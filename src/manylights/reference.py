@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .conventions import METHODS, PRECISIONS, SPECULARS, check_choice
+from .conventions import PRECISIONS, SPECULARS, check_choice
 from .records import GBuffer, Lights, Materials
 from .shading_inputs import (
     check_shade_args,
@@ -139,7 +139,9 @@ def shade(
     >>> ml.reference.shade(gb, lights, mats)[0, 0]  # Cd * I / d² = 0.5 / 4
     array([0.125, 0.125, 0.125])
     """
-    check_choice("method", method, METHODS)
+    from .methods import names  # (the registry; the reference itself needs no device)
+
+    check_choice("method", method, names())
     check_choice("precision", precision, PRECISIONS)
     check_choice("specular", specular, SPECULARS)
     ambient_light, background = check_shade_args(

@@ -4,7 +4,8 @@ Modules
 -------
 :mod:`.cli`       the command (``HELP``, ``add_arguments``, ``run``).
 :mod:`.sweep`     the sweep and its budget rules (:class:`~.sweep.BenchConfig`, ``QUICK``).
-:mod:`.methods`   manylights variants from ``conventions.METHODS`` and the peers.
+:mod:`.groups`    one group (scene × light set) and its run records.
+:mod:`.runners`   manylights variants from the method registry, and the peers.
 :mod:`.scenes`    the benchmark scenes and seeded light placements.
 :mod:`.timing`    warm-up/repeat timing, flop counts per pixel-light, the FMA peak.
 :mod:`.accuracy`  metrics against the float64 reference, pixel subsets, bootstrap CI.

@@ -1,4 +1,5 @@
-"""Accuracy against the float64 reference: full image, or a seeded random pixel subset.
+"""Accuracy against the float64 reference: full image, or a seeded random pixel subset
+(shaded as a row, :func:`manylights.pixels.select_pixels`).
 
 All metrics are over *foreground* pixels (background pixels are a constant colour in
 every implementation). Definitions are those of :mod:`manylights.metrics`, plus:
@@ -17,7 +18,6 @@ from __future__ import annotations
 import numpy as np
 
 from .. import metrics
-from ..records import GBuffer
 
 BOOTSTRAP = 1000
 
@@ -40,14 +40,6 @@ def sample_pixels(foreground: np.ndarray, k: int, seed: int) -> np.ndarray:
         return foreground.copy()
     rng = np.random.default_rng([seed, 0x5EED])
     return np.sort(rng.choice(foreground, k, replace=False))
-
-
-def subset_gbuffer(gbuffer: GBuffer, pixels: np.ndarray) -> GBuffer:
-    """A ``(1, k)`` G-buffer of the given flat pixel indices, with the same eye."""
-    pos = gbuffer.position.reshape(-1, 3)[pixels][None]
-    nrm = gbuffer.normal.reshape(-1, 3)[pixels][None]
-    ids = gbuffer.material_id.reshape(-1)[pixels][None]
-    return GBuffer(pos, nrm, ids, eye=gbuffer.eye)
 
 
 def tone_map(c: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .report import atomic_write  # noqa: E402
+from ..files import write_text  # noqa: E402
 
 DPI = 100
 FIGSIZE = (12.0, 7.5)
@@ -44,7 +44,7 @@ def _save(fig, path) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)
     plt.close(fig)
-    atomic_write(path, buf.getvalue())
+    write_text(path, buf.getvalue())
 
 
 def _ok(runs):

@@ -41,15 +41,15 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def _resolutions(text: str) -> tuple[tuple[int, int], ...]:
-    from ..cli import _parse_resolution
+    from ..cli import parse_resolution
 
-    return tuple(_parse_resolution(v) for v in _names(text))
+    return tuple(parse_resolution(v) for v in _names(text))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``manylights bench``."""
-    from ..conventions import METHODS
-    from .methods import KERNELS, PEERS
+    from ..methods import names
+    from .runners import KERNELS, PEERS
     from .scenes import PLACEMENTS, SCENES
 
     a = parser.add_argument
@@ -62,7 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a(
         "--methods",
         type=_names,
-        help=f"comma list from {','.join((*METHODS, *PEERS))} (default: all)",
+        help=f"comma list from {','.join((*names(), *PEERS))} (default: all)",
     )
     a("--precision", type=_names, help="comma list of float32,float64 (default: both)")
     a("--kernels", type=_names, help=f"comma list of {','.join(KERNELS)} (default: both)")
@@ -237,7 +237,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the sweep and write the outputs; 130 after Ctrl-C (partial outputs kept)."""
     if not args.mesa_shader_cache:
         os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
-    from .report import format_table, write_csv, write_json, write_report
+    from ..files import write_json
+    from .report import format_table, write_csv, write_report
     from .sweep import Sweep
 
     cfg = config_from_args(args)

@@ -1,57 +1,20 @@
 """Outputs of a sweep: ``results.json``, ``results.csv``, the printed table, ``report.md``.
 
-Every file is written atomically (a temporary file in the same folder, then
-``os.replace``), so an interrupted run never leaves a half-written file.
+Every file is written atomically (:mod:`manylights.files`), so an interrupted run never
+leaves a half-written file.
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import json
-import math
 import os
 import platform
 import shutil
 import subprocess
-import tempfile
 from collections.abc import Iterable
-from pathlib import Path
 
-import numpy as np
-
-
-def atomic_write(path: str | os.PathLike[str], data: str | bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file and ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file ordinary permissions
-    try:
-        with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-
-
-def clean(value):
-    """JSON-ready copy: numpy scalars to Python, non-finite floats to ``None``."""
-    if isinstance(value, dict):
-        return {str(k): clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [clean(v) for v in value]
-    if isinstance(value, (np.bool_,)):
-        return bool(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    return value
+from ..files import json_ready, write_text
 
 
 def machine_info() -> dict:
@@ -82,11 +45,6 @@ def versions() -> dict:
         else None
     )
     return out
-
-
-def write_json(path: str | os.PathLike[str], doc: dict) -> None:
-    """Strict JSON (no NaN/Infinity), indented."""
-    atomic_write(path, json.dumps(clean(doc), indent=1, allow_nan=False) + "\n")
 
 
 CSV_COLUMNS = (
@@ -168,7 +126,7 @@ def csv_row(run: dict) -> dict:
         "comparable",
     ):
         row[k] = a.get(k)
-    return {k: clean(row.get(k)) for k in CSV_COLUMNS}
+    return {k: json_ready(row.get(k)) for k in CSV_COLUMNS}
 
 
 def write_csv(path: str | os.PathLike[str], runs: Iterable[dict]) -> None:
@@ -177,7 +135,7 @@ def write_csv(path: str | os.PathLike[str], runs: Iterable[dict]) -> None:
     writer.writeheader()
     for run in runs:
         writer.writerow(csv_row(run))
-    atomic_write(path, buf.getvalue())
+    write_text(path, buf.getvalue())
 
 
 def _g(v, fmt: str, none: str = "-") -> str:
@@ -297,4 +255,4 @@ def write_report(path: str | os.PathLike[str], doc: dict, charts: dict[str, str]
             c += [""] * (len(HEADER) - len(c))
             lines.append("| " + " | ".join(v.replace("|", "/") for v in c) + " |")
         lines.append("")
-    atomic_write(path, "\n".join(lines) + "\n")
+    write_text(path, "\n".join(lines) + "\n")

@@ -19,11 +19,13 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .. import conventions, reference
+from .. import methods as registry
+from .. import reference
+from ..pixels import select_pixels
 from . import accuracy, timing, vtk_peer
-from . import methods as _methods
 from . import scenes as _scenes
-from .methods import Runner
+from .groups import Group
+from .runners import KERNELS, NOMINAL_RATES, PEERS, Runner, build_runners
 
 QUICK = {
     "scenes": ("demo", "random"),
@@ -60,17 +62,15 @@ class BenchConfig:
     resolutions: tuple[tuple[int, int], ...] = ((320, 240), (1280, 720), (1920, 1080))
     lights: tuple[int, ...] = (1, 10, 100, 1000, 10**4, 10**5, 10**6)
     placements: tuple[str, ...] = ("uniform",)
-    methods: tuple[str, ...] = field(
-        default_factory=lambda: (*conventions.METHODS, *_methods.PEERS)
-    )
+    methods: tuple[str, ...] = field(default_factory=lambda: (*registry.names(), *PEERS))
     precisions: tuple[str, ...] = ("float32", "float64")
-    kernels: tuple[str, ...] = _methods.KERNELS
+    kernels: tuple[str, ...] = KERNELS
     seed: int = 0
     budget_s: float = 60.0
     min_time_s: float = 1.0
     max_repeats: int = 10
     only: tuple[str, ...] | None = None  # fnmatch patterns over manylights runner keys
-    max_settings: int | None = None  # first N of each method's METHOD_SETTINGS
+    max_settings: int | None = None  # first N of each method's bench settings
     max_subset: int = 4096
     min_subset: int = 64
     full_reference_s: float = 60.0
@@ -84,28 +84,6 @@ class BenchConfig:
         if self.vtk_resolutions is not None:
             d["vtk_resolutions"] = [f"{w}x{h}" for w, h in self.vtk_resolutions]
         return d
-
-
-@dataclass
-class Group:
-    scene: _scenes.BenchScene
-    placement: str
-    lights: object
-    pixels: np.ndarray  # flat indices the reference was evaluated at
-    truth: np.ndarray  # (k, 3) float64
-    subset: bool
-
-    @property
-    def base(self) -> dict:
-        h, w = self.scene.gbuffer.shape
-        return {
-            "scene": self.scene.name,
-            "placement": self.placement,
-            "width": w,
-            "height": h,
-            "n_lights": len(self.lights),
-            "n_foreground": int(self.scene.foreground.size),
-        }
 
 
 class Sweep:
@@ -123,7 +101,7 @@ class Sweep:
         checkpoint: Callable[[], None] | None = None,
     ) -> None:
         self.cfg = cfg
-        self.runners, self.left_out = _methods.build_runners(
+        self.runners, self.left_out = build_runners(
             cfg.methods, cfg.precisions, cfg.kernels, cfg.only, cfg.max_settings
         )
         self.runs: list[dict] = []
@@ -212,7 +190,7 @@ class Sweep:
     def _reference(self, scene, placement, lights) -> Group:
         cfg, n = self.cfg, len(lights)
         fg = scene.foreground
-        rate, _ = self._rate("reference", scene.name, _methods.NOMINAL_RATES["reference"])
+        rate, _ = self._rate("reference", scene.name, NOMINAL_RATES["reference"])
         full = fg.size * n / rate <= min(cfg.budget_s, cfg.full_reference_s)
         k = fg.size if full else min(int(cfg.budget_s * rate / n), cfg.max_subset)
         label = "NumPy reference float64"
@@ -224,13 +202,13 @@ class Sweep:
                 "no accuracy for this group"
             )
             self.runs.append(
-                self._record(
-                    group, "reference", "reference", "brute", label, precision="float64", reason=why
+                group.record(
+                    "reference", "reference", "brute", label, precision="float64", reason=why
                 )
             )
             return group
         pixels = fg if full else accuracy.sample_pixels(fg, k, cfg.seed)
-        gb = scene.gbuffer if full else accuracy.subset_gbuffer(scene.gbuffer, pixels)
+        gb = scene.gbuffer if full else select_pixels(scene.gbuffer, pixels)
 
         def call():
             img = reference.shade(gb, lights, scene.materials, **scene.shade_kwargs)
@@ -250,8 +228,7 @@ class Sweep:
         evals = pixels.size * n / t["kernel_s"]["median"]
         self.rates["reference", scene.name] = evals
         truth_acc = accuracy.compare(truth, truth, subset=not full, seed=cfg.seed)
-        rec = self._record(
-            group,
+        rec = group.record(
             "reference",
             "reference",
             "brute",
@@ -270,38 +247,6 @@ class Sweep:
         )
         self.runs.append(rec)
         return group
-
-    def _id(self, group: Group, key: str) -> str:
-        b = group.base
-        return f"{b['scene']}/{b['width']}x{b['height']}/{b['placement']}/{b['n_lights']}/{key}"
-
-    def _record(self, group: Group, key: str, impl: str, method: str, label: str, **fields) -> dict:
-        """A run record of ``group`` with every field at its "skipped, nothing measured"
-        value, then ``fields``."""
-        return {
-            **group.base,
-            "id": self._id(group, key),
-            "key": key,
-            "impl": impl,
-            "method": method,
-            "label": label,
-            "precision": None,
-            "specialize": None,
-            "setting": {},
-            "exact": True,
-            "status": "skipped",
-            "reason": None,
-            "kernel": None,
-            "timing": None,
-            "accuracy": None,
-            "pixel_lights_per_s": None,
-            "speedup_vs_brute": None,
-            "model_check": None,
-            "flops_per_eval": None,
-            "gflops": None,
-            "fraction_of_peak": None,
-            **fields,
-        }
 
     def _throughput(self, rec: dict, runner: Runner, scene, lights) -> None:
         """GFLOP/s and fraction of peak: pixel-light rate × nominal flops (an approximate
@@ -323,8 +268,7 @@ class Sweep:
 
     def _run(self, group: Group, runner: Runner) -> dict:
         cfg, scene, lights = self.cfg, group.scene, group.lights
-        rec = self._record(
-            group,
+        rec = group.record(
             runner.key,
             runner.impl,
             runner.method,
@@ -409,7 +353,7 @@ class Sweep:
 
     # -- VTK --------------------------------------------------------------------------------
     def _vtk(self, group: Group) -> dict:
-        rec = self._record(
-            group, "vtk", "vtk", "forward", "pyvista/VTK forward", precision="float32", exact=False
+        rec = group.record(
+            "vtk", "vtk", "forward", "pyvista/VTK forward", precision="float32", exact=False
         )
         return self.vtk.run_group(group, rec)

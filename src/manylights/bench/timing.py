@@ -1,6 +1,6 @@
 """Timing (warm-up, repeats to a minimum duration, within a budget), flop counts, FMA peak.
 
-Flop count per pixel-light evaluation of ``kernels/brute.cl`` + ``kernels/terms.h``
+Flop count per pixel-light evaluation of ``kernels/brute.cl`` + ``lights.h`` + ``terms.h``
 ---------------------------------------------------------------------------------
 Convention: add, sub, mul = 1 flop; fma = 2 (an ``a*b + c`` is counted 2 however it is
 compiled); ``rsqrt`` = 1; compares, ``select``, ``fmax``/``fmin`` = 0; multiplications by the
@@ -9,7 +9,8 @@ i.e. per pixel and light. The per-block work (every ``SUM_BLOCK`` = 64 lights:
 ``cd*dr + cs*sr`` and the Kahan step, 7 flops × 3 channels = 21, i.e. 0.33 per
 pixel-light) is left out.
 
-Point light (``ADD_POINT_LIGHT``), inverse-square attenuation::
+Point light (``lights.h`` ``point_light``, then brute.cl ``ADD_LIGHT``), inverse-square
+attenuation::
 
     to_light = rec - x                      3  (3 sub)
     d2 = dot3(to_light, to_light)           5  (3 mul + 2 add)
@@ -201,28 +202,15 @@ def measure(
 
 
 def fma_peak(seconds: float = 0.3) -> dict:
-    """The device's float32/float64 FMA peak from :func:`manylights.peers.peak.measure_fma_peak`.
+    """The device's float32/float64 FMA peak from :func:`manylights.fma_peak.measure_fma_peak`.
 
     Returns ``{"float32_gflops", "float64_gflops", ..., "note"}``; on failure the
     GFLOP/s are ``None`` and ``note`` says why.
     """
+    from ..fma_peak import measure_fma_peak
+
     try:
-        from ..peers import peak
-    except ImportError as exc:
-        return {
-            "float32_gflops": None,
-            "float64_gflops": None,
-            "note": f"manylights.peers.peak missing: {exc}",
-        }
-    available = getattr(peak, "is_available", lambda: True)
-    if not available():
-        return {
-            "float32_gflops": None,
-            "float64_gflops": None,
-            "note": "manylights.peers.peak not available",
-        }
-    try:
-        result = dict(peak.measure_fma_peak(seconds=seconds))
+        result = dict(measure_fma_peak(seconds=seconds))
     except Exception as exc:  # noqa: BLE001 - any failure: report, keep benchmarking
         return {
             "float32_gflops": None,

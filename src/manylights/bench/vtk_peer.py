@@ -26,6 +26,7 @@ os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 import numpy as np  # noqa: E402
 
 from .. import reference  # noqa: E402
+from ..pixels import select_pixels  # noqa: E402
 from ..records import Lights  # noqa: E402
 from . import accuracy  # noqa: E402
 from .scenes import BenchScene  # noqa: E402
@@ -228,7 +229,7 @@ class VTKPeer:
     def run_group(self, group, rec: dict) -> dict:
         """Render ``group``'s scene and lights (or skip, with the reason) and fill ``rec``.
 
-        ``group`` is a :class:`manylights.bench.sweep.Group`; ``rec`` the run record with
+        ``group`` is a :class:`manylights.bench.groups.Group`; ``rec`` the run record with
         ``status="skipped"``, returned updated.
         """
         cfg, scene, lights = self.cfg, group.scene, group.lights
@@ -296,7 +297,7 @@ class VTKPeer:
             "comparable": False,
             "note": MODEL_NOTE,
         }
-        phong_gb = accuracy.subset_gbuffer(scene.gbuffer, group.pixels)
+        phong_gb = select_pixels(scene.gbuffer, group.pixels)
         phong = reference.shade(
             phong_gb, lights, scene.materials, specular="phong", **scene.shade_kwargs
         ).reshape(-1, 3)

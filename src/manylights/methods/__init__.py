@@ -1,65 +1,52 @@
-"""Approximate many-light methods, plugged into :func:`manylights.shade` by name.
+"""Shading methods, plugged into :func:`manylights.shade` by name.
 
-Each method module registers a :class:`Method` in :data:`REGISTRY` at import; the names
-listed in :data:`MODULES` are imported on first use. ``"brute"`` (exact) lives in
-:mod:`manylights.shading` itself. ``manylights.conventions.METHODS`` lists every name;
-``tests/test_methods_registry.py`` checks both agree.
+Every module of this package is imported here, ``brute`` first; a method module registers
+its :class:`~.protocol.Method` at import (:func:`~.protocol.register`), so adding a method is
+adding one file. :data:`~.protocol.REGISTRY` is the one list of methods: ``names()``
+gives them in order; each record carries the method's options, its ``stats`` keys and its
+settings presets (used by ``method="auto"``, ``manylights bench`` and ``manylights
+stability``). The protocol itself is :mod:`.protocol`.
 """
 
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable
-from dataclasses import dataclass, field
+import pkgutil
 
-#: method name → module (relative to this package) that registers it.
-MODULES: dict[str, str] = {
-    "tiled": "culled",
-    "clustered": "culled",
-    "auto": "auto",
-    "lightcuts": "lightcuts",
-    "stochastic": "stochastic",
-}
+from .protocol import (
+    COMMON_STATS,
+    REGISTRY,
+    Method,
+    Preset,
+    Shaded,
+    ShadeRequest,
+    get,
+    names,
+    register,
+    resolve_options,
+    run_method,
+)
 
-
-@dataclass(frozen=True)
-class Method:
-    """A shading method: its runner, its keyword options with defaults, and what it promises.
-
-    ``run(dc, gbuffer, lights, materials, ambient_light, background, *, precision,
-    specular, progress, stats, **options) -> (H, W, 3) ndarray`` gets validated records
-    and options.
-    """
-
-    name: str
-    run: Callable
-    options: dict = field(default_factory=dict)
-    exact: bool = False
-    summary: str = ""
-
-
-REGISTRY: dict[str, Method] = {}
-
-
-def register(method: Method) -> Method:
-    REGISTRY[method.name] = method
-    return method
+__all__ = [
+    "COMMON_STATS",
+    "REGISTRY",
+    "Method",
+    "Preset",
+    "Shaded",
+    "ShadeRequest",
+    "get",
+    "names",
+    "register",
+    "resolve_options",
+    "run_method",
+]
 
 
-def get(name: str) -> Method:
-    """The registered method ``name`` (importing its module on first use)."""
-    if name not in REGISTRY and name in MODULES:
-        importlib.import_module(f".{MODULES[name]}", __name__)
-    return REGISTRY[name]
+def _import_all() -> None:
+    """Import every module of the package (brute force first, then by name)."""
+    found = sorted(m.name for m in pkgutil.iter_modules(__path__) if m.name != "protocol")
+    for name in sorted(found, key=lambda n: n != "brute"):
+        importlib.import_module(f".{name}", __name__)
 
 
-def resolve_options(method: Method, given: dict) -> dict:
-    """``given`` keyword options merged over the method's defaults; unknown names refused."""
-    unknown = sorted(set(given) - set(method.options))
-    if unknown:
-        valid = ", ".join(sorted(method.options)) or "none"
-        raise TypeError(
-            f"method={method.name!r} takes no option {', '.join(map(repr, unknown))}; "
-            f"its options are: {valid}"
-        )
-    return {**method.options, **given}
+_import_all()

@@ -4,13 +4,14 @@ How it chooses (all on this scene, nothing from tables):
 
 1. A *pilot*: about ``pilot_pixels`` pixels in full-resolution windows of
    :data:`PILOT_WINDOW` pixels spread over the image as a grid (so tiles and shared-cut
-   blocks keep their size), and a seeded sample of ``truth_pixels`` of its foreground
-   pixels shaded exactly in float64.
-2. Every candidate — each registered method over a ladder of its settings (see
-   :data:`LADDERS`), brute force last — runs on the pilot. Its error is the rel-RMSE
-   over the truth pixels with a bootstrap 95 % upper bound; its predicted full-image time
-   is the pilot time × the ratio of foreground pixels (the second of two pilot runs: the
-   first builds the kernel).
+   blocks keep their size; :func:`manylights.pixels.window_mosaic`), and a seeded sample
+   of ``truth_pixels`` of its foreground pixels shaded exactly in float64.
+2. Every candidate — each registered method's ``"auto"`` presets (:class:`~.protocol.Preset`,
+   those meant for the lights' attenuation; options marked relative are scaled by the
+   pilot's RMS radiance), exact methods last — runs on the pilot. Its error is the
+   rel-RMSE over the truth pixels with a bootstrap 95 % upper bound; its predicted
+   full-image time is the pilot time × the ratio of foreground pixels (the second of two
+   pilot runs: the first builds the kernel).
 3. The fastest candidate whose upper bound is ≤ ``max_error`` runs on the full image.
    Brute force (float32 rounding only) is the fallback, so auto never fails the target
    for lack of a method — it just gets slower.
@@ -25,58 +26,12 @@ import time
 import numpy as np
 
 from ..metrics import rel_rmse
-from ..records import GBuffer
-from . import MODULES, REGISTRY, Method, register
-
-#: Settings tried per method, cheapest (least accurate) first. ``epsilon`` ladders are
-#: relative to the pilot's mean radiance and made absolute at run time.
-LADDERS: dict[str, list[dict]] = {
-    "lightcuts": [
-        *({"error_threshold": t, "cut_block": 4} for t in (0.05, 0.02)),
-        {"error_threshold": 0.02, "cut_block": 4, "strata": 3},
-        *({"error_threshold": t} for t in (0.05, 0.02, 0.01, 0.005)),
-    ],
-    "stochastic": [{"samples": n} for n in (16, 64, 256)],
-    "clustered": [{"epsilon_rel": e} for e in (1e-3, 1e-4, 1e-5)],
-    "tiled": [{"epsilon_rel": e} for e in (1e-3, 1e-4, 1e-5)],
-}
-
+from ..pixels import foreground_index, select_pixels, window_mosaic
+from .protocol import REGISTRY, Method, Preset, Shaded, ShadeRequest, register, run_method
 
 #: Edge of the pilot's windows in pixels: a multiple of every screen tile and block the
 #: methods use by default (4x4 tiles, 16x16 shared-cut blocks), so they see full-size ones.
 PILOT_WINDOW = 16
-
-
-def _pilot(gbuffer: GBuffer, pilot_pixels: int) -> tuple[GBuffer, float]:
-    """A mosaic of full-resolution windows spread over the image, and the factor from its
-    foreground pixels to the image's.
-
-    Windows, not every s-th pixel: methods that group pixels (tiles, blocks sharing a cut)
-    then work on groups of their real size, so the pilot's error and time are theirs (a
-    stride-8 pilot made 16x16-pixel blocks span 128x128 pixels and tripled their error).
-    """
-    h, w = gbuffer.shape
-    win = PILOT_WINDOW
-    k = max(1, int(pilot_pixels) // (win * win))
-    if h * w <= k * win * win or h < win or w < win:  # small image: the whole of it
-        return gbuffer, 1.0
-    gy = max(1, min(int(round(np.sqrt(k * h / w))), h // win))
-    gx = max(1, min(k // gy, w // win))
-    # window origins: the centre of each grid cell, snapped down to the window grid
-    oy = ((np.arange(gy) + 0.5) * h / gy - win / 2).astype(int) // win * win
-    ox = ((np.arange(gx) + 0.5) * w / gx - win / 2).astype(int) // win * win
-    oy, ox = np.clip(oy, 0, h - win), np.clip(ox, 0, w - win)
-    rows = (oy[:, None] + np.arange(win)[None, :]).reshape(-1)
-    cols = (ox[:, None] + np.arange(win)[None, :]).reshape(-1)
-    mosaic = GBuffer(
-        gbuffer.position[np.ix_(rows, cols)],
-        gbuffer.normal[np.ix_(rows, cols)],
-        gbuffer.material_id[np.ix_(rows, cols)],
-        gbuffer.eye,
-    )
-    n_full = int((gbuffer.material_id >= 0).sum())
-    n_pilot = int((mosaic.material_id >= 0).sum())
-    return mosaic, n_full / max(n_pilot, 1)
 
 
 def _bootstrap_upper(err2: np.ndarray, ref2: np.ndarray, rng, n_boot: int = 200) -> float:
@@ -88,77 +43,45 @@ def _bootstrap_upper(err2: np.ndarray, ref2: np.ndarray, rng, n_boot: int = 200)
     return float(np.percentile(vals, 95))
 
 
-def _ladder(name: str, attenuation: str) -> list[dict]:
-    """The settings of ``name`` worth trying for lights of this attenuation."""
-    if name in ("tiled", "clustered"):
-        if attenuation == "none":
-            return []  # no fall-off: culling cannot drop any light
-        if attenuation == "windowed":
-            return [{}]  # exact for finite-support lights: one setting
-    return LADDERS.get(name, [{}])
+def candidates(attenuation: str) -> list[tuple[str, Preset]]:
+    """``(method, preset)`` pairs auto tries for lights of ``attenuation``: the approximate
+    methods by name, then the exact ones (the fallback)."""
+    others = [m for m in REGISTRY.values() if m.name != "auto"]
+    ordered = sorted((m for m in others if not m.exact), key=lambda m: m.name)
+    ordered += [m for m in others if m.exact]
+    return [
+        (m.name, p) for m in ordered for p in m.presets_for("auto") if attenuation in p.attenuations
+    ]
 
 
-def _candidates(lights) -> list[tuple[str, dict]]:
-    names = sorted((set(MODULES) | set(REGISTRY)) - {"auto"})
-    out = [(n, dict(s)) for n in names for s in _ladder(n, lights.attenuation)]
-    return [*out, ("brute", {})]
-
-
-def _run(
-    dc,
-    gbuffer,
-    lights,
-    materials,
-    ambient_light,
-    background,
-    *,
-    precision,
-    specular,
-    progress,
-    stats,
-    max_error,
-    pilot_pixels,
-    truth_pixels,
-    seed,
-):
-    from ..shading import shade
-
+def _run(request: ShadeRequest, *, max_error, pilot_pixels, truth_pixels, seed) -> Shaded:
     if not (isinstance(max_error, (int, float)) and 0 < max_error < 1):
         raise ValueError(f"max_error must be a number in (0, 1), got {max_error!r}")
     rng = np.random.default_rng(seed)
-    common = dict(
-        ambient_light=ambient_light, background=background, specular=specular, device=dc.device
-    )
-    pilot, scale = _pilot(gbuffer, int(pilot_pixels))
-    fg = np.flatnonzero(pilot.material_id.reshape(-1) >= 0)
+    pilot, scale = window_mosaic(request.gbuffer, int(pilot_pixels), PILOT_WINDOW)
+    fg = foreground_index(pilot)
     if fg.size == 0:  # nothing lit: any method gives the background
-        return shade(gbuffer, lights, materials, precision=precision, **common)
+        return run_method(request, "brute", {})
     pick = np.sort(rng.choice(fg, size=min(int(truth_pixels), fg.size), replace=False))
-    rows, cols = np.divmod(pick, pilot.shape[1])
-    sample = GBuffer(
-        pilot.position[rows, cols][None],
-        pilot.normal[rows, cols][None],
-        pilot.material_id[rows, cols][None],
-        gbuffer.eye,
-    )
-    truth = shade(sample, lights, materials, precision="float64", **common)[0]
+    sample = select_pixels(pilot, pick)
+    exact = request.derive(gbuffer=sample, precision="float64", progress=False)
+    truth = run_method(exact, "brute", {}).image[0]
     level = float(np.sqrt(np.mean(np.sum(truth**2, axis=1))))
+    on_pilot = request.derive(gbuffer=pilot, progress=False)
     tried = []
-    for name, setting in _candidates(lights):
-        opts = dict(setting)
-        if "epsilon_rel" in opts:
-            opts["epsilon"] = opts.pop("epsilon_rel") * max(level, 1e-30)
+    for name, preset in candidates(request.lights.attenuation):
+        opts = dict(preset.options)
+        for key in preset.relative:
+            opts[key] = opts[key] * max(level, 1e-30)
         try:  # the first run also builds the kernel: time the second
             for _ in range(2):
                 t0 = time.perf_counter()
-                img = shade(
-                    pilot, lights, materials, method=name, precision=precision, **common, **opts
-                )
+                img = run_method(on_pilot, name, opts).image
                 t_pilot = time.perf_counter() - t0
         except ValueError as exc:  # the method refuses this scene: say so, move on
             tried.append({"method": name, "options": opts, "refused": str(exc)})
             continue
-        got = img[rows, cols].astype(np.float64)
+        got = img.reshape(-1, 3)[pick].astype(np.float64)
         err2 = np.sum((got - truth) ** 2, axis=1)
         ref2 = np.sum(truth**2, axis=1)
         tried.append(
@@ -174,32 +97,20 @@ def _run(
     ok = [
         c
         for c in tried
-        if "refused" not in c and (c["method"] == "brute" or c["rel_rmse_upper95"] <= max_error)
+        if "refused" not in c
+        and (REGISTRY[c["method"]].exact or c["rel_rmse_upper95"] <= max_error)
     ]
     choice = min(ok, key=lambda c: c["predicted_s"])
-    full_stats: dict = {}
-    image = shade(
-        gbuffer,
-        lights,
-        materials,
-        method=choice["method"],
-        precision=precision,
-        stats=full_stats,
-        progress=progress,
-        **common,
-        **choice["options"],
-    )
-    if stats is not None:
-        stats.update(full_stats)
-        stats["auto"] = {
-            "chosen": choice,
-            "max_error": max_error,
-            "pilot_shape": pilot.shape,
-            "pilot_scale": scale,
-            "truth_pixels": int(pick.size),
-            "candidates": tried,
-        }
-    return image
+    image, stats = run_method(request, choice["method"], choice["options"])
+    stats["auto"] = {
+        "chosen": choice,
+        "max_error": max_error,
+        "pilot_shape": pilot.shape,
+        "pilot_scale": scale,
+        "truth_pixels": int(pick.size),
+        "candidates": tried,
+    }
+    return Shaded(image, stats)
 
 
 register(
@@ -208,5 +119,8 @@ register(
         _run,
         {"max_error": 0.01, "pilot_pixels": 4096, "truth_pixels": 256, "seed": 0},
         summary="fastest measured method meeting max_error",
+        error_option="max_error",
+        stats={"auto": "the choice, its pilot error and bound, and every candidate (dict)"},
+        presets=(Preset({"max_error": 0.01}, ("bench",)),),
     )
 )

@@ -63,13 +63,13 @@ pass, part of ``shade_s``) and ``virtual_lights_mean`` (virtual lights summed pe
 from __future__ import annotations
 
 import numpy as np
-import pyopencl as cl
 
 from .. import lighttree
 from ..conventions import check_choice
-from . import Method, register
+from ..kernel_interface import SHADE_LIGHTCUTS
+from .protocol import Method, Preset, Shaded, ShadeRequest, register
 from .shared_cuts import run_blocks
-from .treetiles import run_tiles
+from .tree_driver import TREE_STATS, run_tiles
 
 #: Largest max_cut: the cut lives in the work-item's private memory (about 80 bytes per node,
 #: on the OpenCL worker's stack; PoCL crashed at 8000 here).
@@ -81,24 +81,15 @@ MAX_CUT_BLOCK = 64
 
 
 def run(
-    dc,
-    gbuffer,
-    lights,
-    materials,
-    ambient_light,
-    background,
+    request: ShadeRequest,
     *,
-    precision,
-    specular,
-    progress,
-    stats,
     error_threshold,
     max_cut,
     criterion,
     strata,
     tree_seed,
     cut_block,
-):
+) -> Shaded:
     """Shade with Lightcuts; see :mod:`manylights.methods.lightcuts`."""
     check_choice("criterion", criterion, tuple(CRITERIA))
     if isinstance(strata, bool) or strata not in range(lighttree.MAX_STRATA + 1):
@@ -115,25 +106,18 @@ def run(
         raise ValueError(f"cut_block must be an integer in [1, {MAX_CUT_BLOCK}], got {cut_block!r}")
     if not 1 <= cut_block <= MAX_CUT_BLOCK:
         raise ValueError(f"cut_block must be an integer in [1, {MAX_CUT_BLOCK}], got {cut_block!r}")
-    n_roots = int(lights.is_point.any()) + int((~lights.is_point).any())
+    lights = request.lights
+    n_roots = np.unique(lights.kind).size  # one tree per light kind
     if max_cut < n_roots and cut_block == 1:
         raise ValueError(
             f"max_cut={max_cut} is less than {n_roots}, the number of light trees (point and "
             "directional lights have one each): use max_cut >= 2"
         )
-    dt = np.float64 if precision == "float64" else np.float32
     options = (f"-DMAX_CUT={int(max_cut)}", f"-DCRITERION={CRITERIA[criterion]}")
-    common = dict(precision=precision, specular=specular, progress=progress)
-    args = (dt(error_threshold), np.int32(max_cut))
+    args = {"eps": error_threshold, "max_cut": max_cut}
     if cut_block > 1:
         img, unit_stats, fg, times = run_blocks(
-            dc,
-            gbuffer,
-            lights,
-            materials,
-            ambient_light,
-            background,
-            **common,
+            request,
             cut_block=int(cut_block),
             options=options,
             args=args,
@@ -142,36 +126,26 @@ def run(
             tree_seed=tree_seed,
         )
     else:
-        dummy = cl.Buffer(dc.context, cl.mem_flags.READ_WRITE, 4)
         img, unit_stats, fg, times = run_tiles(
-            dc,
-            gbuffer,
-            lights,
-            materials,
-            ambient_light,
-            background,
-            **common,
-            kernel_file="lightcuts.cl",
-            kernel_name="shade_lightcuts",
+            request,
+            kernel=SHADE_LIGHTCUTS,
             options=(*options, f"-DSTRATA={int(strata)}"),
             strata=int(strata),
             args=args,
             tree_seed=tree_seed,
             n_stats=5,
             desc="lightcuts",
-            tail_args=(dummy, np.int32(0), np.int32(0)),
         )
-    if stats is not None:
-        stats.update(times)
-        stats.update(
-            _cut_stats(unit_stats, fg),
-            max_cut=int(max_cut),
-            error_threshold=float(error_threshold),
-            criterion=criterion,
-            strata=int(strata),
-            cut_block=int(cut_block),
-        )
-    return img
+    stats = dict(
+        times,
+        **_cut_stats(unit_stats, fg),
+        max_cut=int(max_cut),
+        error_threshold=float(error_threshold),
+        criterion=criterion,
+        strata=int(strata),
+        cut_block=int(cut_block),
+    )
+    return Shaded(img, stats)
 
 
 def _cut_stats(unit_stats: np.ndarray, fg: np.ndarray) -> dict:
@@ -191,6 +165,25 @@ def _cut_stats(unit_stats: np.ndarray, fg: np.ndarray) -> dict:
     )
 
 
+STATS = {
+    **TREE_STATS,
+    "cut_mean": "nodes per cut, averaged over foreground pixels",
+    "cut_max": "nodes in the largest cut",
+    "cut_min": "nodes in the smallest cut",
+    "unmet_fraction": "foreground pixels whose cut stopped at max_cut",
+    "rekeys_mean": "re-keyings of the refinement queue per tile",
+    "virtual_lights_mean": "virtual lights summed per pixel (0 with cut_block=1)",
+    "max_cut": "the max_cut option",
+    "error_threshold": "the error_threshold option",
+    "criterion": "the criterion option",
+    "strata": "the strata option",
+    "cut_block": "the cut_block option",
+}
+EXTRA_STATS = {
+    "block": "(cut_block > 1) pixels per block sharing a cut, (rows, columns)",
+    "select_s": "(cut_block > 1) seconds of the cut-selection pass (part of shade_s)",
+}
+
 register(
     Method(
         "lightcuts",
@@ -203,7 +196,21 @@ register(
             "tree_seed": 0,
             "cut_block": 1,
         },
-        exact=False,
         summary="Lightcuts: per-tile cuts of a light tree, error bound < threshold × estimate",
+        error_option="error_threshold",
+        stats=STATS,
+        extra_stats=EXTRA_STATS,
+        presets=(
+            # auto: cheapest (least accurate) first
+            *(Preset({"error_threshold": t, "cut_block": 4}, ("auto",)) for t in (0.05, 0.02)),
+            Preset({"error_threshold": 0.02, "cut_block": 4, "strata": 3}, ("auto",)),
+            *(Preset({"error_threshold": t}, ("auto",)) for t in (0.05, 0.02, 0.01, 0.005)),
+            Preset({"error_threshold": 0.02}, ("bench",)),
+            Preset({"error_threshold": 0.02, "cut_block": 4}, ("bench",)),
+            Preset({"error_threshold": 0.02, "cut_block": 4, "strata": 3}, ("bench",)),
+            Preset({"error_threshold": 0.005}, ("bench",)),
+            # shared cuts: the stopping rule holds at the sample pixels only
+            Preset({"cut_block": 4}, ("stability",), label="cut_block=4", stated_error=False),
+        ),
     )
 )

@@ -9,10 +9,12 @@ block of ``cut_block × cut_block`` tiles shares one:
    its lanes (:func:`block_samples`: per lane, the foreground pixel nearest the centre of
    one of the block's 4×4 (float64: 2×2) sub-areas), and writes the final cut as
    *virtual lights*: each inner cut node's ``2**strata`` strata as their representatives
-   with the stratum's radiance (leaves as themselves);
+   with the stratum's radiance (leaves as themselves), as entries of the
+   :func:`virtual_lights` table;
 2. *shade*: the brute-force kernel (``LIGHT_LIST=1``, every specialization) sums the
-   block's virtual lights at every pixel of the block; directional lights are summed
-   exactly (the select pass uses the point-light tree only).
+   block's virtual lights at every pixel of the block; lights of the other kinds
+   (directional) are summed exactly, from the same table (the select pass uses the
+   point-light tree only).
 
 The image is the same estimator as per-tile lightcuts (representatives, unbiased over the
 tree's random choice), with the cut of the block. What is lost: the stopping rule holds at
@@ -34,16 +36,13 @@ import numpy as np
 import pyopencl as cl
 
 from .. import layout
-from ..shading import enqueue_shade
-from .culled import download_lists, group_pixels
-from .treetiles import (
-    LOCAL_SIZE,
-    progress_bar,
-    read_only,
-    tile_side,
-    tree_args,
-    tree_program,
-)
+from ..buffers import output_planes, read_only
+from ..kernel_interface import SHADE_BRUTE, SHADE_LIGHTCUTS
+from ..progress import progress_bar
+from .brute import enqueue_shade
+from .light_lists import download_lists, group_pixels
+from .protocol import ShadeRequest
+from .tree_driver import LOCAL_SIZE, tile_side, tree_args, tree_program
 
 #: Device memory for one launch's cut lists (blocks × max_cut × 2^strata int32).
 CUT_BUFFER_BYTES = 1 << 25
@@ -102,37 +101,30 @@ def virtual_lights(tree, lights, nodes, leaves, dt) -> np.ndarray:
 
 
 def run_blocks(
-    dc,
-    gbuffer,
-    lights,
-    materials,
-    ambient_light,
-    background,
+    request: ShadeRequest,
     *,
-    precision,
-    specular,
-    progress,
     cut_block: int,
     options: tuple[str, ...],
-    args: tuple,
+    args: dict,
     max_cut: int,
     strata: int,
     tree_seed: int,
 ):
     """Shade with block-shared cuts. Returns ``(image, per-block stats, fg pixels, times)``."""
-    if not gbuffer.foreground.any():  # nothing to light
-        dt = np.float64 if precision == "float64" else np.float32
-        img = np.broadcast_to(background.astype(dt), gbuffer.shape + (3,)).copy()
-        return img, np.zeros((0, 5), np.int32), np.zeros(0, np.int64), {"shade_s": 0.0}
+    dc, gbuffer, lights, background = (
+        request.device,
+        request.gbuffer,
+        request.lights,
+        request.background,
+    )
+    if not gbuffer.foreground.any():  # nothing to light: no tree, no kernels
+        cfg = request.kernel_config()
+        times = {"shade_s": 0.0, "kernel": cfg.describe(), "options": (*cfg.options(), *options)}
+        empty = np.zeros((0, 5), np.int32), np.zeros(0, np.int64)
+        return request.background_image(), *empty, times
     cfg, tree, nodes, leaves, select, times = tree_program(
-        dc,
-        gbuffer,
-        lights,
-        materials,
-        precision=precision,
-        specular=specular,
-        kernel_file="lightcuts.cl",
-        kernel_name="shade_lightcuts",
+        request,
+        kernel=SHADE_LIGHTCUTS,
         options=(
             *options,
             f"-DSTRATA={SELECT_STRATA}",
@@ -145,9 +137,8 @@ def run_blocks(
     dt, vec = cfg.dtype, cfg.vec
     t0 = time.perf_counter()
     brute_cfg = dataclasses.replace(cfg, light_list=True)
-    shade = cl.Kernel(
-        dc.program("brute.cl", (*brute_cfg.options(), f"-DDISTANCE_STEPS={SHADE_DISTANCE_STEPS}")),
-        "shade_brute",
+    shade = SHADE_BRUTE.build(
+        dc, (*brute_cfg.options(), f"-DDISTANCE_STEPS={SHADE_DISTANCE_STEPS}")
     )
     times["build_s"] += time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -163,18 +154,22 @@ def run_blocks(
     samples[: n_blocks * vec] = block_samples(gbuffer, lists, block_px=block_px, vec=vec)
     smp = layout.pack_pixel_selection(gbuffer, samples, dt)
     pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
-    mats = read_only(dc, layout.pack_materials(materials, ambient_light, dt))
+    mats = read_only(dc, layout.pack_materials(request.materials, request.ambient_light, dt))
     table = read_only(dc, virtual_lights(tree, lights, nodes, leaves, dt))
-    directional = read_only(dc, leaves[tree.first_directional_leaf :])
-    n_dir = len(lights) - tree.first_directional_leaf
-    select_bufs = [read_only(dc, a) for a in (smp.position, smp.normal, smp.material_id)]
-    select_bufs += [mats, read_only(dc, nodes), read_only(dc, leaves)]
-    pix_bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
+    # the shade pass: the blocks' cuts from the point tree, every other kind's leaves whole
+    ranges = np.zeros((layout.LIGHT_KINDS, 2), np.int32)
+    for kind in range(layout.LIGHT_KINDS):
+        if kind != layout.LIGHT_KIND_POINT:
+            leaves_k = tree.leaves_of(kind)
+            ranges[kind] = tree.n_internal + leaves_k.start, leaves_k.stop - leaves_k.start
+    planes = ("position", "normal", "material_id")
+    select_bufs = {k: read_only(dc, getattr(smp, k)) for k in planes}
+    select_bufs.update(materials=mats, nodes=read_only(dc, nodes), leaves=read_only(dc, leaves))
+    pix_bufs = [read_only(dc, getattr(pix, k)) for k in planes]
     wi_list = read_only(dc, lists.workitem_list)
+    ranges_buf = read_only(dc, ranges)
     mf = cl.mem_flags
-    size = 3 * pix.stride * np.dtype(dt).itemsize
-    out_buf = cl.Buffer(dc.context, mf.READ_WRITE, size)
-    comp_buf = cl.Buffer(dc.context, mf.READ_WRITE, size)
+    out_buf, comp_buf = output_planes(dc, pix.stride, dt)
     cut_buf = cl.Buffer(dc.context, mf.READ_WRITE, 4 * cut_stride * min(per_launch, n_padded))
     st_buf = cl.Buffer(dc.context, mf.READ_WRITE, 5 * 4 * n_padded)
     first_count = np.zeros((n_blocks, 2), np.int32)
@@ -183,32 +178,36 @@ def run_blocks(
     # work-items of each block (group_pixels orders them block by block)
     wi_start = np.searchsorted(lists.workitem_list, np.arange(n_blocks + 1))
     times["upload_s"] = time.perf_counter() - t0
-    point_root = list(tree.roots[:1]) if tree.first_directional_leaf > 0 else []
+    point_root = tree.roots_of((layout.LIGHT_KIND_POINT,))
+    select_bufs.update(tree_args(dc, tree, lights, dt, roots=point_root))
     stats = np.zeros((n_padded, 5), np.int32)
     times["select_s"] = times["shade_s"] = 0.0
     plan = [(a, min(a + per_launch, n_padded)) for a in range(0, n_padded, per_launch)]
-    bar = progress_bar(progress, len(plan) * 4, n_blocks, "block", "lightcuts")
+    bar = progress_bar(
+        request.progress, n_blocks, long=len(plan) * 4 > 32, unit="block", desc="lightcuts"
+    )
     try:
         for a, b in plan:
             t0 = time.perf_counter()
             if point_root:
-                select(
+                SHADE_LIGHTCUTS.launch(
                     dc.queue,
+                    select,
                     (b - a,),
                     (LOCAL_SIZE,),
-                    *select_bufs,
-                    *tree_args(tree, lights, dt, roots=point_root),
-                    *args,
-                    dt(0),
-                    dt(0),
-                    dt(0),
-                    np.int32(smp.stride),
-                    np.int32(a),
-                    no_image,  # (WRITE_CUT writes the cut instead)
-                    st_buf,
-                    cut_buf,
-                    np.int32(cut_stride),
-                    np.int32(tree.n_internal),
+                    dtype=dt,
+                    **select_bufs,
+                    **args,
+                    bg_r=0,
+                    bg_g=0,
+                    bg_b=0,
+                    plane_stride=smp.stride,
+                    first_tile=a,
+                    out=no_image,  # (WRITE_CUT writes the cut instead)
+                    tile_stats=st_buf,
+                    cut_out=cut_buf,
+                    cut_stride=cut_stride,
+                    n_internal=tree.n_internal,
                 )
                 cl.enqueue_copy(dc.queue, stats[a:b], st_buf, src_offset=5 * 4 * a)
             t1 = time.perf_counter()
@@ -221,20 +220,20 @@ def run_blocks(
                 shade,
                 int(wi_start[b] - wi_start[a]),
                 dt,
-                pix_bufs,
-                mats,
-                table,
-                directional,
-                (0, 0, 0, n_dir),
-                lights.d_min,
-                background,
+                pixels=(pix_bufs, pix.stride),
+                d_min=lights.d_min,
+                background=background,
                 accumulate=False,
-                stride=pix.stride,
-                out=out_buf,
-                comp=comp_buf,
-                lists=(cut_buf, fc_buf, wi_list),
                 offset=int(wi_start[a]),
                 local_size=(1,),  # (any launch size, one compiled work-group size)
+                materials=mats,
+                lights=table,
+                light_ranges=ranges_buf,
+                out=out_buf,
+                comp=comp_buf,
+                light_index=cut_buf,
+                list_offsets=fc_buf,
+                workitem_list=wi_list,
             )
             dc.queue.finish()
             times["select_s"] += t1 - t0
@@ -252,5 +251,5 @@ def run_blocks(
     download_lists(dc, out_buf, comp_buf, lists, img, compensated=brute_cfg.compensated)
     times["download_s"] = time.perf_counter() - t0
     side = tile_side(vec)
-    times.update(device=dc.describe(), tile=(side, side), block=(block_px, block_px))
+    times.update(tile=(side, side), block=(block_px, block_px))
     return img.reshape(h, w, 3), stats[:n_blocks], lists.n_pixels, times

@@ -30,32 +30,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import Method, register
-from .treetiles import run_tiles
+from ..kernel_interface import SHADE_STOCHASTIC
+from .protocol import Method, Preset, Shaded, ShadeRequest, register
+from .tree_driver import TREE_STATS, run_tiles
 
 
-def run(
-    dc,
-    gbuffer,
-    lights,
-    materials,
-    ambient_light,
-    background,
-    *,
-    precision,
-    specular,
-    progress,
-    stats,
-    samples,
-    seed,
-    tree_seed,
-):
+def run(request: ShadeRequest, *, samples, seed, tree_seed) -> Shaded:
     """Shade with light-tree sampling; see :mod:`manylights.methods.stochastic`."""
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)):
         raise ValueError(f"samples must be an integer >= 1, got {samples!r}")
     if not 1 <= samples <= 1 << 14:
         raise ValueError(f"samples must be in [1, 16384], got {samples!r}")
-    n_roots = int(lights.is_point.any()) + int((~lights.is_point).any())
+    lights = request.lights
+    n_roots = np.unique(lights.kind).size  # one tree per light kind
     if samples < n_roots:
         raise ValueError(
             f"samples={samples} is less than {n_roots}, the number of light trees (point and "
@@ -64,37 +51,27 @@ def run(
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     img, tile_stats, fg, times = run_tiles(
-        dc,
-        gbuffer,
-        lights,
-        materials,
-        ambient_light,
-        background,
-        precision=precision,
-        specular=specular,
-        progress=progress,
-        kernel_file="stochastic.cl",
-        kernel_name="shade_stochastic",
+        request,
+        kernel=SHADE_STOCHASTIC,
         options=(f"-DMAX_CUT={int(samples)}",),
-        args=(np.uint32(int(seed) & 0xFFFFFFFF), np.int32(samples)),
+        args={"seed": int(seed) & 0xFFFFFFFF, "samples": samples},
         tree_seed=tree_seed,
         n_stats=4,
         desc="stochastic",
     )
-    if stats is not None:
-        lit = fg > 0
-        cut = tile_stats[lit, 0]
-        strata = tile_stats[lit, 1]
-        stats.update(times)
-        stats.update(
-            samples=int(samples),
-            seed=int(seed),
-            cut_mean=float(cut.mean()) if lit.any() else 0.0,
-            strata_mean=float(strata.mean()) if lit.any() else 0.0,
-            depth_mean=float(tile_stats[lit, 2].sum() / max(int(strata.sum()), 1)),
-            tiles=int(lit.sum()),
-        )
-    return img
+    lit = fg > 0
+    cut = tile_stats[lit, 0]
+    strata = tile_stats[lit, 1]
+    stats = dict(
+        times,
+        samples=int(samples),
+        seed=int(seed),
+        cut_mean=float(cut.mean()) if lit.any() else 0.0,
+        strata_mean=float(strata.mean()) if lit.any() else 0.0,
+        depth_mean=float(tile_stats[lit, 2].sum() / max(int(strata.sum()), 1)),
+        tiles=int(lit.sum()),
+    )
+    return Shaded(img, stats)
 
 
 register(
@@ -102,7 +79,15 @@ register(
         "stochastic",
         run,
         options={"samples": 128, "seed": 0, "tree_seed": 0},
-        exact=False,
         summary="light-tree importance sampling, one sample per stratum of a per-tile cut",
+        stats={
+            **TREE_STATS,
+            "samples": "the samples option (the cut size)",
+            "seed": "the seed option",
+            "cut_mean": "nodes per tile's cut",
+            "strata_mean": "strata (inner cut nodes, one sample each) per tile",
+            "depth_mean": "tree levels descended per sample",
+        },
+        presets=tuple(Preset({"samples": n}, ("auto",)) for n in (16, 64, 256)),
     )
 )

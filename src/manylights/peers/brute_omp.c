@@ -1,6 +1,6 @@
 /* The C OpenMP peer: the brute-force lighting sum as plain C, the "what hand-written native
  * code reaches" line of the benchmark. Built by c_brute.py with
- *     gcc -O3 -march=native -ffast-math -fopenmp -fPIC [-DSHININESS=s] -c, then
+ *     gcc -O3 -march=native -ffast-math -fopenmp -fPIC -I kernels [-DSHININESS=s] -c, then
  *     gcc -shared -fopenmp -lm (linking without -ffast-math: see c_brute.py)
  * Model and conventions: src/manylights/conventions.py (same as kernels/terms.h).
  *
@@ -8,7 +8,8 @@
  *   pos, nrm   3 SoA planes of `stride` floats (eye-relative positions, unit or zero normals)
  *   ids        `stride` material ids (-1 = background or padding)
  *   mats       (n_mats, MATERIAL_STRIDE) records, ambient premultiplied by A
- *   point, dir LIGHT_STRIDE planes of n lights each (the layout records, transposed to SoA)
+ *   point, dir LIGHT_STRIDE planes of n lights each: the layout records of each light kind,
+ *              transposed to SoA
  * Output: (n_pix, 3) interleaved RGB.
  *
  * Loop structure (LOOP_OVER_LIGHTS undefined, the default, was the faster here): OpenMP
@@ -23,22 +24,9 @@
 
 #define FTZ_DAZ 0x8040u /* MXCSR flush-to-zero (bit 15) | denormals-are-zero (bit 6) */
 
-/* Mirrors kernels/layout.h. */
-#define LIGHT_STRIDE 8
-#define LIGHT_X 0
-#define LIGHT_Y 1
-#define LIGHT_Z 2
-#define LIGHT_R 4
-#define LIGHT_G 5
-#define LIGHT_B 6
-#define LIGHT_INV_RADIUS 7
-#define MATERIAL_STRIDE 12
-#define ATTENUATION_NONE 0
-#define ATTENUATION_INVERSE_SQUARE 1
-#define ATTENUATION_WINDOWED 2
-#define SPECULAR_NONE 0
-#define SPECULAR_BLINN_PHONG 1
-#define SPECULAR_PHONG 2
+/* The records' layout (LIGHT_*, MATERIAL_*) and option codes: the kernels' own header,
+ * found with -I (c_brute.py passes the kernel directory). */
+#include "layout.h"
 
 #ifndef BLOCK
 #define BLOCK 16
@@ -174,8 +162,10 @@ INLINE void shade_unit(const int att, const int spec, const args_t *a, const int
     for (int k = 0; k < BLOCK; ++k) {
         int id = a->ids[base + k];
         const float *m = a->mats + (id < 0 ? 0 : id) * MATERIAL_STRIDE;
-        cdr[k] = m[3], cdg[k] = m[4], cdb[k] = m[5];
-        csr[k] = m[6], csg[k] = m[7], csb[k] = m[8], s[k] = m[9];
+        cdr[k] = m[MATERIAL_DIFFUSE_R], cdg[k] = m[MATERIAL_DIFFUSE_G];
+        cdb[k] = m[MATERIAL_DIFFUSE_B], csr[k] = m[MATERIAL_SPECULAR_R];
+        csg[k] = m[MATERIAL_SPECULAR_G], csb[k] = m[MATERIAL_SPECULAR_B];
+        s[k] = m[MATERIAL_SHININESS];
         float inv_x = inv_length(x[k] * x[k] + y[k] * y[k] + z[k] * z[k]);
         vx[k] = -x[k] * inv_x, vy[k] = -y[k] * inv_x, vz[k] = -z[k] * inv_x;
         r[k] = g[k] = b[k] = 0.0f;
@@ -200,7 +190,8 @@ INLINE void shade_unit(const int att, const int spec, const args_t *a, const int
             o[0] = a->bg_r, o[1] = a->bg_g, o[2] = a->bg_b;
         } else {
             const float *m = a->mats + id * MATERIAL_STRIDE;
-            o[0] = m[0] + r[k], o[1] = m[1] + g[k], o[2] = m[2] + b[k];
+            o[0] = m[MATERIAL_AMBIENT_R] + r[k], o[1] = m[MATERIAL_AMBIENT_G] + g[k];
+            o[2] = m[MATERIAL_AMBIENT_B] + b[k];
         }
     }
 }
@@ -217,8 +208,10 @@ INLINE void shade_unit(const int att, const int spec, const args_t *a, const int
     }
     const float d_min2 = a->d_min2;
     const float *m = a->mats + id * MATERIAL_STRIDE;
-    const float cdr = m[3], cdg = m[4], cdb = m[5], csr = m[6], csg = m[7], csb = m[8];
-    const float s = m[9];
+    const float cdr = m[MATERIAL_DIFFUSE_R], cdg = m[MATERIAL_DIFFUSE_G];
+    const float cdb = m[MATERIAL_DIFFUSE_B], csr = m[MATERIAL_SPECULAR_R];
+    const float csg = m[MATERIAL_SPECULAR_G], csb = m[MATERIAL_SPECULAR_B];
+    const float s = m[MATERIAL_SHININESS];
     const float x = a->pos[p], y = a->pos[stride + p], z = a->pos[2 * stride + p];
     const float nx = a->nrm[p], ny = a->nrm[stride + p], nz = a->nrm[2 * stride + p];
     const float inv_x = inv_length(x * x + y * y + z * z);
@@ -233,7 +226,8 @@ INLINE void shade_unit(const int att, const int spec, const args_t *a, const int
         LIGHT_TERM(0, a->D, i, x, y, z, nx, ny, nz, vx, vy, vz, cdr, cdg, cdb, csr, csg, csb, s,
                    r, g, b);
     float *o = a->out + 3 * p;
-    o[0] = m[0] + r, o[1] = m[1] + g, o[2] = m[2] + b;
+    o[0] = m[MATERIAL_AMBIENT_R] + r, o[1] = m[MATERIAL_AMBIENT_G] + g;
+    o[2] = m[MATERIAL_AMBIENT_B] + b;
 }
 #endif
 

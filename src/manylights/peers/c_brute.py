@@ -28,6 +28,7 @@ import numpy as np
 from .. import layout
 from ..conventions import ATTENUATION_CODES, SPECULAR_CODES, SPECULARS, check_choice
 from ..records import GBuffer, Lights, Materials
+from ..runtime import kernel_dir, kernel_source
 from ..shading_inputs import check_shade_args
 
 SOURCE = Path(__file__).with_name("brute_omp.c")
@@ -70,7 +71,7 @@ def build(constant_shininess: float | None = None) -> Path:
         If gcc is missing or the compilation fails (with gcc's output).
     """
     gcc = _gcc()
-    flags = (*CFLAGS, *_defines(constant_shininess))
+    flags = (*CFLAGS, "-I", kernel_dir(), *_defines(constant_shininess))
     link = (*LDFLAGS, "-lm")
     # The key names the compiler and what -march=native means here (`-###` prints cc1's
     # expanded -march/-m flags), so a shared home directory never loads another CPU's build.
@@ -78,8 +79,10 @@ def build(constant_shininess: float | None = None) -> Path:
     native = subprocess.run(
         [gcc, "-march=native", "-###", "-E", "-"], input="", capture_output=True, text=True
     ).stderr
+    sources = [SOURCE.read_text(), kernel_source("layout.h")]  # (the path in flags may move)
+    key_flags = [f for f in flags if f != kernel_dir()]
     key = hashlib.sha256(
-        "\0".join([SOURCE.read_text(), *flags, *link, version, native]).encode()
+        "\0".join([*sources, *key_flags, *link, version, native]).encode()
     ).hexdigest()[:16]
     out = cache_dir() / f"brute_omp-{key}.so"
     if out.exists():
@@ -186,6 +189,8 @@ def shade_c(
     n = h * w
     pix = layout.pack_pixels(gbuffer, 0, n, lib.ml_block(), np.float32)
     packed = layout.pack_lights(lights, gbuffer.eye, np.float32)
+    point = packed.of_kind(layout.LIGHT_KIND_POINT)
+    directional = packed.of_kind(layout.LIGHT_KIND_DIRECTIONAL)
     mats = layout.pack_materials(materials, ambient_light, np.float32)
     out = np.empty((n, 3), np.float32)
     t1 = time.perf_counter()
@@ -198,10 +203,10 @@ def shade_c(
         pix.normal,
         pix.material_id,
         mats,
-        _light_planes(packed.point),
-        len(packed.point),
-        _light_planes(packed.directional),
-        len(packed.directional),
+        _light_planes(point),
+        len(point),
+        _light_planes(directional),
+        len(directional),
         np.float32(lights.d_min**2),
         *(float(c) for c in background),
         out,

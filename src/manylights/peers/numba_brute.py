@@ -70,6 +70,14 @@ def _build():
                 lobe = spec_power(rv, s)
         return diff, lobe
 
+    # record fields (closure constants to the jitted loop)
+    LX, LY, LZ = layout.LIGHT_X, layout.LIGHT_Y, layout.LIGHT_Z
+    LR, LG, LB, INV_R = layout.LIGHT_R, layout.LIGHT_G, layout.LIGHT_B, layout.LIGHT_INV_RADIUS
+    AR, AG, AB = layout.MATERIAL_AMBIENT_R, layout.MATERIAL_AMBIENT_G, layout.MATERIAL_AMBIENT_B
+    DR, DG, DB = layout.MATERIAL_DIFFUSE_R, layout.MATERIAL_DIFFUSE_G, layout.MATERIAL_DIFFUSE_B
+    SR, SG, SB = layout.MATERIAL_SPECULAR_R, layout.MATERIAL_SPECULAR_G, layout.MATERIAL_SPECULAR_B
+    SHINE = layout.MATERIAL_SHININESS
+
     @njit(parallel=True, fastmath=True)
     def kernel(pos, nrm, ids, mats, point, direc, att, spec, d_min2, bg, out):
         n = out.shape[0]
@@ -80,15 +88,15 @@ def _build():
                 continue
             x, y, z = pos[0, p], pos[1, p], pos[2, p]
             nx, ny, nz = nrm[0, p], nrm[1, p], nrm[2, p]
-            cdr, cdg, cdb = mats[m, 3], mats[m, 4], mats[m, 5]
-            csr, csg, csb = mats[m, 6], mats[m, 7], mats[m, 8]
-            s = mats[m, 9]
+            cdr, cdg, cdb = mats[m, DR], mats[m, DG], mats[m, DB]
+            csr, csg, csb = mats[m, SR], mats[m, SG], mats[m, SB]
+            s = mats[m, SHINE]
             x2 = x * x + y * y + z * z
             inv_x = one / np.sqrt(x2) if x2 > zero else zero
             vx, vy, vz = -x * inv_x, -y * inv_x, -z * inv_x
             r = g = b = zero
             for i in range(point.shape[0]):
-                lx, ly, lz = point[i, 0] - x, point[i, 1] - y, point[i, 2] - z
+                lx, ly, lz = point[i, LX] - x, point[i, LY] - y, point[i, LZ] - z
                 d2 = lx * lx + ly * ly + lz * lz
                 if d2 == zero:
                     continue  # a light at the shaded point adds nothing
@@ -97,23 +105,23 @@ def _build():
                 if att == att_inv_sq:
                     w = one / max(d2, d_min2)
                 elif att == att_windowed:
-                    ratio2 = d2 * (point[i, 7] * point[i, 7])
+                    ratio2 = d2 * (point[i, INV_R] * point[i, INV_R])
                     window = min(max(one - ratio2 * ratio2, zero), one)
                     w = window * window / max(d2, d_min2)
                 diff, lobe = light_term(
                     nx, ny, nz, lx * inv_d, ly * inv_d, lz * inv_d, vx, vy, vz, s, spec
                 )
-                r += w * point[i, 4] * (cdr * diff + csr * lobe)
-                g += w * point[i, 5] * (cdg * diff + csg * lobe)
-                b += w * point[i, 6] * (cdb * diff + csb * lobe)
+                r += w * point[i, LR] * (cdr * diff + csr * lobe)
+                g += w * point[i, LG] * (cdg * diff + csg * lobe)
+                b += w * point[i, LB] * (cdb * diff + csb * lobe)
             for i in range(direc.shape[0]):
                 diff, lobe = light_term(
-                    nx, ny, nz, direc[i, 0], direc[i, 1], direc[i, 2], vx, vy, vz, s, spec
+                    nx, ny, nz, direc[i, LX], direc[i, LY], direc[i, LZ], vx, vy, vz, s, spec
                 )
-                r += direc[i, 4] * (cdr * diff + csr * lobe)
-                g += direc[i, 5] * (cdg * diff + csg * lobe)
-                b += direc[i, 6] * (cdb * diff + csb * lobe)
-            out[p, 0], out[p, 1], out[p, 2] = mats[m, 0] + r, mats[m, 1] + g, mats[m, 2] + b
+                r += direc[i, LR] * (cdr * diff + csr * lobe)
+                g += direc[i, LG] * (cdg * diff + csg * lobe)
+                b += direc[i, LB] * (cdb * diff + csb * lobe)
+            out[p, 0], out[p, 1], out[p, 2] = mats[m, AR] + r, mats[m, AG] + g, mats[m, AB] + b
 
     return kernel
 
@@ -167,8 +175,8 @@ def shade_numba(
         pix.normal,
         pix.material_id,
         mats,
-        packed.point,
-        packed.directional,
+        packed.of_kind(layout.LIGHT_KIND_POINT),
+        packed.of_kind(layout.LIGHT_KIND_DIRECTIONAL),
         ATTENUATION_CODES[lights.attenuation],
         SPECULAR_CODES[specular],
         np.float32(lights.d_min**2),

@@ -1,7 +1,7 @@
 """``manylights stability``: the stability table and the summation chart.
 
 Runs every degenerate-but-valid case (``manylights.stability.cases``) against every
-method of ``manylights.conventions.METHODS`` (brute force in its float32/float64,
+registered method (:func:`manylights.methods.names`; brute force in its float32/float64,
 specialized/general and compensated/naive builds) and writes, to ``--out``:
 
 * ``stability.md`` — the table case × method → max rel. error, NaN/Inf, verdict;
@@ -40,13 +40,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the suite, write the report, print the table; 1 if any row is FAIL."""
-    from ..conventions import METHODS, check_choice
+    from ..conventions import check_choice
+    from ..methods import names
     from .report import to_markdown, write_report
     from .run import run_suite
     from .summation import COUNTS, plot_summation, summation_errors
 
     for m in args.method or ():
-        check_choice("method", m, METHODS)
+        check_choice("method", m, names())
     log = (lambda s: print(s, file=sys.stderr)) if args.verbose else None
     result = run_suite(quick=args.quick, cases=args.case, methods=args.method, log=log)
     summation = None

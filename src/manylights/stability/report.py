@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-import json
-import math
-import os
 from pathlib import Path
 
-from ..image import _atomic_write
+from ..files import write_json, write_text
 
 VERDICT_TEXT = {"ok": "ok", "limit": "limit", "refused": "refused", "FAIL": "**FAIL**"}
 
@@ -111,26 +108,11 @@ def to_markdown(result: dict, summation: dict | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _json_safe(obj):
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
-
-
-def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file renamed over it."""
-    _atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
-
-
 def write_report(out_dir, result: dict, summation: dict | None = None) -> list[Path]:
     """Write ``stability.md`` and ``stability.json`` to ``out_dir``; return their paths."""
     out = Path(out_dir)
     md, js = out / "stability.md", out / "stability.json"
     payload = {**result, "summation": summation}
-    write_text_atomic(js, json.dumps(_json_safe(payload), indent=1, allow_nan=False) + "\n")
-    write_text_atomic(md, to_markdown(result, summation))
+    write_json(js, payload)
+    write_text(md, to_markdown(result, summation))
     return [md, js]

@@ -1,8 +1,9 @@
 """Run the stability cases against every method: the (case × variant) verdicts.
 
-Variants are every name in :data:`manylights.conventions.METHODS`; ``"brute"`` expands to
-its float32/float64, specialized/general and compensated/naive builds, so a method added
-to ``METHODS`` gets its rows with no change here.
+Variants are every registered method (:func:`manylights.methods.names`) with its
+defaults in float32, then each of its ``"stability"`` presets (brute force: its float64,
+general and naive builds; light lists: a small ``epsilon``; lightcuts: shared cuts), so a
+registered method gets its rows with no change here.
 
 Verdicts (per case × variant), from the largest per-pixel relative error against float64
 truth (:func:`manylights.metrics.max_rel_error`, floor :data:`manylights.metrics.REL_FLOOR`
@@ -11,10 +12,10 @@ truth (:func:`manylights.metrics.max_rel_error`, floor :data:`manylights.metrics
 ``ok``
     finite, error ≤ the variant's tolerance: :data:`TOLERANCE` for exact methods; for
     an approximate method, the float32 tolerance plus its own stated error — the
-    per-pixel relative error named by its option (:data:`RELATIVE_ERROR_OPTIONS`), or the
+    per-pixel relative error named by its option (``Method.error_option``), or the
     absolute per-channel bound it reports in ``stats["error_bound"]``, turned into this
     metric as ``sqrt(3)·bound / min_p max(‖r_p‖, floor·RMS)`` — or, when it states
-    none, :data:`APPROXIMATE_DEFAULT`.
+    none (or a preset says it does not hold), :data:`APPROXIMATE_DEFAULT`.
 ``limit``
     finite, error above the tolerance but within the case's documented limit.
 ``refused``
@@ -34,10 +35,10 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from .. import methods as registry
 from .. import reference, shading
-from ..conventions import METHODS
 from ..metrics import REL_FLOOR, max_rel_error, rel_rmse
-from ..records import GBuffer
+from ..pixels import foreground_index, select_pixels
 from .cases import CASES
 from .scenes import Case, Scene
 
@@ -45,10 +46,6 @@ from .scenes import Case, Scene
 TOLERANCE: dict[str, float] = {"float32": 1e-4, "float64": 1e-10}
 #: Tolerance of an approximate method that states no error of its own.
 APPROXIMATE_DEFAULT = 5e-2
-#: Options by which an approximate method states its per-pixel relative error.
-RELATIVE_ERROR_OPTIONS = ("max_rel_error", "error_threshold", "max_error")
-#: ``epsilon`` (absolute radiance) of the extra variant of methods that take one.
-EPSILON = 1e-6
 #: The float64 kernel used as truth must agree with the reference this closely (rel-RMSE).
 TRUTH_VALIDATION = 1e-12
 
@@ -65,55 +62,32 @@ class Variant:
     tolerance_source: str
 
 
-def _approximate_tolerance(name: str) -> tuple[float, str]:
-    from .. import methods
-
-    try:
-        m = methods.get(name)
-    except (KeyError, ImportError):
-        return APPROXIMATE_DEFAULT, "default (method not found in the registry)"
-    if m.exact:
-        return TOLERANCE["float32"], "exact method, float32"
-    stated = "float32 tolerance + stats['error_bound'] when reported"
-    for attr in RELATIVE_ERROR_OPTIONS:
-        value = m.options.get(attr)
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return TOLERANCE["float32"] + float(value), f"float32 tolerance + option {attr}"
-    return APPROXIMATE_DEFAULT, f"{stated}, else {APPROXIMATE_DEFAULT:g}"
+def _tolerance(method: registry.Method, precision: str, stated: bool) -> tuple[float, str]:
+    """A column's tolerance and where it comes from (see the module docstring)."""
+    if method.exact:
+        return TOLERANCE[precision], f"exact, {precision}"
+    if not stated:
+        return APPROXIMATE_DEFAULT, f"error measured, not bounded: {APPROXIMATE_DEFAULT:g}"
+    value = method.options.get(method.error_option) if method.error_option else None
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        source = f"float32 tolerance + option {method.error_option}"
+        return TOLERANCE["float32"] + float(value), source
+    stated_as = "float32 tolerance + stats['error_bound'] when reported"
+    return APPROXIMATE_DEFAULT, f"{stated_as}, else {APPROXIMATE_DEFAULT:g}"
 
 
 def variants(methods: Iterable[str] | None = None) -> list[Variant]:
-    """The table's columns for ``methods`` (default: every name in ``METHODS``)."""
+    """The table's columns for ``methods`` (default: every registered method)."""
     out = []
-    for name in METHODS if methods is None else methods:
-        if name == "brute":
-            for label, prec, opts in (
-                ("brute f32", "float32", {}),
-                ("brute f32 general", "float32", {"specialize": False}),
-                ("brute f32 naive", "float32", {"compensated": False}),
-                ("brute f64", "float64", {}),
-                ("brute f64 general", "float64", {"specialize": False}),
-            ):
-                out.append(Variant(label, "brute", prec, opts, TOLERANCE[prec], "exact, " + prec))
-        else:
-            from .. import methods as registry
-
-            tol, source = _approximate_tolerance(name)
-            out.append(Variant(f"{name} f32", name, "float32", {}, tol, source))
-            if "epsilon" in getattr(registry.REGISTRY.get(name), "options", {}):
-                opts = {"epsilon": EPSILON}
-                out.append(Variant(f"{name} f32 ε={EPSILON:g}", name, "float32", opts, tol, source))
-            if name == "lightcuts":  # shared cuts: the rule holds at sample pixels only
-                out.append(
-                    Variant(
-                        f"{name} f32 cut_block=4",
-                        name,
-                        "float32",
-                        {"cut_block": 4},
-                        APPROXIMATE_DEFAULT,
-                        f"shared cuts (error measured, not bounded): {APPROXIMATE_DEFAULT:g}",
-                    )
-                )
+    for name in registry.names() if methods is None else methods:
+        m = registry.get(name)
+        for preset in (registry.Preset({}, ("stability",)), *m.presets_for("stability")):
+            opts = dict(preset.options)
+            precision = opts.pop("precision", "float32")
+            short = "f32" if precision == "float32" else "f64"
+            label = " ".join(filter(None, [name, short, preset.label]))
+            tol, source = _tolerance(m, precision, preset.stated_error)
+            out.append(Variant(label, name, precision, opts, tol, source))
     return out
 
 
@@ -164,13 +138,6 @@ def patched(attrs: dict) -> Iterator[None]:
             setattr(shading, k, v)
 
 
-def first_pixels(gb: GBuffer, k: int) -> GBuffer:
-    """The first ``k`` foreground pixels of ``gb`` as a 1 × k G-buffer."""
-    idx = np.flatnonzero(gb.material_id.reshape(-1) >= 0)[:k]
-    take = lambda a: a.reshape(-1, *a.shape[2:])[idx][None]  # noqa: E731
-    return GBuffer(take(gb.position), take(gb.normal), take(gb.material_id), gb.eye)
-
-
 def truth_of(scene: Scene) -> tuple[np.ndarray, str]:
     """Float64 truth of ``scene`` and a note on how it was made (and checked)."""
     with warnings.catch_warnings():
@@ -186,9 +153,9 @@ def truth_of(scene: Scene) -> tuple[np.ndarray, str]:
         except ValueError as exc:  # e.g. a device without fp64
             ref = reference.shade(scene.gbuffer, scene.lights, scene.materials, **scene.options)
             return ref, f"truth: reference (float64 kernel refused: {exc})"
-        few = first_pixels(scene.gbuffer, scene.validate_pixels)
+        idx = foreground_index(scene.gbuffer)[: scene.validate_pixels]
+        few = select_pixels(scene.gbuffer, idx)
         ref = reference.shade(few, scene.lights, scene.materials, **scene.options)
-    idx = np.flatnonzero(scene.gbuffer.material_id.reshape(-1) >= 0)[: scene.validate_pixels]
     check = rel_rmse(truth.reshape(-1, 3)[idx], ref[0])
     if not check <= TRUTH_VALIDATION:
         raise RuntimeError(f"float64 kernel disagrees with the reference: rel-RMSE {check:.3g}")

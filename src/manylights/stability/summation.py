@@ -14,8 +14,8 @@ import numpy as np
 
 from .. import reference, shading
 from ..metrics import rel_rmse
+from ..pixels import foreground_index, select_pixels
 from .cases_scale import tiny_lights_scene
-from .run import first_pixels
 
 #: Light counts of the chart (``--quick`` stops at 1e5).
 COUNTS: tuple[int, ...] = (100, 1_000, 10_000, 100_000, 1_000_000)
@@ -44,7 +44,7 @@ def summation_errors(counts: tuple[int, ...] = COUNTS, seed: int = 5) -> dict:
         s = tiny_lights_scene(n, np.random.default_rng(seed))
         args = (s.gbuffer, s.lights, s.materials)
         truth = shading.shade(*args, precision="float64")
-        few = first_pixels(s.gbuffer, 4)
+        few = select_pixels(s.gbuffer, foreground_index(s.gbuffer)[:4])
         ref = reference.shade(few, s.lights, s.materials)
         out["truth_vs_reference"].append(rel_rmse(truth.reshape(-1, 3)[:4], ref[0]))
         out["float32_naive"].append(rel_rmse(shading.shade(*args, compensated=False), truth))
@@ -61,7 +61,7 @@ def plot_summation(data: dict, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..image import _atomic_write
+    from ..files import atomic_write
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
     n = np.asarray(data["counts"], float)
@@ -80,6 +80,6 @@ def plot_summation(data: dict, path) -> None:
     ax.legend(fontsize=8)
     fig.tight_layout()
     try:
-        _atomic_write(path, lambda tmp: fig.savefig(tmp, format="png"))
+        atomic_write(path, lambda tmp: fig.savefig(tmp, format="png"))
     finally:
         plt.close(fig)

@@ -12,7 +12,8 @@ import time
 import numpy as np
 import pyopencl as cl
 
-from ..runtime import DeviceContext, get_context
+from .kernel_interface import FMA_PEAK
+from .runtime import DeviceContext, get_context
 
 #: Independent fma chains per work-item: enough to cover FMA latency × ports (4 × 2 here).
 CHAINS = 12
@@ -24,7 +25,17 @@ def _run(dc: DeviceContext, kernel: cl.Kernel, dtype, n_items: int, iterations: 
     out = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, n_items * np.dtype(dtype).itemsize)
     dc.queue.finish()
     t0 = time.perf_counter()
-    kernel(dc.queue, (n_items,), (1,), out, np.int32(iterations), dtype(0.999999), dtype(1e-6))
+    FMA_PEAK.launch(
+        dc.queue,
+        kernel,
+        (n_items,),
+        (1,),
+        dtype=dtype,
+        out=out,
+        iterations=iterations,
+        a=0.999999,
+        b=1e-6,
+    )
     dc.queue.finish()
     elapsed = time.perf_counter() - t0
     result = np.empty(n_items, dtype)
@@ -37,8 +48,7 @@ def _run(dc: DeviceContext, kernel: cl.Kernel, dtype, n_items: int, iterations: 
 def _peak(dc: DeviceContext, double: bool, seconds: float) -> tuple[float, int, int]:
     dtype = np.float64 if double else np.float32
     lanes = 8 if double else 16
-    prog = dc.program("fma_peak.cl", (f"-DREAL_DOUBLE={int(double)}", f"-DCHAINS={CHAINS}"))
-    kernel = cl.Kernel(prog, "fma_peak")
+    kernel = FMA_PEAK.build(dc, (f"-DREAL_DOUBLE={int(double)}", f"-DCHAINS={CHAINS}"))
     n_items = GROUPS_PER_UNIT * max(1, dc.device.max_compute_units)
     _run(dc, kernel, dtype, n_items, 1)  # warm-up: PoCL compiles the work-group code here
     iterations = 1024
@@ -72,7 +82,7 @@ def measure_fma_peak(dc: DeviceContext | None = None, *, seconds: float = 0.5) -
 
     Examples
     --------
-    >>> from manylights.peers.peak import measure_fma_peak
+    >>> from manylights.fma_peak import measure_fma_peak
     >>> measure_fma_peak(seconds=0.05)["float32_gflops"] > 0  # doctest: +SKIP
     True
     """

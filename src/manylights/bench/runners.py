@@ -1,11 +1,12 @@
 """What the benchmark runs: manylights' methods × precisions × kernels, and the peers.
 
-manylights variants are generated from :data:`manylights.conventions.METHODS`, so a method
-added there shows up here without changes; :data:`METHOD_SETTINGS` lists extra keyword
-settings per method (each dict is passed to :func:`manylights.shade`; extend it when a
-method takes parameters). The peers are the NumPy reference (the ground truth, run by the
-sweep itself), Numba, the C OpenMP loop (runtime and compile-time shininess) and VTK
-forward rendering (:mod:`.vtk_peer`).
+manylights variants are generated from the method registry
+(:func:`manylights.methods.names`), so a registered method shows up here without
+changes; its settings are its ``"bench"`` presets (:func:`settings`; each dict is passed
+to :func:`manylights.shade`, ``--quick`` keeps the first; a method without any runs its
+defaults). The peers are the NumPy reference (the ground truth, run by the sweep itself),
+Numba, the C OpenMP loop (runtime and compile-time shininess) and VTK forward rendering
+(:mod:`.vtk_peer`).
 """
 
 from __future__ import annotations
@@ -16,31 +17,21 @@ from fnmatch import fnmatch
 
 import numpy as np
 
-from .. import conventions
+from .. import methods as registry
 from ..kernel_config import kernel_config, used_materials
+from ..pixels import select_pixels
 from ..records import Lights
 from .scenes import BenchScene
 from .timing import flops_per_eval
 
-#: Extra settings per method: a list of ``shade(**setting)`` keyword dicts, one run each
-#: (``--quick`` keeps the first of each).
-#: ``epsilon`` (tiled, clustered) is the radiance below which an inverse-square light is
-#: dropped; the benchmark scenes' pixels are ~0.05 on average whatever the light count
-#: (fixed total intensity), so a given epsilon drops more of the light as lights get
-#: dimmer: at 1e4 lights, epsilon=1e-3 culls nearly everything (rel-RMSE ~0.5).
-METHOD_SETTINGS: dict[str, list[dict]] = {
-    "brute": [{}],
-    "tiled": [{"epsilon": 1e-4}, {"epsilon": 1e-3}, {"epsilon": 1e-5}],
-    "clustered": [{"epsilon": 1e-4}, {"epsilon": 1e-3}, {"epsilon": 1e-5}],
-    "lightcuts": [
-        {"error_threshold": 0.02},
-        {"error_threshold": 0.02, "cut_block": 4},
-        {"error_threshold": 0.02, "cut_block": 4, "strata": 3},
-        {"error_threshold": 0.005},
-    ],
-    "auto": [{"max_error": 0.01}],
-}
-#: Peer names accepted by ``--methods`` (besides the names in ``METHODS``).
+
+def settings(method: str) -> list[dict]:
+    """The ``shade()`` settings the benchmark runs for ``method``: its ``"bench"`` presets
+    (:class:`manylights.methods.Preset`), or its defaults ``[{}]`` if it has none."""
+    return [dict(p.options) for p in registry.get(method).presets_for("bench")] or [{}]
+
+
+#: Peer names accepted by ``--methods`` (besides the registered method names).
 PEERS: tuple[str, ...] = ("reference", "numba", "c", "vtk")
 KERNELS: tuple[str, ...] = ("specialized", "general")
 
@@ -86,9 +77,7 @@ class Runner:
             return
         import dataclasses
 
-        from .accuracy import subset_gbuffer
-
-        tiny = subset_gbuffer(scene.gbuffer, scene.foreground[:1])
+        tiny = select_pixels(scene.gbuffer, scene.foreground[:1])
         self.call(dataclasses.replace(scene, gbuffer=tiny, mesh_scene=None), lights)
 
     def pilot_seconds(self, scene: BenchScene, lights: Lights, step: int) -> float:
@@ -106,15 +95,8 @@ class Runner:
 
     @property
     def exact(self) -> bool:
-        """Brute force (every light for every pixel), or a method registered as exact."""
-        if self.method == "brute":
-            return True
-        try:
-            from ..methods import get
-
-            return bool(get(self.method).exact)
-        except (ImportError, KeyError):
-            return False
+        """A method registered as exact (brute force: every light for every pixel)."""
+        return self.method in registry.REGISTRY and registry.get(self.method).exact
 
     def applies(self, scene: BenchScene) -> str | None:
         """``None`` if this runner can shade ``scene``, else why not."""
@@ -158,6 +140,9 @@ class Runner:
 def _manylights_call(method: str, precision: str, specialize: bool, setting: dict):
     from ..shading import shade
 
+    # (methods without a kernel build of their own refuse specialize=)
+    build = {"specialize": specialize} if "specialize" in registry.get(method).options else {}
+
     def call(scene: BenchScene, lights: Lights):
         st: dict = {}
         img = shade(
@@ -166,14 +151,14 @@ def _manylights_call(method: str, precision: str, specialize: bool, setting: dic
             scene.materials,
             method=method,
             precision=precision,
-            specialize=specialize,
             stats=st,
+            **build,
             progress=False,
             **scene.shade_kwargs,
             **setting,
         )
         parts = {k: st[k] for k in ("kernel", "device", "build_s") if k in st}
-        # brute: kernel launches; culled methods: light-list build (cull_s) + shading
+        # brute: kernel launches; light-list methods: list build (cull_s) + shading
         parts["kernel_s"] = st["shade_s"] + st.get("cull_s", 0.0)
         for k in ("upload_s", "download_s"):
             if k in st:
@@ -249,7 +234,7 @@ def build_runners(
     Parameters
     ----------
     methods : tuple of str
-        Names from ``METHODS`` and :data:`PEERS` (``"reference"`` and ``"vtk"`` are run
+        Registered method names and :data:`PEERS` (``"reference"`` and ``"vtk"`` are run
         by the sweep itself and produce no runner here).
     precisions : tuple of {"float32", "float64"}
     kernels : tuple of {"specialized", "general"}
@@ -257,24 +242,25 @@ def build_runners(
         ``fnmatch`` patterns over manylights runner keys (``method/precision[/kernel]
         [/setting]``, e.g. ``brute/float64/specialized``): keep only the matching ones.
     max_settings : int, optional
-        Keep the first this many entries of each method's :data:`METHOD_SETTINGS`.
+        Keep the first this many of each method's :func:`settings`.
     """
-    unknown = set(methods) - set(conventions.METHODS) - set(PEERS)
+    names = registry.names()
+    unknown = set(methods) - set(names) - set(PEERS)
     if unknown:
         raise ValueError(
             f"unknown --methods {sorted(unknown)}; expected names from "
-            f"{', '.join((*conventions.METHODS, *PEERS))}"
+            f"{', '.join((*names, *PEERS))}"
         )
     runners: list[Runner] = []
     left_out: list[dict] = []
-    for method in (m for m in conventions.METHODS if m in methods):
-        # shade() passes specialize= to brute force only (the culled methods always build
-        # the specialized kernel), so other methods run once per precision.
+    for method in (m for m in names if m in methods):
+        # the specialized/general dimension is brute force's own; every other method runs
+        # once per precision (light lists with their specialized build)
         method_kernels = kernels if method == "brute" else ("",) * ("specialized" in kernels)
         for precision in precisions:
             for kernel in method_kernels:
                 spec = kernel != "general"
-                for setting in METHOD_SETTINGS.get(method, [{}])[:max_settings]:
+                for setting in settings(method)[:max_settings]:
                     extra = _setting_text(setting)
                     key = "/".join(filter(None, [method, precision, kernel, extra]))
                     if only is not None and not any(fnmatch(key, p) for p in only):

@@ -1,4 +1,4 @@
-"""Shared machinery of the light-tree kernels (``lightcuts.cl``, ``stochastic.cl``).
+"""The light-tree kernels' driver (``lightcuts.cl``, ``stochastic.cl``): tiles, tree, launches.
 
 One work-item shades one *tile* of ``VEC`` lanes (pixels) as one vector: 4×4 screen tiles
 in float32, 2×2 in float64. This module lays the tiles out, gets the cached tree records and
@@ -8,20 +8,35 @@ private cut queues.
 
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
 import pyopencl as cl
 
-from .. import layout, lighttree
-from ..kernel_config import kernel_config
+from .. import layout
+from ..buffers import read_only
+from ..kernel_interface import KernelInterface
+from ..lighttree_pack import get_packed
+from ..progress import progress_bar
 from ..shading_inputs import squared_distance_floor
+from .protocol import ShadeRequest
 
 #: Tiles per kernel launch (progress and Ctrl-C granularity).
 LAUNCH_TILES = 1 << 13
 #: Work-group size: small, so that tiles of very different cost balance over the cores.
 LOCAL_SIZE = 16
+
+#: ``stats`` keys shared by the light-tree methods (the tree, the tiles, the timings).
+TREE_STATS = {
+    "tree_build_s": "seconds building the light tree (0 when cached)",
+    "tree_pack_s": "seconds packing its records for this eye and precision",
+    "tree_cached": "the tree came from the cache (bool)",
+    "build_s": "seconds building the kernels (0 when cached)",
+    "upload_s": "seconds packing and uploading pixels and materials",
+    "download_s": "seconds reading the image back",
+    "tile": "pixels per work-item's tile, (rows, columns)",
+    "tiles": "tiles (or blocks) with foreground pixels",
+}
 
 
 def tile_side(vec: int) -> int:
@@ -61,99 +76,64 @@ def launches(n_items: int, per_launch: int = LAUNCH_TILES) -> list[tuple[int, in
 
 
 def tree_program(
-    dc,
-    gbuffer,
-    lights,
-    materials,
+    request: ShadeRequest,
     *,
-    precision,
-    specular,
-    kernel_file: str,
-    kernel_name: str,
+    kernel: KernelInterface,
     options: tuple[str, ...],
     tree_seed: int,
     strata: int,
 ):
-    """``(cfg, tree, nodes, leaves, kernel, times)``: the cached tree, its records, the kernel."""
-    cfg = kernel_config(gbuffer, lights, materials, precision=precision, specular=specular)
-    tree, (nodes, leaves), times = lighttree.get_packed(
-        lights, gbuffer.eye, cfg.dtype, seed=tree_seed, strata=strata
+    """``(cfg, tree, nodes, leaves, kernel, times)``: the cached tree, its records, the
+    kernel built with the scene's options and ``options``."""
+    cfg = request.kernel_config()
+    tree, (nodes, leaves), times = get_packed(
+        request.lights, request.gbuffer.eye, cfg.dtype, seed=tree_seed, strata=strata
     )
     t0 = time.perf_counter()
     opts = (*cfg.options(), *options)
-    kernel = cl.Kernel(dc.program(kernel_file, opts), kernel_name)
+    kernel = kernel.build(request.device, opts)
     times["build_s"] = time.perf_counter() - t0
     times.update(options=opts, kernel=cfg.describe())
     return cfg, tree, nodes, leaves, kernel, times
 
 
-def tree_args(tree, lights, dt, roots=None) -> tuple:
-    """The kernels' tree arguments: two root references, their count, the directional firsts."""
-    roots = list(tree.roots if roots is None else roots)
-    padded = roots + [0] * (2 - len(roots))
-    return (
-        np.int32(padded[0]),
-        np.int32(padded[1]),
-        np.int32(len(roots)),
-        np.int32(tree.first_directional_node),
-        np.int32(tree.first_directional_leaf),
-        dt(squared_distance_floor(lights.d_min, dt)),
+def tree_args(dc, tree, lights, dtype, roots=None) -> dict:
+    """The kernels' tree arguments by name: the root references (one tree per light kind;
+    ``roots``: only these), their count, the distance floor."""
+    roots = np.asarray(tree.roots if roots is None else roots, np.int32)
+    return dict(
+        roots=read_only(dc, roots),
+        n_roots=roots.size,
+        d_min2=squared_distance_floor(lights.d_min, dtype),
     )
 
 
-def read_only(dc, a: np.ndarray) -> cl.Buffer:
-    """A read-only device copy of ``a`` (OpenCL refuses zero-size buffers: padded)."""
-    a = np.ascontiguousarray(a if a.size else np.zeros(8, a.dtype))
-    return cl.Buffer(dc.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=a)
-
-
-def progress_bar(progress, n_launches: int, total: int, unit: str, desc: str):
-    """A tqdm bar when asked (``progress=None``: on a terminal for long runs), else None."""
-    if progress is None:
-        progress = n_launches > 32 and sys.stderr.isatty()
-    if not progress:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit=unit, unit_scale=True, desc=desc)
-
-
 def run_tiles(
-    dc,
-    gbuffer,
-    lights,
-    materials,
-    ambient_light,
-    background,
+    request: ShadeRequest,
     *,
-    precision,
-    specular,
-    progress,
-    kernel_file: str,
-    kernel_name: str,
+    kernel: KernelInterface,
     options: tuple[str, ...],
-    args,
+    args: dict,
     tree_seed: int,
     strata: int = 0,
     n_stats: int,
     desc: str,
-    tail_args=(),
 ):
     """Shade tile by tile with one light-tree kernel; shared by lightcuts and stochastic.
 
-    ``args`` is the kernel's method-specific scalar arguments (after the tree's, before the
-    background colour), ``tail_args`` any after the stats buffer. Returns ``(image,
+    ``args`` is the kernel's method-specific arguments by name. Returns ``(image,
     per-tile stats, foreground lanes per tile, timings)``.
     """
+    iface = kernel
+    dc, gbuffer, lights, background = (
+        request.device,
+        request.gbuffer,
+        request.lights,
+        request.background,
+    )
     cfg, tree, nodes, leaves, kernel, times = tree_program(
-        dc,
-        gbuffer,
-        lights,
-        materials,
-        precision=precision,
-        specular=specular,
-        kernel_file=kernel_file,
-        kernel_name=kernel_name,
+        request,
+        kernel=iface,
         options=options,
         tree_seed=tree_seed,
         strata=strata,
@@ -165,33 +145,36 @@ def run_tiles(
     index = tile_index(h, w, side)
     n_tiles = index.size // cfg.vec
     pix = layout.pack_pixel_selection(gbuffer, index, dt)
-    mats = layout.pack_materials(materials, ambient_light, dt)
-    bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
-    bufs += [read_only(dc, a) for a in (mats, nodes, leaves)]
+    mats = layout.pack_materials(request.materials, request.ambient_light, dt)
+    bufs = {k: read_only(dc, getattr(pix, k)) for k in ("position", "normal", "material_id")}
+    bufs.update(
+        materials=read_only(dc, mats), nodes=read_only(dc, nodes), leaves=read_only(dc, leaves)
+    )
     stride = index.size
     out_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, 3 * stride * np.dtype(dt).itemsize)
     st_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, n_stats * n_tiles * 4)
+    bufs.update(tree_args(dc, tree, lights, dt))
     times["upload_s"] = time.perf_counter() - t0
     plan = launches(n_tiles)
-    bar = progress_bar(progress, len(plan), n_tiles, "tile", desc)
+    bar = progress_bar(request.progress, n_tiles, long=len(plan) > 32, unit="tile", desc=desc)
     t0 = time.perf_counter()
     try:
         for first, n_items, group in plan:
-            kernel(
+            iface.launch(
                 dc.queue,
+                kernel,
                 (n_items,),
                 (group,),
-                *bufs,
-                *tree_args(tree, lights, dt),
-                *args,
-                dt(background[0]),
-                dt(background[1]),
-                dt(background[2]),
-                np.int32(stride),
-                np.int32(first),
-                out_buf,
-                st_buf,
-                *tail_args,
+                dtype=dt,
+                **bufs,
+                **args,
+                bg_r=background[0],
+                bg_g=background[1],
+                bg_b=background[2],
+                plane_stride=stride,
+                first_tile=first,
+                out=out_buf,
+                tile_stats=st_buf,
             )
             if bar is not None:
                 dc.queue.finish()
@@ -211,6 +194,6 @@ def run_tiles(
     valid = index >= 0
     img[index[valid]] = planes[:, valid].T
     times["download_s"] = time.perf_counter() - t0
-    times.update(device=dc.describe(), tile=(side, side))
+    times.update(tile=(side, side))
     fg_per_tile = (pix.material_id.reshape(n_tiles, cfg.vec) >= 0).sum(axis=1)
     return img.reshape(h, w, 3), tile_stats, fg_per_tile, times

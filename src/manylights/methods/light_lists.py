@@ -8,7 +8,8 @@ collects the point lights whose influence sphere reaches the box bounding that l
 G-buffer positions — the axis-aligned box of the actual positions, which is as
 conservative as the classical frustum × [min, max] depth test and tighter. The brute-force
 kernel, built with ``LIGHT_LIST=1``, then sums each list over its pixels, with every
-specialization of :mod:`manylights.kernel_config`.
+specialization of :mod:`manylights.kernel_config` (``specialize=`` and ``compensated=``
+apply as for ``method="brute"``).
 
 Influence radius of a point light:
 
@@ -36,10 +37,13 @@ import numpy as np
 import pyopencl as cl
 
 from .. import layout
-from ..kernel_config import kernel_config, used_materials
-from ..shading import LAUNCH_WORK, enqueue_shade
+from ..buffers import download_planes, output_planes, read_only
+from ..kernel_config import used_materials
+from ..kernel_interface import COUNT_LIGHTS, FILL_LIGHTS, SHADE_BRUTE
+from ..progress import progress_bar
 from ..shading_inputs import eye_relative_light_vectors
-from . import Method, register
+from .brute import enqueue_shade
+from .protocol import Method, Preset, Shaded, ShadeRequest, register
 
 DEFAULT_TILE = 16  # tiled: measured best of 8/16/32 (demo scene, 320x240, 1e5 windowed lights)
 DEFAULT_CLUSTER_TILE = 32  # clustered: measured best of 16/32/64 on the same scene
@@ -95,15 +99,10 @@ def group_pixels(gbuffer, *, tile_size: int, slices: int, vec: int) -> PixelList
 
 
 def download_lists(dc, out_buf, comp_buf, lists: PixelLists, out: np.ndarray, *, compensated):
-    """Copy the brute kernel's list-ordered output planes into ``out`` (``(h*w, 3)``), taking
-    off the Kahan compensation when the build kept one (true sum = total - compensation)."""
-    stride = lists.index.size
-    planes = np.empty((3, stride), out.dtype)
-    cl.enqueue_copy(dc.queue, planes, out_buf)
-    if compensated:
-        comp = np.empty_like(planes)
-        cl.enqueue_copy(dc.queue, comp, comp_buf)
-        planes = (planes.astype(np.float64) - comp).astype(out.dtype)
+    """Copy the brute kernel's list-ordered output planes into ``out`` (``(h*w, 3)``)."""
+    planes = download_planes(
+        dc, out_buf, comp_buf, lists.index.size, out.dtype, compensated=compensated
+    )
     valid = lists.index >= 0
     out[lists.index[valid]] = planes[:, valid].T
 
@@ -147,16 +146,18 @@ def _cull(dc, lists: PixelLists, centres: np.ndarray, radii: np.ndarray):
     # widen by a float32 ulp so rounding never drops a light that touches the box
     r = np.nextafter(np.minimum(radii, 1e30).astype(np.float32), np.float32(np.inf))
     planes[3, :n] = r.astype(np.float64) ** 2
-    prog = dc.program("cull.cl", ())
-    mf = cl.mem_flags
-    ro = mf.READ_ONLY | mf.COPY_HOST_PTR
-    box_buf = cl.Buffer(dc.context, ro, hostbuf=lists.box)
-    light_bufs = [cl.Buffer(dc.context, ro, hostbuf=np.ascontiguousarray(p)) for p in planes]
-    counts = np.zeros(max(n_lists, 1), np.int32)
-    counts_buf = cl.Buffer(dc.context, mf.WRITE_ONLY, counts.nbytes)
-    cl.Kernel(prog, "count_lights")(
-        dc.queue, (n_lists,), None, box_buf, *light_bufs, np.int32(n_pad // 16), counts_buf
+    inputs = dict(
+        box=read_only(dc, lists.box),
+        light_x=read_only(dc, planes[0]),
+        light_y=read_only(dc, planes[1]),
+        light_z=read_only(dc, planes[2]),
+        light_r2=read_only(dc, planes[3]),
+        n_blocks=n_pad // 16,
     )
+    counts = np.zeros(max(n_lists, 1), np.int32)
+    counts_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, counts.nbytes)
+    count = COUNT_LIGHTS.build(dc, ())
+    COUNT_LIGHTS.launch(dc.queue, count, (n_lists,), **inputs, counts=counts_buf)
     cl.enqueue_copy(dc.queue, counts, counts_buf)
     offsets = np.zeros(n_lists + 1, np.int64)
     np.cumsum(counts[:n_lists], out=offsets[1:])
@@ -167,21 +168,10 @@ def _cull(dc, lists: PixelLists, centres: np.ndarray, radii: np.ndarray):
         )
     offsets = offsets.astype(np.int32)
     index = np.zeros(max(int(offsets[-1]), 1), np.int32)
-    first_count = np.ascontiguousarray(np.c_[offsets[:-1], counts[:n_lists]])  # brute.cl
-    if first_count.size == 0:  # (OpenCL refuses zero-size buffers)
-        first_count = np.zeros((1, 2), np.int32)
-    off_buf = cl.Buffer(dc.context, ro, hostbuf=first_count)
-    index_buf = cl.Buffer(dc.context, mf.READ_WRITE, index.nbytes)
-    cl.Kernel(prog, "fill_lights")(
-        dc.queue,
-        (n_lists,),
-        None,
-        box_buf,
-        *light_bufs,
-        np.int32(n_pad // 16),
-        off_buf,
-        index_buf,
-    )
+    off_buf = read_only(dc, np.c_[offsets[:-1], counts[:n_lists]])  # (first, count): brute.cl
+    index_buf = cl.Buffer(dc.context, cl.mem_flags.READ_WRITE, index.nbytes)
+    fill = FILL_LIGHTS.build(dc, ())
+    FILL_LIGHTS.launch(dc.queue, fill, (n_lists,), **inputs, offsets=off_buf, light_index=index_buf)
     return offsets, off_buf, index_buf
 
 
@@ -193,82 +183,71 @@ def _check_int(name: str, value, lo: int, hi: int) -> int:
     return int(value)
 
 
-def _run(
-    dc,
-    gbuffer,
-    lights,
-    materials,
-    ambient_light,
-    background,
-    *,
-    precision,
-    specular,
-    progress,
-    stats,
-    tile_size,
-    epsilon,
-    slices,
-):
+def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compensated):
     tile_size = _check_int("tile_size", tile_size, 1, 4096)
     slices = _check_int("slices", slices, 1, 1024)
+    dc, gbuffer, lights = request.device, request.gbuffer, request.lights
     t_start = time.perf_counter()
-    radii = influence_radii(lights, materials, gbuffer, epsilon)
-    if not gbuffer.foreground.any():  # nothing to light: no lists, no kernels
-        if stats is not None:
-            stats.update(
-                cull_s=0.0,
-                shade_s=0.0,
-                device=dc.describe(),
-                lists=0,
-                mean_lights_per_pixel=0.0,
-                max_list_length=0,
-                list_overflow=0,
-                pixel_light_evaluations=0,
-                error_bound=0.0,
-            )
-        dt = np.dtype(precision).type
-        return np.broadcast_to(background.astype(dt), gbuffer.shape + (3,)).copy()
+    radii = influence_radii(lights, request.materials, gbuffer, epsilon)
     cfg = dataclasses.replace(
-        kernel_config(gbuffer, lights, materials, precision=precision, specular=specular),
-        light_list=True,
+        request.kernel_config(specialize=specialize, compensated=compensated), light_list=True
     )
+    described = {"kernel": cfg.describe(), "options": cfg.options()}
+    if not gbuffer.foreground.any():  # nothing to light: no lists, no kernels
+        stats = dict(
+            cull_s=0.0,
+            shade_s=0.0,
+            lists=0,
+            mean_lights_per_pixel=0.0,
+            max_list_length=0,
+            list_overflow=0,
+            pixel_light_evaluations=0,
+            error_bound=0.0,
+            **described,
+        )
+        return Shaded(request.background_image(), stats)
     dt = cfg.dtype
-    kernel = cl.Kernel(dc.program("brute.cl", cfg.options()), "shade_brute")
+    kernel = SHADE_BRUTE.build(dc, cfg.options())
     lists = group_pixels(gbuffer, tile_size=tile_size, slices=slices, vec=cfg.vec)
     centres = eye_relative_light_vectors(lights, gbuffer.eye)[lights.is_point]
     offsets, off_buf, index_buf = _cull(dc, lists, centres, radii)
     t_cull = time.perf_counter() - t_start
     h, w = gbuffer.shape
     out = np.empty((h * w, 3), dt)
-    out[:] = background.astype(dt)
+    out[:] = request.background.astype(dt)
     n_items = lists.workitem_list.size
     lengths = np.diff(offsets)
     if n_items:
         packed = layout.pack_lights(lights, gbuffer.eye, dt)
-        mats = layout.pack_materials(materials, ambient_light, dt)
+        mats = layout.pack_materials(request.materials, request.ambient_light, dt)
         pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
-        mf = cl.mem_flags
-        ro = mf.READ_ONLY | mf.COPY_HOST_PTR
-
-        def buf(a):  # OpenCL refuses zero-size buffers
-            return cl.Buffer(dc.context, ro, hostbuf=a if a.size else np.zeros(8, a.dtype))
-
-        pixel_bufs = [buf(pix.position), buf(pix.normal), buf(pix.material_id)]
-        out_buf = cl.Buffer(dc.context, mf.READ_WRITE, 3 * pix.stride * dt().itemsize)
-        comp_buf = cl.Buffer(dc.context, mf.READ_WRITE, 3 * pix.stride * dt().itemsize)
-        lists_bufs = [index_buf, off_buf, buf(lists.workitem_list)]
-        n_dir = len(packed.directional)
-        # launches over work-item ranges of about LAUNCH_WORK pixel-lights each
+        pixel_bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
+        out_buf, comp_buf = output_planes(dc, pix.stride, dt)
+        record_bufs = dict(
+            materials=read_only(dc, mats),
+            lights=read_only(dc, packed.records),
+            light_ranges=read_only(dc, packed.ranges),  # (point lights: from the lists)
+        )
+        list_bufs = dict(
+            light_index=index_buf,
+            list_offsets=off_buf,
+            workitem_list=read_only(dc, lists.workitem_list),
+        )
+        n_dir = len(packed.records) - len(packed.of_kind(layout.LIGHT_KIND_POINT))
+        # launches over work-item ranges of about launch_work pixel-lights each
+        per_launch = request.launch_work
         work = (lengths[lists.workitem_list] + n_dir).astype(np.int64) * cfg.vec
         cuts = np.searchsorted(
-            np.cumsum(work), np.arange(1, 1 + work.sum() // LAUNCH_WORK) * LAUNCH_WORK
+            np.cumsum(work), np.arange(1, 1 + work.sum() // per_launch) * per_launch
         )
         bounds = np.unique(np.r_[0, cuts, n_items])
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=int(work.sum()), unit="px·light", unit_scale=True, desc="shade")
+        bar = progress_bar(
+            request.progress,
+            int(work.sum()),
+            long=bool(work.sum() > 20 * per_launch),
+            unit="px·light",
+            desc="shade",
+        )
         t0 = time.perf_counter()
         try:
             for a, b in zip(bounds[:-1], bounds[1:], strict=True):
@@ -277,19 +256,15 @@ def _run(
                     kernel,
                     int(b - a),
                     dt,
-                    pixel_bufs,
-                    buf(mats),
-                    buf(packed.point),
-                    buf(packed.directional),
-                    (0, 0, 0, n_dir),
-                    lights.d_min,
-                    background,
+                    pixels=(pixel_bufs, pix.stride),
+                    d_min=lights.d_min,
+                    background=request.background,
                     accumulate=False,
-                    stride=pix.stride,
+                    offset=int(a),
                     out=out_buf,
                     comp=comp_buf,
-                    lists=lists_bufs,
-                    offset=int(a),
+                    **record_bufs,
+                    **list_bufs,
                 )
                 if bar is not None:
                     dc.queue.finish()
@@ -302,42 +277,86 @@ def _run(
         download_lists(dc, out_buf, comp_buf, lists, out, compensated=cfg.compensated)
     else:
         t_shade = 0.0
-    if stats is not None:
-        per_pixel = np.repeat(lengths, lists.n_pixels) if lengths.size else np.zeros(1)
-        max_dropped = int(lights.is_point.sum() - per_pixel.min()) if per_pixel.size else 0
-        stats.update(
-            cull_s=t_cull,
-            shade_s=t_shade,
-            device=dc.describe(),
-            kernel=cfg.describe(),
-            options=cfg.options(),
-            lists=int(lengths.size),
-            mean_lights_per_pixel=float(per_pixel.mean()) + len(lights) - lights.is_point.sum(),
-            max_list_length=int(lengths.max()) if lengths.size else 0,
-            list_overflow=0,  # two-pass lists never overflow
-            pixel_light_evaluations=int((lengths * lists.n_pixels).sum()),
-            error_bound=0.0 if epsilon is None else float(epsilon) * max_dropped,
-        )
-    return out.reshape(h, w, 3)
+    per_pixel = np.repeat(lengths, lists.n_pixels) if lengths.size else np.zeros(1)
+    max_dropped = int(lights.is_point.sum() - per_pixel.min()) if per_pixel.size else 0
+    stats = dict(
+        cull_s=t_cull,
+        shade_s=t_shade,
+        lists=int(lengths.size),
+        mean_lights_per_pixel=float(per_pixel.mean()) + len(lights) - lights.is_point.sum(),
+        max_list_length=int(lengths.max()) if lengths.size else 0,
+        list_overflow=0,  # two-pass lists never overflow
+        pixel_light_evaluations=int((lengths * lists.n_pixels).sum()),
+        error_bound=0.0 if epsilon is None else float(epsilon) * max_dropped,
+        **described,
+    )
+    return Shaded(out.reshape(h, w, 3), stats)
 
 
-def _run_tiled(dc, *args, tile_size, epsilon, **kw):
-    return _run(dc, *args, tile_size=tile_size, epsilon=epsilon, slices=1, **kw)
+def _run_tiled(request: ShadeRequest, **options):
+    return _run(request, slices=1, **options)
 
+
+#: ``stats`` keys of both methods.
+STATS = {
+    "cull_s": "seconds grouping pixels and building the light lists",
+    "lists": "light lists (tiles, or tile × depth-slice clusters, with foreground)",
+    "mean_lights_per_pixel": "lights summed per foreground pixel (directional included)",
+    "max_list_length": "point lights in the longest list",
+    "list_overflow": "lists cut short (always 0: lists are counted, then filled)",
+    "pixel_light_evaluations": "point-light evaluations over all foreground pixels",
+    "error_bound": "bound of the radiance lost per channel at any pixel (0 without epsilon)",
+}
+#: Options both methods share with brute force (they run its kernel over the lists).
+KERNEL_OPTIONS = {"specialize": True, "compensated": True}
+
+
+def _presets(epsilons_rel, epsilons_abs) -> tuple[Preset, ...]:
+    """auto: relative epsilons (inverse-square lights; windowed ones are exact without
+    one; no fall-off, nothing to cull); bench: absolute ones (the benchmark scenes' pixels
+    are ~0.05 on average whatever the light count, so at 1e4 lights epsilon=1e-3 culls
+    nearly everything: rel-RMSE ~0.5); stability: one small epsilon."""
+    return (
+        *(
+            Preset(
+                {"epsilon": e},
+                ("auto",),
+                attenuations=("inverse_square",),
+                relative=("epsilon",),
+            )
+            for e in epsilons_rel
+        ),
+        Preset({}, ("auto",), attenuations=("windowed",)),
+        *(Preset({"epsilon": e}, ("bench",)) for e in epsilons_abs),
+        Preset({"epsilon": STABILITY_EPSILON}, ("stability",), label=f"ε={STABILITY_EPSILON:g}"),
+    )
+
+
+#: ``epsilon`` (absolute radiance) of the stability suite's extra column.
+STABILITY_EPSILON = 1e-6
 
 register(
     Method(
         "tiled",
         _run_tiled,
-        {"tile_size": DEFAULT_TILE, "epsilon": None},
+        {"tile_size": DEFAULT_TILE, "epsilon": None, **KERNEL_OPTIONS},
         summary="screen tiles, per-tile light lists",
+        stats=STATS,
+        presets=_presets((1e-3, 1e-4, 1e-5), (1e-4, 1e-3, 1e-5)),
     )
 )
 register(
     Method(
         "clustered",
         _run,
-        {"tile_size": DEFAULT_CLUSTER_TILE, "epsilon": None, "slices": DEFAULT_SLICES},
+        {
+            "tile_size": DEFAULT_CLUSTER_TILE,
+            "epsilon": None,
+            "slices": DEFAULT_SLICES,
+            **KERNEL_OPTIONS,
+        },
         summary="tiles × exponential depth slices, per-cluster light lists",
+        stats=STATS,
+        presets=_presets((1e-3, 1e-4, 1e-5), (1e-4, 1e-3, 1e-5)),
     )
 )

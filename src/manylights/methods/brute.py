@@ -1,0 +1,204 @@
+"""``method="brute"``: every light for every pixel (``kernels/brute.cl``).
+
+The kernel is built for what the scene uses (:mod:`manylights.kernel_config`:
+light kinds, specular or not, shininess as squarings); ``specialize=False`` runs the
+general build, ``compensated=False`` sums naively instead of Kahan-compensated blocks.
+Device buffers are bounded: pixels go up in tiles of at most ``request.pixel_tile``, lights
+too many for one buffer go up per launch, and each launch does about
+``request.launch_work`` pixel-light evaluations (progress and Ctrl-C granularity).
+
+:func:`enqueue_shade` is the one launch of ``shade_brute``; the light-list methods
+(:mod:`.light_lists`, :mod:`.shared_cuts`) use it too.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .. import layout
+from ..buffers import download_planes, output_planes, read_only
+from ..kernel_interface import SHADE_BRUTE
+from ..progress import progress_bar
+from ..runtime import max_buffer_bytes
+from ..shading_inputs import squared_distance_floor
+from .protocol import Method, Preset, Shaded, ShadeRequest, register
+
+
+def plan_launches(ranges: np.ndarray, n_pix: int, max_per_launch: int, launch_work: int):
+    """The ``light_ranges`` of each launch: one kind's lights ``[first, first + count)``
+    each, about ``launch_work`` pixel-lights per launch (one launch when there are none)."""
+    per = min(max(64, launch_work // max(1, n_pix)), max_per_launch)
+    out = []
+    for kind, (first, count) in enumerate(ranges):
+        for s in range(0, int(count), per):
+            r = np.zeros((layout.LIGHT_KINDS, 2), np.int32)
+            r[kind] = first + s, min(per, count - s)
+            out.append(r)
+    return out or [np.zeros((layout.LIGHT_KINDS, 2), np.int32)]
+
+
+def enqueue_shade(
+    dc,
+    kernel,
+    n_items: int,
+    dtype,
+    *,
+    pixels,
+    d_min: float,
+    background,
+    accumulate: bool,
+    offset: int | None = None,
+    local_size=None,
+    **buffers,
+) -> None:
+    """Enqueue one ``shade_brute`` launch over work-items ``[offset, offset + n_items)``.
+
+    ``pixels`` is the packed pixels' ``(position, normal, material_id)`` buffers and their
+    stride; ``buffers`` the kernel's buffer arguments by name (``materials``, ``lights``
+    sorted by kind, ``light_ranges`` of this launch, ``out``, ``comp`` and, for LIGHT_LIST
+    builds, ``light_index``, ``list_offsets``, ``workitem_list``).
+    """
+    (position, normal, material_id), stride = pixels
+    SHADE_BRUTE.launch(
+        dc.queue,
+        kernel,
+        (n_items,),
+        local_size,
+        dtype=dtype,
+        global_offset=None if offset is None else (offset,),
+        position=position,
+        normal=normal,
+        material_id=material_id,
+        d_min2=squared_distance_floor(d_min, dtype),
+        bg_r=background[0],
+        bg_g=background[1],
+        bg_b=background[2],
+        accumulate=int(accumulate),
+        plane_stride=stride,
+        **buffers,
+    )
+
+
+def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded:
+    """Shade every pixel with every light; see :mod:`manylights.methods.brute`."""
+    dc, gbuffer, lights = request.device, request.gbuffer, request.lights
+    cfg = request.kernel_config(specialize=specialize, compensated=compensated)
+    dt = cfg.dtype
+    t0 = time.perf_counter()
+    kernel = SHADE_BRUTE.build(dc, cfg.options())
+    t_build = time.perf_counter() - t0
+    packed = layout.pack_lights(lights, gbuffer.eye, dt)
+    mats = layout.pack_materials(request.materials, request.ambient_light, dt)
+    # Device buffers are bounded: lights too many for one buffer go up per launch, and
+    # pixel tiles keep each (3, tile) plane within one buffer.
+    limit = max_buffer_bytes(dc)
+    record = layout.LIGHT_STRIDE * dt().itemsize
+    split_lights = packed.records.nbytes > limit
+    max_per_launch = max(1, limit // record)
+    t_up = t_shade = t_down = 0.0
+    t0 = time.perf_counter()
+    mat_buf = read_only(dc, mats)
+    if not split_lights:
+        light_buf = read_only(dc, packed.records)
+    t_up += time.perf_counter() - t0
+    h, w = gbuffer.shape
+    n_total = h * w
+    tile_px = min(request.pixel_tile, limit // (3 * dt().itemsize))
+    tile_px = max(cfg.vec, tile_px // cfg.vec * cfg.vec)
+    out = np.empty((n_total, 3), dtype=dt)
+    tiles = [(s, min(s + tile_px, n_total)) for s in range(0, n_total, tile_px)]
+    plan = [
+        (t, plan_launches(packed.ranges, t[1] - t[0], max_per_launch, request.launch_work))
+        for t in tiles
+    ]
+    n_launches = sum(len(p) for _, p in plan)
+    work = n_total * len(lights)
+    long = work > 20 * request.launch_work
+    bar = progress_bar(request.progress, work, long=long, unit="px·light", desc="shade")
+    try:
+        for (start, stop), launches in plan:
+            t0 = time.perf_counter()
+            pix = layout.pack_pixels(gbuffer, start, stop, cfg.vec, dt)
+            bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
+            out_buf, comp_buf = output_planes(dc, pix.stride, dt)
+            dc.queue.finish()
+            t_up += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            for k, ranges in enumerate(launches):
+                if split_lights:  # this launch's lights (one kind's) in a buffer of their own
+                    kind = int(np.argmax(ranges[:, 1]))
+                    first, count = ranges[kind]
+                    lights_buf = read_only(dc, packed.records[first : first + count])
+                    ranges = ranges.copy()
+                    ranges[kind, 0] = 0
+                else:
+                    lights_buf = light_buf
+                enqueue_shade(
+                    dc,
+                    kernel,
+                    pix.stride // cfg.vec,
+                    dt,
+                    pixels=(bufs, pix.stride),
+                    d_min=lights.d_min,
+                    background=request.background,
+                    accumulate=k > 0,
+                    materials=mat_buf,
+                    lights=lights_buf,
+                    light_ranges=read_only(dc, ranges),
+                    out=out_buf,
+                    comp=comp_buf,
+                )
+                if bar is not None:
+                    dc.queue.finish()
+                    bar.update((stop - start) * int(ranges[:, 1].sum()))
+            dc.queue.finish()
+            t_shade += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            planes = download_planes(
+                dc, out_buf, comp_buf, pix.stride, dt, compensated=cfg.compensated
+            )
+            out[start:stop] = layout.unpack_planes(planes, stop - start)
+            t_down += time.perf_counter() - t0
+    finally:
+        if bar is not None:
+            bar.close()
+        dc.queue.finish()
+    stats = dict(
+        build_s=t_build,
+        upload_s=t_up,
+        shade_s=t_shade,
+        download_s=t_down,
+        launches=n_launches,
+        options=cfg.options(),
+        kernel=cfg.describe(),
+    )
+    return Shaded(out.reshape(h, w, 3), stats)
+
+
+#: The stability suite's builds of brute force besides the default (float32, specialized,
+#: compensated): each label names what differs.
+_STABILITY = (
+    Preset({"specialize": False}, ("stability",), label="general"),
+    Preset({"compensated": False}, ("stability",), label="naive"),
+    Preset({"precision": "float64"}, ("stability",)),
+    Preset({"precision": "float64", "specialize": False}, ("stability",), label="general"),
+)
+
+register(
+    Method(
+        "brute",
+        run,
+        options={"specialize": True, "compensated": True},
+        exact=True,
+        summary="every light for every pixel",
+        stats={
+            "build_s": "seconds building the kernel (0 when cached)",
+            "upload_s": "seconds packing and uploading records",
+            "download_s": "seconds reading the image back",
+            "launches": "kernel launches (pixel tiles × light ranges)",
+        },
+        presets=(Preset({}, ("auto", "bench")), *_STABILITY),
+    )
+)

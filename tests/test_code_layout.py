@@ -1,0 +1,106 @@
+"""The code's shape: files readable in one sitting, no import cycles, no private imports."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+import manylights
+from manylights.runtime import kernel_dir
+
+PACKAGE = Path(manylights.__file__).parent
+#: Longest source file (lines) in src/ and kernels/ (the guide's "~400 lines").
+MAX_LINES = 400
+#: Known, left to issue #13's rewrite of exr.py: records.GBuffer.from_exr imports exr,
+#: which imports records; exr writes through image's private OpenImageIO writer.
+KNOWN_CYCLES = {frozenset({"manylights.records", "manylights.exr"})}
+KNOWN_PRIVATE = {("manylights.exr", "manylights.image", "_write_oiio")}
+
+
+def modules() -> dict[str, Path]:
+    """``dotted name -> path`` of every module of the package."""
+    out = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        out[name] = path
+    return out
+
+
+def imports(name: str, path: Path, known: dict[str, Path]):
+    """``(target module, imported name or None)`` of every import in the module, function
+    bodies included (a lazy import is a dependency all the same)."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    text = path.read_text()
+    if path.name == "__init__.py" and "pkgutil.iter_modules" in text:  # imports them all
+        yield from ((m, None) for m in known if m.rpartition(".")[0] == name)
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.startswith("manylights"):
+                    yield alias.name, None
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - node.level + 1]
+                source = ".".join(base + ([node.module] if node.module else []))
+            else:
+                source = node.module or ""
+            if not source.startswith("manylights"):
+                continue
+            for alias in node.names:
+                sub = f"{source}.{alias.name}"
+                yield (sub, None) if sub in known else (source, alias.name)
+
+
+def test_no_file_is_longer_than_one_sitting():
+    paths = [*PACKAGE.rglob("*.py"), *PACKAGE.rglob("*.c"), *Path(kernel_dir()).iterdir()]
+    long = {p.name: n for p in paths if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    assert not long, long
+
+
+def test_no_import_cycles():
+    known = modules()
+    graph = {
+        n: {t for t, _ in imports(n, p, known) if t in known and t != n} for n, p in known.items()
+    }
+    cycles = set()
+
+    def visit(node, stack):
+        for nxt in graph[node]:
+            if nxt in stack:
+                cycles.add(frozenset(stack[stack.index(nxt) :]))
+            elif len(stack) < 12:
+                visit(nxt, [*stack, nxt])
+
+    for start in graph:
+        visit(start, [start])
+    assert cycles <= KNOWN_CYCLES, cycles - KNOWN_CYCLES
+
+
+def test_the_methods_never_import_shade():
+    """The registry is imported by shade(), never the other way round."""
+    known = modules()
+    for name, path in known.items():
+        if name.startswith("manylights.methods"):
+            assert "manylights.shading" not in {t for t, _ in imports(name, path, known)}, name
+
+
+def test_no_private_names_imported_across_modules():
+    known = modules()
+    found = {
+        (name, source, alias)
+        for name, path in known.items()
+        for source, alias in imports(name, path, known)
+        if alias and alias.startswith("_")
+    }
+    assert found <= KNOWN_PRIVATE, found - KNOWN_PRIVATE
+
+
+@pytest.mark.parametrize("name", ["image", "bench.report", "stability.report"])
+def test_one_atomic_writer(name):
+    """Outputs go through manylights.files, not a writer of their own."""
+    text = (PACKAGE / (name.replace(".", "/") + ".py")).read_text()
+    assert "os.replace" not in text and "mkstemp" not in text
