@@ -60,12 +60,13 @@ def test_every_kernel_has_its_declaration():
 
 @pytest.mark.parametrize("name", sorted(KERNELS))
 def test_optional_arguments_belong_to_a_build_option(name):
-    """An argument declared ``only=X`` is one that ``#if X`` code of its file uses."""
+    """An argument declared ``only=X`` names a build option its file's code tests."""
     iface = KERNELS[name]
-    text = (Path(kernel_dir()) / iface.file).read_text()
+    code = strip_comments((Path(kernel_dir()) / iface.file).read_text())
     for a in iface.args:
         if a.only:
-            assert re.search(rf"#if(def)? {a.only}\b", text), (name, a.name)
+            tested = rf"(#if\s+{a.only}\b|\b{a.only}\s*&&|\bif\s*\(\s*{a.only}\b)"
+            assert re.search(tested, code), (name, a.name, a.only)
 
 
 def test_binding_by_name_orders_converts_and_refuses():

@@ -22,7 +22,9 @@ def select_pixels(gbuffer: GBuffer, pixels: np.ndarray) -> GBuffer:
     Examples
     --------
     >>> import numpy as np, manylights as ml
-    >>> gb = ml.GBuffer(np.zeros((2, 2, 3)), np.float64([[[0, 0, 1]] * 2] * 2), [[0, -1], [0, 0]])
+    >>> from manylights.pixels import foreground_index, select_pixels
+    >>> normals = np.float64([[[0, 0, 1]] * 2] * 2)
+    >>> gb = ml.GBuffer(np.zeros((2, 2, 3)), normals, [[0, -1], [0, 0]], eye=(0, 0, 1))
     >>> select_pixels(gb, foreground_index(gb)).shape
     (1, 3)
     """

@@ -64,7 +64,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import lighttree
+from .. import layout, lighttree
 from ..conventions import check_choice
 from ..kernel_interface import SHADE_LIGHTCUTS
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
@@ -133,7 +133,7 @@ def run(
             strata=int(strata),
             args=args,
             tree_seed=tree_seed,
-            n_stats=5,
+            n_stats=layout.LIGHTCUTS_STATS,
             desc="lightcuts",
         )
     stats = dict(
@@ -153,14 +153,18 @@ def _cut_stats(unit_stats: np.ndarray, fg: np.ndarray) -> dict:
     lit = fg > 0
     weights = fg[lit].astype(np.float64)
     n_fg = max(float(weights.sum()), 1.0)
-    cut = unit_stats[lit, 0]
+    field = {
+        name: unit_stats[lit, getattr(layout, f"LIGHTCUTS_STAT_{name.upper()}")]
+        for name in ("cut", "unmet", "rekeys", "members")
+    }
+    cut = field["cut"]
     return dict(
         cut_mean=float((cut * weights).sum() / n_fg),
         cut_max=int(cut.max()) if lit.any() else 0,
         cut_min=int(cut.min()) if lit.any() else 0,
-        unmet_fraction=float((unit_stats[lit, 3] * weights).sum() / n_fg),
-        rekeys_mean=float(unit_stats[lit, 2].mean()) if lit.any() else 0.0,
-        virtual_lights_mean=float((unit_stats[lit, 4] * weights).sum() / n_fg),
+        unmet_fraction=float((field["unmet"] * weights).sum() / n_fg),
+        rekeys_mean=float(field["rekeys"].mean()) if lit.any() else 0.0,
+        virtual_lights_mean=float((field["members"] * weights).sum() / n_fg),
         tiles=int(lit.sum()),
     )
 

@@ -120,7 +120,7 @@ def run_blocks(
     if not gbuffer.foreground.any():  # nothing to light: no tree, no kernels
         cfg = request.kernel_config()
         times = {"shade_s": 0.0, "kernel": cfg.describe(), "options": (*cfg.options(), *options)}
-        empty = np.zeros((0, 5), np.int32), np.zeros(0, np.int64)
+        empty = np.zeros((0, layout.LIGHTCUTS_STATS), np.int32), np.zeros(0, np.int64)
         return request.background_image(), *empty, times
     cfg, tree, nodes, leaves, select, times = tree_program(
         request,
@@ -171,7 +171,8 @@ def run_blocks(
     mf = cl.mem_flags
     out_buf, comp_buf = output_planes(dc, pix.stride, dt)
     cut_buf = cl.Buffer(dc.context, mf.READ_WRITE, 4 * cut_stride * min(per_launch, n_padded))
-    st_buf = cl.Buffer(dc.context, mf.READ_WRITE, 5 * 4 * n_padded)
+    n_stats = layout.LIGHTCUTS_STATS
+    st_buf = cl.Buffer(dc.context, mf.READ_WRITE, n_stats * 4 * n_padded)
     first_count = np.zeros((n_blocks, 2), np.int32)
     fc_buf = cl.Buffer(dc.context, mf.READ_ONLY, first_count.nbytes)
     no_image = cl.Buffer(dc.context, mf.READ_WRITE, 3 * vec * np.dtype(dt).itemsize)
@@ -180,7 +181,7 @@ def run_blocks(
     times["upload_s"] = time.perf_counter() - t0
     point_root = tree.roots_of((layout.LIGHT_KIND_POINT,))
     select_bufs.update(tree_args(dc, tree, lights, dt, roots=point_root))
-    stats = np.zeros((n_padded, 5), np.int32)
+    stats = np.zeros((n_padded, n_stats), np.int32)
     times["select_s"] = times["shade_s"] = 0.0
     plan = [(a, min(a + per_launch, n_padded)) for a in range(0, n_padded, per_launch)]
     bar = progress_bar(
@@ -209,11 +210,11 @@ def run_blocks(
                     cut_stride=cut_stride,
                     n_internal=tree.n_internal,
                 )
-                cl.enqueue_copy(dc.queue, stats[a:b], st_buf, src_offset=5 * 4 * a)
+                cl.enqueue_copy(dc.queue, stats[a:b], st_buf, src_offset=n_stats * 4 * a)
             t1 = time.perf_counter()
             b = min(b, n_blocks)
             first_count[a:b, 0] = (np.arange(a, b) - a) * cut_stride
-            first_count[a:b, 1] = stats[a:b, 4]
+            first_count[a:b, 1] = stats[a:b, layout.LIGHTCUTS_STAT_MEMBERS]
             cl.enqueue_copy(dc.queue, fc_buf, first_count)
             enqueue_shade(
                 dc,

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import layout
 from ..kernel_interface import SHADE_STOCHASTIC
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 from .tree_driver import TREE_STATS, run_tiles
@@ -56,19 +57,20 @@ def run(request: ShadeRequest, *, samples, seed, tree_seed) -> Shaded:
         options=(f"-DMAX_CUT={int(samples)}",),
         args={"seed": int(seed) & 0xFFFFFFFF, "samples": samples},
         tree_seed=tree_seed,
-        n_stats=4,
+        n_stats=layout.STOCHASTIC_STATS,
         desc="stochastic",
     )
     lit = fg > 0
-    cut = tile_stats[lit, 0]
-    strata = tile_stats[lit, 1]
+    cut = tile_stats[lit, layout.STOCHASTIC_STAT_CUT]
+    strata = tile_stats[lit, layout.STOCHASTIC_STAT_STRATA]
+    depth = tile_stats[lit, layout.STOCHASTIC_STAT_DEPTH]
     stats = dict(
         times,
         samples=int(samples),
         seed=int(seed),
         cut_mean=float(cut.mean()) if lit.any() else 0.0,
         strata_mean=float(strata.mean()) if lit.any() else 0.0,
-        depth_mean=float(tile_stats[lit, 2].sum() / max(int(strata.sum()), 1)),
+        depth_mean=float(depth.sum() / max(int(strata.sum()), 1)),
         tiles=int(lit.sum()),
     )
     return Shaded(img, stats)

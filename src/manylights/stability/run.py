@@ -93,7 +93,7 @@ def variants(methods: Iterable[str] | None = None) -> list[Variant]:
 
 def stated_tolerance(variant: Variant, stats: dict, truth: np.ndarray) -> float:
     """The tolerance of ``variant`` once its run filled ``stats`` (module docstring)."""
-    bound = stats.get("error_bound") if variant.method != "brute" else None
+    bound = None if registry.get(variant.method).exact else stats.get("error_bound")
     if not isinstance(bound, (int, float)):
         return variant.tolerance
     norms = np.linalg.norm(truth.reshape(-1, 3), axis=1)
