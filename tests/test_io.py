@@ -318,7 +318,7 @@ def test_write_creates_parent_and_replaces_atomically(tmp_path, monkeypatch):
             f.write(b"\x89PNG half")
         raise OSError("interrupted")
 
-    monkeypatch.setattr(image_mod, "_write_oiio", failing)
+    monkeypatch.setattr(image_mod, "write_oiio", failing)
     with pytest.raises(OSError, match="interrupted"):
         write_image(target, np.zeros((2, 2, 3)))
     assert target.read_bytes() == before and os.listdir(target.parent) == ["out.png"]

@@ -34,7 +34,8 @@ import OpenImageIO as oiio
 from ._validate import as_float_array
 from .exr_channels import ChannelMap, find_channels
 from .exr_pixels import FAR_DEPTH, background_mask, background_rules, clean_normals
-from .image import _atomic_write, _write_oiio
+from .files import atomic_write
+from .image import write_oiio
 
 #: Channel names written, in the order given to OpenImageIO.
 CHANNELS: tuple[str, ...] = ("P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "material_id")
@@ -176,7 +177,7 @@ def write_gbuffer_exr(gbuffer: object, path: str | os.PathLike[str]) -> None:
         EYE_V3F_ATTRIBUTE: ("vector", tuple(float(np.float32(v)) for v in eye)),
         "Software": "manylights",
     }
-    _atomic_write(final, lambda tmp: _write_oiio(tmp, final, pixels, CHANNELS, attrs))
+    atomic_write(final, lambda tmp: write_oiio(tmp, final, pixels, CHANNELS, attrs))
 
 
 def _check_max_pixels(max_pixels: object) -> int:
