@@ -13,10 +13,10 @@ from manylights.runtime import kernel_dir
 PACKAGE = Path(manylights.__file__).parent
 #: Longest source file (lines) in src/ and kernels/ (the guide's "~400 lines").
 MAX_LINES = 400
-#: Known, left to issue #13's rewrite of exr.py: records.GBuffer.from_exr imports exr,
-#: which imports records; exr writes through image's private OpenImageIO writer.
-KNOWN_CYCLES = {frozenset({"manylights.records", "manylights.exr"})}
-KNOWN_PRIVATE = {("manylights.exr", "manylights.image", "write_oiio")}
+#: None known: exr.py no longer imports records (issue #13) and image's OpenImageIO
+#: writer is public.
+KNOWN_CYCLES: set[frozenset[str]] = set()
+KNOWN_PRIVATE: set[tuple[str, str, str]] = set()
 
 
 def modules() -> dict[str, Path]:
@@ -94,7 +94,7 @@ def test_no_private_names_imported_across_modules():
         (name, source, alias)
         for name, path in known.items()
         for source, alias in imports(name, path, known)
-        if alias and alias.startswith("_")
+        if alias and alias.startswith("_") and not alias.startswith("__")  # dunders are public
     }
     assert found <= KNOWN_PRIVATE, found - KNOWN_PRIVATE
 
