@@ -13,7 +13,10 @@ def as_float_array(
     nonnegative: bool = False,
     dtype: type = np.float64,
 ) -> np.ndarray:
-    """Convert ``value`` to a C-contiguous float array of ``shape`` (``None`` = any length).
+    """A C-contiguous float copy of ``value`` of ``shape`` (``None`` = any length).
+
+    Always a copy, so a record built from it owns its data: a write through the caller's
+    array cannot change (or bypass the validation of) what the record holds.
 
     Raises ``TypeError`` for non-numeric input and ``ValueError`` for a wrong shape,
     NaN/Inf, or (with ``nonnegative``) negative entries.
@@ -29,7 +32,7 @@ def as_float_array(
     if not fits:
         want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
         raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
-    arr = np.ascontiguousarray(arr, dtype=dtype)
+    arr = np.array(arr, dtype=dtype, order="C", copy=True)  # the caller owns it
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise ValueError(

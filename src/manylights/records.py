@@ -58,10 +58,10 @@ class GBuffer:
             fg = a[ids >= 0]
             if not np.all(np.isfinite(fg)):
                 raise ValueError(f"{name} contains NaN or Inf at foreground pixels")
-            arrays[name] = np.ascontiguousarray(a)
+            arrays[name] = np.array(a, order="C", copy=True)  # owned (see Lights)
         self._position = arrays["position"]
         self._normal = arrays["normal"]
-        self._material_id = np.ascontiguousarray(ids, dtype=np.int32)
+        self._material_id = np.array(ids, dtype=np.int32, order="C", copy=True)
         self._eye = as_float_array("eye", eye, (3,))
         for a in (self._position, self._normal, self._material_id, self._eye):
             a.flags.writeable = False
@@ -245,7 +245,7 @@ class Lights:
     def __init__(
         self, position, color, intensity=None, attenuation="none", radius=None, d_min=1e-4
     ) -> None:
-        self.attenuation = check_choice("attenuation", attenuation, ATTENUATIONS)
+        self._attenuation = check_choice("attenuation", attenuation, ATTENUATIONS)
         pos = as_float_array("position", position, (None, 4))
         n = pos.shape[0]
         w = pos[:, 3]
@@ -262,9 +262,9 @@ class Lights:
                 f"position[{i}] is a directional light (w = 0) with a zero-length "
                 "direction; xyz must point towards the light"
             )
-        self.position = pos
-        self.color = as_float_array("color", color, (n, 3), nonnegative=True)
-        self.intensity = (
+        self._position = pos
+        self._color = as_float_array("color", color, (n, 3), nonnegative=True)
+        self._intensity = (
             np.ones(n)
             if intensity is None
             else as_float_array("intensity", intensity, (n,), nonnegative=True)
@@ -274,27 +274,36 @@ class Lights:
                 raise ValueError(
                     'attenuation="windowed" needs radius, an (N,) array of positive light radii'
                 )
-            self.radius = as_float_array("radius", radius, (n,), nonnegative=True)
-            if np.any(self.radius == 0):
+            self._radius = as_float_array("radius", radius, (n,), nonnegative=True)
+            if np.any(self._radius == 0):
                 raise ValueError(
-                    f"radius must be > 0, got 0 at light {int(np.argmax(self.radius == 0))}"
+                    f"radius must be > 0, got 0 at light {int(np.argmax(self._radius == 0))}"
                 )
         else:
             if radius is not None:
                 raise ValueError(
                     f"radius is only used with attenuation='windowed', not {attenuation!r}"
                 )
-            self.radius = None
+            self._radius = None
         if not (
             isinstance(d_min, (int, float, np.floating, np.integer))
             and np.isfinite(d_min)
             and d_min > 0
         ):
             raise ValueError(f"d_min must be a finite number > 0, got {d_min!r}")
-        self.d_min = float(d_min)
-        for a in (self.position, self.color, self.intensity, self.radius):
+        self._d_min = float(d_min)
+        for a in (self._position, self._color, self._intensity, self._radius):
             if a is not None:
                 a.flags.writeable = False
+
+    # Read-only views of owned copies: a record cannot change after validation (caches
+    # such as the light-tree's key on the record itself).
+    position = property(lambda self: self._position, doc="(N, 4) float64 homogeneous positions.")
+    color = property(lambda self: self._color, doc="(N, 3) float64 colours.")
+    intensity = property(lambda self: self._intensity, doc="(N,) float64 intensities.")
+    radius = property(lambda self: self._radius, doc="(N,) float64 radii, or None.")
+    attenuation = property(lambda self: self._attenuation, doc="The attenuation mode (str).")
+    d_min = property(lambda self: self._d_min, doc="Inverse-square distance clamp (float).")
 
     def __len__(self) -> int:
         return self.position.shape[0]
@@ -341,15 +350,20 @@ class Materials:
     """
 
     def __init__(self, ambient, diffuse, specular, shininess) -> None:
-        self.ambient = as_float_array("ambient", ambient, (None, 3), nonnegative=True)
-        m = self.ambient.shape[0]
+        self._ambient = as_float_array("ambient", ambient, (None, 3), nonnegative=True)
+        m = self._ambient.shape[0]
         if m == 0:
             raise ValueError("Materials needs at least one material, got M = 0")
-        self.diffuse = as_float_array("diffuse", diffuse, (m, 3), nonnegative=True)
-        self.specular = as_float_array("specular", specular, (m, 3), nonnegative=True)
-        self.shininess = as_float_array("shininess", shininess, (m,), nonnegative=True)
-        for a in (self.ambient, self.diffuse, self.specular, self.shininess):
+        self._diffuse = as_float_array("diffuse", diffuse, (m, 3), nonnegative=True)
+        self._specular = as_float_array("specular", specular, (m, 3), nonnegative=True)
+        self._shininess = as_float_array("shininess", shininess, (m,), nonnegative=True)
+        for a in (self._ambient, self._diffuse, self._specular, self._shininess):
             a.flags.writeable = False
+
+    ambient = property(lambda self: self._ambient, doc="(M, 3) float64 ``Ca``.")
+    diffuse = property(lambda self: self._diffuse, doc="(M, 3) float64 ``Cd``.")
+    specular = property(lambda self: self._specular, doc="(M, 3) float64 ``Cs``.")
+    shininess = property(lambda self: self._shininess, doc="(M,) float64 ``s``.")
 
     def __len__(self) -> int:
         return self.ambient.shape[0]
