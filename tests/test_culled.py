@@ -108,7 +108,7 @@ def test_refusals():
         ml.shade(gb, inv, MATS, method="tiled", epsilon=-1.0)
     with pytest.raises(TypeError, match="method='tiled' takes no option 'slices'"):
         ml.shade(gb, inv, MATS, method="tiled", slices=4, epsilon=1e-3)
-    with pytest.raises(ValueError, match=r"tile_size must be in \[1, 4096\]"):
+    with pytest.raises(ValueError, match=r"tile_size must be an integer in \[1, 4096\]"):
         ml.shade(gb, inv, MATS, method="tiled", tile_size=0, epsilon=1e-3)
     with pytest.raises(TypeError, match="method='brute' takes no option 'tile_size'"):
         ml.shade(gb, inv, MATS, tile_size=8)

@@ -56,3 +56,104 @@ def test_gbuffer_and_materials_own_their_data():
     assert m.diffuse.min() == 0.5
     with pytest.raises(AttributeError):
         m.diffuse = diffuse
+
+
+def test_tiny_directional_light_is_a_direction():
+    gb, mats, _, _ = _scene()
+    tiny = ml.Lights([[1e-200, 0, 1e-201, 0]], [[1, 1, 1]])
+    unit = ml.Lights([[1, 0, 0.1, 0]], [[1, 1, 1]])
+    np.testing.assert_allclose(ml.shade(gb, tiny, mats), ml.shade(gb, unit, mats), rtol=1e-6)
+    with pytest.raises(ValueError, match="zero-length direction"):
+        ml.Lights([[0, 0, 0, 0]], [[1, 1, 1]])
+
+
+METHOD_OPTS = {"tiled": {"epsilon": 1e-3}, "clustered": {"epsilon": 1e-3}}
+
+
+@pytest.mark.parametrize(
+    ("method", "options", "match"),
+    [
+        ("tiled", {"epsilon": "abc"}, r"epsilon must be a finite number > 0 or None, got 'abc'"),
+        ("clustered", {"epsilon": [1e-3]}, r"epsilon must be .*, got \[0\.001\]"),
+        ("tiled", {"tile_size": 8.0}, r"tile_size must be an integer in \[1, 4096\], got 8\.0"),
+        ("auto", {"truth_pixels": 0}, r"truth_pixels must be an integer >= 1, got 0"),
+        ("auto", {"seed": "x"}, r"seed must be an integer >= 0, got 'x'"),
+        ("auto", {"max_error": "0.1"}, r"max_error must be a number in \(0, 1\)"),
+        ("lightcuts", {"tree_seed": -1}, r"tree_seed must be an integer >= 0, got -1"),
+        ("lightcuts", {"tree_seed": 1.5}, r"tree_seed must be an integer >= 0, got 1\.5"),
+        ("lightcuts", {"criterion": 3}, r"criterion=3 is not valid; expected one of 'hoeffding'"),
+        ("stochastic", {"seed": "x"}, r"seed must be an integer in \[0, 4294967295\], got 'x'"),
+        ("stochastic", {"seed": 2**32}, r"seed must be an integer in \[0, 4294967295\]"),
+        ("stochastic", {"tree_seed": True}, r"tree_seed must be an integer >= 0, got True"),
+        ("brute", {"compensated": 1}, r"compensated must be True or False, got 1"),
+    ],
+)
+def test_option_values_named(method, options, match):
+    gb, mats, lp, col = _scene()
+    lights = ml.Lights(lp, col, attenuation="inverse_square")
+    opts = {**METHOD_OPTS.get(method, {}), **options}
+    with pytest.raises((ValueError, TypeError), match=match):
+        ml.shade(gb, lights, mats, method=method, **opts)
+
+
+@pytest.mark.parametrize(
+    ("method", "numpy_opts"),
+    [
+        ("tiled", {"epsilon": np.float32(0.02), "tile_size": np.int64(8)}),
+        ("clustered", {"epsilon": np.float64(1e-3), "slices": np.int32(4)}),
+        ("lightcuts", {"error_threshold": np.float32(0.02), "max_cut": np.int64(64)}),
+        ("stochastic", {"samples": np.int64(16), "seed": np.uint32(7)}),
+        ("brute", {"specialize": np.bool_(False)}),
+    ],
+)
+def test_numpy_scalars_are_numbers(method, numpy_opts):
+    gb, mats, lp, col = _scene()
+    lights = ml.Lights(lp, col, attenuation="inverse_square")
+    plain = {k: v.item() for k, v in numpy_opts.items()}
+    got = ml.shade(gb, lights, mats, method=method, **numpy_opts)
+    np.testing.assert_array_equal(got, ml.shade(gb, lights, mats, method=method, **plain))
+
+
+def test_stochastic_seed_uses_all_its_bits():
+    gb, mats, lp, col = _scene(n=200)
+    lights = ml.Lights(lp, col, attenuation="inverse_square")
+    run = {"method": "stochastic", "samples": 4}
+    top = ml.shade(gb, lights, mats, seed=2**32 - 1, **run)
+    assert not np.array_equal(top, ml.shade(gb, lights, mats, seed=0, **run))
+    with pytest.raises(ValueError, match="seed must be an integer in"):
+        ml.shade(gb, lights, mats, seed=2**32, **run)
+
+
+def test_every_option_has_a_declared_type():
+    from manylights import methods
+
+    for m in methods.REGISTRY.values():
+        assert set(m.option_types) == set(m.options), m.name
+        for name, default in m.options.items():
+            assert m.option_types[name].check(name, default) == default
+
+
+@pytest.mark.parametrize("command", [["render", "--demo", "--lights"], ["bench", "--lights"]])
+@pytest.mark.parametrize(
+    ("text", "value"), [("1e5", 100_000), ("2048", 2048), ("100_000", 100_000), ("-5", None)]
+)
+def test_one_parser_for_counts(command, text, value):
+    from manylights import cli
+
+    parser = cli.build_parser()
+    if value is None:
+        with pytest.raises(SystemExit):
+            parser.parse_args([*command, text])
+        return
+    got = parser.parse_args([*command, text]).lights
+    assert got == value or got == (value,)
+
+
+@pytest.mark.parametrize("text", ["-5", "0", "1.5", "abc", "inf", ""])
+def test_counts_refused_with_their_text(text):
+    import argparse
+
+    from manylights.argtypes import parse_count
+
+    with pytest.raises(argparse.ArgumentTypeError, match=repr(text).replace(".", r"\.")):
+        parse_count(text)

@@ -4,6 +4,12 @@ OpenCL refuses zero-size buffers, so an empty array goes up as a few zeros (the 
 never read them: their counts are 0). Output planes are ``(3, stride)`` SoA; with Kahan
 summation (``SUM_COMPENSATED``, :mod:`manylights.kernel_config`) a second set of planes
 holds the compensation, and the true sum is ``total - compensation``.
+
+Every buffer made here is checked against the device's largest allocation
+(:func:`check_size`): a light set or image too large for one buffer is refused with a
+``ValueError`` naming the size, the limit and what to do, not pyopencl's
+``INVALID_BUFFER_SIZE``. Brute force splits light sets and pixel tiles to fit, so only
+methods that need one buffer for something (a light tree, light lists) are refused.
 """
 
 from __future__ import annotations
@@ -11,19 +17,36 @@ from __future__ import annotations
 import numpy as np
 import pyopencl as cl
 
+from . import runtime
+
 #: Elements of the stand-in for an empty array.
 EMPTY_STAND_IN = 8
 
 
-def read_only(dc, a: np.ndarray) -> cl.Buffer:
-    """A read-only device copy of ``a`` (an empty ``a``: :data:`EMPTY_STAND_IN` zeros)."""
+def check_size(dc, nbytes: int, what: str) -> None:
+    """``ValueError`` if one buffer of ``nbytes`` is over the device's largest allocation."""
+    limit = runtime.max_buffer_bytes(dc)
+    if nbytes > limit:
+        raise ValueError(
+            f"{what} needs one device buffer of {nbytes:,} bytes, more than the largest "
+            f"{dc.describe()} allocates ({limit:,} bytes, CL_DEVICE_MAX_MEM_ALLOC_SIZE): "
+            "use method='brute', which splits light sets and pixels across buffers, or "
+            "fewer lights or pixels"
+        )
+
+
+def read_only(dc, a: np.ndarray, what: str = "an input array") -> cl.Buffer:
+    """A read-only device copy of ``a`` (an empty ``a``: :data:`EMPTY_STAND_IN` zeros);
+    ``what`` names it in the error if it is too large (:func:`check_size`)."""
     a = np.ascontiguousarray(a if a.size else np.zeros(EMPTY_STAND_IN, a.dtype))
+    check_size(dc, a.nbytes, what)
     return cl.Buffer(dc.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=a)
 
 
 def output_planes(dc, stride: int, dtype) -> tuple[cl.Buffer, cl.Buffer]:
     """``(out, comp)``: two read-write ``(3, stride)`` planes (total and compensation)."""
     size = 3 * stride * np.dtype(dtype).itemsize
+    check_size(dc, size, "the output image")
     mf = cl.mem_flags
     return cl.Buffer(dc.context, mf.READ_WRITE, size), cl.Buffer(dc.context, mf.READ_WRITE, size)
 

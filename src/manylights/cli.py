@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from .argtypes import parse_count
+
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
 #: Sub-commands that live in their own modules: name → module with add_arguments/run.
@@ -181,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="rasterize a scene and shade it with many lights")
     p.add_argument("scene", nargs="?", help="a scene file (.toml or .json)")
     p.add_argument("--demo", action="store_true", help="render the built-in demo scene")
-    p.add_argument("--lights", type=int, default=2048, help="light count of the demo")
+    p.add_argument("--lights", type=parse_count, default=2048, help="light count of the demo")
     p.add_argument("--resolution", type=parse_resolution, help="override, e.g. 1280x720")
     p.add_argument("--precision", choices=["float32", "float64"])
     p.add_argument("--method", help="shading method (default brute; see README)")

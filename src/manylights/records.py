@@ -255,9 +255,10 @@ class Lights:
                 f"position[:, 3] (w) must be 0 (directional) or 1 (point), "
                 f"got {w[i]!r} at light {i}"
             )
-        dir_len = np.linalg.norm(pos[:, :3], axis=1)
-        if np.any((w == 0) & (dir_len == 0)):
-            i = int(np.argmax((w == 0) & (dir_len == 0)))
+        # zero-length means all components zero (a norm of (1e-200, 0, 0) underflows to 0)
+        dir_zero = np.max(np.abs(pos[:, :3]), axis=1, initial=0.0) == 0
+        if np.any((w == 0) & dir_zero):
+            i = int(np.argmax((w == 0) & dir_zero))
             raise ValueError(
                 f"position[{i}] is a directional light (w = 0) with a zero-length "
                 "direction; xyz must point towards the light"

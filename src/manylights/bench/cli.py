@@ -23,17 +23,9 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from ..argtypes import parse_counts
+
 HELP = "benchmark methods and peers: speed against accuracy, JSON/CSV/charts/report"
-
-
-def _ints(text: str) -> tuple[int, ...]:
-    try:
-        values = tuple(int(float(v)) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected numbers like 1,10,1e3, got {text!r}") from None
-    if not values or min(values) < 1:
-        raise argparse.ArgumentTypeError(f"light counts must be >= 1, got {text!r}")
-    return values
 
 
 def _names(text: str) -> tuple[str, ...]:
@@ -66,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     a("--precision", type=_names, help="comma list of float32,float64 (default: both)")
     a("--kernels", type=_names, help=f"comma list of {','.join(KERNELS)} (default: both)")
-    a("--lights", type=_ints, help="light counts, e.g. 1,10,1e3 (default 1..1e6, log scale)")
+    a("--lights", type=parse_counts, help="light counts, e.g. 1,10,1e3 (default 1..1e6, log scale)")
     a("--max-lights", type=float, help="drop light counts above this")
     a(
         "--resolution",

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..metrics import rel_rmse
 from ..pixels import foreground_index, select_pixels, window_mosaic
+from .option_types import Integer, Real
 from .protocol import REGISTRY, Method, Preset, Shaded, ShadeRequest, register, run_method
 
 #: Edge of the pilot's windows in pixels: a multiple of every screen tile and block the
@@ -55,13 +56,21 @@ def candidates(attenuation: str) -> list[tuple[str, Preset]]:
 
 
 def _run(request: ShadeRequest, *, max_error, pilot_pixels, truth_pixels, seed) -> Shaded:
-    if not (isinstance(max_error, (int, float)) and 0 < max_error < 1):
-        raise ValueError(f"max_error must be a number in (0, 1), got {max_error!r}")
     rng = np.random.default_rng(seed)
     pilot, scale = window_mosaic(request.gbuffer, int(pilot_pixels), PILOT_WINDOW)
     fg = foreground_index(pilot)
     if fg.size == 0:  # nothing lit: any method gives the background
-        return run_method(request, "brute", {})
+        image, stats = run_method(request, "brute", {})
+        chosen = {"method": "brute", "options": {}, "reason": "no foreground pixels to light"}
+        stats["auto"] = {
+            "chosen": chosen,
+            "max_error": max_error,
+            "pilot_shape": pilot.shape,
+            "pilot_scale": scale,
+            "truth_pixels": 0,
+            "candidates": [],
+        }
+        return Shaded(image, stats)
     pick = np.sort(rng.choice(fg, size=min(int(truth_pixels), fg.size), replace=False))
     sample = select_pixels(pilot, pick)
     exact = request.derive(gbuffer=sample, precision="float64", progress=False)
@@ -118,6 +127,12 @@ register(
         "auto",
         _run,
         {"max_error": 0.01, "pilot_pixels": 4096, "truth_pixels": 256, "seed": 0},
+        option_types={
+            "max_error": Real(0, 1),
+            "pilot_pixels": Integer(1),
+            "truth_pixels": Integer(1),
+            "seed": Integer(0),
+        },
         summary="fastest measured method meeting max_error",
         error_option="max_error",
         stats={"auto": "the choice, its pilot error and bound, and every candidate (dict)"},

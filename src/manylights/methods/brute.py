@@ -23,6 +23,7 @@ from ..kernel_interface import SHADE_BRUTE
 from ..progress import progress_bar
 from ..runtime import max_buffer_bytes
 from ..shading_inputs import squared_distance_floor
+from .option_types import Flag
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 
 
@@ -150,8 +151,9 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
                     out=out_buf,
                     comp=comp_buf,
                 )
+                # one launch in flight (~launch_work): Ctrl-C is seen between launches
+                dc.queue.finish()
                 if bar is not None:
-                    dc.queue.finish()
                     bar.update((stop - start) * int(ranges[:, 1].sum()))
             dc.queue.finish()
             t_shade += time.perf_counter() - t0
@@ -177,6 +179,9 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
     return Shaded(out.reshape(h, w, 3), stats)
 
 
+#: Types of the options of the methods that run the brute-force kernel.
+KERNEL_OPTION_TYPES = {"specialize": Flag(), "compensated": Flag()}
+
 #: The stability suite's builds of brute force besides the default (float32, specialized,
 #: compensated): each label names what differs.
 _STABILITY = (
@@ -191,6 +196,7 @@ register(
         "brute",
         run,
         options={"specialize": True, "compensated": True},
+        option_types=KERNEL_OPTION_TYPES,
         exact=True,
         summary="every light for every pixel",
         stats={

@@ -42,7 +42,8 @@ from ..kernel_config import used_materials
 from ..kernel_interface import COUNT_LIGHTS, FILL_LIGHTS, SHADE_BRUTE
 from ..progress import progress_bar
 from ..shading_inputs import eye_relative_light_vectors
-from .brute import enqueue_shade
+from .brute import KERNEL_OPTION_TYPES, enqueue_shade
+from .option_types import Integer, Real
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 
 DEFAULT_TILE = 16  # tiled: measured best of 8/16/32 (demo scene, 320x240, 1e5 windowed lights)
@@ -116,8 +117,6 @@ def influence_radii(lights, materials, gbuffer, epsilon) -> np.ndarray:
             " lights reach every pixel; use attenuation='windowed' or 'inverse_square' (with "
             "epsilon=...), or method='brute'"
         )
-    if epsilon is not None and not (np.isfinite(epsilon) and epsilon > 0):
-        raise ValueError(f"epsilon must be a finite number > 0, got {epsilon!r}")
     if lights.attenuation == "inverse_square" and epsilon is None:
         raise ValueError(
             "attenuation='inverse_square' lights never reach zero: give epsilon=..., the "
@@ -175,17 +174,7 @@ def _cull(dc, lists: PixelLists, centres: np.ndarray, radii: np.ndarray):
     return offsets, off_buf, index_buf
 
 
-def _check_int(name: str, value, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
-    if not lo <= value <= hi:
-        raise ValueError(f"{name} must be in [{lo}, {hi}], got {value}")
-    return int(value)
-
-
 def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compensated):
-    tile_size = _check_int("tile_size", tile_size, 1, 4096)
-    slices = _check_int("slices", slices, 1, 1024)
     dc, gbuffer, lights = request.device, request.gbuffer, request.lights
     t_start = time.perf_counter()
     radii = influence_radii(lights, request.materials, gbuffer, epsilon)
@@ -225,7 +214,7 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
         out_buf, comp_buf = output_planes(dc, pix.stride, dt)
         record_bufs = dict(
             materials=read_only(dc, mats),
-            lights=read_only(dc, packed.records),
+            lights=read_only(dc, packed.records, f"the light set ({len(lights):,} lights)"),
             light_ranges=read_only(dc, packed.ranges),  # (point lights: from the lists)
         )
         list_bufs = dict(
@@ -266,8 +255,8 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
                     **record_bufs,
                     **list_bufs,
                 )
+                dc.queue.finish()  # one launch in flight: Ctrl-C is seen between launches
                 if bar is not None:
-                    dc.queue.finish()
                     bar.update(int(work[a:b].sum()))
             dc.queue.finish()
         finally:
@@ -332,6 +321,14 @@ def _presets(epsilons_rel, epsilons_abs) -> tuple[Preset, ...]:
     )
 
 
+#: Types of the options of tiled (all but ``slices``) and clustered.
+OPTION_TYPES = {
+    "tile_size": Integer(1, 4096),
+    "epsilon": Real(0, optional=True),
+    "slices": Integer(1, 1024),
+    **KERNEL_OPTION_TYPES,
+}
+
 #: ``epsilon`` (absolute radiance) of the stability suite's extra column.
 STABILITY_EPSILON = 1e-6
 
@@ -340,8 +337,11 @@ register(
         "tiled",
         _run_tiled,
         {"tile_size": DEFAULT_TILE, "epsilon": None, **KERNEL_OPTIONS},
+        option_types={k: v for k, v in OPTION_TYPES.items() if k != "slices"},
         summary="screen tiles, per-tile light lists",
         stats=STATS,
+        radiance_options=("epsilon",),
+        radiance_stats=("error_bound",),
         presets=_presets((1e-3, 1e-4, 1e-5), (1e-4, 1e-3, 1e-5)),
     )
 )
@@ -355,8 +355,11 @@ register(
             "slices": DEFAULT_SLICES,
             **KERNEL_OPTIONS,
         },
+        option_types=OPTION_TYPES,
         summary="tiles × exponential depth slices, per-cluster light lists",
         stats=STATS,
+        radiance_options=("epsilon",),
+        radiance_stats=("error_bound",),
         presets=_presets((1e-3, 1e-4, 1e-5), (1e-4, 1e-3, 1e-5)),
     )
 )

@@ -65,8 +65,8 @@ from __future__ import annotations
 import numpy as np
 
 from .. import layout, lighttree
-from ..conventions import check_choice
 from ..kernel_interface import SHADE_LIGHTCUTS
+from .option_types import Choice, Integer, Real
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 from .shared_cuts import run_blocks
 from .tree_driver import TREE_STATS, run_tiles
@@ -91,21 +91,7 @@ def run(
     cut_block,
 ) -> Shaded:
     """Shade with Lightcuts; see :mod:`manylights.methods.lightcuts`."""
-    check_choice("criterion", criterion, tuple(CRITERIA))
-    if isinstance(strata, bool) or strata not in range(lighttree.MAX_STRATA + 1):
-        raise ValueError(
-            f"strata must be an integer in [0, {lighttree.MAX_STRATA}], got {strata!r}"
-        )
-    if not (isinstance(error_threshold, (int, float)) and 0 < error_threshold < 1):
-        raise ValueError(f"error_threshold must be a number in (0, 1), got {error_threshold!r}")
-    if isinstance(max_cut, bool) or not isinstance(max_cut, (int, np.integer)):
-        raise ValueError(f"max_cut must be an integer in [1, {MAX_CUT}], got {max_cut!r}")
-    if not 1 <= max_cut <= MAX_CUT:
-        raise ValueError(f"max_cut must be an integer in [1, {MAX_CUT}], got {max_cut!r}")
-    if isinstance(cut_block, bool) or not isinstance(cut_block, (int, np.integer)):
-        raise ValueError(f"cut_block must be an integer in [1, {MAX_CUT_BLOCK}], got {cut_block!r}")
-    if not 1 <= cut_block <= MAX_CUT_BLOCK:
-        raise ValueError(f"cut_block must be an integer in [1, {MAX_CUT_BLOCK}], got {cut_block!r}")
+    # option types and ranges: checked by the registry (option_types below)
     lights = request.lights
     n_roots = np.unique(lights.kind).size  # one tree per light kind
     if max_cut < n_roots and cut_block == 1:
@@ -200,8 +186,19 @@ register(
             "tree_seed": 0,
             "cut_block": 1,
         },
+        option_types={
+            "error_threshold": Real(0, 1),
+            "max_cut": Integer(1, MAX_CUT),
+            "criterion": Choice(tuple(CRITERIA)),
+            "strata": Integer(0, lighttree.MAX_STRATA),
+            "tree_seed": Integer(0),
+            "cut_block": Integer(1, MAX_CUT_BLOCK),
+        },
         summary="Lightcuts: per-tile cuts of a light tree, error bound < threshold × estimate",
         error_option="error_threshold",
+        # its cut bounds lose scale invariance past a radiance bound of ~2**84 in float32
+        # (tests/test_issue11_range.py): keep the bound within half the exponent range
+        exponent_share=0.5,
         stats=STATS,
         extra_stats=EXTRA_STATS,
         presets=(

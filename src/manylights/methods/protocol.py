@@ -17,6 +17,7 @@ Every method reports the keys of :data:`COMMON_STATS`; its own keys are document
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -29,6 +30,8 @@ from ..kernel_config import KernelConfig, kernel_config
 from ..records import GBuffer, Lights, Materials
 from ..runtime import DeviceContext, get_context
 from ..shading_inputs import check_shade_args
+from .option_types import OptionType
+from .radiance_range import range_scale, scaled_request, unscale_image
 
 #: Keys every method reports in ``stats`` (with :func:`manylights.shade`'s ``stats={}``).
 COMMON_STATS: dict[str, str] = {
@@ -37,6 +40,8 @@ COMMON_STATS: dict[str, str] = {
     "kernel": "the method's main kernel build, described (str)",
     "options": "that build's compiler options (tuple of str)",
     "shade_s": "seconds in the shading kernels, builds excluded (float)",
+    "radiance_scale": "power of two intensities and ambient were scaled by for the kernels "
+    "so that no sum overflows (1.0 unless needed; :mod:`.radiance_range`) (float)",
 }
 
 #: Where settings presets are used (:attr:`Preset.uses`).
@@ -180,6 +185,16 @@ class Method:
         Every light at every pixel (float rounding only).
     error_option : str or None
         The option that states the method's per-pixel relative error, if one does.
+    option_types : mapping of str to OptionType
+        The type of each option (:mod:`.option_types`), one per key of :attr:`options`;
+        :func:`resolve_options` checks every value with it.
+    radiance_options, radiance_stats : tuple of str
+        Options and ``stats`` keys in radiance units (an absolute ``epsilon``, an
+        ``error_bound``): scaled with the lights when a sum would overflow
+        (:mod:`.radiance_range`).
+    exponent_share : float
+        Share of the precision's exponent range the radiance bound may use before the
+        scene is scaled (0.5 where the method's arithmetic squares radiance-sized values).
     stats, extra_stats : mapping of str to str
         The method's own ``stats`` keys (besides :data:`COMMON_STATS`) and what they
         mean: always reported when some pixel is lit, and only under a stated condition.
@@ -189,6 +204,10 @@ class Method:
     name: str
     run: Callable[..., Shaded]
     options: Mapping[str, object] = field(default_factory=dict)
+    option_types: Mapping[str, OptionType] = field(default_factory=dict)
+    radiance_options: tuple[str, ...] = ()
+    radiance_stats: tuple[str, ...] = ()
+    exponent_share: float = 1.0
     exact: bool = False
     summary: str = ""
     error_option: str | None = None
@@ -210,6 +229,11 @@ def register(method: Method) -> Method:
     """Add ``method`` to :data:`REGISTRY` (a method module calls this at import)."""
     if method.name in REGISTRY:
         raise ValueError(f"a method named {method.name!r} is registered already")
+    if set(method.option_types) != set(method.options):
+        raise ValueError(
+            f"method {method.name!r}: option_types must declare exactly its options "
+            f"{sorted(method.options)}, got {sorted(method.option_types)}"
+        )
     REGISTRY[method.name] = method
     return method
 
@@ -226,7 +250,9 @@ def get(name: str) -> Method:
 
 
 def resolve_options(method: Method, given: Mapping[str, object]) -> dict:
-    """``given`` keyword options merged over the method's defaults; unknown names refused.
+    """``given`` keyword options merged over the method's defaults, each checked by its
+    declared type (:attr:`Method.option_types`, NumPy scalars made Python numbers); unknown
+    names refused.
 
     A name that is an option of other methods only (``specialize=`` on a light-tree
     method, say) is refused all the same, with the methods that take it named.
@@ -244,12 +270,27 @@ def resolve_options(method: Method, given: Mapping[str, object]) -> dict:
             f"method={method.name!r} takes no option {', '.join(map(repr, unknown))}; "
             f"its options are: {valid}{hint}"
         )
-    return {**method.options, **given}
+    merged = {**method.options, **given}
+    return {name: method.option_types[name].check(name, v) for name, v in merged.items()}
 
 
 def run_method(request: ShadeRequest, name: str, options: Mapping[str, object]) -> Shaded:
     """Run method ``name`` on ``request`` with ``options``; ``stats`` gets ``method`` and
     ``device`` (the other :data:`COMMON_STATS` come from the method)."""
     method = get(name)
-    image, stats = method.run(request, **resolve_options(method, options))
-    return Shaded(image, {**stats, "method": name, "device": request.device.describe()})
+    options = resolve_options(method, options)
+    # one range policy for every method (.radiance_range)
+    k = range_scale(request, method.exponent_share)
+    if k:
+        request = scaled_request(request, k)
+        for key in method.radiance_options:
+            if options.get(key) is not None:
+                options[key] = math.ldexp(options[key], -k)
+    image, stats = method.run(request, **options)
+    if k:
+        image = unscale_image(request, image, k)
+        radiance_stats = {key for m in REGISTRY.values() for key in m.radiance_stats}
+        for key in radiance_stats & set(stats):
+            stats[key] = math.ldexp(stats[key], k)
+    stats = {**stats, "method": name, "device": request.device.describe()}
+    return Shaded(image, {**stats, "radiance_scale": math.ldexp(1.0, -k)})

@@ -42,7 +42,7 @@ from ..progress import progress_bar
 from .brute import enqueue_shade
 from .light_lists import download_lists, group_pixels
 from .protocol import ShadeRequest
-from .tree_driver import LOCAL_SIZE, tile_side, tree_args, tree_program
+from .tree_driver import LEAVES, LOCAL_SIZE, TREE, tile_side, tree_args, tree_program
 
 #: Device memory for one launch's cut lists (blocks × max_cut × 2^strata int32).
 CUT_BUFFER_BYTES = 1 << 25
@@ -155,7 +155,7 @@ def run_blocks(
     smp = layout.pack_pixel_selection(gbuffer, samples, dt)
     pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
     mats = read_only(dc, layout.pack_materials(request.materials, request.ambient_light, dt))
-    table = read_only(dc, virtual_lights(tree, lights, nodes, leaves, dt))
+    table = read_only(dc, virtual_lights(tree, lights, nodes, leaves, dt), "the virtual lights")
     # the shade pass: the blocks' cuts from the point tree, every other kind's leaves whole
     ranges = np.zeros((layout.LIGHT_KINDS, 2), np.int32)
     for kind in range(layout.LIGHT_KINDS):
@@ -164,7 +164,9 @@ def run_blocks(
             ranges[kind] = tree.n_internal + leaves_k.start, leaves_k.stop - leaves_k.start
     planes = ("position", "normal", "material_id")
     select_bufs = {k: read_only(dc, getattr(smp, k)) for k in planes}
-    select_bufs.update(materials=mats, nodes=read_only(dc, nodes), leaves=read_only(dc, leaves))
+    select_bufs.update(
+        materials=mats, nodes=read_only(dc, nodes, TREE), leaves=read_only(dc, leaves, LEAVES)
+    )
     pix_bufs = [read_only(dc, getattr(pix, k)) for k in planes]
     wi_list = read_only(dc, lists.workitem_list)
     ranges_buf = read_only(dc, ranges)

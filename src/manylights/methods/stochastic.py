@@ -32,16 +32,13 @@ import numpy as np
 
 from .. import layout
 from ..kernel_interface import SHADE_STOCHASTIC
+from .option_types import Integer
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 from .tree_driver import TREE_STATS, run_tiles
 
 
 def run(request: ShadeRequest, *, samples, seed, tree_seed) -> Shaded:
     """Shade with light-tree sampling; see :mod:`manylights.methods.stochastic`."""
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)):
-        raise ValueError(f"samples must be an integer >= 1, got {samples!r}")
-    if not 1 <= samples <= 1 << 14:
-        raise ValueError(f"samples must be in [1, 16384], got {samples!r}")
     lights = request.lights
     n_roots = np.unique(lights.kind).size  # one tree per light kind
     if samples < n_roots:
@@ -49,13 +46,11 @@ def run(request: ShadeRequest, *, samples, seed, tree_seed) -> Shaded:
             f"samples={samples} is less than {n_roots}, the number of light trees (point and "
             "directional lights are sampled separately): use samples >= 2"
         )
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     img, tile_stats, fg, times = run_tiles(
         request,
         kernel=SHADE_STOCHASTIC,
         options=(f"-DMAX_CUT={int(samples)}",),
-        args={"seed": int(seed) & 0xFFFFFFFF, "samples": samples},
+        args={"seed": seed, "samples": samples},
         tree_seed=tree_seed,
         n_stats=layout.STOCHASTIC_STATS,
         desc="stochastic",
@@ -81,6 +76,12 @@ register(
         "stochastic",
         run,
         options={"samples": 128, "seed": 0, "tree_seed": 0},
+        # the kernel's counter hash takes a 32-bit seed: larger ones are refused, not folded
+        option_types={
+            "samples": Integer(1, 1 << 14),
+            "seed": Integer(0, 2**32 - 1),
+            "tree_seed": Integer(0),
+        },
         summary="light-tree importance sampling, one sample per stratum of a per-tile cut",
         stats={
             **TREE_STATS,

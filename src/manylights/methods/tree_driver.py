@@ -21,12 +21,20 @@ from ..progress import progress_bar
 from ..shading_inputs import squared_distance_floor
 from .protocol import ShadeRequest
 
-#: Tiles per kernel launch (progress and Ctrl-C granularity).
+#: Most tiles per kernel launch.
 LAUNCH_TILES = 1 << 13
+#: Seconds a launch aims at: launches are sized from the last one's rate, so that progress
+#: moves and Ctrl-C is seen within about this long (a tile's cost varies 1000-fold with
+#: its cut: a fixed count of tiles ran 11 s per launch at 1e6 lights).
+LAUNCH_TARGET_S = 0.25
 #: Work-group size: small, so that tiles of very different cost balance over the cores.
 LOCAL_SIZE = 16
 
 #: ``stats`` keys shared by the light-tree methods (the tree, the tiles, the timings).
+#: How the light tree's buffers are named when too large (:func:`manylights.buffers.check_size`).
+TREE = "the light tree (one buffer: light-tree methods cannot split it)"
+LEAVES = "the light tree's leaves (one buffer: light-tree methods cannot split it)"
+
 TREE_STATS = {
     "tree_build_s": "seconds building the light tree (0 when cached)",
     "tree_pack_s": "seconds packing its records for this eye and precision",
@@ -55,6 +63,26 @@ def tile_index(h: int, w: int, side: int) -> np.ndarray:
     )
     y, x = ty * side + dy, tx * side + dx
     return np.where((y < h) & (x < w), y * w + x, -1).reshape(-1)
+
+
+def sized_launches(dc, n_items: int):
+    """:func:`launches` over ``n_items`` tiles, each launch sized from the previous one's
+    rate to take about :data:`LAUNCH_TARGET_S` (the first: :data:`LOCAL_SIZE` × 16 tiles).
+
+    A generator: each launch's tuples are yielded, then the queue is finished (one launch
+    in flight), timed, and the next launch sized.
+    """
+    first, per = 0, LOCAL_SIZE * 16
+    while first < n_items:
+        count = min(per, n_items - first)
+        t0 = time.perf_counter()
+        for start, n, group in launches(count, count):
+            yield first + start, n, group
+        dc.queue.finish()
+        took = max(time.perf_counter() - t0, 1e-4)
+        per = int(min(max(count * LAUNCH_TARGET_S / took, LOCAL_SIZE), LAUNCH_TILES))
+        per = max(LOCAL_SIZE, per // LOCAL_SIZE * LOCAL_SIZE)
+        first += count
 
 
 def launches(n_items: int, per_launch: int = LAUNCH_TILES) -> list[tuple[int, int, int]]:
@@ -148,18 +176,20 @@ def run_tiles(
     mats = layout.pack_materials(request.materials, request.ambient_light, dt)
     bufs = {k: read_only(dc, getattr(pix, k)) for k in ("position", "normal", "material_id")}
     bufs.update(
-        materials=read_only(dc, mats), nodes=read_only(dc, nodes), leaves=read_only(dc, leaves)
+        materials=read_only(dc, mats),
+        nodes=read_only(dc, nodes, TREE),
+        leaves=read_only(dc, leaves, LEAVES),
     )
     stride = index.size
     out_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, 3 * stride * np.dtype(dt).itemsize)
     st_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, n_stats * n_tiles * 4)
     bufs.update(tree_args(dc, tree, lights, dt))
     times["upload_s"] = time.perf_counter() - t0
-    plan = launches(n_tiles)
-    bar = progress_bar(request.progress, n_tiles, long=len(plan) > 32, unit="tile", desc=desc)
+    long = n_tiles > 32 * LAUNCH_TILES
+    bar = progress_bar(request.progress, n_tiles, long=long, unit="tile", desc=desc)
     t0 = time.perf_counter()
     try:
-        for first, n_items, group in plan:
+        for first, n_items, group in sized_launches(dc, n_tiles):
             iface.launch(
                 dc.queue,
                 kernel,
@@ -177,7 +207,6 @@ def run_tiles(
                 tile_stats=st_buf,
             )
             if bar is not None:
-                dc.queue.finish()
                 bar.update(n_items)
         dc.queue.finish()
     finally:

@@ -1,0 +1,59 @@
+"""Light sets larger than one device buffer (#11 item 5): brute force splits them; the
+methods that need one buffer refuse with the size, the limit and what to use."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import manylights as ml
+from manylights import layout, reference, runtime
+from manylights.methods import brute
+
+N_LIGHTS = 300
+LIMIT = 64 * layout.LIGHT_STRIDE * 4  # 64 float32 light records
+
+
+@pytest.fixture
+def small_buffers(monkeypatch):
+    """A device whose largest buffer holds 64 light records (as POCL_MEMORY_LIMIT would)."""
+    monkeypatch.setattr(runtime, "max_buffer_bytes", lambda dc: LIMIT)
+    monkeypatch.setattr(brute, "max_buffer_bytes", lambda dc: LIMIT)
+
+
+def _scene(seed=0):
+    rng = np.random.default_rng(seed)
+    h, w = 3, 4
+    pos = np.c_[rng.uniform(-1, 1, (h * w, 2)), np.zeros(h * w)].reshape(h, w, 3)
+    gb = ml.GBuffer(pos, np.tile([0.0, 0, 1], (h, w, 1)), np.zeros((h, w), int), (0, 0, 3))
+    mats = ml.Materials([[0] * 3], [[0.7] * 3], [[0.2] * 3], [10])
+    lp = np.c_[rng.uniform(-2, 2, (N_LIGHTS, 2)), rng.uniform(0.3, 2, N_LIGHTS), np.ones(N_LIGHTS)]
+    lights = ml.Lights(lp, rng.uniform(0, 1, (N_LIGHTS, 3)), attenuation="inverse_square")
+    return gb, lights, mats
+
+
+def test_brute_splits_light_sets(small_buffers):
+    gb, lights, mats = _scene()
+    stats: dict = {}
+    img = ml.shade(gb, lights, mats, stats=stats)
+    assert stats["launches"] >= N_LIGHTS // 64
+    np.testing.assert_allclose(img, reference.shade(gb, lights, mats), rtol=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("method", "options", "what"),
+    [
+        ("tiled", {"epsilon": 1e-4}, "the light set"),
+        ("clustered", {"epsilon": 1e-4}, "the light set"),
+        ("lightcuts", {}, "the light tree"),
+        ("lightcuts", {"cut_block": 2}, "the light tree|the virtual lights"),
+        ("stochastic", {}, "the light tree"),
+    ],
+)
+def test_one_buffer_methods_refuse_clearly(small_buffers, method, options, what):
+    gb, lights, mats = _scene()
+    match = (
+        rf"({what}).* needs one device buffer of [\d,]+ bytes.*\({LIMIT:,} bytes.*method='brute'"
+    )
+    with pytest.raises(ValueError, match=match):
+        ml.shade(gb, lights, mats, method=method, **options)
