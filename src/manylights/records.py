@@ -1,6 +1,9 @@
 """The narrow, validated records passed between stages: GBuffer, Lights, Materials.
 
-Each record validates once, in its constructor; everything downstream trusts it.
+Each record validates once, in its constructor; everything downstream trusts it. Records
+own their data: arrays are copied at construction and exposed read-only (attributes are
+properties), so a write through the caller's array, or to an attribute, can neither
+bypass validation nor make a cache keyed on the record (the light tree) stale.
 """
 
 from __future__ import annotations

@@ -54,8 +54,8 @@ def shade(
         Show a progress bar; default: only for long renders on a terminal.
     stats : dict, optional
         Filled with what the method reports: ``method``, ``device``, ``kernel`` (the main
-        build, described), ``options`` (its compiler options) and ``shade_s`` for every
-        method, and the method's own keys (``Method.stats``; brute force: ``build_s``,
+        build, described), ``options`` (its compiler options), ``shade_s`` and
+        ``radiance_scale`` (see Notes) for every method, and the method's own keys (``Method.stats``; brute force: ``build_s``,
         ``upload_s``, ``download_s``, ``launches``).
     **method_options
         Options of ``method``; unknown names raise ``TypeError`` listing the valid ones.
@@ -69,6 +69,21 @@ def shade(
     Returns
     -------
     (H, W, 3) linear radiance, float32 (float64 with ``precision="float64"``).
+
+    Raises
+    ------
+    ValueError
+        Bad arguments or option values (named); a result that does not fit the output
+        precision (the pixel and its value are named: use ``precision="float64"``); a
+        light set or image larger than one device buffer for a method that cannot split it.
+
+    Notes
+    -----
+    Sums that might overflow the kernels' precision are computed on the scene scaled by a
+    power of two and multiplied back in float64 (:mod:`manylights.methods.radiance_range`);
+    ``stats["radiance_scale"]`` is that scale (1.0 for ordinary scenes, which run as
+    they are). Options are checked by their declared types
+    (:mod:`manylights.methods.option_types`); NumPy scalars work as Python numbers.
 
     Examples
     --------
