@@ -10,13 +10,13 @@ import manylights as ml
 from manylights import layout, reference, runtime
 from manylights.methods import brute
 
-N_LIGHTS = 300
-LIMIT = 64 * layout.LIGHT_STRIDE * 4  # 64 float32 light records
+N_LIGHTS = 1000
+LIMIT = 128 * layout.LIGHT_STRIDE * 4  # 128 float32 light records
 
 
 @pytest.fixture
 def small_buffers(monkeypatch):
-    """A device whose largest buffer holds 64 light records (as POCL_MEMORY_LIMIT would)."""
+    """A device whose largest buffer holds 128 light records (as POCL_MEMORY_LIMIT would)."""
     monkeypatch.setattr(runtime, "max_buffer_bytes", lambda dc: LIMIT)
     monkeypatch.setattr(brute, "max_buffer_bytes", lambda dc: LIMIT)
 
@@ -36,24 +36,43 @@ def test_brute_splits_light_sets(small_buffers):
     gb, lights, mats = _scene()
     stats: dict = {}
     img = ml.shade(gb, lights, mats, stats=stats)
-    assert stats["launches"] >= N_LIGHTS // 64
+    assert stats["launches"] >= N_LIGHTS // 128
     np.testing.assert_allclose(img, reference.shade(gb, lights, mats), rtol=1e-5)
 
 
 @pytest.mark.parametrize(
-    ("method", "options", "what"),
+    ("method", "options", "rtol"),
     [
-        ("tiled", {"epsilon": 1e-4}, "the light set"),
-        ("clustered", {"epsilon": 1e-4}, "the light set"),
-        ("lightcuts", {}, "the light tree"),
-        ("lightcuts", {"cut_block": 2}, "the light tree|the virtual lights"),
-        ("stochastic", {}, "the light tree"),
+        ("tiled", {"epsilon": 1e-9}, 1e-4),
+        ("clustered", {"epsilon": 1e-9}, 1e-4),
+        ("lightcuts", {"error_threshold": 0.01}, 0.01),
+        ("lightcuts", {"cut_block": 2, "error_threshold": 0.01}, 0.05),
+        ("stochastic", {"samples": 64}, 0.5),
+        ("auto", {}, 0.05),
     ],
 )
-def test_one_buffer_methods_refuse_clearly(small_buffers, method, options, what):
-    gb, lights, mats = _scene()
-    match = (
-        rf"({what}).* needs one device buffer of [\d,]+ bytes.*\({LIMIT:,} bytes.*method='brute'"
+def test_every_method_splits_light_sets(small_buffers, method, options, rtol):
+    """Before: tiled/clustered/lightcuts/stochastic died with INVALID_BUFFER_SIZE."""
+    gb, lights, mats = _scene(1)
+    stats: dict = {}
+    img = ml.shade(
+        gb, lights, mats, method=method, stats=stats, ambient_light=(0.1,) * 3, **options
     )
+    truth = reference.shade(gb, lights, mats, ambient_light=(0.1,) * 3)
+    assert stats["light_chunks"] >= N_LIGHTS // 128 or method == "auto"
+    rel = np.abs(img - truth).max() / truth.max()
+    assert rel <= rtol, rel
+
+
+def test_buffers_not_made_of_lights_are_refused_clearly(small_buffers):
+    rng = np.random.default_rng(2)
+    h, w = 30, 40  # output planes of 3 × 1200 floats: over the 128-record limit
+    pos = np.c_[rng.uniform(-1, 1, (h * w, 2)), np.zeros(h * w)].reshape(h, w, 3)
+    gb = ml.GBuffer(pos, np.tile([0.0, 0, 1], (h, w, 1)), np.zeros((h, w), int), (0, 0, 3))
+    _, lights, mats = _scene()
+    match = rf"needs one device buffer of [\d,]+ bytes.*\({LIMIT:,} bytes.*method='brute'"
     with pytest.raises(ValueError, match=match):
-        ml.shade(gb, lights, mats, method=method, **options)
+        ml.shade(gb, lights, mats, method="tiled", epsilon=1e-4)
+    np.testing.assert_allclose(
+        ml.shade(gb, lights, mats), reference.shade(gb, lights, mats), rtol=1e-5
+    )

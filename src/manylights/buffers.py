@@ -23,23 +23,36 @@ from . import runtime
 EMPTY_STAND_IN = 8
 
 
-def check_size(dc, nbytes: int, what: str) -> None:
-    """``ValueError`` if one buffer of ``nbytes`` is over the device's largest allocation."""
+class BufferTooLarge(ValueError):
+    """One device buffer would exceed the device's largest allocation; ``per_light``: its
+    size grows with the light count (a light set, a light tree), so fewer lights fit."""
+
+    def __init__(self, message: str, *, per_light: bool) -> None:
+        super().__init__(message)
+        self.per_light = per_light
+
+
+def check_size(dc, nbytes: int, what: str, *, per_light: bool = False) -> None:
+    """:class:`BufferTooLarge` if one buffer of ``nbytes`` is over the device's largest
+    allocation (``per_light``: a buffer that grows with the light count)."""
     limit = runtime.max_buffer_bytes(dc)
     if nbytes > limit:
-        raise ValueError(
+        raise BufferTooLarge(
             f"{what} needs one device buffer of {nbytes:,} bytes, more than the largest "
             f"{dc.describe()} allocates ({limit:,} bytes, CL_DEVICE_MAX_MEM_ALLOC_SIZE): "
             "use method='brute', which splits light sets and pixels across buffers, or "
-            "fewer lights or pixels"
+            "fewer lights or pixels",
+            per_light=per_light,
         )
 
 
-def read_only(dc, a: np.ndarray, what: str = "an input array") -> cl.Buffer:
+def read_only(
+    dc, a: np.ndarray, what: str = "an input array", *, per_light: bool = False
+) -> cl.Buffer:
     """A read-only device copy of ``a`` (an empty ``a``: :data:`EMPTY_STAND_IN` zeros);
     ``what`` names it in the error if it is too large (:func:`check_size`)."""
     a = np.ascontiguousarray(a if a.size else np.zeros(EMPTY_STAND_IN, a.dtype))
-    check_size(dc, a.nbytes, what)
+    check_size(dc, a.nbytes, what, per_light=per_light)
     return cl.Buffer(dc.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=a)
 
 

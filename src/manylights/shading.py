@@ -55,8 +55,9 @@ def shade(
     stats : dict, optional
         Filled with what the method reports: ``method``, ``device``, ``kernel`` (the main
         build, described), ``options`` (its compiler options), ``shade_s`` and
-        ``radiance_scale`` (see Notes) for every method, and the method's own keys (``Method.stats``; brute force: ``build_s``,
-        ``upload_s``, ``download_s``, ``launches``).
+        ``radiance_scale`` and ``light_chunks`` (see Notes) for every method, and the
+        method's own keys (``Method.stats``; brute force: ``build_s``, ``upload_s``,
+        ``download_s``, ``launches``).
     **method_options
         Options of ``method``; unknown names raise ``TypeError`` listing the valid ones.
         Brute force (and ``"tiled"``/``"clustered"``, which run its kernel over light

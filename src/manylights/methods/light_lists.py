@@ -214,7 +214,9 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
         out_buf, comp_buf = output_planes(dc, pix.stride, dt)
         record_bufs = dict(
             materials=read_only(dc, mats),
-            lights=read_only(dc, packed.records, f"the light set ({len(lights):,} lights)"),
+            lights=read_only(
+                dc, packed.records, f"the light set ({len(lights):,} lights)", per_light=True
+            ),
             light_ranges=read_only(dc, packed.ranges),  # (point lights: from the lists)
         )
         list_bufs = dict(

@@ -30,6 +30,7 @@ from ..kernel_config import KernelConfig, kernel_config
 from ..records import GBuffer, Lights, Materials
 from ..runtime import DeviceContext, get_context
 from ..shading_inputs import check_shade_args
+from .light_chunks import run_in_chunks
 from .option_types import OptionType
 from .radiance_range import range_scale, scaled_request, unscale_image
 
@@ -40,6 +41,8 @@ COMMON_STATS: dict[str, str] = {
     "kernel": "the method's main kernel build, described (str)",
     "options": "that build's compiler options (tuple of str)",
     "shade_s": "seconds in the shading kernels, builds excluded (float)",
+    "light_chunks": "parts the light set was shaded in, each fitting one device buffer "
+    "(1 unless it did not; :mod:`.light_chunks`) (int)",
     "radiance_scale": "power of two intensities and ambient were scaled by for the kernels "
     "so that no sum overflows (1.0 unless needed; :mod:`.radiance_range`) (float)",
 }
@@ -286,7 +289,7 @@ def run_method(request: ShadeRequest, name: str, options: Mapping[str, object]) 
         for key in method.radiance_options:
             if options.get(key) is not None:
                 options[key] = math.ldexp(options[key], -k)
-    image, stats = method.run(request, **options)
+    image, stats = run_in_chunks(method.run, request, options)  # (.light_chunks)
     if k:
         image = unscale_image(request, image, k)
         radiance_stats = {key for m in REGISTRY.values() for key in m.radiance_stats}

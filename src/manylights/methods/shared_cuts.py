@@ -155,7 +155,9 @@ def run_blocks(
     smp = layout.pack_pixel_selection(gbuffer, samples, dt)
     pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
     mats = read_only(dc, layout.pack_materials(request.materials, request.ambient_light, dt))
-    table = read_only(dc, virtual_lights(tree, lights, nodes, leaves, dt), "the virtual lights")
+    table = read_only(
+        dc, virtual_lights(tree, lights, nodes, leaves, dt), "the virtual lights", per_light=True
+    )
     # the shade pass: the blocks' cuts from the point tree, every other kind's leaves whole
     ranges = np.zeros((layout.LIGHT_KINDS, 2), np.int32)
     for kind in range(layout.LIGHT_KINDS):
@@ -165,7 +167,9 @@ def run_blocks(
     planes = ("position", "normal", "material_id")
     select_bufs = {k: read_only(dc, getattr(smp, k)) for k in planes}
     select_bufs.update(
-        materials=mats, nodes=read_only(dc, nodes, TREE), leaves=read_only(dc, leaves, LEAVES)
+        materials=mats,
+        nodes=read_only(dc, nodes, TREE, per_light=True),
+        leaves=read_only(dc, leaves, LEAVES, per_light=True),
     )
     pix_bufs = [read_only(dc, getattr(pix, k)) for k in planes]
     wi_list = read_only(dc, lists.workitem_list)

@@ -32,8 +32,8 @@ LOCAL_SIZE = 16
 
 #: ``stats`` keys shared by the light-tree methods (the tree, the tiles, the timings).
 #: How the light tree's buffers are named when too large (:func:`manylights.buffers.check_size`).
-TREE = "the light tree (one buffer: light-tree methods cannot split it)"
-LEAVES = "the light tree's leaves (one buffer: light-tree methods cannot split it)"
+TREE = "the light tree"
+LEAVES = "the light tree's leaves"
 
 TREE_STATS = {
     "tree_build_s": "seconds building the light tree (0 when cached)",
@@ -177,8 +177,8 @@ def run_tiles(
     bufs = {k: read_only(dc, getattr(pix, k)) for k in ("position", "normal", "material_id")}
     bufs.update(
         materials=read_only(dc, mats),
-        nodes=read_only(dc, nodes, TREE),
-        leaves=read_only(dc, leaves, LEAVES),
+        nodes=read_only(dc, nodes, TREE, per_light=True),
+        leaves=read_only(dc, leaves, LEAVES, per_light=True),
     )
     stride = index.size
     out_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, 3 * stride * np.dtype(dt).itemsize)
