@@ -91,3 +91,12 @@ def test_ordinary_scenes_are_not_scaled():
     stats: dict = {}
     ml.shade(gb, ml.Lights(lp, col, inten, attenuation=att, radius=radius), mats, stats=stats)
     assert stats["radiance_scale"] == 1.0
+
+
+@pytest.mark.parametrize("method", ["brute", "lightcuts"])
+def test_dark_scenes_bound_without_warnings(method):
+    """Zero intensities and zero ambient give a bound of -inf, not NaN warnings."""
+    dark = ml.Lights([[0, 0, 1, 1]] * 3, [[0, 0, 0]] * 3, attenuation="inverse_square")
+    stats: dict = {}
+    img = ml.shade(GB1, dark, HALF, method=method, stats=stats)
+    assert stats["radiance_scale"] == 1.0 and not img.any()

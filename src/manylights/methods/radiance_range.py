@@ -32,10 +32,11 @@ from ..shading_inputs import squared_distance_floor
 HEADROOM_BITS = 8
 
 
-def radiance_bound_log2(request) -> float:
+def radiance_bound_log2(request, *, coarse: bool = False) -> float:
     """``log2`` of a bound of every term and partial sum of the lighting sum (``-inf``
     when everything is zero), computed without overflowing float64; see the module
-    docstring."""
+    docstring. ``coarse``: ``N · max(I) · max(C)`` for the light sum (a few maxima: an
+    upper bound of the exact one, cheap for millions of lights)."""
     lights, mats = request.lights, request.materials
     used = used_materials(request.gbuffer)
     if used.size == 0:
@@ -43,18 +44,26 @@ def radiance_bound_log2(request) -> float:
     with np.errstate(divide="ignore"):  # log2(0) = -inf: a zero factor
         ambient = np.log2(mats.ambient[used]) + np.log2(request.ambient_light)
     logs = [float(np.max(ambient))]
-    if len(lights):
+    if len(lights) and coarse:
+        top_i, top_c = float(np.max(lights.intensity)), float(np.max(lights.color))
+        per = [math.log2(top_i) + math.log2(top_c)] if top_i > 0 and top_c > 0 else []
+        light_logs = [math.log2(len(lights)) + p for p in per]
+    elif len(lights):
         # per light: log2 of max(I·C) as log2(I) + log2(max C) (neither product overflows)
         with np.errstate(divide="ignore"):
             per = np.log2(lights.intensity) + np.log2(np.max(lights.color, axis=1))
         top = float(np.max(per))
-        if math.isfinite(top):
-            light_sum = top + math.log2(float(np.sum(np.exp2(per - top))))
-            att = 0.0
-            if lights.attenuation != "none":
-                att = -math.log2(squared_distance_floor(lights.d_min, request.dtype))
-            lobe = max(1.0, float(np.max(mats.diffuse[used] + mats.specular[used])))
-            logs.append(light_sum + att + math.log2(lobe))
+        light_logs = []
+        if math.isfinite(top):  # (-inf: every light is dark)
+            light_logs.append(top + math.log2(float(np.sum(np.exp2(per - top)))))
+    else:
+        light_logs = []
+    for light_sum in light_logs:
+        att = 0.0
+        if lights.attenuation != "none":
+            att = -math.log2(squared_distance_floor(lights.d_min, request.dtype))
+        lobe = max(1.0, float(np.max(mats.diffuse[used] + mats.specular[used])))
+        logs.append(light_sum + att + math.log2(lobe))
     return max(logs)
 
 
@@ -64,6 +73,8 @@ def range_scale(request, exponent_share: float = 1.0) -> int:
     (0: no scaling needed); see :attr:`Method.exponent_share`."""
     top = math.log2(float(np.finfo(request.dtype).max)) - HEADROOM_BITS
     limit = top * exponent_share
+    if radiance_bound_log2(request, coarse=True) <= limit:
+        return 0  # (every ordinary scene: no exact sum needed)
     bound = radiance_bound_log2(request)
     return max(0, math.ceil(bound - limit)) if math.isfinite(bound) else 0
 
