@@ -23,7 +23,11 @@ gb = ml.GBuffer(pos, np.tile([0.0, 0, 1], (h, w, 1)), np.zeros((h, w), int), (0,
 mats = ml.Materials([[0] * 3], [[0.7] * 3], [[0.2] * 3], [10])
 lp = np.c_[rng.uniform(-2, 2, (n, 2)), rng.uniform(0.3, 2, n), np.ones(n)]
 lights = ml.Lights(lp, rng.uniform(0, 1, (n, 3)), attenuation="inverse_square")
-opts = {"lightcuts": {"error_threshold": 1e-4, "max_cut": 4000}}.get(method, {})
+opts = {
+    "lightcuts": {"error_threshold": 1e-4, "max_cut": 4000},
+    "stochastic": {"samples": 4096},
+    "tiled": {"epsilon": 1e-9},
+}.get(method, {})
 small = ml.GBuffer(pos[:2, :2], gb.normal[:2, :2], gb.material_id[:2, :2], gb.eye)
 ml.shade(small, lights, mats, method=method, progress=False, **opts)  # build the kernels
 print("shading", flush=True)
@@ -40,10 +44,13 @@ print("second call ok", bool(np.isfinite(again).all()), flush=True)
 
 @pytest.mark.parametrize(
     "method",
-    ["brute", pytest.param("lightcuts", marks=pytest.mark.slow)],
+    [
+        "brute",
+        *(pytest.param(m, marks=pytest.mark.slow) for m in ("lightcuts", "stochastic", "tiled")),
+    ],
 )
 def test_sigint_stops_a_long_shade_without_a_bar(tmp_path, method):
-    n = {"brute": 200_000, "lightcuts": 200_000}[method]  # minutes of work on 2 cores
+    n = 200_000  # tens of seconds to minutes of work on 2 cores
     script = tmp_path / "long_shade.py"
     script.write_text(SCRIPT)
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
