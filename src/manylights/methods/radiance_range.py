@@ -15,7 +15,8 @@ up to the usual rounding. A pixel whose value still exceeds the output precision
 represented: the call is refused, naming the pixel, its value and the remedies.
 
 Scenes whose bound is in range (all ordinary ones) run unscaled, bit for bit as before;
-``stats["radiance_scale"]`` reports ``2**-k`` (1.0 then).
+``stats["radiance_scale"]`` reports ``2**-k`` (1.0 then). A scaled scene is a new light
+set each call, so light-tree methods rebuild its tree (no cache) — only such scenes pay.
 """
 
 from __future__ import annotations
