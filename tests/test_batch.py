@@ -21,6 +21,7 @@ from batch_scenes import ORBIT, materials_toml, write_scene
 from conftest import random_gbuffer, random_lights, random_materials
 from manylights.batch import manifest, relight, render_frames, runner
 from manylights.batch.cli import pocl_environment
+from manylights.files import TMP_MARK
 
 N_GBUFFERS = 4
 
@@ -93,7 +94,7 @@ def images(folder: Path) -> dict[str, np.ndarray]:
 
 
 def leftovers(folder: Path) -> list[str]:
-    return sorted(p.name for p in folder.iterdir() if manifest.TMP_MARK in p.name)
+    return sorted(p.name for p in folder.iterdir() if TMP_MARK in p.name)
 
 
 @pytest.fixture(scope="module")

@@ -17,6 +17,7 @@ from manylights.batch import relighting as relighting_mod
 from manylights.batch.animation import parse_animation
 from manylights.batch.cli import parse_frames, pocl_environment
 from manylights.cli import main
+from manylights.files import temp_path
 from manylights.scene import Camera
 
 CAMERA = Camera((0, -6, 2), (0, 0, 0), view_up=(0, 0, 1), view_angle=40, resolution=(32, 24))
@@ -182,13 +183,17 @@ def test_png_outputs_and_the_in_process_retry_count(small_batch):
 
 
 def test_temporaries_of_the_batch_outputs_are_removed(tmp_path):
-    out = tmp_path / "x.key.exr"
-    mine = [".x.key.exr.0a1b2c.tmp.exr", "..x.key.exr.0a1b.tmp.exr.9f.tmp.exr",
-            ".x.key.exr.json.77.tmp.json"]  # fmt: skip
-    other = [".y.key.exr.0a1b2c.tmp.exr", "x.key.exr", ".x.key.exr.notes"]
+    long = "x" * 240 + ".key.exr"  # its temporary's name is cut short to fit 255 bytes
+    outs = [tmp_path / "x.key.exr", tmp_path / long]
+    mine = [temp_path(outs[0]).name, temp_path(manifest.entry_path(outs[0])).name,
+            temp_path(outs[1]).name]  # fmt: skip
+    near = temp_path(tmp_path / ("x" * 240 + ".other.exr")).name  # same cut-short head
+    other = [".y.key.exr.0a1b2c3d.tmp.exr", "x.key.exr", ".x.key.exr.notes",
+             ".x.key.exr.0a1b.tmp.exr", near]  # fmt: skip
+    assert all(len(n.encode()) <= 255 for n in mine + other)
     for name in mine + other:
         (tmp_path / name).write_text("")
-    assert manifest.remove_temporaries([out]) == 3
+    assert manifest.remove_temporaries(outs) == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(other)
 
 

@@ -361,3 +361,15 @@ def test_image_paths(tmp_path):
 def test_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0
+
+
+@pytest.mark.parametrize("length", [5, 200, 234, 245, 255])
+def test_write_image_takes_any_valid_file_name_length(tmp_path, length):
+    img = np.full((2, 3, 3), 0.25, np.float32)
+    for ext in (".exr", ".png"):
+        target = tmp_path / ("é" * ((length - 4) // 2) + "x" * ((length - 4) % 2) + ext)
+        assert len(target.name.encode()) == length  # bytes, with 2-byte characters in it
+        write_image(target, img)
+        assert os.listdir(tmp_path).count(target.name) == 1
+        np.testing.assert_allclose(read_image(target), img, atol=2e-3 if ext == ".png" else 0)
+    assert not [n for n in os.listdir(tmp_path) if ".tmp" in n]  # no temporary left

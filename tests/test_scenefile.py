@@ -85,7 +85,7 @@ STRICT = [
     ("bool intensity", {"color = [[1, 1, 1]]": "color = [[1, 1, 1]]\nintensity = [true]"},
      r"lights\.intensity must be numbers"),
     ("bad method", {"[lights]": '[render]\nmethod = "fast"\n[lights]'},
-     r"\[render\] method = 'fast' is not one of brute, tiled"),
+     r"\[render\] method = 'fast' is not one of brute, auto, tiled"),
     ("options without method", {"[lights]": "[render]\noptions = {tile_size = 8}\n[lights]"},
      r"options = \.\.\. needs method = \.\.\."),
     ("unknown option", {"[lights]": '[render]\nmethod = "tiled"\noptions = {tile = 8}\n[lights]'},

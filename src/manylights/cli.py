@@ -1,11 +1,17 @@
-"""The ``manylights`` command line: ``info``, ``render`` (and the commands registered below)."""
+"""The ``manylights`` command line: ``info`` and ``render`` here, the sub-commands of
+:data:`EXTRA_COMMANDS` in their own modules. ``--help`` shows :data:`DESCRIPTION` and the
+modules' docstrings as plain text (:func:`plain_text`)."""
 
 from __future__ import annotations
 
 import argparse
+import difflib
 import importlib
 import os
+import re
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -17,6 +23,37 @@ EXTRA_COMMANDS: dict[str, str] = {
     "stability": "manylights.stability.cli",
     "relight": "manylights.batch.cli",
 }
+
+
+#: What ``manylights --help`` says above the list of commands.
+DESCRIPTION = (
+    "Shade images lit by thousands to millions of lights: rasterize a scene, evaluate the "
+    "lighting sum with OpenCL kernels, check it against a float64 reference, and benchmark "
+    "every method's speed against its accuracy. Run 'manylights COMMAND --help' for a "
+    "command's options."
+)
+
+
+def plain_text(doc: str | None) -> str:
+    """A docstring without its reST markup, for ``--help``.
+
+    >>> plain_text("Run ``manylights bench`` (see :func:`~manylights.shade`)::")
+    'Run manylights bench (see manylights.shade):'
+    """
+    text = re.sub(r":[a-z]+:`~?([^`]+)`", r"\1", doc or "")
+    text = text.replace("``", "")
+    return re.sub(r"::$", ":", text, flags=re.MULTILINE).strip()
+
+
+def _close_matches(parser: argparse.ArgumentParser, extra: list[str]) -> str:
+    """``" (did you mean --method?)"`` for mistyped options, or ``""``."""
+    known = [o for a in parser._actions for o in a.option_strings if o.startswith("--")]
+    hints = []
+    for item in extra:
+        guess = difflib.get_close_matches(item.split("=")[0], known, n=1, cutoff=0.6)
+        if item.startswith("-") and guess:
+            hints.append(guess[0])
+    return f" (did you mean {' or '.join(hints)}?)" if hints else ""
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
@@ -173,9 +210,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from .batch.cli import add_render_arguments
+    from .methods import get, names
 
-    parser = argparse.ArgumentParser(prog="manylights", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = argparse.ArgumentParser(prog="manylights", description=DESCRIPTION)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser("info", help="list OpenCL platforms and devices, and which one is used")
     p.set_defaults(func=_cmd_info)
     p = sub.add_parser("render", help="rasterize a scene and shade it with many lights")
@@ -183,8 +221,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--demo", action="store_true", help="render the built-in demo scene")
     p.add_argument("--lights", type=int, default=2048, help="light count of the demo")
     p.add_argument("--resolution", type=parse_resolution, help="override, e.g. 1280x720")
-    p.add_argument("--precision", choices=["float32", "float64"])
-    p.add_argument("--method", help="shading method (default brute; see README)")
+    p.add_argument(
+        "--precision",
+        choices=["float32", "float64"],
+        help="floating-point type of the shading sum (default float32)",
+    )
+    methods = "; ".join(f"{n}: {get(n).summary}" for n in names())
+    p.add_argument(
+        "--method",
+        choices=names(),
+        metavar="{" + ",".join(names()) + "}",
+        help=f"shading method (default brute, or the scene file's). {methods}",
+    )
     p.add_argument(
         "--option",
         action="append",
@@ -203,7 +251,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--exposure", type=float, help="PNG exposure in stops (default: the scene's, else 0)"
     )
     p.add_argument("--out", help="output folder (default: out, or the scene file's output)")
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="show a progress bar while shading (default: for long work on a terminal)",
+    )
     add_render_arguments(p)  # --frames, --workers, --scheduler: frame sequences as a batch
     p.set_defaults(func=_cmd_render)
     for name, module in EXTRA_COMMANDS.items():
@@ -211,24 +264,52 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(
             name,
             help=mod.HELP,
-            description=mod.__doc__,
+            description=plain_text(mod.__doc__),
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         mod.add_arguments(p)
         p.set_defaults(func=mod.run)
+    parser.commands = sub.choices  # name → sub-command parser (for its own usage errors)
     return parser
 
 
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """Parse ``argv``; an unknown option is reported with its sub-command's usage."""
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        sub = parser.commands[args.command]
+        sub.error(f"unrecognized arguments: {' '.join(extra)}{_close_matches(sub, extra)}")
+    return args
+
+
+class Terminated(SystemExit):
+    """SIGTERM as an exception: cleanup (``finally``, temporary files) runs as on Ctrl-C."""
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated(128 + signal.SIGTERM)
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = parse_args(argv)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except Terminated as exc:
+        print("terminated", file=sys.stderr)
+        return int(exc.code)
     except (ValueError, TypeError, FileNotFoundError, RuntimeError) as exc:
         print(f"manylights {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

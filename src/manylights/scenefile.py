@@ -69,7 +69,7 @@ from pathlib import Path
 import numpy as np
 
 from ._validate import as_float_array, as_rgb
-from .conventions import METHODS, PRECISIONS, SPECULARS
+from .conventions import PRECISIONS, SPECULARS
 from .inputfiles import check_input_file, load_npy_table
 from .records import Lights, Materials
 from .transforms import check_affine, compose, rotation_about_axis, rotation_xyz
@@ -308,7 +308,9 @@ def _render(path: Path, spec: dict) -> dict:
     for key in ("ambient_light", "background"):
         if key in out:
             out[key] = tuple(_wrap(path, f"[render] {key}", as_rgb, key, out[key]).tolist())
-    for key, valid in (("specular", SPECULARS), ("precision", PRECISIONS), ("method", METHODS)):
+    from .methods import names  # the registry (imported here: methods need no scene files)
+
+    for key, valid in (("specular", SPECULARS), ("precision", PRECISIONS), ("method", names())):
         if key in out and out[key] not in valid:
             raise SceneFileError(
                 f"{path}: [render] {key} = {out[key]!r} is not one of {', '.join(valid)}"

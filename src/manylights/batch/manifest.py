@@ -22,16 +22,15 @@ import hashlib
 import json
 import math
 import os
-import secrets
 from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 
+from ..files import is_temporary_of, write_text
+
 #: Suffix appended to an output's name to get its manifest entry.
 ENTRY_SUFFIX = ".json"
-#: Marker in every temporary file name the batch writes.
-TMP_MARK = ".tmp"
 
 
 def canonical(value: object, name: str = "value") -> object:
@@ -102,36 +101,17 @@ def is_current(output: str | os.PathLike[str], key: str) -> bool:
     return all(recorded.get(k) == v for k, v in now.items())
 
 
-def temp_path(target: Path) -> Path:
-    """A fresh temporary name beside ``target`` that keeps its extension."""
-    return target.with_name(f".{target.name}.{secrets.token_hex(6)}{TMP_MARK}{target.suffix}")
-
-
-def write_json_atomic(path: Path, data: dict) -> None:
-    """Write ``data`` as JSON to ``path`` via a temporary file and :func:`os.replace`."""
-    tmp = temp_path(path)
-    try:
-        with open(tmp, "w") as f:
-            json.dump(data, f, indent=1, sort_keys=True)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
 def write_entry(output: str | os.PathLike[str], entry: dict) -> None:
     """Write the manifest entry of ``output`` (atomically)."""
-    write_json_atomic(entry_path(output), canonical(entry, "manifest entry"))
+    text = json.dumps(canonical(entry, "manifest entry"), indent=1, sort_keys=True) + "\n"
+    write_text(entry_path(output), text)
 
 
 def remove_temporaries(outputs: Iterable[str | os.PathLike[str]]) -> int:
     """Delete leftover temporary files of ``outputs`` (a killed writer's); return the count.
 
-    Only names this package and :func:`manylights.write_image` give temporaries of these
-    outputs are touched: ``.NAME.<random>.tmp…`` and ``..NAME.…`` (a temporary's own).
+    Only the temporaries (:func:`manylights.files.temp_path`) of these outputs and of their
+    manifest entries are touched.
     """
     by_dir: dict[Path, set[str]] = {}
     for out in outputs:
@@ -144,10 +124,7 @@ def remove_temporaries(outputs: Iterable[str | os.PathLike[str]]) -> int:
         except OSError:
             continue
         for fname in listing:
-            if not fname.startswith(".") or TMP_MARK not in fname:
-                continue
-            stem = fname[2:] if fname.startswith("..") else fname[1:]
-            if any(stem.startswith(n + ".") for n in names):
+            if any(is_temporary_of(fname, n) for n in names):
                 try:
                     (folder / fname).unlink()
                     removed += 1

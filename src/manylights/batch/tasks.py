@@ -51,14 +51,8 @@ def check_unchanged(path: str, expected: str, what: str) -> None:
 
 
 def write_output(path: Path, radiance, *, exposure: float) -> dict:
-    """Write the image atomically; return its ``{"size", "mtime_ns"}`` as renamed."""
-    tmp = manifest.temp_path(path)
-    try:
-        write_image(tmp, radiance, exposure=exposure)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    """Write the image (atomically: :func:`write_image`); return its ``{"size", "mtime_ns"}``."""
+    write_image(path, radiance, exposure=exposure)
     return manifest.stat_fields(path)
 
 
