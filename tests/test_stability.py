@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -138,6 +139,7 @@ def test_cli_writes_table_json_and_chart(tmp_path, capsys):
             "no-lights",
             "--method",
             "brute",
+            "--progress",
         ]
     )
     assert rc == 0
@@ -151,14 +153,26 @@ def test_cli_writes_table_json_and_chart(tmp_path, capsys):
     assert s["float32_compensated"][-1] <= 1e-7
     assert s["float32_naive"][-1] >= 10 * s["float32_compensated"][-1]
     assert max(s["float64_naive"]) <= 1e-13
-    assert "| single-pixel | 1 × 1 image |" in capsys.readouterr().out
+    printed = capsys.readouterr()
+    n_runs = 2 * len(run.variants(["brute"]))
+    assert re.search(rf"stability: 100%.*\b{n_runs}(\.0)?/{n_runs}(\.0)?\b", printed.err)  # bar
+    lines = printed.out.splitlines()  # a short summary; the table is in the file only
+    assert lines[0].startswith(f"stability: {n_runs} runs in ") and len(lines) <= 4
+    counts = {v: sum(r["verdict"] == v for r in data["rows"]) for v in ("ok", "refused")}
+    assert ", ".join(f"{n} {v}" for v, n in counts.items() if n) in lines[0]
+    assert "| single-pixel |" not in printed.out and "wrote " in lines[-1]
 
 
-def test_cli_exit_status_is_1_on_fail(tmp_path, monkeypatch):
+def test_cli_exit_status_is_1_on_fail(tmp_path, monkeypatch, capsys):
     args = ["stability", "--quick", "--no-chart", "--out", str(tmp_path), "--method", "brute"]
     assert cli.main([*args, "--case", "overflow-background"]) == 0  # refused: a clear error
     monkeypatch.setattr(run, "judge", lambda *a, **k: ("FAIL", "forced failure", None))
+    capsys.readouterr()
     assert cli.main([*args, "--case", "single-pixel"]) == 1
+    out = capsys.readouterr().out
+    n_runs = len(run.variants(["brute"]))
+    assert f"{n_runs} FAIL" in out.splitlines()[0] and f"FAIL ({n_runs}):" in out
+    assert "  single-pixel × " in out and ": forced failure" in out
     assert not (tmp_path / "summation.png").exists()
     with pytest.raises(SystemExit):
         cli.main(["stability", "--bogus"])
