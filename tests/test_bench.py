@@ -1,6 +1,6 @@
 """``manylights bench``: the --quick run's outputs, its schema, and its error columns.
 
-One ``--quick`` sweep (module fixture, ~40 s on 2 cores) feeds most tests. No test
+One ``--quick`` sweep (module fixture, ~90 s on 2 idle cores) feeds most tests. No test
 asserts anything about speed.
 """
 
@@ -218,3 +218,108 @@ def test_flop_counts_and_vtk_prediction():
     assert FLOPS_BLINN_CONST32_POINT == 52
     first, frame = vtk_peer.predict(400, [(100, 2.0, 0.1)])
     assert first == pytest.approx(0.1 + 1.9 * 8) and frame == pytest.approx(0.4)
+
+
+def test_quick_runs_every_method_up_to_1e5_lights():
+    from manylights.bench.sweep import QUICK
+    from manylights.methods import names
+
+    cfg = BenchConfig(**QUICK, preset="quick")
+    runners, _ = build_runners(cfg.methods, cfg.precisions, cfg.kernels, cfg.only, 1)
+    ours = {r.method for r in runners if r.impl == "manylights"}
+    assert ours == set(names())  # stochastic's key has no setting part: kept too
+    assert max(cfg.lights) >= 10**5
+
+
+def test_quick_run_measures_every_method_and_a_1e5_group(quick):
+    from manylights.methods import names
+
+    _, doc = quick
+    measured = {r["method"] for r in doc["runs"] if r["impl"] == "manylights"}
+    assert measured == set(names())
+    assert {r["method"] for r in doc["runs"] if r["status"] == "ok"} >= {"stochastic", "lightcuts"}
+    big = [r for r in doc["runs"] if r["n_lights"] >= 10**5]
+    ref = [r for r in big if r["impl"] == "reference"]
+    assert ref and all(r["status"] == "ok" for r in ref)  # accuracy is known at 1e5 lights
+    brute = [r for r in big if r["key"] == "brute/float32/specialized"]
+    for b in brute:  # measured, or predicted and then every speed-up says it is predicted
+        assert b["status"] == "ok" or b["predicted_s"] > 0
+        others = [r for r in big if r["id"].rsplit("/", 1)[0] == b["id"].rsplit("/", 1)[0]]
+        for r in others:
+            if r["status"] == "ok" and r["impl"] != "reference":
+                assert r["speedup_vs_brute"] > 0
+                assert r["speedup_predicted"] == (b["status"] != "ok")
+
+
+def test_report_starts_with_a_verdict_per_scene(quick):
+    out, doc = quick
+    text = (out / "report.md").read_text()
+    verdict = text[text.index("## Verdict") : text.index("## Results")]
+    assert text.index("## Verdict") < text.index("## Charts")
+    groups = {(r["scene"], r["width"], r["height"], r["placement"]) for r in doc["runs"]}
+    for scene, w, h, placement in groups:
+        assert f"### {scene} {w}x{h}, {placement}" in verdict
+    n_rows = len({(*g, r["n_lights"]) for g in groups for r in doc["runs"]})
+    assert verdict.count("\n| ") >= len(groups) and n_rows > 0
+
+
+def run_record(label, n, seconds, err, *, exact=False, status="ok", predicted=None):
+    return {
+        "scene": "s", "width": 4, "height": 3, "placement": "uniform", "n_lights": n,
+        "impl": "manylights", "label": label, "exact": exact, "status": status,
+        "timing": {"total_s": {"median": seconds}} if status == "ok" else None,
+        "predicted_s": predicted, "accuracy": None if err is None else
+        {"rel_rmse": err, "comparable": True},
+    }  # fmt: skip
+
+
+def test_verdicts_pick_the_fastest_at_each_accuracy():
+    from manylights.bench import verdicts
+
+    runs = [
+        run_record("brute", 10, 1.0, 1e-7, exact=True),
+        run_record("c", 10, 0.5, 1e-7, exact=True),
+        run_record("tree", 10, 0.1, 5e-3),  # within 1 %, not 0.1 %
+        run_record("fine tree", 10, 0.3, 5e-4),
+        run_record("coarse", 10, 0.01, 0.2),  # fastest, but 20 % off: never a winner
+        run_record("brute", 10**5, 0, None, exact=True, status="skipped", predicted=40.0),
+        run_record("tree", 10**5, 2.0, 8e-3),
+        run_record("stale", 10**5, 0.1, None),  # no accuracy: not a winner
+    ]
+    (rows,) = verdicts.verdict_rows(runs).values()
+    small, big = rows
+    assert small["exact"]["label"] == "c"
+    assert small[1e-2]["label"] == "tree" and small[1e-3]["label"] == "fine tree"
+    assert big["exact"]["label"] == "brute" and big[1e-2]["label"] == "tree"
+    assert big[1e-3] is None
+    text = "\n".join(verdicts.verdict_lines({"runs": runs}))
+    assert "brute: 40 s (predicted)" in text and "tree: 2 s, 20× the exact" in text
+    assert "| 10 | c: 0.5 s | tree: 0.1 s, 5× the exact, rel-RMSE 5.0e-03 |" in text
+    assert "at 10, 100,000 lights" in text
+
+
+def test_chart_styles_heatmap_panels_and_warmup_marks():
+    runs = [
+        {"impl": "manylights", "method": m, "label": f"{m} {k}"}
+        for m in ("brute", "tiled", "lightcuts", "stochastic")
+        for k in ("a", "b")
+    ] + [{"impl": "c-omp", "method": "brute", "label": "C"}]
+    styles = charts.method_styles(runs)
+    by_method: dict = {}
+    for r in runs:
+        by_method.setdefault(r["method"] if r["impl"] == "manylights" else r["impl"], set()).add(
+            styles[r["label"]]
+        )
+    colours = [next(iter(v))[0] for v in by_method.values()]
+    assert len(set(colours)) == len(by_method)  # one distinct hue per method
+    assert all(len({m for _, m in v}) == len(v) for v in by_method.values())  # marker/setting
+    assert charts.ERROR_FLOOR == np.finfo(np.float32).eps / 2
+    img = np.zeros((2, 2))
+    maps = {"brute": (1e-7, "i", "b", img), "tiled": (3e-8, "i", "t", img),
+            "lightcuts": (2e-3, "i", "l", img), "stochastic": (0.05, "i", "s", img)}  # fmt: skip
+    shown, noise = charts.heatmap_panels(maps)
+    assert list(shown) == ["lightcuts", "stochastic"] and noise == ["tiled"]
+    assert charts.heatmap_panels({"brute": maps["brute"]}) == ({"brute": maps["brute"]}, [])
+    note = "warm-up is the only sample (no repeat fits the budget)"
+    assert charts.warmup_only({"timing": {"note": note}})
+    assert not charts.warmup_only({"timing": {"note": None}})

@@ -9,8 +9,9 @@
 4. ``error_heatmap.png``     per-pixel relative error of the worst setting of each
    approximate method (of brute force while no approximate method exists).
 
-rel-RMSE of exact float64 results can be ~1e-16 or exactly 0: values are clipped to
-``ERROR_FLOOR`` on the log axes (the axis label says so).
+Errors below float32 rounding (``ERROR_FLOOR``, 2^-24; exact float64 results are ~1e-16
+or exactly 0) are clipped to it on the log axes, and exact methods are marked as such.
+Colours: one hue per method (``METHOD_COLOURS``), one marker shape per setting.
 """
 
 from __future__ import annotations
@@ -31,7 +32,13 @@ DPI = 100
 FIGSIZE = (12.0, 7.5)
 #: (width, height) in pixels of every chart.
 CHART_SIZE = (int(FIGSIZE[0] * DPI), int(FIGSIZE[1] * DPI))
-ERROR_FLOOR = 1e-17
+#: float32 unit roundoff: errors below it are plotted at it ("at float32 rounding").
+ERROR_FLOOR = 2.0**-24
+#: Heatmaps of approximate methods whose worst full-image rel-RMSE is below this show
+#: only float32 rounding noise: they are named, not drawn.
+NOISE_RMSE = 1e-5
+LEGEND_FONT = 10
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
 TITLES = {
     "speed_vs_error.png": "Speed against error",
     "time_vs_lights.png": "Time against light count",
@@ -56,6 +63,22 @@ def _colours(labels):
     return {lab: cmap(i % 20) for i, lab in enumerate(sorted(labels))}
 
 
+def method_styles(runs: list[dict]) -> dict[str, tuple]:
+    """``label → (colour, marker)``: one distinct hue per method (brute force's
+    variants, peers and each approximate method apart), one marker per setting of it."""
+    cmap = plt.get_cmap("tab10")
+    by_method: dict[str, list[str]] = defaultdict(list)
+    for r in runs:
+        group = r["method"] if r["impl"] == "manylights" else r["impl"]
+        if r["label"] not in by_method[group]:
+            by_method[group].append(r["label"])
+    styles = {}
+    for i, (_group, labels) in enumerate(sorted(by_method.items())):
+        for j, label in enumerate(sorted(labels)):
+            styles[label] = (cmap(i % 10), MARKERS[j % len(MARKERS)])
+    return styles
+
+
 def pareto(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
     """Points not dominated (higher speed-up *and* lower error), by decreasing speed-up."""
     front, best = [], math.inf
@@ -72,37 +95,43 @@ def speed_vs_error(runs: list[dict], path) -> None:
         for r in _ok(runs)
         if (r.get("accuracy") or {}).get("comparable") and r.get("speedup_vs_brute")
     ]
-    # markers: the heaviest light count of each scene/resolution/placement, where the
-    # methods differ most; small dots: every run
+    # markers: each setting at the heaviest light count it was measured at in each
+    # scene/resolution/placement (where the methods differ most); small dots: every run
     heaviest: dict[tuple, int] = {}
     for r in usable:
-        g = (r["scene"], r["width"], r["height"], r["placement"])
+        g = (r["scene"], r["width"], r["height"], r["placement"], r["label"])
         heaviest[g] = max(heaviest.get(g, 0), r["n_lights"])
     per: dict[str, list] = defaultdict(list)
     every: dict[str, list] = defaultdict(list)
     for r in usable:
         pt = (r["speedup_vs_brute"], max(r["accuracy"]["rel_rmse"], ERROR_FLOOR))
         every[r["label"]].append(pt)
-        if r["n_lights"] == heaviest[(r["scene"], r["width"], r["height"], r["placement"])]:
+        if r["n_lights"] == heaviest[(r["scene"], r["width"], r["height"], r["placement"],
+                                      r["label"])]:  # fmt: skip
             per[r["label"]].append(pt)
     fig, ax = plt.subplots(figsize=FIGSIZE, constrained_layout=True)
-    colours = _colours(every)
+    styles = method_styles(usable)
+    exact = {r["label"] for r in usable if r.get("exact")}
     markers = []
     for label, pts in every.items():
         xs, ys = np.array(pts).T
-        ax.scatter(xs, ys, s=12, alpha=0.3, color=colours[label])
-    for label, pts in per.items():
+        colour, marker = styles[label]
+        ax.scatter(xs, ys, s=14, alpha=0.3, color=colour, marker=marker)
+    for label, pts in sorted(per.items()):
         xs, ys = np.array(pts).T
         x, y = float(np.exp(np.mean(np.log(xs)))), float(ys.max())
         markers.append((x, y))
+        colour, marker = styles[label]
+        worst = "at float32 rounding" if y <= ERROR_FLOOR else f"worst {y:.1e}"
         ax.scatter(
             [x],
             [y],
-            s=90,
-            marker="o",
-            edgecolor="k",
-            color=colours[label],
-            label=f"{label} (×{x:.3g}, worst {y:.1e})",
+            s=110,
+            marker=marker,
+            facecolor=colour if label not in exact else "none",  # hollow: an exact method
+            edgecolor="k" if label not in exact else colour,
+            linewidths=2.2 if label in exact else 0.8,
+            label=f"{label}{' (exact)' if label in exact else ''} (×{x:.3g}, {worst})",
         )
     front = pareto(markers)
     if front:
@@ -119,16 +148,36 @@ def speed_vs_error(runs: list[dict], path) -> None:
     else:
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.legend(fontsize=7, loc="best")
+        ax.axhline(ERROR_FLOOR, color="0.5", lw=0.8, ls=":")
+        ax.text(
+            ax.get_xlim()[0],
+            ERROR_FLOOR,
+            " float32 unit roundoff 2^-24: errors below it (float64) are drawn on it",
+            va="bottom",
+            fontsize=LEGEND_FONT - 1,
+            color="0.3",
+        )
+        ax.set_ylim(bottom=ERROR_FLOOR / 2)
+        ax.legend(fontsize=LEGEND_FONT - 1, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_xlabel(
-        "speed-up over manylights brute float32 specialized (same scene and lights; log); "
-        "markers: geometric mean at the largest light count of each scene/resolution"
+        "speed-up over manylights brute float32 specialized (same scene and lights; log)\n"
+        "large markers: geometric mean over the scenes at the largest light count each was run at",
+        fontsize=LEGEND_FONT,
     )
-    ax.set_ylabel(f"rel-RMSE vs float64 reference (worst; clipped at {ERROR_FLOOR:g}, log)")
+    ax.set_ylabel(
+        f"rel-RMSE vs float64 reference (worst; clipped at float32 rounding {ERROR_FLOOR:.1e})",
+        fontsize=LEGEND_FONT,
+    )
     ax.set_title(
         "Speed against error (small dots: every run; VTK left out: another lighting model)"
     )
     _save(fig, path)
+
+
+def warmup_only(run: dict) -> bool:
+    """True when a run's only sample is its first call (one-off work such as ``auto``'s
+    selection or a tree build included): not a steady-state time."""
+    return "warm-up is the only sample" in ((run.get("timing") or {}).get("note") or "")
 
 
 def time_vs_lights(runs: list[dict], path) -> None:
@@ -139,19 +188,25 @@ def time_vs_lights(runs: list[dict], path) -> None:
     cols = min(3, max(1, len(keys)))
     rows = max(1, math.ceil(len(keys) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=FIGSIZE, squeeze=False, constrained_layout=True)
-    colours = _colours({r["label"] for r in _ok(runs)})
+    styles = method_styles(_ok(runs))
     for ax, key in zip(axes.flat, keys, strict=False):
         lines: dict[str, list] = defaultdict(list)
+        once: dict[str, list] = defaultdict(list)  # the warm-up was the only sample
         for r in panels[key]:
             t = r["timing"]
             scale = r["n_foreground"] / t.get("pixels_timed", r["n_foreground"])
-            lines[r["label"]].append((r["n_lights"], t["total_s"]["median"] * scale, scale != 1))
+            pt = (r["n_lights"], t["total_s"]["median"] * scale, scale != 1)
+            (once if warmup_only(r) else lines)[r["label"]].append(pt)
         for label, pts in sorted(lines.items()):
             pts.sort()
             n, s, extrap = (np.array(v) for v in zip(*pts, strict=True))
-            ax.plot(n, s, marker="o", ms=3, color=colours[label], label=label)
+            colour, marker = styles[label]
+            ax.plot(n, s, marker=marker, ms=4, color=colour, label=label)
             if extrap.any():  # timed on a pixel subset, scaled to the frame
-                ax.plot(n[extrap], s[extrap], "o", ms=6, mfc="white", color=colours[label])
+                ax.plot(n[extrap], s[extrap], marker, ms=7, mfc="white", color=colour)
+        for label, pts in sorted(once.items()):
+            n, s, _ = (np.array(v) for v in zip(*pts, strict=True))
+            ax.plot(n, s, "x", ms=7, color=styles[label][0], label="first call only (one-off work)")
         brute = sorted(lines.get("manylights brute float32 specialized", []))
         if brute:
             n1, s1, _ = brute[-1]
@@ -178,12 +233,15 @@ def time_vs_lights(runs: list[dict], path) -> None:
         for ax in list(axes.flat)[: len(keys)]:
             for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
                 handles.setdefault(lab, h)
-        (spare[0] if spare else axes.flat[0]).legend(
-            list(handles.values()), list(handles), fontsize=7 if spare else 5, loc="center"
-        )
+        if spare:
+            spare[0].legend(list(handles.values()), list(handles), fontsize=LEGEND_FONT - 1,
+                            loc="center")  # fmt: skip
+        else:  # no free panel: beside the panels, never over the curves
+            fig.legend(list(handles.values()), list(handles), fontsize=LEGEND_FONT - 1,
+                       loc="outside right center")  # fmt: skip
     fig.suptitle(
-        "Time against light count (hollow: timed on a pixel subset, scaled to the frame; "
-        "VTK: end-to-end frame incl. rasterization)",
+        "Time against light count\n(hollow: timed on a pixel subset, scaled to the frame; "
+        "x: the first call was the only sample; VTK: end-to-end frame incl. rasterization)",
         fontsize=10,
     )
     _save(fig, path)
@@ -226,37 +284,66 @@ def throughput_vs_peak(runs: list[dict], device: dict, path) -> None:
     _save(fig, path)
 
 
-def error_heatmap(heatmaps: dict[str, tuple], path) -> None:
+def heatmap_panels(heatmaps: dict[str, tuple]) -> tuple[dict[str, tuple], list[str]]:
+    """``(shown, noise)``: the approximate methods whose worst full-image error map is
+    shown, and those whose worst full-image rel-RMSE is below :data:`NOISE_RMSE` (float32
+    rounding only: named, not drawn). Brute force only when no approximate method exists."""
     approx = {k: v for k, v in heatmaps.items() if k != "brute"}
-    shown = approx or heatmaps
-    fig, axes = plt.subplots(
-        1, max(1, len(shown)), figsize=FIGSIZE, squeeze=False, constrained_layout=True
-    )
-    for ax, (_method, (err, run_id, label, img)) in zip(
-        axes.flat, sorted(shown.items()), strict=False
-    ):
-        with np.errstate(divide="ignore"):
-            log_err = np.log10(np.maximum(img, ERROR_FLOOR))
-        im = ax.imshow(log_err, cmap="magma", interpolation="nearest")
-        fig.colorbar(im, ax=ax, shrink=0.7, label="log10 per-pixel relative error")
-        ax.set_title(f"{label}\n{run_id}\nrel-RMSE {err:.2e}", fontsize=8)
+    if not approx:
+        return dict(heatmaps), []
+    shown = {k: v for k, v in sorted(approx.items()) if v[0] >= NOISE_RMSE}
+    return shown, sorted(k for k in approx if k not in shown)
+
+
+def error_heatmap(heatmaps: dict[str, tuple], path) -> None:
+    shown, noise = heatmap_panels(heatmaps)
+    n = max(1, len(shown))
+    cols = min(n, 3)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=FIGSIZE, squeeze=False, layout="constrained")
+    logs = {}
+    for method, (_err, _id, _label, img) in shown.items():
+        with np.errstate(divide="ignore", invalid="ignore"):
+            logs[method] = np.log10(np.maximum(img, ERROR_FLOOR))
+    finite = [v[np.isfinite(v)] for v in logs.values()]
+    finite = [v for v in finite if v.size]
+    vmax = max((float(np.percentile(v, 99.9)) for v in finite), default=0.0)
+    vmin = math.log10(ERROR_FLOOR)
+    im = None
+    for ax, (method, (err, run_id, label, _img)) in zip(axes.flat, shown.items(), strict=False):
+        im = ax.imshow(logs[method], cmap="magma", interpolation="nearest", vmin=vmin, vmax=vmax)
+        scene, res, _placement, n_lights = run_id.split("/")[:4]
+        setting = label.replace("manylights ", "")
+        ax.set_title(
+            f"{setting}\n{scene} {res}, {int(n_lights):,} lights: rel-RMSE {err:.1e}",
+            fontsize=LEGEND_FONT,
+        )
         ax.axis("off")
-    if not shown:
+    for ax in list(axes.flat)[len(shown) :]:
+        ax.axis("off")
+    if im is not None:
+        fig.colorbar(
+            im,
+            ax=axes,
+            shrink=0.8,
+            label="log10 per-pixel relative error (one scale for every panel; "
+            f"floor {ERROR_FLOOR:.1e} = float32 rounding)",
+        )
+    else:
         axes.flat[0].text(
             0.5,
             0.5,
-            "no full-image comparison in this run",
+            "no full-image comparison of an approximate method in this run",
             ha="center",
             transform=axes.flat[0].transAxes,
         )
-        axes.flat[0].axis("off")
-    fig.suptitle(
-        "Worst setting (of those compared on the full image) of each approximate method"
-        if approx
-        else "No approximate method yet: the worst brute-force setting (full-image "
-        "comparison) instead",
-        fontsize=11,
-    )
+    title = "Per-pixel error of each approximate method's worst setting (full-image comparisons)"
+    if noise:
+        title += f"\nat float32 rounding only (rel-RMSE < {NOISE_RMSE:g}), not drawn: "
+        title += ", ".join(noise)
+    if shown and all(k == "brute" for k in shown):
+        title = "No approximate method compared on the full image: brute force instead"
+    fig.suptitle(title, fontsize=LEGEND_FONT + 1)
     _save(fig, path)
 
 

@@ -56,7 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a(
         "--quick",
         action="store_true",
-        help="small preset (160x120 and 320x240, 1..1000 lights, short timings): < 1 min",
+        help="small preset: every method in float32 at 160x120 and 1..1e5 lights, short "
+        "timings (about 90 s on 2 idle cores)",
     )
     a("--out", default="bench-out", help="output folder (default: bench-out)")
     a(

@@ -15,6 +15,7 @@ import subprocess
 from collections.abc import Iterable
 
 from ..files import json_ready, write_text
+from .verdicts import verdict_lines
 
 
 def machine_info() -> dict:
@@ -239,6 +240,8 @@ def write_report(path: str | os.PathLike[str], doc: dict, charts: dict[str, str]
         "",
     ]
     lines += ["## Notes", ""] + [f"- {n}" for n in doc["notes"]] + [""]
+    at = lines.index("## Notes")
+    lines[at:at] = verdict_lines(doc)  # the verdict per scene first (manylights.bench.verdicts)
     lines += ["## Charts", ""] + [
         f"### {title}\n\n![{title}]({name})\n" for name, title in charts.items()
     ]

@@ -112,6 +112,8 @@ RUN = {
         "gflops": {"type": NUM_OR_NULL},
         "fraction_of_peak": {"type": NUM_OR_NULL},
         "speedup_vs_brute": {"type": NUM_OR_NULL},  # brute float32 specialized total / this
+        "speedup_predicted": {"type": "boolean"},  # brute force's time was predicted, not run
+        "predicted_s": {"type": NUM_OR_NULL},  # skipped as over budget: one call predicted
         "accuracy": ACCURACY,
         "model_check": {"type": ["object", "null"]},  # VTK only
         "method_stats": {"type": "object"},  # approximate methods: their shade() stats

@@ -29,28 +29,33 @@ from .runners import KERNELS, NOMINAL_RATES, PEERS, Runner, build_runners
 
 QUICK = {
     "scenes": ("demo", "random"),
-    "resolutions": ((160, 120), (320, 240)),
-    "lights": (1, 10, 100, 1000),
+    "resolutions": ((160, 120),),
+    "lights": (1, 1000, 10**4, 10**5),  # 1e5: where the approximations pay
     "placements": ("uniform",),
     "kernels": ("specialized", "general"),
-    "only": ("*/float32/*", "brute/float64/specialized"),
+    # every method in float32 (a key without a setting part too: "stochastic/float32")
+    "only": ("*/float32", "*/float32/*", "brute/float64/specialized"),
     "max_settings": 1,
     "budget_s": 3.0,
     "min_time_s": 0.05,
     "max_repeats": 3,
     "max_subset": 512,
-    "min_subset": 64,
-    "full_reference_s": 1.0,
+    "min_subset": 32,  # so the reference fits the budget at 1e5 lights
+    "full_reference_s": 3.0,  # full-image truth (and error maps) at 1,000 lights
     "peak_s": 0.15,
     "vtk_resolutions": ((160, 120),),
 }
 
 
+#: The runner every ``speedup_vs_brute`` is relative to.
+BASE_KEY = "brute/float32/specialized"
+
 #: Coarsest pilot (every n-th row and column) that an approximate method is timed on
 #: when the light-count scaling of its measured rate predicts it over budget. The step is
-#: chosen so that a pilot scaling like brute force costs about budget / 4; at 16, light
-#: trees at 1280x720 x 1e6 lights (predicted 5,900 s from the 1e5 rate) were skipped
-#: unmeasured.
+#: chosen so that a pilot scaling like brute force costs about budget / 4, and clamped to
+#: this (at 16, light trees at 1280x720 x 1e6 lights, predicted 5,900 s from the 1e5 rate,
+#: were skipped unmeasured; ``stochastic``, whose cost does not grow with the light count,
+#: was skipped in ``--quick`` from 1,000 lights on).
 MAX_PILOT_STEP = 64
 
 
@@ -166,21 +171,18 @@ class Sweep:
         if "vtk" in self.cfg.methods:
             self.runs.append(self._vtk(group))
             bar.update(1)
-        base = next(
-            (
-                r
-                for r in self.runs[start:]
-                if r.get("key") == "brute/float32/specialized" and r["status"] == "ok"
-            ),
-            None,
-        )
+        base = next((r for r in self.runs[start:] if r.get("key") == BASE_KEY), None)
+        base_s = None  # brute force's seconds per call: measured, else predicted
+        if base is not None and base["status"] == "ok":
+            base_s = base["timing"]["total_s"]["median"]
+        elif base is not None:
+            base_s = base.get("predicted_s")
         for r in self.runs[start - 1 :]:
             t = r.get("timing") or {}
-            if base is not None and r["status"] == "ok" and t.get("total_s"):
+            if base_s is not None and r["status"] == "ok" and t.get("total_s"):
                 scope = t.get("pixels_timed", r["n_foreground"]) / max(r["n_foreground"], 1)
-                r["speedup_vs_brute"] = (
-                    base["timing"]["total_s"]["median"] * scope / t["total_s"]["median"]
-                )
+                r["speedup_vs_brute"] = base_s * scope / t["total_s"]["median"]
+                r["speedup_predicted"] = base["status"] != "ok"
 
     def _rate(self, key: str, scene_name: str, nominal: float) -> tuple[float, str]:
         if (key, scene_name) in self.rates:
@@ -288,14 +290,17 @@ class Sweep:
         how = f"{work:.3g} pixel-lights each at {rate / 1e6:,.3g} M/s, {source}"
         if predicted > cfg.budget_s and not runner.exact:
             # an approximation need not scale with the light count: time it on a pilot
-            step = math.ceil(math.sqrt(4 * predicted / cfg.budget_s))
-            if step <= MAX_PILOT_STEP:
+            # (the coarsest pilot still runs when the prediction is far over: an
+            # approximation's cost per pixel need not grow with the light count at all)
+            step = min(math.ceil(math.sqrt(4 * predicted / cfg.budget_s)), MAX_PILOT_STEP)
+            if step > 1:
                 try:
                     predicted = 2 * runner.pilot_seconds(scene, lights, step)
                     how = f"pilot on every {step}th row and column, scaled to the frame"
                 except Exception:  # noqa: BLE001 - the full call will report it
                     pass
         if predicted > cfg.budget_s:
+            rec["predicted_s"] = predicted / 2  # one call
             rec["reason"] = (
                 f"over budget: warm-up + one call predicted {predicted:,.3g} s ({how}) "
                 f"> --budget-s {cfg.budget_s:g}"
