@@ -240,8 +240,12 @@ def test_quick_run_measures_every_method_and_a_1e5_group(quick):
     assert {r["method"] for r in doc["runs"] if r["status"] == "ok"} >= {"stochastic", "lightcuts"}
     big = [r for r in doc["runs"] if r["n_lights"] >= 10**5]
     ref = [r for r in big if r["impl"] == "reference"]
-    assert ref and all(r["status"] == "ok" for r in ref)  # accuracy is known at 1e5 lights
+    assert len(ref) == len(doc["config"]["scenes"])  # a 1e5 group per scene
+    for r in ref:  # sampled at >= min_subset pixels, or skipped saying it is over budget
+        assert r["status"] == "ok" or r["reason"].startswith("over budget")
+        assert r["status"] != "ok" or r["accuracy"]["pixels"] >= doc["config"]["min_subset"]
     brute = [r for r in big if r["key"] == "brute/float32/specialized"]
+    assert brute
     for b in brute:  # measured, or predicted and then every speed-up says it is predicted
         assert b["status"] == "ok" or b["predicted_s"] > 0
         others = [r for r in big if r["id"].rsplit("/", 1)[0] == b["id"].rsplit("/", 1)[0]]
@@ -282,18 +286,20 @@ def test_verdicts_pick_the_fastest_at_each_accuracy():
         run_record("tree", 10, 0.1, 5e-3),  # within 1 %, not 0.1 %
         run_record("fine tree", 10, 0.3, 5e-4),
         run_record("coarse", 10, 0.01, 0.2),  # fastest, but 20 % off: never a winner
+        run_record("numba", 10, 0, None, exact=True, status="skipped", predicted=0.1),
         run_record("brute", 10**5, 0, None, exact=True, status="skipped", predicted=40.0),
         run_record("tree", 10**5, 2.0, 8e-3),
+        run_record("c", 10**5, 0, None, exact=True, status="skipped", predicted=30.0),
         run_record("stale", 10**5, 0.1, None),  # no accuracy: not a winner
     ]
     (rows,) = verdicts.verdict_rows(runs).values()
     small, big = rows
     assert small["exact"]["label"] == "c"
     assert small[1e-2]["label"] == "tree" and small[1e-3]["label"] == "fine tree"
-    assert big["exact"]["label"] == "brute" and big[1e-2]["label"] == "tree"
+    assert big["exact"]["label"] == "c" and big[1e-2]["label"] == "tree"
     assert big[1e-3] is None
     text = "\n".join(verdicts.verdict_lines({"runs": runs}))
-    assert "brute: 40 s (predicted)" in text and "tree: 2 s, 20× the exact" in text
+    assert "c: 30 s (predicted)" in text and "tree: 2 s, 15× the exact" in text
     assert "| 10 | c: 0.5 s | tree: 0.1 s, 5× the exact, rel-RMSE 5.0e-03 |" in text
     assert "at 10, 100,000 lights" in text
 

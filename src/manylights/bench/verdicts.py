@@ -36,7 +36,10 @@ def _error(run: dict) -> float | None:
 def fastest(rows: list[dict], *, exact: bool | None = None, max_error: float | None = None):
     """The run with the least :func:`seconds` among ``rows`` (the reference left out): only
     exact ones (``exact=True``), or only measured ones within ``max_error`` rel-RMSE; None
-    if there is none. Predicted times count for exact runs only."""
+    if there is none. Predicted times count for exact runs only, and only when no exact
+    run was measured (a prediction never beats a measurement)."""
+    if exact and any(r.get("exact") and r["status"] == "ok" for r in rows):
+        rows = [r for r in rows if r["status"] == "ok"]
     best, best_s = None, float("inf")
     for r in rows:
         if r["impl"] == "reference":
