@@ -16,6 +16,7 @@ import pytest
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
 from manylights import cli, image, runtime, shading
+from manylights.methods import brute
 from manylights.metrics import max_rel_error
 from manylights.stability import run as stability_run
 
@@ -144,7 +145,7 @@ def test_more_lights_than_one_buffer_holds_are_chunked(monkeypatch, rng):
     gb = random_gbuffer(rng, h=4, w=4)
     lights, mats = random_lights(rng, 20_000, "inverse_square"), random_materials(rng)
     monkeypatch.setattr(cl, "Buffer", _SmallDevice(256 * 1024))  # 20k lights = 640 KB
-    monkeypatch.setattr(shading, "max_buffer_bytes", lambda dc: 256 * 1024)
+    monkeypatch.setattr(brute, "max_buffer_bytes", lambda dc: 256 * 1024)
     stats: dict = {}
     out = ml.shade(gb, lights, mats, stats=stats)
     assert stats["launches"] >= 640 // 256 + 1
@@ -155,13 +156,13 @@ def test_more_lights_than_one_buffer_holds_are_chunked(monkeypatch, rng):
 
 
 def _interrupt_mid_write(monkeypatch):
-    real = image._write_oiio
+    real = image.write_oiio
 
     def write_then_interrupt(tmp, final, *args):
         real(tmp, final, *args)  # the temporary file is complete on disk ...
         raise KeyboardInterrupt  # ... when Ctrl-C arrives, before the rename
 
-    monkeypatch.setattr(image, "_write_oiio", write_then_interrupt)
+    monkeypatch.setattr(image, "write_oiio", write_then_interrupt)
 
 
 @pytest.mark.parametrize("name", ["out.exr", "out.png"])
@@ -178,7 +179,7 @@ def test_interrupted_image_write_leaves_old_file_and_no_temp(tmp_path, monkeypat
 def test_interrupted_gbuffer_write_leaves_nothing(tmp_path, monkeypatch, rng):
     from manylights import exr
 
-    monkeypatch.setattr(exr, "_write_oiio", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt))
+    monkeypatch.setattr(exr, "write_oiio", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt))
     with pytest.raises(KeyboardInterrupt):
         random_gbuffer(rng, h=2, w=2).to_exr(tmp_path / "gb.exr")
     assert os.listdir(tmp_path) == []

@@ -129,7 +129,10 @@ def test_reads_blender_style_channels(tmp_path, prefix, id_pass):
         read_gbuffer_exr(path)
     gb = read_gbuffer_exr(path, eye=(1, 2, 3))
     np.testing.assert_array_equal(gb.position, pos)
-    np.testing.assert_array_equal(gb.normal, nrm)
+    # Another renderer's non-unit normals are rescaled to unit length (and counted).
+    unit = nrm / np.linalg.norm(nrm.astype(np.float64), axis=2, keepdims=True)
+    np.testing.assert_array_equal(gb.normal, unit.astype(np.float32))
+    assert gb.report.normals_rescaled == nrm.shape[0] * nrm.shape[1]
     want = ids if id_pass else np.zeros_like(ids)
     np.testing.assert_array_equal(gb.material_id, want)
     assert gb.eye.tolist() == [1.0, 2.0, 3.0]
@@ -315,7 +318,7 @@ def test_write_creates_parent_and_replaces_atomically(tmp_path, monkeypatch):
             f.write(b"\x89PNG half")
         raise OSError("interrupted")
 
-    monkeypatch.setattr(image_mod, "_write_oiio", failing)
+    monkeypatch.setattr(image_mod, "write_oiio", failing)
     with pytest.raises(OSError, match="interrupted"):
         write_image(target, np.zeros((2, 2, 3)))
     assert target.read_bytes() == before and os.listdir(target.parent) == ["out.png"]
@@ -358,3 +361,15 @@ def test_image_paths(tmp_path):
 def test_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0
+
+
+@pytest.mark.parametrize("length", [5, 200, 234, 245, 255])
+def test_write_image_takes_any_valid_file_name_length(tmp_path, length):
+    img = np.full((2, 3, 3), 0.25, np.float32)
+    for ext in (".exr", ".png"):
+        target = tmp_path / ("é" * ((length - 4) // 2) + "x" * ((length - 4) % 2) + ext)
+        assert len(target.name.encode()) == length  # bytes, with 2-byte characters in it
+        write_image(target, img)
+        assert os.listdir(tmp_path).count(target.name) == 1
+        np.testing.assert_allclose(read_image(target), img, atol=2e-3 if ext == ".png" else 0)
+    assert not [n for n in os.listdir(tmp_path) if ".tmp" in n]  # no temporary left

@@ -10,11 +10,13 @@ answers, so each rule is checked on an answer known to be right or wrong.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import numpy as np
 import pytest
 
+import manylights as ml
 from manylights import shading
 from manylights.stability import refusals, run
 from manylights.stability.cases import get
@@ -141,7 +143,13 @@ def test_verdicts_agree_with_the_numbers_beside_them():
     tiled/clustered at ε = 1e-6 on million-lights (a black image) are not ok."""
     result = run.run_suite(
         quick=True,
-        cases=["million-lights", "windowed-edge", "overflow-intensity", "light-unresolvable"],
+        cases=[
+            "million-lights",
+            "windowed-edge",
+            "overflow-intensity",
+            "overflow-position",
+            "light-unresolvable",
+        ],  # fmt: skip
         methods=["tiled", "clustered", "auto"],
     )
     for r in result["rows"]:
@@ -156,9 +164,30 @@ def test_verdicts_agree_with_the_numbers_beside_them():
     for m in ("tiled", "clustered"):
         black = rows["million-lights", f"{m} f32 ε=1e-06"]
         assert black["verdict"] == "FAIL" and black["max_rel_error"] > 0.5
-    # auto used to crash here ("min() arg is an empty sequence"); now brute's refusal
-    auto = rows["overflow-intensity", "auto f32"]
+    # auto used to crash where every candidate refuses ("min() arg is an empty sequence");
+    # now it raises brute's refusal
+    auto = rows["overflow-position", "auto f32"]
     assert auto["verdict"] == "refused" and "beyond-float32" in auto["note"]
+    # an intensity of 1e39 is scaled for the kernels now (issue 11): computed, not refused
+    auto = rows["overflow-intensity", "auto f32"]
+    assert auto["verdict"] == "ok" and auto["max_rel_error"] <= auto["tolerance"], auto
+
+
+def test_a_result_beyond_float32_is_a_listed_refusal():
+    """A light of 1e39 in front of the surface: the pixel's value itself exceeds float32,
+    so the scaled run cannot be scaled back: refused, naming the pixel (radiance_range)."""
+    case = get("overflow-intensity")
+    base = case.build(True)
+    lights = ml.Lights([[0, 0, 1, 1]], [[1.0, 1.0, 1.0]], [1e39])
+    scene = dataclasses.replace(base, lights=lights)
+    [(rule, pattern)] = refusals.expected(scene, "brute f32")
+    assert rule.name == "result-beyond-float32" and "the result at pixel" in pattern
+    assert refusals.expected(scene, "brute f64") == []
+    truth = ml.reference.shade(scene.gbuffer, scene.lights, scene.materials)
+    for label in ("brute f32", "lightcuts f32"):
+        row = run.run_case(case, VARIANTS[label], scene, truth)
+        assert row.verdict == "refused" and "[expected: result-beyond-float32:" in row.note, row
+    assert refusals.expected(base, "brute f32") == []  # the light behind: in range
 
 
 def test_refusal_rules_see_the_offending_argument():

@@ -14,6 +14,8 @@ Symbols
 x        shaded point (G-buffer position), world space.
 N        ``normalize(normal)``. A normal of exactly zero length is *unlit*: it
          receives the ambient term only (documented limit, both implementations).
+         In G-buffers read from other renderers' files (``GBuffer.from_exr``) a pixel
+         whose position and normal are both all zero is background (their empty pixel).
 V        ``normalize(eye − x)``.
 L_i      point light (``w = 1``): ``normalize(p_i − x)``, with ``d = |p_i − x|``;
          directional light (``w = 0``): ``normalize(p_i.xyz)``; xyz points *towards*
@@ -46,9 +48,10 @@ Numerics shared by both implementations
 from __future__ import annotations
 
 ATTENUATIONS: tuple[str, ...] = ("none", "inverse_square", "windowed")
+#: Light kinds; a light's kind code is its index here (``Lights.kind``, ``layout.h``).
+LIGHT_KINDS: tuple[str, ...] = ("point", "directional")
 SPECULARS: tuple[str, ...] = ("blinn-phong", "phong", "none")
 PRECISIONS: tuple[str, ...] = ("float32", "float64")
-METHODS: tuple[str, ...] = ("brute", "tiled", "clustered", "auto", "lightcuts", "stochastic")
 
 #: Kernel-side integer codes (``-D`` values); ``layout.py`` checks they match.
 ATTENUATION_CODES: dict[str, int] = {"none": 0, "inverse_square": 1, "windowed": 2}

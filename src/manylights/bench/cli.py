@@ -23,17 +23,9 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from ..argtypes import parse_counts
+
 HELP = "benchmark methods and peers: speed against accuracy, JSON/CSV/charts/report"
-
-
-def _ints(text: str) -> tuple[int, ...]:
-    try:
-        values = tuple(int(float(v)) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected numbers like 1,10,1e3, got {text!r}") from None
-    if not values or min(values) < 1:
-        raise argparse.ArgumentTypeError(f"light counts must be >= 1, got {text!r}")
-    return values
 
 
 def _names(text: str) -> tuple[str, ...]:
@@ -41,32 +33,33 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def _resolutions(text: str) -> tuple[tuple[int, int], ...]:
-    from ..cli import _parse_resolution
+    from ..cli import parse_resolution
 
-    return tuple(_parse_resolution(v) for v in _names(text))
+    return tuple(parse_resolution(v) for v in _names(text))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``manylights bench``."""
-    from ..conventions import METHODS
-    from .methods import KERNELS, PEERS
+    from ..methods import names
+    from .runners import KERNELS, PEERS
     from .scenes import PLACEMENTS, SCENES
 
     a = parser.add_argument
     a(
         "--quick",
         action="store_true",
-        help="small preset (160x120 and 320x240, 1..1000 lights, short timings): < 1 min",
+        help="small preset: every method in float32 at 160x120 and 1..1e5 lights, short "
+        "timings (about 90 s on 2 idle cores)",
     )
     a("--out", default="bench-out", help="output folder (default: bench-out)")
     a(
         "--methods",
         type=_names,
-        help=f"comma list from {','.join((*METHODS, *PEERS))} (default: all)",
+        help=f"comma list from {','.join((*names(), *PEERS))} (default: all)",
     )
     a("--precision", type=_names, help="comma list of float32,float64 (default: both)")
     a("--kernels", type=_names, help=f"comma list of {','.join(KERNELS)} (default: both)")
-    a("--lights", type=_ints, help="light counts, e.g. 1,10,1e3 (default 1..1e6, log scale)")
+    a("--lights", type=parse_counts, help="light counts, e.g. 1,10,1e3 (default 1..1e6, log scale)")
     a("--max-lights", type=float, help="drop light counts above this")
     a(
         "--resolution",
@@ -237,7 +230,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the sweep and write the outputs; 130 after Ctrl-C (partial outputs kept)."""
     if not args.mesa_shader_cache:
         os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
-    from .report import format_table, write_csv, write_json, write_report
+    from ..files import write_json
+    from .report import format_table, write_csv, write_report
     from .sweep import Sweep
 
     cfg = config_from_args(args)

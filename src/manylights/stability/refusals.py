@@ -47,7 +47,9 @@ class Refusal:
 
 def _beyond_float32(scene: Scene, label: str) -> str | None:
     """The arguments holding a value float32 cannot represent (after the host's float64
-    preparation: eye-relative positions, ``I·C``, ``Ca·A``), as one alternation."""
+    preparation: eye-relative positions, ``Ca·A``), as one alternation. Light radiance
+    ``I·C`` beyond float32 is not refused: intensities are scaled by a power of two
+    (issue 11, methods/radiance_range.py); see :func:`_result_beyond_float32`."""
     gb, lights, mats = scene.gbuffer, scene.lights, scene.materials
     names = []
     background = np.asarray(scene.options.get("background", (0, 0, 0)), np.float64)
@@ -56,9 +58,8 @@ def _beyond_float32(scene: Scene, label: str) -> str | None:
     fg = gb.material_id >= 0
     if np.any(np.abs(gb.position[fg].astype(np.float64) - gb.eye) > FLOAT32_MAX):
         names.append(r"gbuffer\.position")
-    radiance = lights.radiance
     xyz = np.where(lights.is_point[:, None], lights.position[:, :3] - gb.eye, 0.0)
-    if np.any(radiance > FLOAT32_MAX) or np.any(np.abs(xyz) > FLOAT32_MAX):
+    if np.any(np.abs(xyz) > FLOAT32_MAX):
         names.append("lights")
     ambient = np.asarray(scene.options.get("ambient_light", (0, 0, 0)), np.float64)
     if np.any(mats.ambient * ambient > FLOAT32_MAX):
@@ -66,6 +67,34 @@ def _beyond_float32(scene: Scene, label: str) -> str | None:
     if not names:
         return None
     return rf"^({'|'.join(names)})\b[^:]* has values up to \S+, beyond the float32 range"
+
+
+def _result_beyond_float32(scene: Scene, label: str) -> str | None:
+    """A foreground pixel whose true (float64 reference) value float32 cannot hold: the
+    scaled run cannot be scaled back (methods/radiance_range.py). The reference is only
+    computed when a crude bound of the sum (``Ca·A + n · max(I·C) · max(1, Cd + Cs) /
+    d_min²``) exceeds the range."""
+    from .. import reference
+
+    gb, lights, mats = scene.gbuffer, scene.lights, scene.materials
+    if _beyond_float32(scene, label) is not None or not np.any(gb.material_id >= 0):
+        return None  # (refused before any kernel runs)
+    ambient = np.asarray(scene.options.get("ambient_light", (0, 0, 0)), np.float64)
+    with np.errstate(over="ignore", divide="ignore"):
+        light = len(lights) * float(np.max(lights.radiance, initial=0.0))
+        if lights.attenuation != "none":
+            light /= max(lights.d_min, 1e-300) ** 2
+        lobe = max(1.0, float(np.max(mats.diffuse + mats.specular)))
+        bound = float(np.max(mats.ambient * ambient)) + light * lobe
+    if bound <= FLOAT32_MAX:
+        return None
+    with np.errstate(over="ignore", invalid="ignore"):
+        truth = reference.shade(gb, lights, mats, **scene.options)
+    if not np.any(np.abs(truth[gb.material_id >= 0]) > FLOAT32_MAX):
+        return None
+    return (
+        r"^the result at pixel \(row \d+, column \d+\) channel \d is \S+, beyond the float32 range"
+    )
 
 
 def _no_falloff(scene: Scene, label: str) -> str | None:
@@ -98,6 +127,14 @@ RULES: tuple[Refusal, ...] = (
         "(conventions.py); precision='float64' takes them",
     ),
     Refusal(
+        "result-beyond-float32",
+        ("* f32*",),
+        _result_beyond_float32,
+        ValueError,
+        "a pixel's true value exceeds ±3.4e38: intensities scaled for the kernels cannot "
+        "be scaled back in float32 (methods/radiance_range.py); precision='float64' takes it",
+    ),
+    Refusal(
         "no-fp64",
         ("* f64*",),
         _no_fp64,
@@ -109,7 +146,7 @@ RULES: tuple[Refusal, ...] = (
         ("tiled *", "clustered *"),
         _no_falloff,
         ValueError,
-        "attenuation='none' never falls off: no light can be culled (methods/culled.py)",
+        "attenuation='none' never falls off: no light can be culled (methods/light_lists.py)",
     ),
     Refusal(
         "culling-needs-epsilon",
@@ -117,7 +154,7 @@ RULES: tuple[Refusal, ...] = (
         _no_epsilon,
         ValueError,
         "inverse-square lights never reach zero: the culling error (epsilon) is the "
-        "user's choice, not a default (methods/culled.py)",
+        "user's choice, not a default (methods/light_lists.py)",
     ),
 )
 

@@ -1,0 +1,228 @@
+"""The light-tree kernels' driver (``lightcuts.cl``, ``stochastic.cl``): tiles, tree, launches.
+
+One work-item shades one *tile* of ``VEC`` lanes (pixels) as one vector: 4×4 screen tiles
+in float32, 2×2 in float64. This module lays the tiles out, gets the cached tree records and
+the kernel, and launches it over the tiles in work-groups small enough for the work-items'
+private cut queues.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pyopencl as cl
+
+from .. import layout
+from ..buffers import read_only
+from ..kernel_interface import KernelInterface
+from ..lighttree_pack import get_packed
+from ..progress import progress_bar
+from ..shading_inputs import squared_distance_floor
+from .protocol import ShadeRequest
+
+#: Most tiles per kernel launch.
+LAUNCH_TILES = 1 << 13
+#: Seconds a launch aims at: launches are sized from the last one's rate, so that progress
+#: moves and Ctrl-C is seen within about this long (a tile's cost varies 1000-fold with
+#: its cut: a fixed count of tiles ran 11 s per launch at 1e6 lights).
+LAUNCH_TARGET_S = 0.25
+#: Work-group size: small, so that tiles of very different cost balance over the cores.
+LOCAL_SIZE = 16
+
+#: ``stats`` keys shared by the light-tree methods (the tree, the tiles, the timings).
+#: How the light tree's buffers are named when too large (:func:`manylights.buffers.check_size`).
+TREE = "the light tree"
+LEAVES = "the light tree's leaves"
+
+TREE_STATS = {
+    "tree_build_s": "seconds building the light tree (0 when cached)",
+    "tree_pack_s": "seconds packing its records for this eye and precision",
+    "tree_cached": "the tree came from the cache (bool)",
+    "build_s": "seconds building the kernels (0 when cached)",
+    "upload_s": "seconds packing and uploading pixels and materials",
+    "download_s": "seconds reading the image back",
+    "tile": "pixels per work-item's tile, (rows, columns)",
+    "tiles": "tiles (or blocks) with foreground pixels",
+}
+
+
+def tile_side(vec: int) -> int:
+    """Tile edge length for ``vec`` pixels per work-item (16 → 4×4, 4 → 2×2)."""
+    side = int(round(vec**0.5))
+    if side * side != vec:
+        raise ValueError(f"VEC={vec} is not a square number of pixels")
+    return side
+
+
+def tile_index(h: int, w: int, side: int) -> np.ndarray:
+    """Flat pixel index of every lane, tile after tile (``-1`` for padding lanes)."""
+    th, tw = -(-h // side), -(-w // side)
+    ty, tx, dy, dx = np.meshgrid(
+        np.arange(th), np.arange(tw), np.arange(side), np.arange(side), indexing="ij"
+    )
+    y, x = ty * side + dy, tx * side + dx
+    return np.where((y < h) & (x < w), y * w + x, -1).reshape(-1)
+
+
+def sized_launches(dc, n_items: int):
+    """:func:`launches` over ``n_items`` tiles, each launch sized from the previous one's
+    rate to take about :data:`LAUNCH_TARGET_S` (the first: :data:`LOCAL_SIZE` × 16 tiles).
+
+    A generator: each launch's tuples are yielded, then the queue is finished (one launch
+    in flight), timed, and the next launch sized.
+    """
+    first, per = 0, LOCAL_SIZE * 16
+    while first < n_items:
+        count = min(per, n_items - first)
+        t0 = time.perf_counter()
+        for start, n, group in launches(count, count):
+            yield first + start, n, group
+        dc.queue.finish()
+        took = max(time.perf_counter() - t0, 1e-4)
+        per = int(min(max(count * LAUNCH_TARGET_S / took, LOCAL_SIZE), LAUNCH_TILES))
+        per = max(LOCAL_SIZE, per // LOCAL_SIZE * LOCAL_SIZE)
+        first += count
+
+
+def launches(n_items: int, per_launch: int = LAUNCH_TILES) -> list[tuple[int, int, int]]:
+    """``(first, count, group)`` launches covering ``n_items`` work-items.
+
+    Never let PoCL size a group itself: each work-item holds MAX_CUT-entry private cut
+    queues, and a large group overflowed the worker thread's stack (a segfault on a 60x80
+    image). Whole groups of :data:`LOCAL_SIZE`, the rest of each launch as one small group.
+    """
+    out = []
+    for start in range(0, n_items, per_launch):
+        count = min(per_launch, n_items - start)
+        whole = count // LOCAL_SIZE * LOCAL_SIZE
+        if whole:
+            out.append((start, whole, LOCAL_SIZE))
+        if count > whole:
+            out.append((start + whole, count - whole, count - whole))
+    return out
+
+
+def tree_program(
+    request: ShadeRequest,
+    *,
+    kernel: KernelInterface,
+    options: tuple[str, ...],
+    tree_seed: int,
+    strata: int,
+):
+    """``(cfg, tree, nodes, leaves, kernel, times)``: the cached tree, its records, the
+    kernel built with the scene's options and ``options``."""
+    cfg = request.kernel_config()
+    tree, (nodes, leaves), times = get_packed(
+        request.lights, request.gbuffer.eye, cfg.dtype, seed=tree_seed, strata=strata
+    )
+    t0 = time.perf_counter()
+    opts = (*cfg.options(), *options)
+    kernel = kernel.build(request.device, opts)
+    times["build_s"] = time.perf_counter() - t0
+    times.update(options=opts, kernel=cfg.describe())
+    return cfg, tree, nodes, leaves, kernel, times
+
+
+def tree_args(dc, tree, lights, dtype, roots=None) -> dict:
+    """The kernels' tree arguments by name: the root references (one tree per light kind;
+    ``roots``: only these), their count, the distance floor."""
+    roots = np.asarray(tree.roots if roots is None else roots, np.int32)
+    return dict(
+        roots=read_only(dc, roots),
+        n_roots=roots.size,
+        d_min2=squared_distance_floor(lights.d_min, dtype),
+    )
+
+
+def run_tiles(
+    request: ShadeRequest,
+    *,
+    kernel: KernelInterface,
+    options: tuple[str, ...],
+    args: dict,
+    tree_seed: int,
+    strata: int = 0,
+    n_stats: int,
+    desc: str,
+):
+    """Shade tile by tile with one light-tree kernel; shared by lightcuts and stochastic.
+
+    ``args`` is the kernel's method-specific arguments by name. Returns ``(image,
+    per-tile stats, foreground lanes per tile, timings)``.
+    """
+    iface = kernel
+    dc, gbuffer, lights, background = (
+        request.device,
+        request.gbuffer,
+        request.lights,
+        request.background,
+    )
+    cfg, tree, nodes, leaves, kernel, times = tree_program(
+        request,
+        kernel=iface,
+        options=options,
+        tree_seed=tree_seed,
+        strata=strata,
+    )
+    dt = cfg.dtype
+    t0 = time.perf_counter()
+    h, w = gbuffer.shape
+    side = tile_side(cfg.vec)
+    index = tile_index(h, w, side)
+    n_tiles = index.size // cfg.vec
+    pix = layout.pack_pixel_selection(gbuffer, index, dt)
+    mats = layout.pack_materials(request.materials, request.ambient_light, dt)
+    bufs = {k: read_only(dc, getattr(pix, k)) for k in ("position", "normal", "material_id")}
+    bufs.update(
+        materials=read_only(dc, mats),
+        nodes=read_only(dc, nodes, TREE, per_light=True),
+        leaves=read_only(dc, leaves, LEAVES, per_light=True),
+    )
+    stride = index.size
+    out_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, 3 * stride * np.dtype(dt).itemsize)
+    st_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, n_stats * n_tiles * 4)
+    bufs.update(tree_args(dc, tree, lights, dt))
+    times["upload_s"] = time.perf_counter() - t0
+    long = n_tiles > 32 * LAUNCH_TILES
+    bar = progress_bar(request.progress, n_tiles, long=long, unit="tile", desc=desc)
+    t0 = time.perf_counter()
+    try:
+        for first, n_items, group in sized_launches(dc, n_tiles):
+            iface.launch(
+                dc.queue,
+                kernel,
+                (n_items,),
+                (group,),
+                dtype=dt,
+                **bufs,
+                **args,
+                bg_r=background[0],
+                bg_g=background[1],
+                bg_b=background[2],
+                plane_stride=stride,
+                first_tile=first,
+                out=out_buf,
+                tile_stats=st_buf,
+            )
+            if bar is not None:
+                bar.update(n_items)
+        dc.queue.finish()
+    finally:
+        if bar is not None:
+            bar.close()
+        dc.queue.finish()
+    times["shade_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    planes = np.empty((3, stride), dtype=dt)
+    cl.enqueue_copy(dc.queue, planes, out_buf)
+    tile_stats = np.empty((n_tiles, n_stats), np.int32)
+    cl.enqueue_copy(dc.queue, tile_stats, st_buf)
+    img = np.empty((h * w, 3), dtype=dt)
+    valid = index >= 0
+    img[index[valid]] = planes[:, valid].T
+    times["download_s"] = time.perf_counter() - t0
+    times.update(tile=(side, side))
+    fg_per_tile = (pix.material_id.reshape(n_tiles, cfg.vec) >= 0).sum(axis=1)
+    return img.reshape(h, w, 3), tile_stats, fg_per_tile, times
