@@ -219,11 +219,15 @@ def test_stats_must_be_a_dict():
         ml.shade(GB, LIGHTS, MATS, stats=[])
 
 
+UP_FRONT = r".* has values up to 1e\+39, beyond the float32 range \(±3\.4e\+38\); rescale the scene or use precision='float64'$"  # noqa: E501
+#: I·C and Ca·A beyond float32 are scaled for the kernels (issue 11, radiance_range.py);
+#: a pixel whose value itself is beyond float32 is refused after the run, naming it.
+RESULT = r"the result at pixel \(row 0, column 1\) channel 0 is 1e\+39, beyond the float32 range \(±3\.4e\+38\): use precision='float64' or scale the light intensities down$"  # noqa: E501
 FLOAT32_RANGE = [
-    ("intensity 1e39", ml.Lights([[0, 0, 1, 1]], [[1, 1, 1]], [1e39]), {}, r"lights \("),
-    ("light z 1e39", ml.Lights([[0, 0, 1e39, 1]], [[1, 1, 1]]), {}, r"lights \("),
-    ("background 1e39", LIGHTS, {"background": (1e39, 0, 0)}, "background"),
-    ("ambient 1e40", LIGHTS, {"ambient_light": (1e40, 0, 0)}, r"materials \(Ca·A"),
+    ("intensity 1e39", ml.Lights([[0, 0, 1, 1]], [[1, 1, 1]], [1e39]), {}, RESULT),
+    ("light z 1e39", ml.Lights([[0, 0, 1e39, 1]], [[1, 1, 1]]), {}, r"lights \(" + UP_FRONT),
+    ("background 1e39", LIGHTS, {"background": (1e39, 0, 0)}, "background" + UP_FRONT),
+    ("ambient 1e40", LIGHTS, {"ambient_light": (1e40, 0, 0)}, RESULT),
 ]
 
 
@@ -231,15 +235,15 @@ FLOAT32_RANGE = [
     ("name", "lights", "kwargs", "argument"), FLOAT32_RANGE, ids=[c[0] for c in FLOAT32_RANGE]
 )
 def test_values_beyond_float32_are_refused_naming_the_argument(name, lights, kwargs, argument):
-    """float32 refuses (conventions.py), naming what is out of range and suggesting float64;
-    float64 takes the same input and gives the reference."""
+    """float32 refuses (conventions.py), naming what is out of range (the argument, or
+    the pixel whose value float32 cannot hold) and suggesting float64; float64 takes the
+    same input and gives the reference."""
     ids = IDS.copy()
     ids[0, 0] = -1
     gb = ml.GBuffer(P, N, ids, EYE)
     with pytest.raises(
         ValueError,
-        match=rf"^{argument}.* has values up to 1e\+(39|40), beyond the float32 range "
-        r"\(±3\.4e\+38\); rescale the scene or use precision='float64'$",
+        match=rf"^{argument}",
     ):
         ml.shade(gb, lights, MATS, **kwargs)
     out = ml.shade(gb, lights, MATS, precision="float64", **kwargs)

@@ -47,10 +47,10 @@ class Refusal:
 
 def _beyond_float32(scene: Scene, label: str) -> str | None:
     """The arguments holding a value float32 cannot represent (after the host's float64
-    preparation: eye-relative positions, ``Ca·A``), as one alternation. Light radiance
-    ``I·C`` beyond float32 is not refused: intensities are scaled by a power of two
+    preparation: eye-relative positions), as one alternation. Light radiance ``I·C`` and
+    ambient ``Ca·A`` beyond float32 are not refused: they are scaled by a power of two
     (issue 11, methods/radiance_range.py); see :func:`_result_beyond_float32`."""
-    gb, lights, mats = scene.gbuffer, scene.lights, scene.materials
+    gb, lights = scene.gbuffer, scene.lights
     names = []
     background = np.asarray(scene.options.get("background", (0, 0, 0)), np.float64)
     if np.any(np.abs(background) > FLOAT32_MAX):
@@ -61,9 +61,6 @@ def _beyond_float32(scene: Scene, label: str) -> str | None:
     xyz = np.where(lights.is_point[:, None], lights.position[:, :3] - gb.eye, 0.0)
     if np.any(np.abs(xyz) > FLOAT32_MAX):
         names.append("lights")
-    ambient = np.asarray(scene.options.get("ambient_light", (0, 0, 0)), np.float64)
-    if np.any(mats.ambient * ambient > FLOAT32_MAX):
-        names.append("materials")
     if not names:
         return None
     return rf"^({'|'.join(names)})\b[^:]* has values up to \S+, beyond the float32 range"
