@@ -17,7 +17,7 @@ import pytest
 
 import manylights as ml
 from manylights import cli
-from manylights.image import read_image
+from manylights.image import read_image, resolve
 
 pv = pytest.importorskip("pyvista")
 
@@ -79,7 +79,7 @@ def scene_dir(tmp_path_factory):
 
 
 ARGS = ["--method", "tiled", "--option", "epsilon=0.004", "--resolution", "40x30"]
-ARGS += ["--precision", "float64", "--exposure", "-1"]
+ARGS += ["--precision", "float64", "--exposure", "-1", "--supersample", "1"]
 
 
 def render(scene_dir, name, args, capsys):
@@ -160,14 +160,14 @@ def test_json_and_inline_lights_give_the_same_image(scene_dir, capsys):
 
 def test_render_table_precision_and_defaults(scene_dir, capsys):
     """Without command-line options the [render] table rules: brute force, float32, at
-    the file's resolution."""
+    the file's resolution, anti-aliased by the default 2x2 box supersampling (issue 11)."""
     exr, _ = render(scene_dir, "scene.toml", [], capsys)
     from manylights.scenefile import load_scene_file
 
     sf = load_scene_file(scene_dir / "scene.toml")
-    gb = ml.rasterize(sf.scene, sf.camera)
+    gb = ml.rasterize(sf.scene, sf.camera, supersample=2)
     opts = {k: RENDER[k] for k in ("ambient_light", "background", "specular")}
-    expected = ml.shade(gb, sf.lights, sf.materials, **opts)
+    expected = resolve(ml.shade(gb, sf.lights, sf.materials, **opts), 2, filter="box")
     assert exr.shape == (12, 16, 3)
     np.testing.assert_array_equal(exr, expected)
 
