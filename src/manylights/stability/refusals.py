@@ -77,12 +77,12 @@ def _result_beyond_float32(scene: Scene, label: str) -> str | None:
     if _beyond_float32(scene, label) is not None or not np.any(gb.material_id >= 0):
         return None  # (refused before any kernel runs)
     ambient = np.asarray(scene.options.get("ambient_light", (0, 0, 0)), np.float64)
-    with np.errstate(over="ignore", divide="ignore"):
-        light = len(lights) * float(np.max(lights.radiance, initial=0.0))
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        light = len(lights) * np.max(lights.radiance, initial=0.0)
         if lights.attenuation != "none":
-            light /= max(lights.d_min, 1e-300) ** 2
+            light = light / np.float64(lights.d_min) ** 2  # (inf when d_min² underflows)
         lobe = max(1.0, float(np.max(mats.diffuse + mats.specular)))
-        bound = float(np.max(mats.ambient * ambient)) + light * lobe
+        bound = float(np.max(mats.ambient * ambient)) + float(light) * lobe
     if bound <= FLOAT32_MAX:
         return None
     with np.errstate(over="ignore", invalid="ignore"):
