@@ -16,12 +16,21 @@ How it chooses (all on this scene, nothing from tables):
    Brute force (float32 rounding only) is the fallback, so auto never fails the target
    for lack of a method — it just gets slower.
 
+The decision is kept per input signature (the records' contents and the settings), so
+the same call in one process makes the same choice and gives the same image
+(``stats["auto"]["cached"]``); the pilot timings it compares vary from run to run.
+If every candidate refuses the scene (brute force included), auto raises brute force's
+refusal.
+
 ``stats["auto"]`` reports the choice, its pilot error and bound, and every candidate.
 """
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import time
+from collections import OrderedDict
 
 import numpy as np
 
@@ -55,11 +64,45 @@ def candidates(attenuation: str) -> list[tuple[str, Preset]]:
     ]
 
 
+#: Recent decisions by input signature (:func:`_signature`): the same inputs get the same
+#: choice, hence the same image, within a process — the choice compares pilot timings,
+#: which vary from run to run (issue 11 item 7). Across processes it may still differ
+#: where candidates' timings are within noise (a cost model instead: issue 12).
+DECISIONS: OrderedDict[str, dict] = OrderedDict()
+MAX_DECISIONS = 32
+
+
+def _signature(request: ShadeRequest, **settings) -> str:
+    """A digest of everything the decision depends on: the records' contents, the
+    request's settings and auto's options."""
+    g, li, m = request.gbuffer, request.lights, request.materials
+    h = hashlib.blake2b(digest_size=20)
+    arrays = (
+        g.position, g.normal, g.material_id, g.eye,
+        li.position, li.color, li.intensity, li.radius,
+        m.ambient, m.diffuse, m.specular, m.shininess,
+        request.ambient_light, request.background,
+    )  # fmt: skip
+    for a in arrays:
+        if a is None:
+            h.update(b"None")
+            continue
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        if a.size:  # (a memoryview of an empty array cannot be cast)
+            h.update(memoryview(a).cast("B"))
+    scalars = (
+        li.attenuation, li.d_min, request.precision, request.specular,
+        request.launch_work, request.pixel_tile, sorted(settings.items()),
+    )  # fmt: skip
+    h.update(repr(scalars).encode())
+    h.update(request.device.describe().encode())
+    return h.hexdigest()
+
+
 def _run(request: ShadeRequest, *, max_error, pilot_pixels, truth_pixels, seed) -> Shaded:
-    rng = np.random.default_rng(seed)
     pilot, scale = window_mosaic(request.gbuffer, int(pilot_pixels), PILOT_WINDOW)
-    fg = foreground_index(pilot)
-    if fg.size == 0:  # nothing lit: any method gives the background
+    if foreground_index(pilot).size == 0:  # nothing lit: any method gives the background
         image, stats = run_method(request, "brute", {})
         chosen = {"method": "brute", "options": {}, "reason": "no foreground pixels to light"}
         stats["auto"] = {
@@ -69,15 +112,47 @@ def _run(request: ShadeRequest, *, max_error, pilot_pixels, truth_pixels, seed) 
             "pilot_scale": scale,
             "truth_pixels": 0,
             "candidates": [],
+            "cached": False,
         }
         return Shaded(image, stats)
+    settings = dict(
+        max_error=max_error, pilot_pixels=pilot_pixels, truth_pixels=truth_pixels, seed=seed
+    )
+    key = _signature(request, **settings)
+    decision = DECISIONS.get(key)
+    cached = decision is not None
+    if not cached:
+        decision = _decide(
+            request, pilot, scale, max_error=max_error, truth_pixels=truth_pixels, seed=seed
+        )
+        DECISIONS[key] = decision
+        while len(DECISIONS) > MAX_DECISIONS:
+            DECISIONS.popitem(last=False)
+    else:
+        DECISIONS.move_to_end(key)
+    choice = decision["chosen"]
+    image, stats = run_method(request, choice["method"], choice["options"])
+    stats["auto"] = {
+        **copy.deepcopy(decision),  # (the cached decision stays as it was made)
+        "max_error": max_error,
+        "pilot_shape": pilot.shape,
+        "pilot_scale": scale,
+        "cached": cached,
+    }
+    return Shaded(image, stats)
+
+
+def _decide(request: ShadeRequest, pilot, scale, *, max_error, truth_pixels, seed) -> dict:
+    """Run every candidate on the pilot; the fastest whose error bound meets ``max_error``."""
+    rng = np.random.default_rng(seed)
+    fg = foreground_index(pilot)
     pick = np.sort(rng.choice(fg, size=min(int(truth_pixels), fg.size), replace=False))
     sample = select_pixels(pilot, pick)
     exact = request.derive(gbuffer=sample, precision="float64", progress=False)
     truth = run_method(exact, "brute", {}).image[0]
     level = float(np.sqrt(np.mean(np.sum(truth**2, axis=1))))
     on_pilot = request.derive(gbuffer=pilot, progress=False)
-    tried = []
+    tried, refusals = [], {}
     for name, preset in candidates(request.lights.attenuation):
         opts = dict(preset.options)
         for key in preset.relative:
@@ -89,6 +164,7 @@ def _run(request: ShadeRequest, *, max_error, pilot_pixels, truth_pixels, seed) 
                 t_pilot = time.perf_counter() - t0
         except ValueError as exc:  # the method refuses this scene: say so, move on
             tried.append({"method": name, "options": opts, "refused": str(exc)})
+            refusals[name] = exc
             continue
         got = img.reshape(-1, 3)[pick].astype(np.float64)
         err2 = np.sum((got - truth) ** 2, axis=1)
@@ -109,17 +185,13 @@ def _run(request: ShadeRequest, *, max_error, pilot_pixels, truth_pixels, seed) 
         if "refused" not in c
         and (REGISTRY[c["method"]].exact or c["rel_rmse_upper95"] <= max_error)
     ]
-    choice = min(ok, key=lambda c: c["predicted_s"])
-    image, stats = run_method(request, choice["method"], choice["options"])
-    stats["auto"] = {
-        "chosen": choice,
-        "max_error": max_error,
-        "pilot_shape": pilot.shape,
-        "pilot_scale": scale,
+    if not ok:  # the exact methods refused too: auto raises brute force's refusal
+        raise refusals.get("brute") or next(iter(refusals.values()))
+    return {
+        "chosen": min(ok, key=lambda c: c["predicted_s"]),
         "truth_pixels": int(pick.size),
         "candidates": tried,
     }
-    return Shaded(image, stats)
 
 
 register(
