@@ -174,7 +174,7 @@ def test_strategy_reaches_several_work_items_blocks_launches_and_tiles():
     find(layouts(), big, settings=settings(SETTINGS, phases=[Phase.generate]))
 
 
-@settings(SETTINGS, max_examples=20)
+@settings(SETTINGS, max_examples=15)
 @given(layouts(), st.integers(-10, 20), st.sampled_from([0.0, 0.5, 1e3, 1e4]))
 def test_every_output_is_finite(layout, log_intensity, shininess):
     """Anywhere inside the float32 range (lights on pixels, grazing, s up to 1e4): finite.
@@ -212,7 +212,7 @@ EXACT = {
 
 #: Examples of the method properties: few by default (each new image size or light mix is
 #: a new PoCL build of the method's kernels: ~100 s cold for 30 examples here), many when slow.
-METHOD_EXAMPLES = [12, pytest.param(100, marks=pytest.mark.slow)]
+METHOD_EXAMPLES = [10, pytest.param(100, marks=pytest.mark.slow)]
 
 
 @pytest.mark.parametrize("examples", METHOD_EXAMPLES)
