@@ -50,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``manylights bench``."""
     from ..conventions import METHODS
     from .methods import KERNELS, PEERS
-    from .scenes import PLACEMENTS, SCENES
+    from .scenes import ALL_SCENES, FAMILY_PLACEMENT, PLACEMENTS
 
     a = parser.add_argument
     a(
@@ -73,11 +73,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=_resolutions,
         help="comma list, e.g. 320x240,1280x720 (default 320x240,1280x720,1920x1080)",
     )
-    a("--scene", type=_names, help=f"comma list of {','.join(SCENES)} (default: both)")
+    a(
+        "--scene",
+        type=_names,
+        help=f"comma list of {','.join(ALL_SCENES)} (default: demo,random); the names after "
+        "random are the seeded scene families (manylights.bench.families)",
+    )
     a(
         "--placement",
         type=_names,
-        help=f"light placements, comma list of {','.join(PLACEMENTS)} (default: uniform)",
+        help=f"light placements, comma list of {','.join((*PLACEMENTS, FAMILY_PLACEMENT))} "
+        "(default: a family scene's own lights, uniform for demo and random)",
     )
     a("--seed", type=int, default=0, help="seed of the lights, G-buffer and pixel subsets")
     a("--budget-s", type=float, help="time budget per measurement in s (default 60; quick 3)")
@@ -126,11 +132,12 @@ def config_from_args(args: argparse.Namespace):
 
 
 def _check(cfg) -> None:
-    from .scenes import PLACEMENTS, SCENES
+    from .scenes import ALL_SCENES, FAMILY_PLACEMENT, PLACEMENTS, SCENES
 
+    placements = ("uniform",) if cfg.placements is None else cfg.placements
     for name, values, valid in (
-        ("--scene", cfg.scenes, SCENES),
-        ("--placement", cfg.placements, PLACEMENTS),
+        ("--scene", cfg.scenes, ALL_SCENES),
+        ("--placement", placements, (*PLACEMENTS, FAMILY_PLACEMENT)),
         ("--precision", cfg.precisions, ("float32", "float64")),
         ("--kernels", cfg.kernels, ("specialized", "general")),
     ):
@@ -140,6 +147,12 @@ def _check(cfg) -> None:
                 f"{name} {','.join(bad) or '(empty)'} is not valid; expected "
                 f"a comma list of {', '.join(valid)}"
             )
+    plain = [s for s in cfg.scenes if s in SCENES]
+    if FAMILY_PLACEMENT in placements and plain:
+        raise ValueError(
+            f"--placement {FAMILY_PLACEMENT} is a family scene's own lights; the scenes "
+            f"{','.join(plain)} have none (give them another placement or leave --placement out)"
+        )
     if not cfg.lights:
         raise ValueError("no light count left (see --lights and --max-lights)")
     if not cfg.budget_s > 0 or not cfg.min_time_s >= 0:

@@ -7,6 +7,11 @@ Scenes
 ``"random"``  a synthetic random G-buffer (points in a slab, random normals facing the
               eye, 15 % background, as ``tests/conftest.py``); three materials sharing
               shininess 32, so the constant-shininess kernels and C build apply.
+families      ``"clusters"``, ``"volume"``, ``"vpl"``, ``"directional"``, ``"glossy"``,
+              ``"materials"``, ``"windowed"``, ``"far"`` (:mod:`manylights.bench.families`):
+              seeded geometry (a floor and 16–26 primitives, a seeded camera) rasterized at
+              the requested resolution, the family's materials, and its own lights
+              (placement ``"family"``, the default for these scenes).
 
 Light placements (all seeded, inverse-square attenuation, ``d_min = 0.05``)
 ---------------------------------------------------------------------------
@@ -17,6 +22,8 @@ Light placements (all seeded, inverse-square attenuation, ``d_min = 0.05``)
                  lifted by 0.02 along their normal (virtual point lights).
 ``"mixed"``      80 % uniform point lights, 20 % directional lights from the upper
                  hemisphere of the scene's "up" axis.
+``"family"``     a family scene's own lights (:func:`manylights.bench.families.family_lights`);
+                 only for the family scenes.
 
 Every placement has total intensity ``TOTAL_INTENSITY`` of the scene split evenly
 (× U(0.5, 1.5)) and random hues, so images stay in the same range at every light count.
@@ -31,9 +38,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..records import GBuffer, Lights, Materials
+from . import families as _families
 
 SCENES: tuple[str, ...] = ("demo", "random")
+#: Every scene ``make_scene`` builds: the two above and the seeded families.
+ALL_SCENES: tuple[str, ...] = (*SCENES, *_families.FAMILIES)
 PLACEMENTS: tuple[str, ...] = ("uniform", "clustered", "surface", "mixed")
+#: The placement of a family scene's own lights.
+FAMILY_PLACEMENT = "family"
 D_MIN = 0.05
 
 
@@ -59,6 +71,8 @@ class BenchScene:
     mesh_scene, camera
         The :class:`~manylights.scene.Scene` and :class:`~manylights.scene.Camera` of a
         rasterized scene (``None`` for the synthetic one): the VTK peer renders them.
+    family : FamilyScene or None
+        A family scene's generator state (:mod:`manylights.bench.families`).
     """
 
     name: str
@@ -72,6 +86,7 @@ class BenchScene:
     raster_s: float = 0.0
     mesh_scene: object = None
     camera: object = None
+    family: _families.FamilyScene | None = None
     foreground: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
@@ -116,15 +131,50 @@ RANDOM_MATERIALS = Materials(
 )
 
 
+def default_placement(name: str) -> str:
+    """The placement a scene is swept with when ``--placement`` is not given."""
+    return FAMILY_PLACEMENT if name in _families.FAMILIES else "uniform"
+
+
+def family_bench_scene(name: str, resolution: tuple[int, int], seed: int) -> BenchScene:
+    """Family ``name`` at ``seed`` rasterized at ``resolution``."""
+    from ..raster import rasterize
+    from .family_geometry import scene_and_camera
+
+    fam = _families.family_scene(name, seed)
+    mesh_scene, camera = scene_and_camera(
+        fam.geometry, list(fam.material_ids), tuple(resolution), fam.offset
+    )
+    t0 = time.perf_counter()
+    gbuffer = rasterize(mesh_scene, camera)
+    raster_s = time.perf_counter() - t0
+    return BenchScene(
+        name,
+        gbuffer,
+        fam.materials,
+        _families.AMBIENT_LIGHT,
+        (0.0, 0.0, 0.0),
+        fam.light_box,
+        fam.geometry.up,
+        total_intensity=fam.total_intensity,
+        raster_s=raster_s,
+        mesh_scene=mesh_scene,
+        camera=camera,
+        family=fam,
+    )
+
+
 def make_scene(name: str, resolution: tuple[int, int], seed: int = 0) -> BenchScene:
     """Build scene ``name`` at ``resolution = (W, H)``.
 
     Parameters
     ----------
-    name : {"demo", "random"}
+    name : str
+        ``"demo"``, ``"random"`` or a family (:data:`ALL_SCENES`).
     resolution : (int, int)
     seed : int
-        Seed of the synthetic G-buffer (the demo scene is fixed).
+        Seed of the synthetic G-buffer and of a family's geometry, materials and camera
+        (the demo scene is fixed).
 
     Returns
     -------
@@ -142,8 +192,10 @@ def make_scene(name: str, resolution: tuple[int, int], seed: int = 0) -> BenchSc
             np.array([0.0, 0.0, 1.0]),
             total_intensity=3.0,
         )
+    if name in _families.FAMILIES:
+        return family_bench_scene(name, (w, h), seed)
     if name != "demo":
-        raise ValueError(f"scene={name!r} is not valid; expected one of {', '.join(SCENES)}")
+        raise ValueError(f"scene={name!r} is not valid; expected one of {', '.join(ALL_SCENES)}")
     from ..demo import DEMO_MATERIALS, demo_scene
     from ..raster import rasterize
     from ..scene import Camera
@@ -199,7 +251,8 @@ def make_lights(placement: str, n: int, scene: BenchScene, seed: int = 0) -> Lig
 
     Parameters
     ----------
-    placement : {"uniform", "clustered", "surface", "mixed"}
+    placement : {"uniform", "clustered", "surface", "mixed", "family"}
+        ``"family"``: the family scene's own lights.
     n : int
         Number of lights, ``>= 1``.
     scene : BenchScene
@@ -210,9 +263,17 @@ def make_lights(placement: str, n: int, scene: BenchScene, seed: int = 0) -> Lig
     Lights
         Inverse-square attenuation, ``d_min = 0.05``.
     """
+    if placement == FAMILY_PLACEMENT:
+        if scene.family is None:
+            raise ValueError(
+                f"placement='family' needs a family scene ({', '.join(_families.FAMILIES)}), "
+                f"got scene {scene.name!r}"
+            )
+        return _families.family_lights(scene.family, n, seed).lights
     if placement not in PLACEMENTS:
         raise ValueError(
-            f"placement={placement!r} is not valid; expected one of {', '.join(PLACEMENTS)}"
+            f"placement={placement!r} is not valid; expected one of "
+            f"{', '.join((*PLACEMENTS, FAMILY_PLACEMENT))}"
         )
     if n < 1:
         raise ValueError(f"need at least one light, got n={n}")

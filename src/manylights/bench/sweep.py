@@ -59,7 +59,8 @@ class BenchConfig:
     scenes: tuple[str, ...] = _scenes.SCENES
     resolutions: tuple[tuple[int, int], ...] = ((320, 240), (1280, 720), (1920, 1080))
     lights: tuple[int, ...] = (1, 10, 100, 1000, 10**4, 10**5, 10**6)
-    placements: tuple[str, ...] = ("uniform",)
+    #: ``None``: each scene's own default (:func:`.scenes.default_placement`).
+    placements: tuple[str, ...] | None = None
     methods: tuple[str, ...] = field(
         default_factory=lambda: (*conventions.METHODS, *_methods.PEERS)
     )
@@ -139,7 +140,14 @@ class Sweep:
     def _n_steps(self) -> int:
         c = self.cfg
         per = len(self.runners) + 1 + ("vtk" in c.methods)
-        return len(c.scenes) * len(c.resolutions) * len(c.placements) * len(c.lights) * per
+        n_placements = sum(len(self.placements(s)) for s in c.scenes)
+        return n_placements * len(c.resolutions) * len(c.lights) * per
+
+    def placements(self, scene_name: str) -> tuple[str, ...]:
+        """The placements ``scene_name`` is swept with."""
+        if self.cfg.placements is None:
+            return (_scenes.default_placement(scene_name),)
+        return self.cfg.placements
 
     def run(self) -> None:
         """Measure the FMA peak, then every group; checkpoints after each group."""
@@ -163,7 +171,7 @@ class Sweep:
                             "raster_s": scene.raster_s,
                         }
                     )
-                    for placement in self.cfg.placements:
+                    for placement in self.placements(name):
                         for n in sorted(self.cfg.lights):
                             lights = _scenes.make_lights(placement, n, scene, self.cfg.seed)
                             self._group(scene, placement, lights, bar)
