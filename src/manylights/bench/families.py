@@ -119,9 +119,9 @@ def _table(rng, shininess: np.ndarray, specular: tuple[float, float]) -> Materia
     return Materials(0.8 * diffuse, diffuse, spec, shininess)
 
 
-def _assign(rng, n_materials: int, n_objects: int, first: int = 1) -> list[int]:
-    """Floor 0, objects over materials ``first..`` (each used once before any repeats)."""
-    pool = np.arange(first, n_materials)
+def _assign(rng, n_materials: int, n_objects: int) -> list[int]:
+    """Floor 0, objects over materials ``1..`` (each used once before any repeats)."""
+    pool = np.arange(1, n_materials)
     ids = np.r_[rng.permutation(pool), rng.choice(pool, max(0, n_objects - pool.size))]
     return [0, *rng.permutation(ids[:n_objects]).tolist()]
 
@@ -135,7 +135,7 @@ def _materials(family: str, rng, n_objects: int) -> tuple[Materials, list[int]]:
         m = int(rng.integers(16, min(24, n_objects + 1) + 1))
         candidates = np.unique(np.round(np.geomspace(1, 1000, 400)))
         s = np.sort(rng.choice(candidates, m, replace=False))
-        return _table(rng, s, (0.05, 0.8)), _assign(rng, m, n_objects, first=0)
+        return _table(rng, s, (0.05, 0.8)), _assign(rng, m, n_objects)
     m = int(rng.integers(4, 7))
     s = rng.choice([2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0], m, replace=False)
     return _table(rng, s, (0.05, 0.6)), _assign(rng, m, n_objects)
