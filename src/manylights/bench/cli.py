@@ -11,6 +11,7 @@ Writes results.json (schema: manylights.bench.schema.SCHEMA), results.csv, four 
 and report.md into --out, and prints a table. Examples:
 
   manylights bench --quick --out bench-quick
+  manylights bench --preset many --out bench-many
   manylights bench --lights 1,100,1e4 --resolution 640x480 --methods brute,c --out b
 """
 
@@ -57,6 +58,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--quick",
         action="store_true",
         help="small preset (160x120 and 320x240, 1..1000 lights, short timings): < 1 min",
+    )
+    a(
+        "--preset",
+        choices=("quick", "many"),
+        help="quick: as --quick; many: scene families clusters, vpl, glossy at 1920x1080 with "
+        "1e4..1e6 lights, brute/lightcuts/stochastic/auto (manylights.bench.sweep.MANY)",
     )
     a("--out", default="bench-out", help="output folder (default: bench-out)")
     a(
@@ -106,9 +113,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace):
     """The :class:`~manylights.bench.sweep.BenchConfig` the options describe."""
-    from .sweep import QUICK, BenchConfig
+    from .sweep import PRESETS, BenchConfig
 
-    cfg = BenchConfig(**QUICK, preset="quick") if args.quick else BenchConfig()
+    preset = "quick" if args.quick else args.preset
+    if args.quick and args.preset not in (None, "quick"):
+        raise ValueError(f"--quick and --preset {args.preset} contradict each other; give one")
+    cfg = BenchConfig(**PRESETS[preset], preset=preset) if preset else BenchConfig()
     updates = {
         "methods": args.methods,
         "precisions": args.precision,

@@ -37,6 +37,8 @@ METHOD_SETTINGS: dict[str, list[dict]] = {
         {"error_threshold": 0.02, "cut_block": 4},
         {"error_threshold": 0.02, "cut_block": 4, "strata": 3},
         {"error_threshold": 0.005},
+        {"error_threshold": 0.05, "criterion": "walter"},
+        {"error_threshold": 0.02, "criterion": "walter", "cut_block": 4},
     ],
     "auto": [{"max_error": 0.01}],
 }
@@ -179,6 +181,9 @@ def _manylights_call(method: str, precision: str, specialize: bool, setting: dic
             if k in st:
                 parts[k] = st[k]
         extra = {k: st[k] for k in METHOD_STATS if k in st}
+        if isinstance(st.get("auto"), dict) and "chosen" in st["auto"]:
+            chosen = st["auto"]["chosen"]
+            extra["auto_chosen"] = {k: chosen.get(k) for k in ("method", "options")}
         if extra:
             parts["method_stats"] = extra
         return img, parts
@@ -194,6 +199,15 @@ METHOD_STATS = (
     "max_list_length",
     "pixel_light_evaluations",
     "error_bound",
+    # light trees (lightcuts, stochastic)
+    "cut_mean",
+    "cut_max",
+    "unmet_fraction",
+    "virtual_lights_mean",
+    "max_cut",
+    "tree_build_s",
+    "tree_pack_s",
+    "select_s",
 )
 
 

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .summary import summary_lines
+
 
 def atomic_write(path: str | os.PathLike[str], data: str | bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file and ``os.replace``."""
@@ -280,6 +282,7 @@ def write_report(path: str | os.PathLike[str], doc: dict, charts: dict[str, str]
         f"- schema: `manylights.bench.schema.SCHEMA` (version {doc['schema_version']})",
         "",
     ]
+    lines += summary_lines(doc)  # (manylights.bench.summary)
     lines += ["## Notes", ""] + [f"- {n}" for n in doc["notes"]] + [""]
     lines += ["## Charts", ""] + [
         f"### {title}\n\n![{title}]({name})\n" for name, title in charts.items()

@@ -24,25 +24,7 @@ from . import accuracy, timing, vtk_peer
 from . import methods as _methods
 from . import scenes as _scenes
 from .methods import Runner
-
-QUICK = {
-    "scenes": ("demo", "random"),
-    "resolutions": ((160, 120), (320, 240)),
-    "lights": (1, 10, 100, 1000),
-    "placements": ("uniform",),
-    "kernels": ("specialized", "general"),
-    "only": ("*/float32/*", "brute/float64/specialized"),
-    "max_settings": 1,
-    "budget_s": 3.0,
-    "min_time_s": 0.05,
-    "max_repeats": 3,
-    "max_subset": 512,
-    "min_subset": 64,
-    "full_reference_s": 1.0,
-    "peak_s": 0.15,
-    "vtk_resolutions": ((160, 120),),
-}
-
+from .presets import MANY, PRESETS, QUICK  # noqa: F401 (the presets live there)
 
 #: Coarsest pilot (every n-th row and column) that an approximate method is timed on
 #: when the light-count scaling of its measured rate predicts it over budget. The step is
@@ -77,6 +59,7 @@ class BenchConfig:
     full_reference_s: float = 60.0
     peak_s: float = 0.5
     vtk_resolutions: tuple[tuple[int, int], ...] | None = None  # None: every resolution
+    reference_budget_s: float | None = None  # the reference's budget (None: budget_s)
     preset: str = "default"
 
     def to_json(self) -> dict:
@@ -221,14 +204,15 @@ class Sweep:
         cfg, n = self.cfg, len(lights)
         fg = scene.foreground
         rate, _ = self._rate("reference", scene.name, _methods.NOMINAL_RATES["reference"])
-        full = fg.size * n / rate <= min(cfg.budget_s, cfg.full_reference_s)
-        k = fg.size if full else min(int(cfg.budget_s * rate / n), cfg.max_subset)
+        budget = cfg.budget_s if cfg.reference_budget_s is None else cfg.reference_budget_s
+        full = fg.size * n / rate <= min(budget, cfg.full_reference_s)
+        k = fg.size if full else min(int(budget * rate / n), cfg.max_subset)
         label = "NumPy reference float64"
         if k < cfg.min_subset:  # not even min_subset pixels fit: no ground truth here
             group = Group(scene, placement, lights, fg[:0], np.zeros((0, 3)), True)
             why = (
                 f"over budget: {cfg.min_subset} pixels × {n} lights predicted "
-                f"{cfg.min_subset * n / rate:,.0f} s > --budget-s {cfg.budget_s:g}; "
+                f"{cfg.min_subset * n / rate:,.0f} s > the reference's budget {budget:g} s; "
                 "no accuracy for this group"
             )
             self.runs.append(
@@ -247,7 +231,7 @@ class Sweep:
         img, m = timing.measure(
             call,
             min_time_s=cfg.min_time_s,
-            budget_s=cfg.budget_s,
+            budget_s=budget,
             max_repeats=cfg.max_repeats,
             warmup=False,
         )
@@ -360,6 +344,7 @@ class Sweep:
                 except Exception:  # noqa: BLE001 - the full call will report it
                     pass
         if predicted > cfg.budget_s:
+            rec["predicted_s"] = predicted / 2  # one call
             rec["reason"] = (
                 f"over budget: warm-up + one call predicted {predicted:,.3g} s ({how}) "
                 f"> --budget-s {cfg.budget_s:g}"
