@@ -1,9 +1,13 @@
 """Lightcuts stopping-rule study (issue 12): which criterion, threshold, cut_block and strata
 buy the error they cost, per scene family.
 
-``grid``: for each family (:mod:`manylights.bench.families`) and tuning seed, at a reduced
-resolution (the same camera: 640x360 by default) and each light count, every setting of
-criterion × error_threshold × cut_block × strata (``max_cut`` at its default) is timed
+``grid``: for each family (:mod:`manylights.bench.families`) and tuning seed, on a reduced
+image and at each light count, every setting of
+criterion × error_threshold × cut_block × strata (``max_cut`` at its default) is timed.
+The reduced image (``--mosaic``, default) is four 240x128 windows of the 1920x1080 frame,
+one centred in each quadrant and aligned to 16 pixels: 480x256 pixels with the pixel
+density of the full frame, so tiles and shared-cut blocks cover what they cover there
+(``--resolution WxH`` instead renders the whole view smaller). Each setting is timed
 once after a warm-up on a 64x64 mosaic of the scene's pixels (the same kernel build, so
 PoCL's first-launch compile is not timed) and compared with float64 brute force on a
 seeded sample of foreground pixels (OpenCL float64, within 1e-15 of the NumPy reference).
@@ -33,6 +37,7 @@ rerun skips rows already written, so an interrupted study resumes::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
 import resource
@@ -102,6 +107,27 @@ def warm_gbuffer(scene, seed: int) -> ml.GBuffer:
         gb.material_id.reshape(-1)[pick].reshape(shape),
         eye=gb.eye,
     )
+
+
+MOSAIC_WINDOW = (240, 128)
+
+
+def mosaic(scene):
+    """The scene with its G-buffer cut down to four windows (see the module docstring)."""
+    gb = scene.gbuffer
+    h, w = gb.shape
+    ww, wh = MOSAIC_WINDOW
+    ys = [max(0, (h * q // 4 - wh // 2) // 16 * 16) for q in (1, 3)]
+    xs = [max(0, (w * q // 4 - ww // 2) // 16 * 16) for q in (1, 3)]
+    rows = np.concatenate([np.arange(y, min(y + wh, h)) for y in ys])
+    cols = np.concatenate([np.arange(x, min(x + ww, w)) for x in xs])
+    cut = ml.GBuffer(
+        gb.position[np.ix_(rows, cols)],
+        gb.normal[np.ix_(rows, cols)],
+        gb.material_id[np.ix_(rows, cols)],
+        eye=gb.eye,
+    )
+    return dataclasses.replace(scene, gbuffer=cut, mesh_scene=None, camera=None)
 
 
 def truth(scene, lights, pixels) -> np.ndarray:
@@ -194,16 +220,19 @@ def scene_rows(args, mode: str, family: str, seed: int, resolution, n: int, sett
     t0 = time.perf_counter()
     scene = scenes.make_scene(family, resolution, seed)
     raster_s = time.perf_counter() - t0
+    if mode == "grid" and args.mosaic:
+        scene = mosaic(scene)
     lights = scenes.make_lights("family", n, scene, seed)
     pixels = accuracy.sample_pixels(scene.foreground, args.sample, seed)
     t0 = time.perf_counter()
     ref = truth(scene, lights, pixels)
     truth_s = time.perf_counter() - t0
     warm = warm_gbuffer(scene, seed)
-    base = dict(family=family, seed=seed, width=resolution[0], height=resolution[1], n=n)
+    h, w = scene.gbuffer.shape
+    base = dict(family=family, seed=seed, width=w, height=h, n=n, image=args.tag)
     base.update(mode=mode, raster_s=raster_s, truth_s=truth_s, sample=int(pixels.size))
     for setting in settings:
-        key = f"{mode}/{family}/{seed}/{resolution[0]}x{resolution[1]}/{n}/{setting_key(setting)}"
+        key = f"{mode}/{family}/{seed}/{args.tag}/{n}/{setting_key(setting)}"
         if key in args.done:
             continue
         warm_lights = fresh(lights) if mode == "e2e" else lights
@@ -224,12 +253,14 @@ def run(args, mode: str) -> None:
     path = out / f"{mode}.jsonl"
     args.done = done_keys(path)
     settings = args.setting or grid()
-    resolution = args.resolution or ((640, 360) if mode == "grid" else (1920, 1080))
+    args.mosaic = mode == "grid" and args.resolution is None
+    resolution = args.resolution or (1920, 1080)
+    tag = args.tag = "mosaic" if args.mosaic else f"{resolution[0]}x{resolution[1]}"
     # light counts outermost (in the order given): the heaviest first gives every family
     # its decisive rows before the session could end
     jobs = [(f, s, n) for n in args.lights for f in args.families for s in args.seeds]
     for i, (family, seed, n) in enumerate(jobs):
-        prefix = f"{mode}/{family}/{seed}/{resolution[0]}x{resolution[1]}/{n}/"
+        prefix = f"{mode}/{family}/{seed}/{tag}/{n}/"
         if all(prefix + setting_key(s) in args.done for s in settings):
             continue
         t0 = time.perf_counter()
@@ -260,7 +291,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--families", type=lambda t: tuple(t.split(",")), default=families.FAMILIES)
     p.add_argument("--seeds", type=_ints, default=(0, 1), help="tuning seeds (default 0,1)")
     p.add_argument("--lights", type=_ints, default=None, help="grid 1e4,1e5,1e6; e2e 1e5,1e6")
-    p.add_argument("--resolution", type=_resolution, help="grid 640x360, e2e 1920x1080")
+    p.add_argument(
+        "--resolution", type=_resolution, help="render WxH (default: 1920x1080; grid: its mosaic)"
+    )
     p.add_argument("--sample", type=int, default=1024, help="pixels compared with float64")
     p.add_argument("--setting", type=parse_setting, action="append", help="c:eps:block:strata")
     p.add_argument("--md", help="report: write the markdown here")
