@@ -3,7 +3,8 @@ buy the error they cost, per scene family.
 
 ``grid``: for each family (:mod:`manylights.bench.families`) and tuning seed, on a reduced
 image and at each light count, every setting of
-criterion × error_threshold × cut_block × strata (``max_cut`` at its default) is timed.
+criterion × error_threshold × cut_block × strata (``max_cut`` at its default unless a
+``--setting`` names it) is timed.
 The reduced image (``--mosaic``, default) is four 240x128 windows of the 1920x1080 frame,
 one centred in each quadrant and aligned to 16 pixels: 480x256 pixels with the pixel
 density of the full frame, so tiles and shared-cut blocks cover what they cover there
@@ -62,17 +63,22 @@ TILE = 4
 
 
 def setting_key(s: dict) -> str:
-    """``criterion:threshold:cut_block:strata`` (the ``--setting`` syntax)."""
-    return f"{s['criterion']}:{s['error_threshold']:g}:{s['cut_block']}:{s['strata']}"
+    """``criterion:threshold:cut_block:strata[:max_cut]`` (the ``--setting`` syntax)."""
+    key = f"{s['criterion']}:{s['error_threshold']:g}:{s['cut_block']}:{s['strata']}"
+    return key + (f":{s['max_cut']}" if "max_cut" in s else "")
 
 
 def parse_setting(text: str) -> dict:
     try:
-        crit, eps, block, strata = text.split(":")
+        crit, eps, block, strata, *rest = text.split(":")
         s = dict(error_threshold=float(eps), cut_block=int(block), strata=int(strata))
+        if len(rest) > 1:
+            raise ValueError
+        s.update({"max_cut": int(rest[0])} if rest else {})
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"expected criterion:threshold:cut_block:strata, e.g. walter:0.02:4:2, got {text!r}"
+            "expected criterion:threshold:cut_block:strata[:max_cut], e.g. walter:0.02:4:2, "
+            f"got {text!r}"
         ) from None
     if crit not in CRITERIA:
         raise argparse.ArgumentTypeError(f"criterion must be one of {CRITERIA}, got {crit!r}")
@@ -295,7 +301,9 @@ def main(argv: list[str] | None = None) -> int:
         "--resolution", type=_resolution, help="render WxH (default: 1920x1080; grid: its mosaic)"
     )
     p.add_argument("--sample", type=int, default=1024, help="pixels compared with float64")
-    p.add_argument("--setting", type=parse_setting, action="append", help="c:eps:block:strata")
+    p.add_argument(
+        "--setting", type=parse_setting, action="append", help="c:eps:block:strata[:max_cut]"
+    )
     p.add_argument("--md", help="report: write the markdown here")
     args = p.parse_args(argv)
     for name in args.families:
