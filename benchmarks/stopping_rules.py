@@ -41,6 +41,7 @@ import argparse
 import dataclasses
 import itertools
 import json
+import os
 import resource
 import sys
 import time
@@ -180,9 +181,12 @@ def cpu_seconds() -> float:
 
 
 def shade_lightcuts(scene, lights, gbuffer, setting: dict) -> tuple[np.ndarray, dict, float]:
-    """``(image, stats, wall s)``; ``stats["cpu_s"]``: the call's CPU seconds."""
+    """``(image, stats, wall s)``; ``stats["cpu_s"]``: the call's CPU seconds, of which
+    ``host_cpu_s`` in this (the calling) thread: tree build, packing, NumPy preparation;
+    the rest is PoCL's workers running the kernels. ``idle_s = host_cpu_s + (cpu_s -
+    host_cpu_s) / cores`` estimates the call's wall time on an idle machine."""
     st: dict = {}
-    c0 = cpu_seconds()
+    c0, h0 = cpu_seconds(), time.thread_time()
     t0 = time.perf_counter()
     img = ml.shade(
         gbuffer,
@@ -195,7 +199,11 @@ def shade_lightcuts(scene, lights, gbuffer, setting: dict) -> tuple[np.ndarray, 
         **setting,
     )
     wall = time.perf_counter() - t0
-    return img, {**{k: st[k] for k in STAT_KEYS if k in st}, "cpu_s": cpu_seconds() - c0}, wall
+    cpu, host = cpu_seconds() - c0, time.thread_time() - h0
+    cores = os.cpu_count() or 1
+    out = {k: st[k] for k in STAT_KEYS if k in st}
+    out.update(cpu_s=cpu, host_cpu_s=host, idle_s=host + max(cpu - host, 0.0) / cores)
+    return img, out, wall
 
 
 def fresh(lights: ml.Lights) -> ml.Lights:
@@ -223,9 +231,9 @@ def append(path: Path, row: dict) -> None:
 
 def scene_rows(args, mode: str, family: str, seed: int, resolution, n: int, settings):
     """Run ``settings`` on one scene and light count; yields the result rows."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_seconds()
     scene = scenes.make_scene(family, resolution, seed)
-    raster_s = time.perf_counter() - t0
+    raster_s, raster_cpu_s = time.perf_counter() - t0, cpu_seconds() - c0
     if mode == "grid" and args.mosaic:
         scene = mosaic(scene)
     lights = scenes.make_lights("family", n, scene, seed)
@@ -237,6 +245,7 @@ def scene_rows(args, mode: str, family: str, seed: int, resolution, n: int, sett
     h, w = scene.gbuffer.shape
     base = dict(family=family, seed=seed, width=w, height=h, n=n, image=args.tag)
     base.update(mode=mode, raster_s=raster_s, truth_s=truth_s, sample=int(pixels.size))
+    base.update(raster_cpu_s=raster_cpu_s, scene_raster_s=scene.raster_s)
     for setting in settings:
         key = f"{mode}/{family}/{seed}/{args.tag}/{n}/{setting_key(setting)}"
         if key in args.done:
@@ -250,6 +259,8 @@ def scene_rows(args, mode: str, family: str, seed: int, resolution, n: int, sett
         row["warm_same_kernel"] = warm_stats.get("kernel") == st.get("kernel")
         if mode == "e2e":
             row["end_to_end_s"] = raster_s + wall
+            # (rasterizing: Mesa's llvmpipe threads; counted as if parallel on every core)
+            row["end_to_end_idle_s"] = raster_cpu_s / (os.cpu_count() or 1) + st["idle_s"]
         yield row
 
 
