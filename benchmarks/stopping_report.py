@@ -138,13 +138,15 @@ def e2e_table(rows: list[dict]) -> list[str]:
                 str(r["seed"]),
                 f"{r['n']:,}",
                 r["setting"],
-                _f(r["end_to_end_s"], ".2f"),
+                _f(r["end_to_end_s"], ".1f"),
+                _f(r.get("end_to_end_idle_s"), ".1f"),
                 _f(r["raster_s"], ".2f"),
                 _f(r.get("tree_build_s"), ".2f"),
                 _f(r.get("tree_pack_s"), ".2f"),
                 _f(select, ".2f"),
                 _f(r.get("shade_s", 0.0) - select, ".2f"),
                 _f(r.get("cpu_s"), ".1f"),
+                _f(r.get("host_cpu_s"), ".1f"),
                 _f(r["rel_rmse"], ".2e"),
                 _f(r["within_2pct"], ".2%"),
                 _f(r.get("cut_mean"), ".0f"),
@@ -152,10 +154,18 @@ def e2e_table(rows: list[dict]) -> list[str]:
                 _f(r["above_bound"], ".3f"),
             ]
         )
-    head = ["family", "seed", "lights", "setting", "end to end s", "raster s", "tree build s"]
-    head += ["pack s", "select s", "shade s", "CPU s", "rel-RMSE", "within 2 %", "mean cut"]
+    head = ["family", "seed", "lights", "setting", "end to end s", "idle estimate s"]
+    head += ["raster s", "tree build s", "pack s", "select s", "shade s", "CPU s", "host CPU s"]
+    head += ["rel-RMSE", "within 2 %", "mean cut"]
     head += ["max_cut frac", "above bound"]
-    return ["## End to end at full resolution", "", *_table(head, out)]
+    note = (
+        "Wall seconds on the shared box (raster, tree build, pack, select and shade are "
+        "the parts of the end-to-end wall time); 'idle estimate': the calling thread's CPU "
+        "seconds (tree build, packing, NumPy preparation) + the kernels' CPU seconds / "
+        "cores + rasterization CPU seconds / cores, i.e. the wall time of an idle machine "
+        "if the kernels scale over the cores."
+    )
+    return ["## End to end at full resolution", "", note, "", *_table(head, out)]
 
 
 def write_report(folder: Path, md: str | None, command: str) -> None:
