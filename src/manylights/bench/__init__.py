@@ -5,7 +5,8 @@ Modules
 :mod:`.cli`       the command (``HELP``, ``add_arguments``, ``run``).
 :mod:`.sweep`     the sweep and its budget rules (:class:`~.sweep.BenchConfig`).
 :mod:`.presets`   ``QUICK`` (``--quick``) and ``MANY`` (``--preset many``).
-:mod:`.methods`   manylights variants from ``conventions.METHODS`` and the peers.
+:mod:`.groups`    one group (scene × light set) and its run records.
+:mod:`.runners`   manylights variants from the method registry, and the peers.
 :mod:`.scenes`    the benchmark scenes and seeded light placements.
 :mod:`.families`  the seeded scene families (materials, lights) on
                   :mod:`.family_geometry` (floor, primitives, camera per seed).

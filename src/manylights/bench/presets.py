@@ -4,18 +4,19 @@ from __future__ import annotations
 
 QUICK = {
     "scenes": ("demo", "random"),
-    "resolutions": ((160, 120), (320, 240)),
-    "lights": (1, 10, 100, 1000),
+    "resolutions": ((160, 120),),
+    "lights": (1, 1000, 10**4, 10**5),  # 1e5: where the approximations pay
     "placements": ("uniform",),
     "kernels": ("specialized", "general"),
-    "only": ("*/float32/*", "brute/float64/specialized"),
+    # every method in float32 (a key without a setting part too: "stochastic/float32")
+    "only": ("*/float32", "*/float32/*", "brute/float64/specialized"),
     "max_settings": 1,
     "budget_s": 3.0,
     "min_time_s": 0.05,
     "max_repeats": 3,
     "max_subset": 512,
-    "min_subset": 64,
-    "full_reference_s": 1.0,
+    "min_subset": 32,  # so the reference fits the budget at 1e5 lights
+    "full_reference_s": 3.0,  # full-image truth (and error maps) at 1,000 lights
     "peak_s": 0.15,
     "vtk_resolutions": ((160, 120),),
 }

@@ -19,18 +19,24 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .. import conventions, reference
+from .. import methods as registry
+from .. import reference
+from ..pixels import select_pixels
 from . import accuracy, timing, vtk_peer
-from . import methods as _methods
 from . import scenes as _scenes
-from .methods import Runner
+from .groups import Group
 from .presets import MANY, PRESETS, QUICK  # noqa: F401 (the presets live there)
+from .runners import KERNELS, NOMINAL_RATES, PEERS, Runner, build_runners
+
+#: The runner every ``speedup_vs_brute`` is relative to.
+BASE_KEY = "brute/float32/specialized"
 
 #: Coarsest pilot (every n-th row and column) that an approximate method is timed on
 #: when the light-count scaling of its measured rate predicts it over budget. The step is
-#: chosen so that a pilot scaling like brute force costs about budget / 4; at 16, light
-#: trees at 1280x720 x 1e6 lights (predicted 5,900 s from the 1e5 rate) were skipped
-#: unmeasured.
+#: chosen so that a pilot scaling like brute force costs about budget / 4, and clamped to
+#: this (at 16, light trees at 1280x720 x 1e6 lights, predicted 5,900 s from the 1e5 rate,
+#: were skipped unmeasured; ``stochastic``, whose cost does not grow with the light count,
+#: was skipped in ``--quick`` from 1,000 lights on).
 MAX_PILOT_STEP = 64
 
 
@@ -43,17 +49,15 @@ class BenchConfig:
     lights: tuple[int, ...] = (1, 10, 100, 1000, 10**4, 10**5, 10**6)
     #: ``None``: each scene's own default (:func:`.scenes.default_placement`).
     placements: tuple[str, ...] | None = None
-    methods: tuple[str, ...] = field(
-        default_factory=lambda: (*conventions.METHODS, *_methods.PEERS)
-    )
+    methods: tuple[str, ...] = field(default_factory=lambda: (*registry.names(), *PEERS))
     precisions: tuple[str, ...] = ("float32", "float64")
-    kernels: tuple[str, ...] = _methods.KERNELS
+    kernels: tuple[str, ...] = KERNELS
     seed: int = 0
     budget_s: float = 60.0
     min_time_s: float = 1.0
     max_repeats: int = 10
     only: tuple[str, ...] | None = None  # fnmatch patterns over manylights runner keys
-    max_settings: int | None = None  # first N of each method's METHOD_SETTINGS
+    max_settings: int | None = None  # first N of each method's bench settings
     max_subset: int = 4096
     min_subset: int = 64
     full_reference_s: float = 60.0
@@ -68,28 +72,6 @@ class BenchConfig:
         if self.vtk_resolutions is not None:
             d["vtk_resolutions"] = [f"{w}x{h}" for w, h in self.vtk_resolutions]
         return d
-
-
-@dataclass
-class Group:
-    scene: _scenes.BenchScene
-    placement: str
-    lights: object
-    pixels: np.ndarray  # flat indices the reference was evaluated at
-    truth: np.ndarray  # (k, 3) float64
-    subset: bool
-
-    @property
-    def base(self) -> dict:
-        h, w = self.scene.gbuffer.shape
-        return {
-            "scene": self.scene.name,
-            "placement": self.placement,
-            "width": w,
-            "height": h,
-            "n_lights": len(self.lights),
-            "n_foreground": int(self.scene.foreground.size),
-        }
 
 
 class Sweep:
@@ -107,7 +89,7 @@ class Sweep:
         checkpoint: Callable[[], None] | None = None,
     ) -> None:
         self.cfg = cfg
-        self.runners, self.left_out = _methods.build_runners(
+        self.runners, self.left_out = build_runners(
             cfg.methods, cfg.precisions, cfg.kernels, cfg.only, cfg.max_settings
         )
         self.runs: list[dict] = []
@@ -179,21 +161,18 @@ class Sweep:
         if "vtk" in self.cfg.methods:
             self.runs.append(self._vtk(group))
             bar.update(1)
-        base = next(
-            (
-                r
-                for r in self.runs[start:]
-                if r.get("key") == "brute/float32/specialized" and r["status"] == "ok"
-            ),
-            None,
-        )
+        base = next((r for r in self.runs[start:] if r.get("key") == BASE_KEY), None)
+        base_s = None  # brute force's seconds per call: measured, else predicted
+        if base is not None and base["status"] == "ok":
+            base_s = base["timing"]["total_s"]["median"]
+        elif base is not None:
+            base_s = base.get("predicted_s")
         for r in self.runs[start - 1 :]:
             t = r.get("timing") or {}
-            if base is not None and r["status"] == "ok" and t.get("total_s"):
+            if base_s is not None and r["status"] == "ok" and t.get("total_s"):
                 scope = t.get("pixels_timed", r["n_foreground"]) / max(r["n_foreground"], 1)
-                r["speedup_vs_brute"] = (
-                    base["timing"]["total_s"]["median"] * scope / t["total_s"]["median"]
-                )
+                r["speedup_vs_brute"] = base_s * scope / t["total_s"]["median"]
+                r["speedup_predicted"] = base["status"] != "ok"
 
     def _rate(self, key: str, scene_name: str, nominal: float) -> tuple[float, str]:
         if (key, scene_name) in self.rates:
@@ -203,7 +182,7 @@ class Sweep:
     def _reference(self, scene, placement, lights) -> Group:
         cfg, n = self.cfg, len(lights)
         fg = scene.foreground
-        rate, _ = self._rate("reference", scene.name, _methods.NOMINAL_RATES["reference"])
+        rate, _ = self._rate("reference", scene.name, NOMINAL_RATES["reference"])
         budget = cfg.budget_s if cfg.reference_budget_s is None else cfg.reference_budget_s
         full = fg.size * n / rate <= min(budget, cfg.full_reference_s)
         k = fg.size if full else min(int(budget * rate / n), cfg.max_subset)
@@ -216,13 +195,13 @@ class Sweep:
                 "no accuracy for this group"
             )
             self.runs.append(
-                self._record(
-                    group, "reference", "reference", "brute", label, precision="float64", reason=why
+                group.record(
+                    "reference", "reference", "brute", label, precision="float64", reason=why
                 )
             )
             return group
         pixels = fg if full else accuracy.sample_pixels(fg, k, cfg.seed)
-        gb = scene.gbuffer if full else accuracy.subset_gbuffer(scene.gbuffer, pixels)
+        gb = scene.gbuffer if full else select_pixels(scene.gbuffer, pixels)
 
         def call():
             img = reference.shade(gb, lights, scene.materials, **scene.shade_kwargs)
@@ -242,8 +221,7 @@ class Sweep:
         evals = pixels.size * n / t["kernel_s"]["median"]
         self.rates["reference", scene.name] = evals
         truth_acc = accuracy.compare(truth, truth, subset=not full, seed=cfg.seed)
-        rec = self._record(
-            group,
+        rec = group.record(
             "reference",
             "reference",
             "brute",
@@ -262,38 +240,6 @@ class Sweep:
         )
         self.runs.append(rec)
         return group
-
-    def _id(self, group: Group, key: str) -> str:
-        b = group.base
-        return f"{b['scene']}/{b['width']}x{b['height']}/{b['placement']}/{b['n_lights']}/{key}"
-
-    def _record(self, group: Group, key: str, impl: str, method: str, label: str, **fields) -> dict:
-        """A run record of ``group`` with every field at its "skipped, nothing measured"
-        value, then ``fields``."""
-        return {
-            **group.base,
-            "id": self._id(group, key),
-            "key": key,
-            "impl": impl,
-            "method": method,
-            "label": label,
-            "precision": None,
-            "specialize": None,
-            "setting": {},
-            "exact": True,
-            "status": "skipped",
-            "reason": None,
-            "kernel": None,
-            "timing": None,
-            "accuracy": None,
-            "pixel_lights_per_s": None,
-            "speedup_vs_brute": None,
-            "model_check": None,
-            "flops_per_eval": None,
-            "gflops": None,
-            "fraction_of_peak": None,
-            **fields,
-        }
 
     def _throughput(self, rec: dict, runner: Runner, scene, lights) -> None:
         """GFLOP/s and fraction of peak: pixel-light rate × nominal flops (an approximate
@@ -315,8 +261,7 @@ class Sweep:
 
     def _run(self, group: Group, runner: Runner) -> dict:
         cfg, scene, lights = self.cfg, group.scene, group.lights
-        rec = self._record(
-            group,
+        rec = group.record(
             runner.key,
             runner.impl,
             runner.method,
@@ -336,8 +281,10 @@ class Sweep:
         how = f"{work:.3g} pixel-lights each at {rate / 1e6:,.3g} M/s, {source}"
         if predicted > cfg.budget_s and not runner.exact:
             # an approximation need not scale with the light count: time it on a pilot
-            step = math.ceil(math.sqrt(4 * predicted / cfg.budget_s))
-            if step <= MAX_PILOT_STEP:
+            # (the coarsest pilot still runs when the prediction is far over: an
+            # approximation's cost per pixel need not grow with the light count at all)
+            step = min(math.ceil(math.sqrt(4 * predicted / cfg.budget_s)), MAX_PILOT_STEP)
+            if step > 1:
                 try:
                     predicted = 2 * runner.pilot_seconds(scene, lights, step)
                     how = f"pilot on every {step}th row and column, scaled to the frame"
@@ -402,7 +349,7 @@ class Sweep:
 
     # -- VTK --------------------------------------------------------------------------------
     def _vtk(self, group: Group) -> dict:
-        rec = self._record(
-            group, "vtk", "vtk", "forward", "pyvista/VTK forward", precision="float32", exact=False
+        rec = group.record(
+            "vtk", "vtk", "forward", "pyvista/VTK forward", precision="float32", exact=False
         )
         return self.vtk.run_group(group, rec)
