@@ -11,6 +11,7 @@ Writes results.json (schema: manylights.bench.schema.SCHEMA), results.csv, four 
 and report.md into --out, and prints a table. Examples:
 
   manylights bench --quick --out bench-quick
+  manylights bench --preset many --out bench-many
   manylights bench --lights 1,100,1e4 --resolution 640x480 --methods brute,c --out b
 """
 
@@ -42,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``manylights bench``."""
     from ..methods import names
     from .runners import KERNELS, PEERS
-    from .scenes import PLACEMENTS, SCENES
+    from .scenes import ALL_SCENES, FAMILY_PLACEMENT, PLACEMENTS
 
     a = parser.add_argument
     a(
@@ -50,6 +51,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="small preset: every method in float32 at 160x120 and 1..1e5 lights, short "
         "timings (about 90 s on 2 idle cores)",
+    )
+    a(
+        "--preset",
+        choices=("quick", "many"),
+        help="quick: as --quick; many: scene families clusters, vpl, glossy at 1920x1080 with "
+        "1e4..1e6 lights, brute/lightcuts/stochastic/auto (manylights.bench.presets.MANY)",
     )
     a("--out", default="bench-out", help="output folder (default: bench-out)")
     a(
@@ -66,11 +73,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=_resolutions,
         help="comma list, e.g. 320x240,1280x720 (default 320x240,1280x720,1920x1080)",
     )
-    a("--scene", type=_names, help=f"comma list of {','.join(SCENES)} (default: both)")
+    a(
+        "--scene",
+        type=_names,
+        help=f"comma list of {','.join(ALL_SCENES)} (default: demo,random); the names after "
+        "random are the seeded scene families (manylights.bench.families)",
+    )
     a(
         "--placement",
         type=_names,
-        help=f"light placements, comma list of {','.join(PLACEMENTS)} (default: uniform)",
+        help=f"light placements, comma list of {','.join((*PLACEMENTS, FAMILY_PLACEMENT))} "
+        "(default: a family scene's own lights, uniform for demo and random)",
     )
     a("--seed", type=int, default=0, help="seed of the lights, G-buffer and pixel subsets")
     a("--budget-s", type=float, help="time budget per measurement in s (default 60; quick 3)")
@@ -93,9 +106,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace):
     """The :class:`~manylights.bench.sweep.BenchConfig` the options describe."""
-    from .sweep import QUICK, BenchConfig
+    from .sweep import PRESETS, BenchConfig
 
-    cfg = BenchConfig(**QUICK, preset="quick") if args.quick else BenchConfig()
+    preset = "quick" if args.quick else args.preset
+    if args.quick and args.preset not in (None, "quick"):
+        raise ValueError(f"--quick and --preset {args.preset} contradict each other; give one")
+    cfg = BenchConfig(**PRESETS[preset], preset=preset) if preset else BenchConfig()
     updates = {
         "methods": args.methods,
         "precisions": args.precision,
@@ -119,11 +135,12 @@ def config_from_args(args: argparse.Namespace):
 
 
 def _check(cfg) -> None:
-    from .scenes import PLACEMENTS, SCENES
+    from .scenes import ALL_SCENES, FAMILY_PLACEMENT, PLACEMENTS, SCENES
 
+    placements = ("uniform",) if cfg.placements is None else cfg.placements
     for name, values, valid in (
-        ("--scene", cfg.scenes, SCENES),
-        ("--placement", cfg.placements, PLACEMENTS),
+        ("--scene", cfg.scenes, ALL_SCENES),
+        ("--placement", placements, (*PLACEMENTS, FAMILY_PLACEMENT)),
         ("--precision", cfg.precisions, ("float32", "float64")),
         ("--kernels", cfg.kernels, ("specialized", "general")),
     ):
@@ -133,6 +150,12 @@ def _check(cfg) -> None:
                 f"{name} {','.join(bad) or '(empty)'} is not valid; expected "
                 f"a comma list of {', '.join(valid)}"
             )
+    plain = [s for s in cfg.scenes if s in SCENES]
+    if FAMILY_PLACEMENT in placements and plain:
+        raise ValueError(
+            f"--placement {FAMILY_PLACEMENT} is a family scene's own lights; the scenes "
+            f"{','.join(plain)} have none (give them another placement or leave --placement out)"
+        )
     if not cfg.lights:
         raise ValueError("no light count left (see --lights and --max-lights)")
     if not cfg.budget_s > 0 or not cfg.min_time_s >= 0:

@@ -15,6 +15,7 @@ import subprocess
 from collections.abc import Iterable
 
 from ..files import json_ready, write_text
+from .summary import summary_lines
 from .verdicts import verdict_lines
 
 
@@ -239,6 +240,7 @@ def write_report(path: str | os.PathLike[str], doc: dict, charts: dict[str, str]
         f"- schema: `manylights.bench.schema.SCHEMA` (version {doc['schema_version']})",
         "",
     ]
+    lines += summary_lines(doc)  # (manylights.bench.summary)
     lines += ["## Notes", ""] + [f"- {n}" for n in doc["notes"]] + [""]
     at = lines.index("## Notes")
     lines[at:at] = verdict_lines(doc)  # the verdict per scene first (manylights.bench.verdicts)

@@ -25,27 +25,8 @@ from ..pixels import select_pixels
 from . import accuracy, timing, vtk_peer
 from . import scenes as _scenes
 from .groups import Group
+from .presets import MANY, PRESETS, QUICK  # noqa: F401 (the presets live there)
 from .runners import KERNELS, NOMINAL_RATES, PEERS, Runner, build_runners
-
-QUICK = {
-    "scenes": ("demo", "random"),
-    "resolutions": ((160, 120),),
-    "lights": (1, 1000, 10**4, 10**5),  # 1e5: where the approximations pay
-    "placements": ("uniform",),
-    "kernels": ("specialized", "general"),
-    # every method in float32 (a key without a setting part too: "stochastic/float32")
-    "only": ("*/float32", "*/float32/*", "brute/float64/specialized"),
-    "max_settings": 1,
-    "budget_s": 3.0,
-    "min_time_s": 0.05,
-    "max_repeats": 3,
-    "max_subset": 512,
-    "min_subset": 32,  # so the reference fits the budget at 1e5 lights
-    "full_reference_s": 3.0,  # full-image truth (and error maps) at 1,000 lights
-    "peak_s": 0.15,
-    "vtk_resolutions": ((160, 120),),
-}
-
 
 #: The runner every ``speedup_vs_brute`` is relative to.
 BASE_KEY = "brute/float32/specialized"
@@ -66,7 +47,8 @@ class BenchConfig:
     scenes: tuple[str, ...] = _scenes.SCENES
     resolutions: tuple[tuple[int, int], ...] = ((320, 240), (1280, 720), (1920, 1080))
     lights: tuple[int, ...] = (1, 10, 100, 1000, 10**4, 10**5, 10**6)
-    placements: tuple[str, ...] = ("uniform",)
+    #: ``None``: each scene's own default (:func:`.scenes.default_placement`).
+    placements: tuple[str, ...] | None = None
     methods: tuple[str, ...] = field(default_factory=lambda: (*registry.names(), *PEERS))
     precisions: tuple[str, ...] = ("float32", "float64")
     kernels: tuple[str, ...] = KERNELS
@@ -81,6 +63,7 @@ class BenchConfig:
     full_reference_s: float = 60.0
     peak_s: float = 0.5
     vtk_resolutions: tuple[tuple[int, int], ...] | None = None  # None: every resolution
+    reference_budget_s: float | None = None  # the reference's budget (None: budget_s)
     preset: str = "default"
 
     def to_json(self) -> dict:
@@ -122,7 +105,14 @@ class Sweep:
     def _n_steps(self) -> int:
         c = self.cfg
         per = len(self.runners) + 1 + ("vtk" in c.methods)
-        return len(c.scenes) * len(c.resolutions) * len(c.placements) * len(c.lights) * per
+        n_placements = sum(len(self.placements(s)) for s in c.scenes)
+        return n_placements * len(c.resolutions) * len(c.lights) * per
+
+    def placements(self, scene_name: str) -> tuple[str, ...]:
+        """The placements ``scene_name`` is swept with."""
+        if self.cfg.placements is None:
+            return (_scenes.default_placement(scene_name),)
+        return self.cfg.placements
 
     def run(self) -> None:
         """Measure the FMA peak, then every group; checkpoints after each group."""
@@ -146,7 +136,7 @@ class Sweep:
                             "raster_s": scene.raster_s,
                         }
                     )
-                    for placement in self.cfg.placements:
+                    for placement in self.placements(name):
                         for n in sorted(self.cfg.lights):
                             lights = _scenes.make_lights(placement, n, scene, self.cfg.seed)
                             self._group(scene, placement, lights, bar)
@@ -193,14 +183,15 @@ class Sweep:
         cfg, n = self.cfg, len(lights)
         fg = scene.foreground
         rate, _ = self._rate("reference", scene.name, NOMINAL_RATES["reference"])
-        full = fg.size * n / rate <= min(cfg.budget_s, cfg.full_reference_s)
-        k = fg.size if full else min(int(cfg.budget_s * rate / n), cfg.max_subset)
+        budget = cfg.budget_s if cfg.reference_budget_s is None else cfg.reference_budget_s
+        full = fg.size * n / rate <= min(budget, cfg.full_reference_s)
+        k = fg.size if full else min(int(budget * rate / n), cfg.max_subset)
         label = "NumPy reference float64"
         if k < cfg.min_subset:  # not even min_subset pixels fit: no ground truth here
             group = Group(scene, placement, lights, fg[:0], np.zeros((0, 3)), True)
             why = (
                 f"over budget: {cfg.min_subset} pixels × {n} lights predicted "
-                f"{cfg.min_subset * n / rate:,.0f} s > --budget-s {cfg.budget_s:g}; "
+                f"{cfg.min_subset * n / rate:,.0f} s > the reference's budget {budget:g} s; "
                 "no accuracy for this group"
             )
             self.runs.append(
@@ -219,7 +210,7 @@ class Sweep:
         img, m = timing.measure(
             call,
             min_time_s=cfg.min_time_s,
-            budget_s=cfg.budget_s,
+            budget_s=budget,
             max_repeats=cfg.max_repeats,
             warmup=False,
         )

@@ -210,6 +210,14 @@ register(
             Preset({"error_threshold": 0.02, "cut_block": 4}, ("bench",)),
             Preset({"error_threshold": 0.02, "cut_block": 4, "strata": 3}, ("bench",)),
             Preset({"error_threshold": 0.005}, ("bench",)),
+            # Walter et al.'s relative stopping rule (issue 12's --preset many): no bound
+            *(
+                Preset(o, ("bench",), stated_error=False)
+                for o in (
+                    {"error_threshold": 0.05, "criterion": "walter"},
+                    {"error_threshold": 0.02, "criterion": "walter", "cut_block": 4},
+                )
+            ),
             # shared cuts: the stopping rule holds at the sample pixels only
             Preset({"cut_block": 4}, ("stability",), label="cut_block=4", stated_error=False),
         ),
