@@ -52,6 +52,7 @@ import numpy as np
 import manylights as ml
 from manylights import metrics
 from manylights.bench import accuracy, families, scenes
+from manylights.pixels import select_pixels
 
 CRITERIA = ("hoeffding", "walter")
 THRESHOLDS = (0.01, 0.02, 0.05)
@@ -139,7 +140,7 @@ def mosaic(scene):
 
 def truth(scene, lights, pixels) -> np.ndarray:
     """float64 brute force at ``pixels`` (flat indices): ``(k, 3)``."""
-    gb = accuracy.subset_gbuffer(scene.gbuffer, pixels)
+    gb = select_pixels(scene.gbuffer, pixels)
     img = ml.shade(
         gb, lights, scene.materials, precision="float64", progress=False, **scene.shade_kwargs
     )
