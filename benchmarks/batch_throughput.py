@@ -183,7 +183,7 @@ def measure(args, out: Path) -> dict:
     from distributed import Client, LocalCluster
 
     from manylights.batch.cli import pocl_environment
-    from manylights.image import read_image
+    from manylights.io.image import read_image
 
     work = out / "work"
     work.mkdir(parents=True, exist_ok=True)

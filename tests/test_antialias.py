@@ -11,7 +11,7 @@ import pytest
 import pyvista as pv
 
 import manylights as ml
-from manylights.image import resolve, tent_taps
+from manylights.io.image import resolve, tent_taps
 from manylights.raster import rasterize
 from manylights.scene import Camera, Scene
 

@@ -339,7 +339,7 @@ SCENE_CASES = [
 )
 def test_scene_file_errors_name_the_file_and_key(tmp_path, name, edit, exc, match):
     pv = pytest.importorskip("pyvista")
-    from manylights.scenefile import load_scene_file
+    from manylights.io.scenefile import load_scene_file
 
     pv.Sphere(theta_resolution=8, phi_resolution=8).save(tmp_path / "ball.ply")
     text = SCENE
@@ -355,7 +355,7 @@ def test_scene_file_errors_name_the_file_and_key(tmp_path, name, edit, exc, matc
 
 def test_scene_file_that_is_fine_loads(tmp_path):
     pv = pytest.importorskip("pyvista")
-    from manylights.scenefile import load_scene_file
+    from manylights.io.scenefile import load_scene_file
 
     pv.Sphere(theta_resolution=8, phi_resolution=8).save(tmp_path / "ball.ply")
     (tmp_path / "scene.toml").write_text(SCENE)
@@ -377,7 +377,7 @@ def _write_exr(path, names, data, eye="0 0 5"):
 
 
 def test_exr_with_nan_foreground_position(tmp_path):
-    from manylights.exr import CHANNELS, read_gbuffer_exr
+    from manylights.io.exr import CHANNELS, read_gbuffer_exr
 
     data = np.zeros((2, 2, 7))
     data[..., 5] = 1
@@ -390,7 +390,7 @@ def test_exr_with_nan_foreground_position(tmp_path):
 
 
 def test_exr_without_eye_and_unknown_layer(tmp_path):
-    from manylights.exr import CHANNELS, read_gbuffer_exr
+    from manylights.io.exr import CHANNELS, read_gbuffer_exr
 
     _write_exr(tmp_path / "g.exr", CHANNELS, np.zeros((2, 2, 7)), eye=None)
     with pytest.raises(ValueError, match=r"has no eye metadata \(manylights:eye\); pass eye="):

@@ -21,7 +21,7 @@ from batch_scenes import ORBIT, materials_toml, write_scene
 from conftest import random_gbuffer, random_lights, random_materials
 from manylights.batch import manifest, relight, render_frames, runner
 from manylights.batch.cli import pocl_environment
-from manylights.files import TMP_MARK
+from manylights.io.files import TMP_MARK
 
 N_GBUFFERS = 4
 

@@ -17,7 +17,7 @@ from manylights.batch import relighting as relighting_mod
 from manylights.batch.animation import parse_animation
 from manylights.batch.cli import parse_frames, pocl_environment
 from manylights.cli import main
-from manylights.files import temp_path
+from manylights.io.files import temp_path
 from manylights.scene import Camera
 
 CAMERA = Camera((0, -6, 2), (0, 0, 0), view_up=(0, 0, 1), view_angle=40, resolution=(32, 24))

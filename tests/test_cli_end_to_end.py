@@ -17,7 +17,7 @@ import pytest
 
 import manylights as ml
 from manylights import cli
-from manylights.image import read_image, resolve
+from manylights.io.image import read_image, resolve
 
 pv = pytest.importorskip("pyvista")
 
@@ -95,7 +95,7 @@ def render(scene_dir, name, args, capsys):
 
 def api_image(scene_dir, **overrides):
     """The same scene through the API: the file's records, rasterized at 40x30."""
-    from manylights.scenefile import load_scene_file
+    from manylights.io.scenefile import load_scene_file
 
     sf = load_scene_file(scene_dir / "scene.toml")
     c = sf.camera
@@ -124,7 +124,7 @@ def test_render_scene_file_applies_every_option(scene_dir, capsys):
         exr[bg], np.broadcast_to(np.float32(RENDER["background"]), (bg.sum(), 3))
     )
     # each option changes the image, so one dropped on the way would fail above
-    from manylights.scenefile import load_scene_file
+    from manylights.io.scenefile import load_scene_file
 
     sf = load_scene_file(scene_dir / "scene.toml")
     opts = {k: RENDER[k] for k in ("ambient_light", "background", "specular")}
@@ -162,7 +162,7 @@ def test_render_table_precision_and_defaults(scene_dir, capsys):
     """Without command-line options the [render] table rules: brute force, float32, at
     the file's resolution, anti-aliased by the default 2x2 box supersampling (issue 11)."""
     exr, _ = render(scene_dir, "scene.toml", [], capsys)
-    from manylights.scenefile import load_scene_file
+    from manylights.io.scenefile import load_scene_file
 
     sf = load_scene_file(scene_dir / "scene.toml")
     gb = ml.rasterize(sf.scene, sf.camera, supersample=2)
@@ -200,6 +200,6 @@ def test_info_lists_the_device_shade_uses(capsys):
         ml.Materials(*[[[0.5] * 3]] * 3, [1]),
         stats=stats,
     )
-    from manylights.runtime import get_context
+    from manylights.device.runtime import get_context
 
     assert get_context().device.name in used[0] and stats["device"] == get_context().describe()

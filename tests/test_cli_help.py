@@ -62,7 +62,7 @@ def test_plain_text_strips_roles_and_literals():
 
 TERMINATE_DURING_WRITE = """
 import os, signal, sys
-import manylights.image as image
+import manylights.io.image as image
 from manylights.cli import main
 real = image.write_oiio
 def write_then_terminated(tmp, *args):

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 import manylights
-from manylights.runtime import kernel_dir
+from manylights.device.runtime import kernel_dir
 
 PACKAGE = Path(manylights.__file__).parent
 #: Longest source file (lines) in src/ and kernels/ (the guide's "~400 lines").
@@ -101,6 +101,6 @@ def test_no_private_names_imported_across_modules():
 
 @pytest.mark.parametrize("name", ["image", "bench.report", "stability.report"])
 def test_one_atomic_writer(name):
-    """Outputs go through manylights.files, not a writer of their own."""
+    """Outputs go through manylights.io.files, not a writer of their own."""
     text = (PACKAGE / (name.replace(".", "/") + ".py")).read_text()
     assert "os.replace" not in text and "mkstemp" not in text

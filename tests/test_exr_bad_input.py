@@ -10,7 +10,7 @@ import pytest
 
 import manylights as ml
 from exr_truth import FIXTURES, truth
-from manylights.exr import CHANNELS, MAX_PIXELS
+from manylights.io.exr import CHANNELS, MAX_PIXELS
 
 BLENDER = FIXTURES / "blender_gbuffer.exr"
 TWO_LAYERS = FIXTURES / "blender_two_layers.exr"
@@ -227,7 +227,7 @@ def test_exr_modules_do_not_import_the_records():
     import importlib.util
     from pathlib import Path
 
-    src = Path(importlib.util.find_spec("manylights.exr").origin).parent
+    src = Path(importlib.util.find_spec("manylights.io.exr").origin).parent
     for name in ("exr.py", "exr_channels.py", "exr_pixels.py"):
         tree = ast.parse((src / name).read_text())
         imported = {

@@ -15,7 +15,9 @@ import pytest
 
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
-from manylights import cli, image, runtime, shading
+from manylights import cli, shading
+from manylights.device import runtime
+from manylights.io import image
 from manylights.methods import brute
 from manylights.metrics import max_rel_error
 from manylights.stability import run as stability_run
@@ -177,7 +179,7 @@ def test_interrupted_image_write_leaves_old_file_and_no_temp(tmp_path, monkeypat
 
 
 def test_interrupted_gbuffer_write_leaves_nothing(tmp_path, monkeypatch, rng):
-    from manylights import exr
+    from manylights.io import exr
 
     monkeypatch.setattr(exr, "write_oiio", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt))
     with pytest.raises(KeyboardInterrupt):
@@ -188,7 +190,7 @@ def test_interrupted_gbuffer_write_leaves_nothing(tmp_path, monkeypatch, rng):
 def test_interrupted_shade_leaves_a_working_device(monkeypatch, rng):
     gb = random_gbuffer(rng, h=8, w=8)
     lights, mats = random_lights(rng, 64), random_materials(rng)
-    from manylights import layout
+    from manylights.device import layout
 
     real, calls = layout.pack_pixels, []
 

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from manylights import inputfiles, plyfile
-from manylights.inputfiles import check_input_file, load_npy_table, read_mesh
-from manylights.plyfile import PLYError, read_ply
+from manylights.io import inputfiles, plyfile
+from manylights.io.inputfiles import check_input_file, load_npy_table, read_mesh
+from manylights.io.plyfile import PLYError, read_ply
 from manylights.scene import Scene
 
 

@@ -1,4 +1,4 @@
-"""Image and G-buffer file I/O: manylights.image and manylights.exr."""
+"""Image and G-buffer file I/O: manylights.io.image and manylights.io.exr."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-import manylights.exr as exr_mod
-import manylights.image as image_mod
-from manylights.exr import MAX_MATERIAL_ID, read_gbuffer_exr, write_gbuffer_exr
-from manylights.image import read_image, write_image
+import manylights.io.exr as exr_mod
+import manylights.io.image as image_mod
+from manylights.io.exr import MAX_MATERIAL_ID, read_gbuffer_exr, write_gbuffer_exr
+from manylights.io.image import read_image, write_image
 from manylights.records import GBuffer
 
 EYE = (0.1, 1 / 3, -np.pi * 1e7)

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import manylights as ml
-from manylights import layout, reference, runtime
+from manylights import reference
+from manylights.device import layout, runtime
 from manylights.methods import brute
 
 N_LIGHTS = 1000

@@ -1,4 +1,5 @@
-"""Every ``__kernel`` in kernels/ matches its one declaration in manylights.kernel_interface."""
+"""Every ``__kernel`` in kernels/ matches its one declaration in
+manylights.device.kernel_interface."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ import numpy as np
 import pyopencl as cl
 import pytest
 
-from manylights.kernel_interface import KERNELS, SHADE_BRUTE, Arg
-from manylights.runtime import get_context, kernel_dir
+from manylights.device.kernel_interface import KERNELS, SHADE_BRUTE, Arg
+from manylights.device.runtime import get_context, kernel_dir
 
 QUALIFIERS = {"__global", "global", "restrict", "__restrict"}
 

@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 
 import manylights as ml
-from manylights import conventions, layout, lighttree, lighttree_pack
+from manylights import conventions, lighttree, lighttree_pack
+from manylights.device import layout
+from manylights.device.runtime import kernel_dir, kernel_source
 from manylights.peers import c_brute
-from manylights.runtime import kernel_dir, kernel_source
 
 
 def header_defines(text: str | None = None) -> dict[str, int]:

@@ -12,11 +12,12 @@ import pytest
 
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
-from manylights import layout, lighttree, lighttree_pack
-from manylights.kernel_config import kernel_config
-from manylights.layout import pack_pixel_selection
+from manylights import lighttree, lighttree_pack
+from manylights.device import layout
+from manylights.device.kernel_config import kernel_config
+from manylights.device.layout import pack_pixel_selection
+from manylights.device.runtime import get_context, kernel_dir
 from manylights.methods.tree_driver import tile_index
-from manylights.runtime import get_context, kernel_dir
 
 
 def subtree_lights(tree, r):

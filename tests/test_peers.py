@@ -182,7 +182,7 @@ def test_numba_missing_says_pip_install(monkeypatch):
 
 
 def test_fma_peak_positive_and_finite():
-    from manylights.fma_peak import measure_fma_peak
+    from manylights.device.fma_peak import measure_fma_peak
 
     result = measure_fma_peak(seconds=0.05)
     assert math.isfinite(result["float32_gflops"]) and result["float32_gflops"] > 0

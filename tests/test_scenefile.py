@@ -14,7 +14,7 @@ import pyvista as pv
 
 import manylights as ml
 from manylights import cli
-from manylights.scenefile import SceneFileError, load_scene_file
+from manylights.io.scenefile import SceneFileError, load_scene_file
 from manylights.transforms import compose, rotation_about_axis, rotation_xyz
 
 BASE = """

@@ -89,9 +89,9 @@ def test_virtual_lights_carry_each_nodes_intensity(rng):
     n = tree.n_internal
     assert table.shape == (n + len(lights), leaves.shape[1])
     np.testing.assert_array_equal(table[n:], leaves)
-    rgb = slice(ml.layout.LIGHT_R, ml.layout.LIGHT_B + 1)
+    rgb = slice(ml.device.layout.LIGHT_R, ml.device.layout.LIGHT_B + 1)
     np.testing.assert_allclose(table[:n, rgb].sum(1), tree.radiance.sum(1), rtol=1e-12)
-    xyz = slice(ml.layout.LIGHT_X, ml.layout.LIGHT_Z + 1)
+    xyz = slice(ml.device.layout.LIGHT_X, ml.device.layout.LIGHT_Z + 1)
     np.testing.assert_array_equal(table[:n, xyz], leaves[tree.rep][:, xyz])
 
 

@@ -7,7 +7,7 @@ import pytest
 
 import manylights as ml
 from conftest import random_gbuffer, random_lights
-from manylights.kernel_config import kernel_config
+from manylights.device.kernel_config import kernel_config
 from manylights.metrics import max_rel_error, rel_rmse
 
 

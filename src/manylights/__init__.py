@@ -16,9 +16,9 @@ _LAZY = {
     "Scene": "scene",
     "Camera": "scene",
     "rasterize": "raster",
-    "write_image": "image",
-    "read_image": "image",
-    "resolve": "image",
+    "write_image": "io.image",
+    "read_image": "io.image",
+    "resolve": "io.image",
 }
 
 __all__ = ["GBuffer", "Lights", "Materials", "reference", "shade", *_LAZY]

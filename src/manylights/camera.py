@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._validate import as_float_array
+from .validation import as_float_array
 
 
 class Camera:

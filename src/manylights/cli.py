@@ -59,7 +59,7 @@ def _close_matches(parser: argparse.ArgumentParser, extra: list[str]) -> str:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from .runtime import info_lines
+    from .device.runtime import info_lines
 
     print("\n".join(info_lines()))
     return 0
@@ -107,7 +107,7 @@ def _scene_source(args: argparse.Namespace):
         settings = {**DEMO_SETTINGS, "options": {}}
         settings["output"] = Path(args.out or "out") / "demo.png"
         return scene, camera, demo_lights(args.lights), DEMO_MATERIALS, settings
-    from .scenefile import load_scene_file
+    from .io.scenefile import load_scene_file
 
     sf = load_scene_file(args.scene)
     settings = dict(sf.render)
@@ -135,7 +135,8 @@ def _normals_summary(scene) -> str:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from . import image, shade
+    from . import shade
+    from .io import image
     from .raster import rasterize
     from .scene import Camera
 

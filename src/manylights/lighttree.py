@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .layout import LIGHT_KINDS, POSITIONAL_KINDS
+from .device.layout import LIGHT_KINDS, POSITIONAL_KINDS
 from .records import Lights
 from .shading_inputs import normalize_or_zero
 

@@ -12,8 +12,8 @@ import weakref
 
 import numpy as np
 
-from . import layout
-from .layout import (
+from .device import layout
+from .device.layout import (
     NO_STRATUM,
     NODE_CHILD_A,
     NODE_CHILD_B,
@@ -88,7 +88,7 @@ def packed_nodes(tree: LightTree, lights: Lights, eye: np.ndarray, dtype, strata
     ``nodes`` is ``(n_internal, NODE_STRIDE)`` of ``dtype`` with the boxes of positional
     kinds' nodes relative to ``eye``, rounded outwards (the rounded box still contains every
     light of the node); ``leaves`` the light records ``(n_lights, LIGHT_STRIDE)`` in tree
-    order (:func:`manylights.layout.light_records`: positions eye-relative).
+    order (:func:`manylights.device.layout.light_records`: positions eye-relative).
     """
     eye = np.asarray(eye, np.float64)
     rec = layout.light_records(lights, eye)[tree.order]

@@ -3,7 +3,7 @@
 All meshes are merged into one ``PolyData`` whose point arrays carry the world-space
 position, the normal and ``material + 1``; the GPU interpolates them per pixel (no
 lighting, no MSAA) into float32 render targets; ``supersample=k`` renders ``k × k``
-samples per pixel for anti-aliasing after shading (:func:`manylights.image.resolve`).
+samples per pixel for anti-aliasing after shading (:func:`manylights.io.image.resolve`).
 Two methods:
 
 ``"framebuffer"`` (default)
@@ -222,7 +222,7 @@ def rasterize(
     supersample : int, keyword-only, default 1
         ``k`` samples per pixel side: the G-buffer is ``k·W × k·H``, samples at the
         centres of a regular ``k × k`` grid in each pixel. Shade it, then bring the image
-        back to ``W × H`` with :func:`manylights.image.resolve` (``ml.resolve``) for
+        back to ``W × H`` with :func:`manylights.io.image.resolve` (``ml.resolve``) for
         anti-aliased silhouettes at about ``k²`` times the shading cost.
 
     Returns

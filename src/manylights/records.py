@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validate import as_float_array
 from .conventions import ATTENUATIONS, check_choice
+from .validation import as_float_array
 
 
 class GBuffer:
@@ -94,7 +94,7 @@ class GBuffer:
 
     @property
     def exr_report(self):
-        """What :meth:`from_exr` found and did (:class:`manylights.exr.ExrReport`), or None."""
+        """What :meth:`from_exr` found and did (:class:`manylights.io.exr.ExrReport`), or None."""
         return self._exr_report
 
     @property
@@ -106,7 +106,7 @@ class GBuffer:
 
     def to_exr(self, path: str | Path) -> None:
         """Write one multi-channel EXR (``P.X P.Y P.Z N.X N.Y N.Z material_id``)."""
-        from .exr import write_gbuffer_exr
+        from .io.exr import write_gbuffer_exr
 
         write_gbuffer_exr(self, path)
 
@@ -139,10 +139,10 @@ class GBuffer:
             ``{"position": "P", "normal": ("nx", "ny", "nz"), "id": "obj.I",
             "depth": "Z", "alpha": "A", "object_index": "IndexOB.X"}``; a pass name
             stands for its ``.X/.Y/.Z`` channels; ``None`` ignores that kind. Kinds not
-            given are recognized by name (:mod:`manylights.exr_channels`: Blender/Cycles,
+            given are recognized by name (:mod:`manylights.io.exr_channels`: Blender/Cycles,
             Mitsuba 3, manylights, ``P``/``N``, ``position``/``normal``).
         background : "auto", str or sequence of str
-            The rules that mark background pixels (:mod:`manylights.exr_pixels`):
+            The rules that mark background pixels (:mod:`manylights.io.exr_pixels`):
             ``"nan"`` (non-finite position), ``"id"`` (id < 0), ``"alpha"`` (alpha = 0),
             ``"depth"`` (depth >= 1e9 or <= 0), ``"object_index"`` (Blender's
             ``IndexOB`` or Mitsuba's ``shape_index`` = 0), ``"zero"``
@@ -150,7 +150,7 @@ class GBuffer:
             for except ``"object_index"``; only ``"id"`` for manylights' own files.
         max_pixels : int, optional
             Largest display or data window read (default
-            :data:`manylights.exr.MAX_PIXELS` = 2**25, 8K UHD fits): a header claiming
+            :data:`manylights.io.exr.MAX_PIXELS` = 2**25, 8K UHD fits): a header claiming
             more is refused before anything is allocated.
 
         Returns
@@ -204,7 +204,7 @@ class GBuffer:
         >>> gb.exr_report.background_rules  # pixels each rule marks as background
         {'nan': 0, 'id': 0, 'alpha': 2, 'depth': 2, 'zero': 2}
         """
-        from .exr import MAX_PIXELS, read_gbuffer_exr
+        from .io.exr import MAX_PIXELS, read_gbuffer_exr
 
         read = read_gbuffer_exr(
             path,

@@ -24,7 +24,7 @@ import pyvista as pv  # noqa: E402
 from vtkmodules.vtkFiltersGeometry import vtkDataSetSurfaceFilter  # noqa: E402
 
 from .camera import Camera  # noqa: E402
-from .inputfiles import read_mesh  # noqa: E402
+from .io.inputfiles import read_mesh  # noqa: E402
 from .plotter import PlotterScene, scene_from_plotter  # noqa: E402
 from .transforms import check_affine, transform_normals, transform_points  # noqa: E402
 
@@ -237,7 +237,7 @@ class Scene:
         mesh : pyvista.DataSet or str or pathlib.Path
             A ``PolyData``, any other dataset (its outer surface is used, as by
             ``extract_surface()``), or a path to a mesh file (see
-            :func:`manylights.inputfiles.read_mesh`; PLY files are validated first).
+            :func:`manylights.io.inputfiles.read_mesh`; PLY files are validated first).
         material : int, default 0
             Index into the materials table, ``0 <= material <= 2**24 - 2``.
         smooth : bool, default True

@@ -49,7 +49,7 @@ def shade(
     background : (3,) array_like
         Colour of pixels with ``material_id < 0``.
     device : None, str or pyopencl.Device
-        See :func:`manylights.runtime.choose_device` (``PYOPENCL_CTX`` is honoured).
+        See :func:`manylights.device.runtime.choose_device` (``PYOPENCL_CTX`` is honoured).
     progress : bool, optional
         Show a progress bar; default: only for long renders on a terminal.
     stats : dict, optional

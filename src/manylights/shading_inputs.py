@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validate import as_rgb
 from .records import GBuffer, Lights, Materials
+from .validation import as_rgb
 
 
 def check_shade_args(

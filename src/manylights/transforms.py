@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._validate import as_float_array
+from .validation import as_float_array
 
 
 def rotation_about_axis(axis: Sequence[float], degrees: float) -> np.ndarray:

@@ -57,7 +57,7 @@ def render_frames(
     Parameters
     ----------
     scene : str or path
-        A scene file (:mod:`manylights.scenefile`); its ``[animation]`` table (see
+        A scene file (:mod:`manylights.io.scenefile`); its ``[animation]`` table (see
         :mod:`manylights.batch.animation`) moves the camera and names per-frame lights.
         Workers read it, its meshes and lights files by the same path (a shared folder).
     frames : range, iterable of int, or None
@@ -71,7 +71,7 @@ def render_frames(
     exposure, supersample, filter : optional
         As ``manylights render`` does them: default the scene file's ``[render]`` values,
         else 0 stops, 2x2 samples per pixel and the ``"box"`` filter
-        (:func:`manylights.image.resolve`).
+        (:func:`manylights.io.image.resolve`).
     resolution : (W, H), optional
         Overrides ``[camera] resolution``.
     **shade_options
@@ -84,7 +84,7 @@ def render_frames(
     -------
     BatchSummary
     """
-    from ..scenefile import load_scene_file
+    from ..io.scenefile import load_scene_file
     from .animation import parse_animation
 
     if not isinstance(scene, (str, os.PathLike)):

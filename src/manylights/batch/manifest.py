@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import is_temporary_of, write_text
+from ..io.files import is_temporary_of, write_text
 
 #: Suffix appended to an output's name to get its manifest entry.
 ENTRY_SUFFIX = ".json"
@@ -110,7 +110,7 @@ def write_entry(output: str | os.PathLike[str], entry: dict) -> None:
 def remove_temporaries(outputs: Iterable[str | os.PathLike[str]]) -> int:
     """Delete leftover temporary files of ``outputs`` (a killed writer's); return the count.
 
-    Only the temporaries (:func:`manylights.files.temp_path`) of these outputs and of their
+    Only the temporaries (:func:`manylights.io.files.temp_path`) of these outputs and of their
     manifest entries are touched.
     """
     by_dir: dict[Path, set[str]] = {}

@@ -25,7 +25,7 @@ from pathlib import Path
 
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
-from ..image import resolve, write_image  # noqa: E402
+from ..io.image import resolve, write_image  # noqa: E402
 from ..records import GBuffer, Lights, Materials  # noqa: E402
 from ..shading import shade  # noqa: E402
 from . import manifest  # noqa: E402
@@ -103,7 +103,7 @@ def relight_task(spec: dict, lights: Lights, materials: Materials) -> dict:
 
 def cached_scene(path: str, expected_hash: str):
     """The scene of scene file ``path`` (loaded once per process and content hash)."""
-    from ..scenefile import load_scene_file
+    from ..io.scenefile import load_scene_file
 
     if expected_hash not in SCENE_CACHE:
         scene = load_scene_file(path).scene

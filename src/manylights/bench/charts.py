@@ -26,7 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..files import write_text  # noqa: E402
+from ..io.files import write_text  # noqa: E402
 
 DPI = 100
 FIGSIZE = (12.0, 7.5)

@@ -244,7 +244,7 @@ def _command(args: argparse.Namespace) -> list[str]:
 
 
 def _device() -> str:
-    from ..runtime import get_context
+    from ..device.runtime import get_context
 
     return get_context().describe()
 
@@ -253,7 +253,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the sweep and write the outputs; 130 after Ctrl-C (partial outputs kept)."""
     if not args.mesa_shader_cache:
         os.environ.setdefault("MESA_SHADER_CACHE_DISABLE", "true")
-    from ..files import write_json
+    from ..io.files import write_json
     from .report import format_table, write_csv, write_report
     from .sweep import Sweep
 

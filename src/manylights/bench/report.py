@@ -1,6 +1,6 @@
 """Outputs of a sweep: ``results.json``, ``results.csv``, the printed table, ``report.md``.
 
-Every file is written atomically (:mod:`manylights.files`), so an interrupted run never
+Every file is written atomically (:mod:`manylights.io.files`), so an interrupted run never
 leaves a half-written file.
 """
 
@@ -14,7 +14,7 @@ import shutil
 import subprocess
 from collections.abc import Iterable
 
-from ..files import json_ready, write_text
+from ..io.files import json_ready, write_text
 from .summary import summary_lines
 from .verdicts import verdict_lines
 

@@ -18,7 +18,7 @@ from fnmatch import fnmatch
 import numpy as np
 
 from .. import methods as registry
-from ..kernel_config import kernel_config, used_materials
+from ..device.kernel_config import kernel_config, used_materials
 from ..pixels import select_pixels
 from ..records import Lights
 from .scenes import BenchScene

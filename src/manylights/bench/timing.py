@@ -74,7 +74,7 @@ def power_flops(
 
 
 def flops_per_eval(cfg, point_fraction: float = 1.0) -> float:
-    """Flops per pixel-light of a kernel build (a :class:`manylights.kernel_config.KernelConfig`).
+    """Flops per pixel-light of a kernel build (a :class:`~.device.kernel_config.KernelConfig`).
 
     Parameters
     ----------
@@ -202,12 +202,12 @@ def measure(
 
 
 def fma_peak(seconds: float = 0.3) -> dict:
-    """The device's float32/float64 FMA peak from :func:`manylights.fma_peak.measure_fma_peak`.
+    """The device's float32/float64 FMA peak (:func:`~.device.fma_peak.measure_fma_peak`).
 
     Returns ``{"float32_gflops", "float64_gflops", ..., "note"}``; on failure the
     GFLOP/s are ``None`` and ``note`` says why.
     """
-    from ..fma_peak import measure_fma_peak
+    from ..device.fma_peak import measure_fma_peak
 
     try:
         result = dict(measure_fma_peak(seconds=seconds))

@@ -2,7 +2,7 @@
 
 OpenCL refuses zero-size buffers, so an empty array goes up as a few zeros (the kernels
 never read them: their counts are 0). Output planes are ``(3, stride)`` SoA; with Kahan
-summation (``SUM_COMPENSATED``, :mod:`manylights.kernel_config`) a second set of planes
+summation (``SUM_COMPENSATED``, :mod:`manylights.device.kernel_config`) a second set of planes
 holds the compensation, and the true sum is ``total - compensation``.
 
 Every buffer made here is checked against the device's largest allocation

@@ -69,7 +69,7 @@ def measure_fma_peak(dc: DeviceContext | None = None, *, seconds: float = 0.5) -
     Parameters
     ----------
     dc : DeviceContext, optional
-        Default: :func:`manylights.runtime.get_context`.
+        Default: :func:`manylights.device.runtime.get_context`.
     seconds : float
         Approximate total timed time per precision (split into three launches, best kept).
 
@@ -82,7 +82,7 @@ def measure_fma_peak(dc: DeviceContext | None = None, *, seconds: float = 0.5) -
 
     Examples
     --------
-    >>> from manylights.fma_peak import measure_fma_peak
+    >>> from manylights.device.fma_peak import measure_fma_peak
     >>> measure_fma_peak(seconds=0.05)["float32_gflops"] > 0  # doctest: +SKIP
     True
     """

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import ATTENUATION_CODES, LIGHT_KINDS, SPECULAR_CODES
-from .records import GBuffer, Lights, Materials
+from ..conventions import ATTENUATION_CODES, LIGHT_KINDS, SPECULAR_CODES
+from ..records import GBuffer, Lights, Materials
 
 #: Pixels per work-item in float64. PoCL 3.1 (LLVM 15, AVX-512) miscompiles the kernel
 #: with double8/double16 (wrong specular lanes, some inf, with directional lights);

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import ATTENUATION_CODES, SPECULAR_CODES
-from .records import GBuffer, Lights, Materials
-from .shading_inputs import eye_relative_light_vectors, normalize_or_zero
+from ..conventions import ATTENUATION_CODES, SPECULAR_CODES
+from ..records import GBuffer, Lights, Materials
+from ..shading_inputs import eye_relative_light_vectors, normalize_or_zero
 
 #: Light kind codes (a light record's ``LIGHT_KIND`` field), by name.
 LIGHT_KIND_POINT, LIGHT_KIND_DIRECTIONAL = 0, 1

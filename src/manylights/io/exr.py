@@ -14,8 +14,8 @@ Layout written by :func:`write_gbuffer_exr` (single part, scanline, ZIP = lossle
   ``manylights:eye_v3f`` (float vector) repeats it, rounded, for other tools.
 
 :func:`read_gbuffer_exr` reads these and the G-buffers of other renderers (Blender,
-Mitsuba 3, ...): channel names in :mod:`manylights.exr_channels`, background rules and
-normal clean-up in :mod:`manylights.exr_pixels`. It returns arrays, not a
+Mitsuba 3, ...): channel names in :mod:`manylights.io.exr_channels`, background rules and
+normal clean-up in :mod:`manylights.io.exr_pixels`. It returns arrays, not a
 :class:`~manylights.records.GBuffer` (``GBuffer.from_exr`` wraps it), so this module
 does not import the records. EXR stores channels sorted by name; they are always looked
 up by name.
@@ -31,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 import OpenImageIO as oiio
 
-from ._validate import as_float_array
+from ..validation import as_float_array
 from .exr_channels import ChannelMap, find_channels
 from .exr_pixels import FAR_DEPTH, background_mask, background_rules, clean_normals
 from .files import atomic_write
@@ -139,7 +139,7 @@ def write_gbuffer_exr(gbuffer: object, path: str | os.PathLike[str]) -> None:
     --------
     >>> import os, tempfile, numpy as np
     >>> from manylights import GBuffer
-    >>> from manylights.exr import write_gbuffer_exr
+    >>> from manylights.io.exr import write_gbuffer_exr
     >>> p = np.zeros((2, 3, 3), np.float32); n = np.tile(np.float32([0, 0, 1]), (2, 3, 1))
     >>> gb = GBuffer(p, n, [[0, 1, -1], [2, 0, -1]], eye=(0.1, 0.2, 5.0))
     >>> path = os.path.join(tempfile.mkdtemp(), "gb.exr")

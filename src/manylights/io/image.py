@@ -3,7 +3,7 @@
 
 Arrays are ``(H, W, C)`` with row 0 at the top of the image (OpenImageIO's
 convention, so no flip is ever needed). Every write is atomic
-(:func:`manylights.files.atomic_write`), so an interrupted write never leaves a
+(:func:`manylights.io.files.atomic_write`), so an interrupted write never leaves a
 half-written image.
 """
 
@@ -117,7 +117,7 @@ def write_image(path: str | os.PathLike[str], image: np.ndarray, *, exposure: fl
     Examples
     --------
     >>> import os, tempfile, numpy as np
-    >>> from manylights.image import write_image, read_image
+    >>> from manylights.io.image import write_image, read_image
     >>> img = np.full((2, 3, 3), 0.25, np.float32)
     >>> d = tempfile.mkdtemp()
     >>> write_image(os.path.join(d, "out", "shaded.exr"), img, exposure=1)
@@ -166,7 +166,7 @@ def tent_taps(k: int) -> tuple[np.ndarray, np.ndarray]:
 
     Examples
     --------
-    >>> from manylights.image import tent_taps
+    >>> from manylights.io.image import tent_taps
     >>> offsets, weights = tent_taps(2)
     >>> offsets.tolist(), weights.tolist()
     ([-1, 0, 1, 2], [0.125, 0.375, 0.375, 0.125])
@@ -230,7 +230,7 @@ def resolve(image: np.ndarray, k: int, *, filter: str = "box") -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> from manylights.image import resolve
+    >>> from manylights.io.image import resolve
     >>> edge = np.zeros((2, 4, 3)); edge[:, :1] = 1.0  # one of a pixel's 4 samples lit
     >>> resolve(edge, 2)[..., 0].tolist()
     [[0.5, 0.0]]
@@ -276,7 +276,7 @@ def srgb_to_linear(encoded: np.ndarray) -> np.ndarray:
 
     Examples
     --------
-    >>> from manylights.image import srgb_to_linear
+    >>> from manylights.io.image import srgb_to_linear
     >>> srgb_to_linear([0.0, 0.5, 1.0]).round(6).tolist()
     [0.0, 0.214041, 1.0]
     """
@@ -312,7 +312,7 @@ def read_image(path: str | os.PathLike[str], *, raw: bool = False) -> np.ndarray
     Examples
     --------
     >>> import os, tempfile, numpy as np
-    >>> from manylights.image import write_image, read_image
+    >>> from manylights.io.image import write_image, read_image
     >>> p = os.path.join(tempfile.mkdtemp(), "img.png")
     >>> write_image(p, np.array([[[0.0, 0.5, 1.0]]]))
     >>> read_image(p, raw=True).tolist(), read_image(p).round(2).tolist()

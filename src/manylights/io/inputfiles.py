@@ -4,7 +4,7 @@ Every function here says what is wrong with the file it was given (missing, a di
 unreadable, empty, the wrong kind of file, truncated) in a :class:`ValueError` (or
 :class:`FileNotFoundError`) that names it, instead of letting a reader crash or guess.
 
-Meshes: PLY is read by :func:`manylights.plyfile.read_ply` (VTK's PLY reader segfaults
+Meshes: PLY is read by :func:`manylights.io.plyfile.read_ply` (VTK's PLY reader segfaults
 on truncated binary files); every other format goes to :func:`pyvista.read` after a
 header check for the formats whose headers are simple (STL: binary size or ASCII
 ``solid … endsolid``; OBJ: text; legacy VTK; VTK XML; glTF JSON; GLB length), with VTK's
@@ -50,7 +50,7 @@ def check_input_file(path: str | os.PathLike[str], what: str) -> Path:
     Examples
     --------
     >>> import tempfile
-    >>> from manylights.inputfiles import check_input_file
+    >>> from manylights.io.inputfiles import check_input_file
     >>> check_input_file(tempfile.gettempdir(), "mesh file")
     Traceback (most recent call last):
     ...
@@ -158,13 +158,13 @@ def read_mesh(path: str | os.PathLike[str]):
     ValueError
         A directory, an unreadable or empty file, an extension no reader takes (the
         message lists the checked ones), a header that is not the format's, a PLY body
-        that does not match its header (see :mod:`manylights.plyfile`), or a file VTK
+        that does not match its header (see :mod:`manylights.io.plyfile`), or a file VTK
         reports errors or warnings on.
 
     Examples
     --------
     >>> import pathlib, tempfile, pyvista as pv
-    >>> from manylights.inputfiles import read_mesh
+    >>> from manylights.io.inputfiles import read_mesh
     >>> path = pathlib.Path(tempfile.mkdtemp()) / "box.stl"
     >>> pv.Cube().triangulate().save(path)
     >>> read_mesh(path).n_cells
@@ -226,7 +226,7 @@ def load_npy_table(path: str | os.PathLike[str], what: str) -> np.ndarray:
     Examples
     --------
     >>> import pathlib, tempfile, numpy as np
-    >>> from manylights.inputfiles import load_npy_table
+    >>> from manylights.io.inputfiles import load_npy_table
     >>> path = pathlib.Path(tempfile.mkdtemp()) / "lights.npy"
     >>> np.save(path, np.ones((2, 7)))
     >>> load_npy_table(path, "lights file").shape

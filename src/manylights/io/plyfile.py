@@ -357,7 +357,7 @@ def read_ply(path: str | Path):
     Examples
     --------
     >>> import os, tempfile, pyvista as pv
-    >>> from manylights.plyfile import read_ply
+    >>> from manylights.io.plyfile import read_ply
     >>> path = os.path.join(tempfile.mkdtemp(), "ball.ply")
     >>> pv.Sphere(theta_resolution=8, phi_resolution=8).save(path)
     >>> mesh = read_ply(path)

@@ -68,11 +68,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validate import as_float_array, as_rgb
-from .conventions import PRECISIONS, SPECULARS
+from ..conventions import PRECISIONS, SPECULARS
+from ..records import Lights, Materials
+from ..transforms import check_affine, compose, rotation_about_axis, rotation_xyz
+from ..validation import as_float_array, as_rgb
 from .inputfiles import check_input_file, load_npy_table
-from .records import Lights, Materials
-from .transforms import check_affine, compose, rotation_about_axis, rotation_xyz
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -262,7 +262,7 @@ def _placement(path: Path, where: str, m: dict) -> np.ndarray | None:
 
 
 def _meshes(path: Path, data: dict, n_materials: int):
-    from .scene import Scene
+    from ..scene import Scene
 
     scene = Scene()
     meshes = _section(path, data, "meshes", list)
@@ -308,7 +308,7 @@ def _render(path: Path, spec: dict) -> dict:
     for key in ("ambient_light", "background"):
         if key in out:
             out[key] = tuple(_wrap(path, f"[render] {key}", as_rgb, key, out[key]).tolist())
-    from .methods import names  # the registry (imports the kernels' modules: lazily)
+    from ..methods import names  # the registry (imports the kernels' modules: lazily)
 
     for key, valid in (("specular", SPECULARS), ("precision", PRECISIONS), ("method", names())):
         if key in out and out[key] not in valid:
@@ -340,8 +340,8 @@ def _render(path: Path, spec: dict) -> dict:
 
 def check_method_options(method: str, options: dict) -> None:
     """TypeError if ``method`` has no option named like a key of ``options``."""
-    from . import shading  # noqa: F401  (registers "brute")
-    from .methods import get, resolve_options
+    from .. import shading  # noqa: F401  (registers "brute")
+    from ..methods import get, resolve_options
 
     resolve_options(get(method), options)
 
@@ -356,7 +356,7 @@ def load_scene_file(path: str | Path) -> SceneFile:
     SceneFileError
         (a ``ValueError``) anything else wrong, naming the file and the key.
     """
-    from .scene import Camera
+    from ..scene import Camera
 
     path = Path(path)
     data = _load_dict(path)

@@ -1,6 +1,6 @@
 """``method="brute"``: every light for every pixel (``kernels/brute.cl``).
 
-The kernel is built for what the scene uses (:mod:`manylights.kernel_config`:
+The kernel is built for what the scene uses (:mod:`manylights.device.kernel_config`:
 light kinds, specular or not, shininess as squarings); ``specialize=False`` runs the
 general build, ``compensated=False`` sums naively instead of Kahan-compensated blocks.
 Device buffers are bounded: pixels go up in tiles of at most ``request.pixel_tile``, lights
@@ -17,11 +17,11 @@ import time
 
 import numpy as np
 
-from .. import layout
-from ..buffers import download_planes, output_planes, read_only
-from ..kernel_interface import SHADE_BRUTE
+from ..device import layout
+from ..device.buffers import download_planes, output_planes, read_only
+from ..device.kernel_interface import SHADE_BRUTE
+from ..device.runtime import max_buffer_bytes
 from ..progress import progress_bar
-from ..runtime import max_buffer_bytes
 from ..shading_inputs import squared_distance_floor
 from .option_types import Flag
 from .protocol import Method, Preset, Shaded, ShadeRequest, register

@@ -4,7 +4,7 @@ The lighting sum is linear in the lights, so a light set split in two shades as 
 its halves' images (the ambient term and the background once). When a method needs one
 buffer that grows with the light count — the light set of tiled/clustered, the light tree
 of lightcuts/stochastic — and the device cannot allocate it
-(:class:`manylights.buffers.BufferTooLarge` with ``per_light``), :func:`run_in_chunks`
+(:class:`manylights.device.buffers.BufferTooLarge` with ``per_light``), :func:`run_in_chunks`
 halves the light set until each part fits, and adds the parts' images in float64.
 
 Each part keeps its method's promise, so the sum does: exact methods stay exact;
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..buffers import BufferTooLarge
+from ..device.buffers import BufferTooLarge
 from ..records import Lights
 
 

@@ -8,7 +8,7 @@ collects the point lights whose influence sphere reaches the box bounding that l
 G-buffer positions — the axis-aligned box of the actual positions, which is as
 conservative as the classical frustum × [min, max] depth test and tighter. The brute-force
 kernel, built with ``LIGHT_LIST=1``, then sums each list over its pixels, with every
-specialization of :mod:`manylights.kernel_config` (``specialize=`` and ``compensated=``
+specialization of :mod:`manylights.device.kernel_config` (``specialize=`` and ``compensated=``
 apply as for ``method="brute"``).
 
 Influence radius of a point light:
@@ -36,10 +36,10 @@ from dataclasses import dataclass
 import numpy as np
 import pyopencl as cl
 
-from .. import layout
-from ..buffers import download_planes, output_planes, read_only
-from ..kernel_config import used_materials
-from ..kernel_interface import COUNT_LIGHTS, FILL_LIGHTS, SHADE_BRUTE
+from ..device import layout
+from ..device.buffers import download_planes, output_planes, read_only
+from ..device.kernel_config import used_materials
+from ..device.kernel_interface import COUNT_LIGHTS, FILL_LIGHTS, SHADE_BRUTE
 from ..progress import progress_bar
 from ..shading_inputs import eye_relative_light_vectors
 from .brute import KERNEL_OPTION_TYPES, enqueue_shade

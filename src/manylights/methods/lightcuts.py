@@ -64,8 +64,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import layout, lighttree
-from ..kernel_interface import SHADE_LIGHTCUTS
+from .. import lighttree
+from ..device import layout
+from ..device.kernel_interface import SHADE_LIGHTCUTS
 from .option_types import Choice, Integer, Real
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 from .shared_cuts import run_blocks

@@ -24,11 +24,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import layout
 from ..conventions import ATTENUATIONS, PRECISIONS, SPECULARS, check_choice
-from ..kernel_config import KernelConfig, kernel_config
+from ..device import layout
+from ..device.kernel_config import KernelConfig, kernel_config
+from ..device.runtime import DeviceContext, get_context
 from ..records import GBuffer, Lights, Materials
-from ..runtime import DeviceContext, get_context
 from ..shading_inputs import check_shade_args
 from .light_chunks import run_in_chunks
 from .option_types import OptionType
@@ -74,7 +74,7 @@ class ShadeRequest:
     precision : {"float32", "float64"}
     specular : {"blinn-phong", "phong", "none"}
     device : DeviceContext
-        Resolved from anything :func:`manylights.runtime.get_context` takes.
+        Resolved from anything :func:`manylights.device.runtime.get_context` takes.
     progress : bool or None
         Show a progress bar (None: only for long work on a terminal).
     launch_work : int
@@ -121,7 +121,7 @@ class ShadeRequest:
         return dataclasses.replace(self, **changes)
 
     def kernel_config(self, *, specialize: bool = True, compensated: bool = True) -> KernelConfig:
-        """The brute-force kernel build for this scene (:func:`manylights.kernel_config`);
+        """The brute-force kernel build for this scene (:func:`manylights.device.kernel_config`);
         ``specialize`` and ``compensated`` are the options of the methods that run it."""
         for name, value in (("specialize", specialize), ("compensated", compensated)):
             if not isinstance(value, (bool, np.bool_)):

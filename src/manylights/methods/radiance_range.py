@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from ..kernel_config import used_materials
+from ..device.kernel_config import used_materials
 from ..records import Lights
 from ..shading_inputs import squared_distance_floor
 

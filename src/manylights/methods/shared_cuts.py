@@ -35,9 +35,9 @@ import time
 import numpy as np
 import pyopencl as cl
 
-from .. import layout
-from ..buffers import output_planes, read_only
-from ..kernel_interface import SHADE_BRUTE, SHADE_LIGHTCUTS
+from ..device import layout
+from ..device.buffers import output_planes, read_only
+from ..device.kernel_interface import SHADE_BRUTE, SHADE_LIGHTCUTS
 from ..progress import progress_bar
 from .brute import enqueue_shade
 from .light_lists import download_lists, group_pixels

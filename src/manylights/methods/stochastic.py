@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import layout
-from ..kernel_interface import SHADE_STOCHASTIC
+from ..device import layout
+from ..device.kernel_interface import SHADE_STOCHASTIC
 from .option_types import Integer
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 from .tree_driver import TREE_STATS, run_tiles

@@ -13,9 +13,9 @@ import time
 import numpy as np
 import pyopencl as cl
 
-from .. import layout
-from ..buffers import read_only
-from ..kernel_interface import KernelInterface
+from ..device import layout
+from ..device.buffers import read_only
+from ..device.kernel_interface import KernelInterface
 from ..lighttree_pack import get_packed
 from ..progress import progress_bar
 from ..shading_inputs import squared_distance_floor
@@ -31,7 +31,8 @@ LAUNCH_TARGET_S = 0.25
 LOCAL_SIZE = 16
 
 #: ``stats`` keys shared by the light-tree methods (the tree, the tiles, the timings).
-#: How the light tree's buffers are named when too large (:func:`manylights.buffers.check_size`).
+#: How the light tree's buffers are named when too large
+#: (:func:`manylights.device.buffers.check_size`).
 TREE = "the light tree"
 LEAVES = "the light tree's leaves"
 

@@ -9,7 +9,7 @@ The benchmark's "what hand-written native code reaches" line: a plain C loop com
 
 Shared objects are cached under ``$XDG_CACHE_HOME/manylights`` (default
 ``~/.cache/manylights``), keyed by a hash of the source, the flags and the gcc version.
-Inputs come from :mod:`manylights.layout`, exactly as the OpenCL kernel gets them.
+Inputs come from :mod:`manylights.device.layout`, exactly as the OpenCL kernel gets them.
 """
 
 from __future__ import annotations
@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import layout
 from ..conventions import ATTENUATION_CODES, SPECULAR_CODES, SPECULARS, check_choice
+from ..device import layout
+from ..device.runtime import kernel_dir, kernel_source
 from ..records import GBuffer, Lights, Materials
-from ..runtime import kernel_dir, kernel_source
 from ..shading_inputs import check_shade_args
 
 SOURCE = Path(__file__).with_name("brute_omp.c")
@@ -155,7 +155,7 @@ def shade_c(
         value). Every material referenced by a foreground pixel must have exactly this
         shininess.
     stats : dict, optional
-        Filled with ``pack_s`` (host packing, :mod:`manylights.layout`) and ``shade_s``
+        Filled with ``pack_s`` (host packing, :mod:`manylights.device.layout`) and ``shade_s``
         (the C call alone), as :func:`manylights.shade` fills ``shade_s``.
 
     Returns

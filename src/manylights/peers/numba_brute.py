@@ -2,7 +2,7 @@
 
 ``@njit(parallel=True, fastmath=True)``, ``prange`` over pixels, an inner loop over the
 lights, float32 arithmetic, the model of :mod:`manylights.conventions`. Inputs come from
-:mod:`manylights.layout`, exactly as the OpenCL kernel gets them. Numba is optional
+:mod:`manylights.device.layout`, exactly as the OpenCL kernel gets them. Numba is optional
 (``pip install numba``): it is imported on first use, and the kernel is compiled once per
 process (a few seconds on 2 cores; one signature for every attenuation and specular model).
 """
@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from .. import layout
 from ..conventions import ATTENUATION_CODES, SPECULAR_CODES, SPECULARS, check_choice
+from ..device import layout
 from ..records import GBuffer, Lights, Materials
 from ..shading_inputs import check_shade_args
 
@@ -143,7 +143,7 @@ def shade_numba(
     gbuffer, lights, materials, ambient_light, specular, background
         As in :func:`manylights.shade`.
     stats : dict, optional
-        Filled with ``pack_s`` (host packing, :mod:`manylights.layout`) and ``shade_s``
+        Filled with ``pack_s`` (host packing, :mod:`manylights.device.layout`) and ``shade_s``
         (the jitted call alone; the first call in a process also compiles it).
 
     Returns

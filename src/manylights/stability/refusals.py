@@ -107,7 +107,7 @@ def _no_epsilon(scene: Scene, label: str) -> str | None:
 
 
 def _no_fp64(scene: Scene, label: str) -> str | None:
-    from ..runtime import get_context
+    from ..device.runtime import get_context
 
     if get_context().has_fp64:
         return None

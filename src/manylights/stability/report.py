@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..files import write_json, write_text
+from ..io.files import write_json, write_text
 
 VERDICT_TEXT = {"ok": "ok", "limit": "limit", "refused": "refused", "FAIL": "**FAIL**"}
 

@@ -339,7 +339,7 @@ def run_suite(
         ``rows`` (list of :class:`Row` dicts), ``variants``, ``cases`` (name → truth
         note), ``tolerance``, ``floor``, ``quick``, ``device`` and ``seconds``.
     """
-    from ..runtime import get_context
+    from ..device.runtime import get_context
 
     device = get_context().describe()  # no device: fail now, with the install hint
     chosen = CASES if cases is None else [c for c in CASES if c.name in set(cases)]

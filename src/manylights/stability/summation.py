@@ -61,7 +61,7 @@ def plot_summation(data: dict, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..files import atomic_write
+    from ..io.files import atomic_write
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
     n = np.asarray(data["counts"], float)
