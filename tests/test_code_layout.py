@@ -99,8 +99,60 @@ def test_no_private_names_imported_across_modules():
     assert found <= KNOWN_PRIVATE, found - KNOWN_PRIVATE
 
 
-@pytest.mark.parametrize("name", ["image", "bench.report", "stability.report"])
+@pytest.mark.parametrize("name", ["io.image", "bench.report", "stability.report"])
 def test_one_atomic_writer(name):
     """Outputs go through manylights.io.files, not a writer of their own."""
     text = (PACKAGE / (name.replace(".", "/") + ".py")).read_text()
     assert "os.replace" not in text and "mkstemp" not in text
+
+
+def test_no_private_modules():
+    """A module imported across the package has a public name (``validation``, not
+    ``_validate``)."""
+    private = [n for n in modules() if any(p.startswith("_") for p in n.split("."))]
+    assert not private, private
+
+
+def test_no_module_only_re_exports():
+    """No compatibility shims: every module other than a package's ``__init__`` defines
+    something (a function, class or constant), not just imports."""
+    shims = []
+    for name, path in modules().items():
+        if path.name == "__init__.py":
+            continue
+        body = ast.parse(path.read_text()).body
+        defines = [
+            n
+            for n in body
+            if not isinstance(n, ast.Import | ast.ImportFrom)
+            and not (isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant))  # docstring
+            and not (
+                isinstance(n, ast.Assign)
+                and [getattr(t, "id", None) for t in n.targets] == ["__all__"]
+            )
+        ]
+        if not defines:
+            shims.append(name)
+    assert not shims, shims
+
+
+@pytest.mark.parametrize(
+    "package, members",
+    [
+        ("io", {"image", "exr", "exr_channels", "exr_pixels", "scenefile", "inputfiles",
+                "plyfile", "files"}),
+        ("device", {"runtime", "kernel_interface", "kernel_config", "layout", "buffers",
+                    "fma_peak"}),
+    ],
+)  # fmt: skip
+def test_pipeline_layout(package, members):
+    """File I/O lives in ``manylights.io``, the OpenCL side in ``manylights.device``; none of
+    those modules is also (or still) at the top level, and the kernels stay package data."""
+    known = modules()
+    assert {
+        n.rpartition(".")[2] for n in known if n.startswith(f"manylights.{package}.")
+    } >= members
+    assert not {f"manylights.{m}" for m in members} & set(known)
+    assert (
+        Path(kernel_dir()) == PACKAGE / "kernels" and (PACKAGE / "kernels" / "layout.h").is_file()
+    )
