@@ -15,7 +15,7 @@ import threading
 import time
 from pathlib import Path
 
-from .argtypes import parse_count
+from .argtypes import OPTION_HELP, parse_count, parse_options, parse_resolution
 
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
@@ -65,37 +65,6 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def parse_resolution(text: str) -> tuple[int, int]:
-    """``"640x480"`` → ``(640, 480)``; an argparse type (``ArgumentTypeError`` otherwise)."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"resolution must look like 640x480, got {text!r}"
-        ) from None
-    if w < 1 or h < 1:
-        raise argparse.ArgumentTypeError(f"resolution must be positive, got {text!r}")
-    return w, h
-
-
-def _parse_options(items: list[str]) -> dict:
-    """``["max_error=0.01", "tile_size=16"]`` → ``{"max_error": 0.01, "tile_size": 16}``."""
-    out = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--option must look like KEY=VALUE, got {item!r}")
-        for conv in (int, float):
-            try:
-                out[key] = conv(text)
-                break
-            except ValueError:
-                continue
-        else:
-            out[key] = None if text == "none" else text
-    return out
-
-
 def _scene_source(args: argparse.Namespace):
     """``(scene, camera, lights, materials, settings)`` of ``--demo`` or the scene file;
     ``settings`` holds the shade keywords, method, options, output, supersample, filter
@@ -143,7 +112,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     if any(getattr(args, k) is not None for k in ("frames", "workers", "scheduler")):
         from .batch.cli import run_frames  # frame sequences, as a batch (manylights.batch)
 
-        return run_frames(args, _parse_options(args.option))
+        return run_frames(args, parse_options(args.option))
     times: dict[str, float] = {}
     if args.demo == (args.scene is not None):
         print("manylights render: give either --demo or a SCENE file", file=sys.stderr)
@@ -175,7 +144,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     if args.method is not None or method is not None:
         opts["method"] = args.method or method
     opts.update(options)
-    opts.update(_parse_options(args.option))
+    opts.update(parse_options(args.option))
     w, h = camera.resolution
     print(f"scene: {len(scene)} meshes, {scene.n_triangles} triangles; {lights}; {w}x{h}")
     print(_normals_summary(scene))
@@ -241,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="a method option, e.g. --option max_error=0.01 (repeatable)",
+        help=OPTION_HELP,
     )
     p.add_argument(
         "--supersample",

@@ -17,26 +17,10 @@ import glob
 import os
 import sys
 
+from ..argtypes import OPTION_HELP, parse_options
+
 HELP = "relight G-buffer EXRs under many light sets (in-process or on a Dask cluster)"
 INSTALL_HINT = "install the extra: pip install 'manylights[distributed]'"
-
-
-def parse_option_items(items: list[str]) -> dict:
-    """``["tile_size=16", "precision=float64"]`` → ``{"tile_size": 16, ...}``."""
-    out: dict = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--option must look like KEY=VALUE, got {item!r}")
-        for conv in (int, float):
-            try:
-                out[key] = conv(text)
-                break
-            except ValueError:
-                continue
-        else:
-            out[key] = {"none": None, "true": True, "false": False}.get(text.lower(), text)
-    return out
 
 
 def parse_frames(text: str) -> list[int] | str:
@@ -128,7 +112,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", help="shading method (default brute)")
     p.add_argument("--precision", choices=["float32", "float64"])
     p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
-                   help="a shade option, e.g. --option max_error=0.01 (repeatable)")  # fmt: skip
+                   help=OPTION_HELP)  # fmt: skip
     p.add_argument("--format", choices=["exr", "png"], default="exr", help="output format")
     p.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
@@ -177,7 +161,7 @@ def expand(patterns: list[str]) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     from .relighting import relight
 
-    opts = parse_option_items(args.option)
+    opts = parse_options(args.option)
     for name in ("method", "precision"):
         if getattr(args, name) is not None:
             opts[name] = getattr(args, name)

@@ -34,7 +34,7 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def _resolutions(text: str) -> tuple[tuple[int, int], ...]:
-    from ..cli import parse_resolution
+    from ..argtypes import parse_resolution
 
     return tuple(parse_resolution(v) for v in _names(text))
 

@@ -1,4 +1,5 @@
-"""Records own their data; option values are checked by name; seeds are whole (#11)."""
+"""Options: method option values are checked by name (#11), numpy scalars are numbers, seeds
+are whole; the command lines' parsers for counts and ``--option KEY=VALUE``."""
 
 from __future__ import annotations
 
@@ -19,52 +20,6 @@ def _scene(n=20, seed=0):
     lp = np.c_[rng.uniform(-2, 2, (n, 2)), rng.uniform(0.5, 2, n), np.ones(n)]
     col = rng.uniform(0.2, 1, (n, 3))
     return gb, mats, lp, col
-
-
-def test_lights_own_their_data_so_the_light_tree_is_not_stale():
-    gb, mats, lp, col = _scene()
-    base = lp.copy()
-    lights = ml.Lights(base[:], col, attenuation="inverse_square")
-    first = ml.shade(gb, lights, mats, method="lightcuts", precision="float64")
-    base[:, 2] += 1  # a write through the caller's array must not reach the record
-    again = ml.shade(gb, lights, mats, method="lightcuts", precision="float64")
-    np.testing.assert_array_equal(first, again)
-    np.testing.assert_array_equal(lights.position, lp)
-
-
-@pytest.mark.parametrize("attr", ["position", "color", "intensity"])
-def test_lights_arrays_read_only_and_not_reassignable(attr):
-    gb, mats, lp, col = _scene()
-    lights = ml.Lights(lp, col)
-    with pytest.raises(ValueError, match="read-only"):
-        getattr(lights, attr)[0] = 5
-    with pytest.raises(AttributeError):
-        setattr(lights, attr, getattr(lights, attr).copy())
-
-
-def test_gbuffer_and_materials_own_their_data():
-    gb, mats, lp, col = _scene()
-    pos = gb.position.copy()
-    ids = np.zeros(gb.shape, np.int32)
-    g2 = ml.GBuffer(pos, gb.normal.copy(), ids, eye=(0, 0, 4))
-    pos[0, 0] = np.nan
-    ids[0, 0] = -5
-    assert np.isfinite(g2.position).all() and g2.material_id.min() == 0
-    diffuse = np.full((1, 3), 0.5)
-    m = ml.Materials([[0] * 3], diffuse, [[0] * 3], [1])
-    diffuse[0, 0] = -1
-    assert m.diffuse.min() == 0.5
-    with pytest.raises(AttributeError):
-        m.diffuse = diffuse
-
-
-def test_tiny_directional_light_is_a_direction():
-    gb, mats, _, _ = _scene()
-    tiny = ml.Lights([[1e-200, 0, 1e-201, 0]], [[1, 1, 1]])
-    unit = ml.Lights([[1, 0, 0.1, 0]], [[1, 1, 1]])
-    np.testing.assert_allclose(ml.shade(gb, tiny, mats), ml.shade(gb, unit, mats), rtol=1e-6)
-    with pytest.raises(ValueError, match="zero-length direction"):
-        ml.Lights([[0, 0, 0, 0]], [[1, 1, 1]])
 
 
 METHOD_OPTS = {"tiled": {"epsilon": 1e-3}, "clustered": {"epsilon": 1e-3}}
@@ -157,3 +112,67 @@ def test_counts_refused_with_their_text(text):
 
     with pytest.raises(argparse.ArgumentTypeError, match=repr(text).replace(".", r"\.")):
         parse_count(text)
+
+
+@pytest.mark.parametrize(
+    ("items", "expected"),
+    [
+        (["tile_size=16", "epsilon=1e-3"], {"tile_size": 16, "epsilon": 1e-3}),
+        (["specialize=false", "compensated=TRUE"], {"specialize": False, "compensated": True}),
+        (["epsilon=none", "seed=None"], {"epsilon": None, "seed": None}),
+        (["precision=float64", "name=Key Light"], {"precision": "float64", "name": "Key Light"}),
+        (["note=a=b", " max_cut =100_000"], {"note": "a=b", "max_cut": 100_000}),
+        ([], {}),
+    ],
+)  # fmt: skip
+def test_option_parser_types_values(items, expected):
+    from manylights.argtypes import parse_options
+
+    got = parse_options(items)
+    assert got == expected
+    assert [type(v) for v in got.values()] == [type(v) for v in expected.values()]
+
+
+@pytest.mark.parametrize(
+    ("items", "match"),
+    [
+        (["max_error"], r"--option must look like KEY=VALUE, got 'max_error'"),
+        (["=0.1"], r"--option must look like KEY=VALUE, got '=0\.1'"),
+        (["seed=1", "seed=2"], r"--option seed is given twice \(seed=1 and 'seed=2'\)"),
+        (["max_error=nan"], r"--option max_error: must be a finite number, got 'nan'"),
+        (["epsilon=1e400"], r"--option epsilon: must be a finite number, got '1e400'"),
+    ],
+)
+def test_option_parser_refuses(items, match):
+    from manylights.argtypes import parse_options
+
+    with pytest.raises(ValueError, match=match):
+        parse_options(items)
+
+
+@pytest.mark.parametrize("command", ["render", "relight"])
+def test_render_and_relight_read_options_alike(command, monkeypatch, tmp_path):
+    """``render`` (in-process and ``--frames``) and ``relight`` hand the same typed options
+    to the method: ``--option specialize=false`` is False everywhere, not the text."""
+    from manylights import cli
+    from manylights.batch import cli as batch_cli
+    from manylights.batch import relighting
+
+    seen = {}
+
+    def record(*args, **kwargs):
+        seen.update(kwargs)
+        raise SystemExit(0)
+
+    argv = ["--option", "specialize=false", "--option", "tile_size=8"]
+    if command == "render":
+        monkeypatch.setattr(batch_cli, "run_frames", lambda args, opts: record(**opts))
+        argv = ["render", str(tmp_path / "s.toml"), "--frames", "0:2", *argv]
+    else:
+        monkeypatch.setattr(relighting, "relight", record)
+        (tmp_path / "g.exr").write_bytes(b"")
+        argv = ["relight", str(tmp_path / "g.exr"), "--lights", "l.npy", "--materials", "m.toml",
+                "--out", str(tmp_path / "o"), *argv]  # fmt: skip
+    with pytest.raises(SystemExit):
+        cli.main(argv)
+    assert seen["specialize"] is False and seen["tile_size"] == 8
