@@ -126,8 +126,11 @@ def test_light_and_material_files(tmp_path):
     with pytest.raises(ValueError, match=r"must be an \(N, 7\.\.9\) array .* got shape \(20, 5\)"):
         inputs.load_lights(tmp_path / "bad.npy")
     (tmp_path / "junk.npy").write_bytes(b"not numpy")
-    with pytest.raises(ValueError, match="junk.npy.*not a readable .npy array"):
+    with pytest.raises(ValueError, match=r"light set .*junk\.npy' is not a NumPy \.npy array"):
         inputs.load_lights(tmp_path / "junk.npy")
+    np.save(tmp_path / "objects.npy", np.array([{"x": 1}], dtype=object))
+    with pytest.raises(ValueError, match=r"objects\.npy' holds Python objects \(dtype=object\)"):
+        inputs.load_lights(tmp_path / "objects.npy")  # refused, never unpickled
     with pytest.raises(FileNotFoundError, match="light set .*missing.npy"):
         inputs.load_lights(tmp_path / "missing.npy")
     (tmp_path / "m.toml").write_text("[[materials]]\nambient = [0, 0, 0]\ndiffuse = [1, 1, 1]\n")

@@ -176,3 +176,12 @@ def test_render_and_relight_read_options_alike(command, monkeypatch, tmp_path):
     with pytest.raises(SystemExit):
         cli.main(argv)
     assert seen["specialize"] is False and seen["tile_size"] == 8
+
+
+def test_argtypes_examples_run():
+    import doctest
+
+    from manylights import argtypes
+
+    result = doctest.testmod(argtypes, optionflags=doctest.ELLIPSIS)
+    assert result.attempted >= 2 and result.failed == 0

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.inputfiles import light_table_columns, load_npy_table
 from ..records import GBuffer, Lights, Materials
 
 if sys.version_info >= (3, 11):
@@ -100,22 +101,11 @@ def scene_hash(scene) -> str:
 def lights_from_table(
     table: np.ndarray, *, attenuation: str = "none", d_min: float = 1e-4, name: str = "table"
 ) -> Lights:
-    """:class:`~manylights.records.Lights` from an ``(N, 7..9)`` table (see the module doc)."""
-    table = np.asarray(table)
-    if table.ndim != 2 or not 7 <= table.shape[1] <= 9:
-        raise ValueError(
-            f"{name} must be an (N, 7..9) array (x y z w r g b [intensity [radius]]), "
-            f"got shape {table.shape}"
-        )
-    if not np.issubdtype(table.dtype, np.floating) and not np.issubdtype(table.dtype, np.integer):
-        raise TypeError(f"{name} must hold numbers, got dtype {table.dtype}")
-    kw = {"position": table[:, :4], "color": table[:, 4:7]}
-    if table.shape[1] >= 8:
-        kw["intensity"] = table[:, 7]
-    if table.shape[1] == 9:
-        kw["radius"] = table[:, 8]
+    """:class:`~manylights.records.Lights` from an ``(N, 7..9)`` table (see the module doc;
+    parsed by :func:`manylights.io.inputfiles.light_table_columns`, as scene files are)."""
+    columns = light_table_columns(table, name)
     try:
-        return Lights(**kw, attenuation=attenuation, d_min=d_min)
+        return Lights(**columns, attenuation=attenuation, d_min=d_min)
     except (TypeError, ValueError) as exc:
         raise type(exc)(f"{name}: {exc}") from exc
 
@@ -124,6 +114,9 @@ def load_lights(
     path: str | os.PathLike[str], *, attenuation: str = "none", d_min: float = 1e-4
 ) -> Lights:
     """Read a light-set ``.npy`` table (see the module docstring).
+
+    The file is checked by :func:`manylights.io.inputfiles.load_npy_table` (missing, empty,
+    text, pickled objects, truncated: each its own message, never unpickled).
 
     Examples
     --------
@@ -136,12 +129,7 @@ def load_lights(
     p = Path(path)
     if p.suffix.lower() != ".npy":
         raise ValueError(f"light set {str(p)!r}: expected a .npy table, got suffix {p.suffix!r}")
-    if not p.is_file():
-        raise FileNotFoundError(f"light set {str(p)!r} not found")
-    try:
-        table = np.load(p, allow_pickle=False)
-    except (ValueError, OSError, EOFError) as exc:
-        raise ValueError(f"light set {str(p)!r}: not a readable .npy array: {exc}") from exc
+    table = load_npy_table(p, "light set")
     return lights_from_table(table, attenuation=attenuation, d_min=d_min, name=f"light set {p}")
 
 

@@ -1,4 +1,4 @@
-"""Input files checked before anything parses them: mesh files and ``.npy`` tables.
+"""Input files checked before anything parses them: mesh files and ``.npy`` (light) tables.
 
 Every function here says what is wrong with the file it was given (missing, a directory,
 unreadable, empty, the wrong kind of file, truncated) in a :class:`ValueError` (or
@@ -28,6 +28,8 @@ from .plyfile import read_ply
 CHECKED_FORMATS = (".ply", ".obj", ".stl", ".vtk", ".vtp", ".vtu", ".gltf", ".glb")
 _XML_FORMATS = (".vtp", ".vtu", ".vts", ".vtr", ".vti", ".vtm")
 _NPY_MAGIC = b"\x93NUMPY"
+#: A light table's columns (``w``: 1 a point light, 0 a directional one).
+LIGHT_TABLE_COLUMNS = "x y z w r g b [intensity [radius]]"
 
 
 def check_input_file(path: str | os.PathLike[str], what: str) -> Path:
@@ -263,3 +265,38 @@ def load_npy_table(path: str | os.PathLike[str], what: str) -> np.ndarray:
             f"{what} {str(p)!r} must hold a real numeric array, got dtype {table.dtype}"
         )
     return table
+
+
+def light_table_columns(table: np.ndarray, name: str) -> dict[str, np.ndarray]:
+    """The :class:`~manylights.records.Lights` arrays of an ``(N, 7..9)`` light table.
+
+    The one parser of the light tables of scene files (``[lights] file``) and of
+    ``manylights relight --lights``: columns ``x y z w r g b [intensity [radius]]``.
+    ``name`` (the file) starts every message.
+
+    Raises ``ValueError`` for another shape and ``TypeError`` for a non-numeric table.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from manylights.io.inputfiles import light_table_columns
+    >>> sorted(light_table_columns(np.ones((3, 8)), "lights.npy"))
+    ['color', 'intensity', 'position']
+    >>> light_table_columns(np.ones((3, 5)), "lights.npy")
+    Traceback (most recent call last):
+    ...
+    ValueError: lights.npy must be an (N, 7..9) array (x y z w r g b [intensity [radius]]), got shape (3, 5)
+    """  # noqa: E501
+    table = np.asarray(table)
+    if table.ndim != 2 or not 7 <= table.shape[1] <= 9:
+        raise ValueError(
+            f"{name} must be an (N, 7..9) array ({LIGHT_TABLE_COLUMNS}), got shape {table.shape}"
+        )
+    if not (np.issubdtype(table.dtype, np.floating) or np.issubdtype(table.dtype, np.integer)):
+        raise TypeError(f"{name} must hold numbers, got dtype {table.dtype}")
+    columns = {"position": table[:, :4], "color": table[:, 4:7]}
+    if table.shape[1] >= 8:
+        columns["intensity"] = table[:, 7]
+    if table.shape[1] == 9:
+        columns["radius"] = table[:, 8]
+    return columns

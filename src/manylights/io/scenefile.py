@@ -72,7 +72,7 @@ from ..conventions import PRECISIONS, SPECULARS
 from ..records import Lights, Materials
 from ..transforms import check_affine, compose, rotation_about_axis, rotation_xyz
 from ..validation import as_float_array, as_rgb
-from .inputfiles import check_input_file, load_npy_table
+from .inputfiles import check_input_file, light_table_columns, load_npy_table
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -214,16 +214,7 @@ def _lights(path: Path, spec: dict) -> Lights:
         if not lf.exists():
             raise FileNotFoundError(f"{path}: lights.file: {str(lf)!r} not found")
         table = _wrap(path, "lights.file", load_npy_table, lf, "lights file")
-        if table.ndim != 2 or not 7 <= table.shape[1] <= 9:
-            raise SceneFileError(
-                f"{path}: lights.file: {lf.name} must be an (N, 7..9) array "
-                f"(x y z w r g b [intensity [radius]]), got {table.shape}"
-            )
-        kw["position"], kw["color"] = table[:, :4], table[:, 4:7]
-        if table.shape[1] >= 8:
-            kw["intensity"] = table[:, 7]
-        if table.shape[1] == 9:
-            kw["radius"] = table[:, 8]
+        kw.update(_wrap(path, "lights.file", light_table_columns, table, lf.name))
     else:
         kw.update({k: spec[k] for k in INLINE_LIGHT_KEYS if k in spec})
         if "position" not in kw or "color" not in kw:
