@@ -34,7 +34,7 @@ def test_compensated_sum_of_a_million_lights():
     compensated = ml.shade(gb, lights, mats)
     naive = ml.shade(gb, lights, mats, compensated=False)
     err_comp, err_naive = rel_rmse(compensated, truth), rel_rmse(naive, truth)
-    # claimed (kernel_config.py) ~4e-8 compensated, measured 3.6-4.0e-8 over seeds 5-8:
+    # claimed (device/kernel_config.py) ~4e-8 compensated, measured 3.6-4.0e-8 over seeds 5-8:
     # 1.5e-7 is ~4x the claim, so a 10x regression (4e-7) fails
     assert err_comp <= 1.5e-7
     assert err_naive > 100 * err_comp  # naive float32 (measured 1.2-1.3e-5): ~300x worse

@@ -53,7 +53,7 @@ LIGHT_KINDS: tuple[str, ...] = ("point", "directional")
 SPECULARS: tuple[str, ...] = ("blinn-phong", "phong", "none")
 PRECISIONS: tuple[str, ...] = ("float32", "float64")
 
-#: Kernel-side integer codes (``-D`` values); ``layout.py`` checks they match.
+#: Kernel-side integer codes (``-D`` values); ``device/layout.py`` checks they match.
 ATTENUATION_CODES: dict[str, int] = {"none": 0, "inverse_square": 1, "windowed": 2}
 SPECULAR_CODES: dict[str, int] = {"none": 0, "blinn-phong": 1, "phong": 2}
 
