@@ -20,7 +20,15 @@ inline realv diffuse_lambert(realv n_dot_l) { return fmax(n_dot_l, ZERO); }
  *  SPEC_POWER_CONSTANT  every pixel's s is the integer constant SHININESS: squarings
  *                       the compiler unrolls completely.
  *  SPEC_POWER_TABLE     s is one of SHININESS_COUNT (<= 8) integer constants SHININESS_k:
- *                       each constant power by squarings, the lane's picked by s == c_k. */
+ *                       each constant power by squarings, the lane's picked by s == c_k.
+ * With -D SHININESS_FRACTION (BINARY, CONSTANT, TABLE only) s = n + f may have a fractional
+ * part f in [0, 1): x^s = x^n * x^f, x^n as above for the integer part n = floor(s) (the
+ * constants are then those of n), x^f by fractional_power:
+ *  SHININESS_FRACTION_NONE  (default) every s is an integer: no fractional code at all.
+ *  SHININESS_FRACTION_HALF  every f is 0 or 1/2: x^f = sqrt(x) on the f = 1/2 lanes.
+ *  SHININESS_FRACTION_ANY   x^f = exp2(f * log2 x) on the f > 0 lanes.
+ * Either way a work-item whose lanes all have f = 0 skips it (a branch on s, which does
+ * not change over a light loop): only pixels of materials with a fractional s pay. */
 #define SPEC_POWER_POW 0
 #define SPEC_POWER_EXP2_LOG2 1
 #define SPEC_POWER_BINARY 2
@@ -28,6 +36,12 @@ inline realv diffuse_lambert(realv n_dot_l) { return fmax(n_dot_l, ZERO); }
 #define SPEC_POWER_TABLE 4
 #ifndef SPEC_POWER
 #define SPEC_POWER SPEC_POWER_POW
+#endif
+#define SHININESS_FRACTION_NONE 0
+#define SHININESS_FRACTION_HALF 1
+#define SHININESS_FRACTION_ANY 2
+#ifndef SHININESS_FRACTION
+#define SHININESS_FRACTION SHININESS_FRACTION_NONE
 #endif
 
 /* x^n for a compile-time constant 0 <= n < 1024 (after inlining): square-and-multiply,
@@ -50,9 +64,9 @@ inline realv power_by_squaring(realv x, const int n)
 #define POWER_CASE(k)                                                                      \
     result = select(result, power_by_squaring(x, SHININESS_##k), s == (realv)(SHININESS_##k));
 
-inline realv spec_power(realv x, realv s)
+/* x^s for x >= 0 by the SPEC_POWER code (for an integer s with SHININESS_FRACTION). */
+inline realv integer_power(realv x, realv s)
 {
-    x = fmax(x, ZERO);
 #if SPEC_POWER == SPEC_POWER_EXP2_LOG2
     return select(exp2(s * log2(x)), ONE, s == ZERO);
 #elif SPEC_POWER == SPEC_POWER_BINARY
@@ -95,6 +109,35 @@ inline realv spec_power(realv x, realv s)
     return result;
 #else
     return pow(x, s);
+#endif
+}
+
+/* x^f for x >= 0 and the fractional parts 0 <= f < 1 of a work-item's shininess
+ * (SHININESS_FRACTION); 1 on f = 0 lanes, and everywhere when no lane has f > 0. */
+inline realv fractional_power(realv x, realv f)
+{
+#if SHININESS_FRACTION == SHININESS_FRACTION_NONE
+    return ONE;
+#else
+    if (!any(f > ZERO))
+        return ONE;
+#if SHININESS_FRACTION == SHININESS_FRACTION_HALF
+    return select(ONE, sqrt(x), f > ZERO);
+#else
+    /* log2(0) = -inf: exp2(-inf) = 0 = 0^f for f > 0 */
+    return select(ONE, exp2(f * log2(x)), f > ZERO);
+#endif
+#endif
+}
+
+inline realv spec_power(realv x, realv s)
+{
+    x = fmax(x, ZERO);
+#if SHININESS_FRACTION == SHININESS_FRACTION_NONE
+    return integer_power(x, s);
+#else
+    const realv n = floor(s);
+    return integer_power(x, n) * fractional_power(x, s - n);
 #endif
 }
 

@@ -38,10 +38,14 @@ NAIVE_SUM_BLOCK = 1 << 24
 
 #: Ways to raise to the shininess, by -D SPEC_POWER code (see kernels/terms.h).
 SPEC_POWER_CODES = {"pow": 0, "exp2_log2": 1, "binary": 2, "constant": 3, "table": 4}
+#: Fractional parts of the shininess, by -D SHININESS_FRACTION code (kernels/terms.h):
+#: "none" (every s an integer), "half" (every fractional part 0 or 1/2: a square root),
+#: "any" (exp2(f·log2 x) on the lanes with a fractional part f).
+SHININESS_FRACTION_CODES = {"none": 0, "half": 1, "any": 2}
 #: At most this many distinct integer shininess values get the "table" power.
 MAX_TABLE = 8
-#: Largest integer shininess handled by squarings ("constant", "table", "binary"); larger
-#: or non-integer exponents use exp2(s·log2 x). Measured here (320×240 × 256 inverse-square
+#: Largest integer shininess (or integer part ``floor(s)``) handled by squarings
+#: ("constant", "table", "binary"); larger exponents use exp2(s·log2 x). Measured here (320×240 × 256 inverse-square
 #: lights, demo materials, s ∈ {2,4,32,64,128}): table ~1,000 M pixel-lights/s, binary ~560,
 #: exp2_log2 ~500, pow ~170.
 MAX_SQUARING_SHININESS = 2**10 - 1
@@ -59,6 +63,7 @@ class KernelConfig:
     shininess: int = 0  # the constant, with spec_power="constant"
     shininess_table: tuple[int, ...] = ()  # the constants, with spec_power="table"
     shininess_bits: int = 0  # with spec_power="binary"
+    shininess_fraction: str = "none"  # fractional parts: "none", "half" or "any"
     light_kinds: tuple[str, ...] = LIGHT_KINDS  # the kinds the scene has (``LIGHT_KINDS_USED``)
     compensated: bool = True
     light_list: bool = False  # per-work-item light lists (tiled / clustered culling)
@@ -92,6 +97,8 @@ class KernelConfig:
             opts += [f"-DSHININESS_{k}={c}" for k, c in enumerate(self.shininess_table)]
         if self.spec_power == "binary":
             opts.append(f"-DSHININESS_BITS={self.shininess_bits}")
+        if self.shininess_fraction != "none":
+            opts.append(f"-DSHININESS_FRACTION={SHININESS_FRACTION_CODES[self.shininess_fraction]}")
         if self.precision == "float32":
             opts.append("-cl-denorms-are-zero")
         return tuple(opts)
@@ -106,10 +113,24 @@ class KernelConfig:
             "exp2_log2": "s:exp2/log2",
             "pow": "s:pow",
         }[self.spec_power]
+        if self.shininess_fraction != "none":
+            power += {"half": "+1/2", "any": "+f"}[self.shininess_fraction]
         short = {"directional": "dir"}
         kinds = "+".join(short.get(k, k) for k in LIGHT_KINDS if k in self.light_kinds)
         spec = self.specular if self.specular == "none" else f"{self.specular} {power}"
         return f"{self.precision} {self.attenuation} {spec} {kinds}"
+
+
+def shininess_fraction(shininess: np.ndarray) -> str:
+    """How the fractional parts of ``shininess`` are raised to (``SHININESS_FRACTION_CODES``).
+
+    >>> shininess_fraction(np.array([4.0, 12.5])), shininess_fraction(np.array([37.3]))
+    ('half', 'any')
+    """
+    fraction = shininess - np.floor(shininess)
+    if not np.any(fraction > 0):
+        return "none"
+    return "half" if np.all((fraction == 0) | (fraction == 0.5)) else "any"
 
 
 def used_materials(gbuffer: GBuffer) -> np.ndarray:
@@ -143,13 +164,15 @@ def kernel_config(
     spec_colour = materials.specular[used]
     if specular != "none" and (used.size == 0 or not np.any(spec_colour > 0)):
         specular = "none"  # no pixel has a specular colour: no specular code
-    s = materials.shininess[used]
-    integral = used.size > 0 and bool(np.all(s == np.round(s)))
-    distinct = tuple(int(v) for v in np.unique(s)) if integral else ()
-    spec_power, constant, table, bits = "exp2_log2", 0, (), 0
+    # as the kernel sees them: rounded to its precision (4 - 1e-9 is 4 in float32)
+    s = materials.shininess[used].astype(general.dtype).astype(np.float64)
+    whole = np.floor(s)  # s = whole + fraction, x^s = x^whole · x^fraction
+    distinct = tuple(int(v) for v in np.unique(whole))
+    spec_power, constant, table, bits, fraction = "exp2_log2", 0, (), 0, "none"
     if specular == "none" or used.size == 0:
         spec_power = "pow"  # unused
-    elif integral and max(distinct) <= MAX_SQUARING_SHININESS:
+    elif max(distinct) <= MAX_SQUARING_SHININESS:
+        fraction = shininess_fraction(s)
         if len(distinct) == 1:
             spec_power, constant = "constant", distinct[0]
         elif len(distinct) <= MAX_TABLE:
@@ -166,6 +189,7 @@ def kernel_config(
         shininess=constant,
         shininess_table=table,
         shininess_bits=bits,
+        shininess_fraction=fraction,
         light_kinds=tuple(LIGHT_KINDS[k] for k in present),
         compensated=compensated,
     )
