@@ -1,8 +1,9 @@
 /* Brute force: every light for every pixel. One work-item shades VEC pixels as one vector
  * over SoA planes (PoCL does not vectorize a work-item's light loop by itself).
  *
- * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER (codes in layout.h and
- * terms.h), SUM_COMPENSATED, LIGHT_KINDS_USED (lights.h), LIGHT_LIST, DISTANCE_STEPS.
+ * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER, SHININESS_FRACTION
+ * (codes in layout.h and terms.h), SUM_COMPENSATED, LIGHT_KINDS_USED (lights.h), LIGHT_LIST,
+ * DISTANCE_STEPS, POSITION_SPLIT (surface.h: 6 position planes, split light records).
  *
  * Lights are one array of LIGHT_STRIDE records sorted by kind; one launch sums lights
  * [first, first + count) of each kind k, with (first, count) = light_ranges[2k], [2k + 1],
@@ -76,7 +77,7 @@ ML_INLINE void sum_lights(const int kind, __global const real *lights, const int
         const int b1 = min(b0 + SUM_BLOCK, first + count);
         realv dr = ZERO, dg = ZERO, db = ZERO, sr = ZERO, sg = ZERO, sb = ZERO;
         for (int i = b0; i < b1; ++i) {
-            __global const real *rec = lights + (listed ? light_index[i] : i) * LIGHT_STRIDE;
+            __global const real *rec = lights + (listed ? light_index[i] : i) * LIGHT_RECORD_STRIDE;
             const light_sample_t s = record_sample(kind, rec, p, DISTANCE_STEPS);
             const realv wd = diffuse_weight(&s);
             dr += wd * rec[LIGHT_R];
@@ -112,7 +113,7 @@ ML_INLINE void sum_kind(const int kind, __global const real *lights,
     sum_lights(kind, lights, first, count, light_index, p, t);
 }
 
-__kernel void shade_brute(__global const real *restrict position, /* 3 planes, eye-relative */
+__kernel void shade_brute(__global const real *restrict position, /* 3 (6) planes, eye-relative */
                           __global const real *restrict normal,   /* 3 planes, unit or zero */
                           __global const int *restrict material_id,
                           __global const real *restrict materials,

@@ -25,6 +25,13 @@
 #define LIGHT_G 5
 #define LIGHT_B 6
 #define LIGHT_INV_RADIUS 7
+/* Split positions (-D POSITION_SPLIT=1: float32 brute force, kernel_config.py): records are
+ * LIGHT_SPLIT_STRIDE long, the first LIGHT_STRIDE as above (xyz the high parts), then the low
+ * parts of point lights' eye-relative positions (x = hi + lo; 0 for directions). */
+#define LIGHT_SPLIT_STRIDE 12
+#define LIGHT_X_LO 8
+#define LIGHT_Y_LO 9
+#define LIGHT_Z_LO 10
 
 /* One material record: `real` values, MATERIAL_STRIDE per material.
  * AMBIENT_* hold Ca*A (the ambient term, premultiplied on the host). */
@@ -90,6 +97,7 @@
 #define SPECULAR_PHONG 2
 
 /* G-buffer and output planes (SoA): plane k of an array starts at k * plane_stride, with
- * plane_stride a multiple of VEC; pixels past the image are padding (material id -1). */
+ * plane_stride a multiple of VEC; pixels past the image are padding (material id -1).
+ * With POSITION_SPLIT the position array has 6 planes: high parts xyz, then low parts xyz. */
 
 #endif

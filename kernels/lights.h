@@ -27,15 +27,21 @@ typedef struct {
     realv n_dot_l, att;
 } light_sample_t;
 
-/* Point light at eye-relative (lx, ly, lz) with 1/radius inv_r; 1/d from fast_rsqrt with
- * `steps` Newton steps (real.h). A light exactly at the shaded point has no direction and
- * adds nothing: its N.L is forced to 0, which zeroes both weights (select, not multiply:
- * the NaNs of 0 * inf stay out). */
-ML_INLINE light_sample_t point_light(const real lx, const real ly, const real lz,
-                                     const real inv_r, const surface_t *p, const int steps)
+/* Light records: LIGHT_STRIDE reals, LIGHT_SPLIT_STRIDE with the low parts (layout.h). */
+#if POSITION_SPLIT
+#define LIGHT_RECORD_STRIDE LIGHT_SPLIT_STRIDE
+#else
+#define LIGHT_RECORD_STRIDE LIGHT_STRIDE
+#endif
+
+/* Point light at t = light - x from the lanes, with 1/radius inv_r; 1/d from fast_rsqrt
+ * with `steps` Newton steps (real.h). A light exactly at the shaded point has no direction
+ * and adds nothing: its N.L is forced to 0, which zeroes both weights (select, not
+ * multiply: the NaNs of 0 * inf stay out). */
+ML_INLINE light_sample_t point_light_at(const v3 t, const real inv_r, const surface_t *p,
+                                        const int steps)
 {
     light_sample_t s;
-    v3 t = {lx - p->x.x, ly - p->x.y, lz - p->x.z};
     realv d2 = dot3(t, t);
     realv inv_d = fast_rsqrt(d2, steps);
     s.l.x = t.x * inv_d;
@@ -45,6 +51,27 @@ ML_INLINE light_sample_t point_light(const real lx, const real ly, const real lz
     s.att = attenuation(d2, inv_d, inv_r, p->d_min2);
     return s;
 }
+
+/* Point light at eye-relative (lx, ly, lz) (high parts only with POSITION_SPLIT). */
+ML_INLINE light_sample_t point_light(const real lx, const real ly, const real lz,
+                                     const real inv_r, const surface_t *p, const int steps)
+{
+    const v3 t = {lx - p->x.x, ly - p->x.y, lz - p->x.z};
+    return point_light_at(t, inv_r, p, steps);
+}
+
+#if POSITION_SPLIT
+/* light - x from high and low parts: (hi_l - hi_x) + (lo_l - lo_x). The first difference
+ * is exact where the two are within a factor 2 (Sterbenz), the second is of low parts
+ * (~2^-24 |x|), so t has one rounding, relative to |t|, not to |x|. */
+ML_INLINE v3 split_difference(__global const real *rec, const surface_t *p)
+{
+    const v3 t = {(rec[LIGHT_X] - p->x.x) + (rec[LIGHT_X_LO] - p->x_lo.x),
+                  (rec[LIGHT_Y] - p->x.y) + (rec[LIGHT_Y_LO] - p->x_lo.y),
+                  (rec[LIGHT_Z] - p->x.z) + (rec[LIGHT_Z_LO] - p->x_lo.z)};
+    return t;
+}
+#endif
 
 /* Directional light towards unit (lx, ly, lz): no attenuation. */
 ML_INLINE light_sample_t directional_light(const real lx, const real ly, const real lz,
@@ -76,10 +103,14 @@ ML_INLINE light_sample_t light_sample(const int kind, const real lx, const real 
 #endif
 }
 
-/* light_sample of a light record (layout.h). */
+/* light_sample of a light record (layout.h; with POSITION_SPLIT a split record). */
 ML_INLINE light_sample_t record_sample(const int kind, __global const real *rec,
                                        const surface_t *p, const int steps)
 {
+#if POSITION_SPLIT
+    if (kind == LIGHT_KIND_POINT)
+        return point_light_at(split_difference(rec, p), rec[LIGHT_INV_RADIUS], p, steps);
+#endif
     return light_sample(kind, rec[LIGHT_X], rec[LIGHT_Y], rec[LIGHT_Z], rec[LIGHT_INV_RADIUS],
                         p, steps);
 }

@@ -7,9 +7,19 @@
 #include "layout.h"
 #include "real.h"
 
+/* -D POSITION_SPLIT=1 (brute force only, kernel_config.py): positions come as high + low
+ * parts (6 position planes, layout.h), x_lo holds the low parts, and point lights subtract
+ * hi and lo parts apart (lights.h), so p - x is exact wherever p and x are close. */
+#ifndef POSITION_SPLIT
+#define POSITION_SPLIT 0
+#endif
+
 /* VEC shaded points and their materials (layout.h material records). */
 typedef struct {
     v3 x, n, v;                         /* eye-relative positions, unit (or zero) normals, V */
+#if POSITION_SPLIT
+    v3 x_lo;                            /* low parts of the positions: x + x_lo */
+#endif
     realv cd_r, cd_g, cd_b, cs_r, cs_g, cs_b, s; /* Cd, Cs, shininess */
     realv amb_r, amb_g, amb_b;          /* the ambient term Ca * A */
     realv active;                       /* 1 on lanes with a material and a non-zero normal */
@@ -66,6 +76,11 @@ ML_INLINE surface_t load_surface(__global const real *position, __global const r
     p.x.x = VLOAD(0, position + base);
     p.x.y = VLOAD(0, position + plane_stride + base);
     p.x.z = VLOAD(0, position + 2 * plane_stride + base);
+#if POSITION_SPLIT
+    p.x_lo.x = VLOAD(0, position + 3 * plane_stride + base);
+    p.x_lo.y = VLOAD(0, position + 4 * plane_stride + base);
+    p.x_lo.z = VLOAD(0, position + 5 * plane_stride + base);
+#endif
     p.n.x = VLOAD(0, normal + base);
     p.n.y = VLOAD(0, normal + plane_stride + base);
     p.n.z = VLOAD(0, normal + 2 * plane_stride + base);

@@ -42,12 +42,17 @@ SPEC_POWER_CODES = {"pow": 0, "exp2_log2": 1, "binary": 2, "constant": 3, "table
 #: "none" (every s an integer), "half" (every fractional part 0 or 1/2: a square root),
 #: "any" (exp2(f·log2 x) on the lanes with a fractional part f).
 SHININESS_FRACTION_CODES = {"none": 0, "half": 1, "any": 2}
+#: With fractional parts other than 1/2, x^floor(s)·x^f beats exp2(s·log2 x) on every lane
+#: unless nearly every work-item (VEC pixels) has a fractional lane and pays for both.
+#: Measured (glossy geometry 320×240 × 256 lights, s ∈ {4, 37.3, 1000}): 1.9× faster with
+#: materials per object, 0.93× with materials drawn per pixel (every work-item mixed).
+MAX_FRACTIONAL_SHARE = 0.9
 #: At most this many distinct integer shininess values get the "table" power.
 MAX_TABLE = 8
 #: Largest integer shininess (or integer part ``floor(s)``) handled by squarings
-#: ("constant", "table", "binary"); larger exponents use exp2(s·log2 x). Measured here (320×240 × 256 inverse-square
-#: lights, demo materials, s ∈ {2,4,32,64,128}): table ~1,000 M pixel-lights/s, binary ~560,
-#: exp2_log2 ~500, pow ~170.
+#: ("constant", "table", "binary"); larger exponents use exp2(s·log2 x). Measured here
+#: (320×240 × 256 inverse-square lights, demo materials, s ∈ {2,4,32,64,128}): table
+#: ~1,000 M pixel-lights/s, binary ~560, exp2_log2 ~500, pow ~170.
 MAX_SQUARING_SHININESS = 2**10 - 1
 
 
@@ -67,6 +72,7 @@ class KernelConfig:
     light_kinds: tuple[str, ...] = LIGHT_KINDS  # the kinds the scene has (``LIGHT_KINDS_USED``)
     compensated: bool = True
     light_list: bool = False  # per-work-item light lists (tiled / clustered culling)
+    position_split: bool = False  # positions as high + low parts (brute force, float32)
 
     @property
     def dtype(self):
@@ -99,6 +105,8 @@ class KernelConfig:
             opts.append(f"-DSHININESS_BITS={self.shininess_bits}")
         if self.shininess_fraction != "none":
             opts.append(f"-DSHININESS_FRACTION={SHININESS_FRACTION_CODES[self.shininess_fraction]}")
+        if self.position_split:
+            opts.append("-DPOSITION_SPLIT=1")
         if self.precision == "float32":
             opts.append("-cl-denorms-are-zero")
         return tuple(opts)
@@ -118,7 +126,8 @@ class KernelConfig:
         short = {"directional": "dir"}
         kinds = "+".join(short.get(k, k) for k in LIGHT_KINDS if k in self.light_kinds)
         spec = self.specular if self.specular == "none" else f"{self.specular} {power}"
-        return f"{self.precision} {self.attenuation} {spec} {kinds}"
+        split = " split" if self.position_split else ""
+        return f"{self.precision}{split} {self.attenuation} {spec} {kinds}"
 
 
 def shininess_fraction(shininess: np.ndarray) -> str:
@@ -131,6 +140,17 @@ def shininess_fraction(shininess: np.ndarray) -> str:
     if not np.any(fraction > 0):
         return "none"
     return "half" if np.all((fraction == 0) | (fraction == 0.5)) else "any"
+
+
+def fractional_workitems(gbuffer: GBuffer, materials: Materials, vec: int, dtype) -> float:
+    """Share of the work-items (``vec`` consecutive pixels, row-major) that show a material
+    whose shininess (in ``dtype``) has a fractional part: those pay for ``x^f``."""
+    s = materials.shininess.astype(dtype)
+    fractional = np.r_[s != np.floor(s), False]  # id -1 (background): last entry
+    ids = gbuffer.material_id.reshape(-1)
+    pad = -ids.size % vec
+    lanes = fractional[np.r_[ids, np.full(pad, -1)]].reshape(-1, vec)
+    return float(lanes.any(axis=1).mean()) if lanes.size else 0.0
 
 
 def used_materials(gbuffer: GBuffer) -> np.ndarray:
@@ -171,7 +191,10 @@ def kernel_config(
     spec_power, constant, table, bits, fraction = "exp2_log2", 0, (), 0, "none"
     if specular == "none" or used.size == 0:
         spec_power = "pow"  # unused
-    elif max(distinct) <= MAX_SQUARING_SHININESS:
+    elif max(distinct) <= MAX_SQUARING_SHININESS and (
+        shininess_fraction(s) != "any"
+        or fractional_workitems(gbuffer, materials, vec, general.dtype) <= MAX_FRACTIONAL_SHARE
+    ):
         fraction = shininess_fraction(s)
         if len(distinct) == 1:
             spec_power, constant = "constant", distinct[0]
@@ -193,3 +216,41 @@ def kernel_config(
         light_kinds=tuple(LIGHT_KINDS[k] for k in present),
         compensated=compensated,
     )
+
+
+#: Split positions (``POSITION_SPLIT``) where rounding the eye-relative positions to
+#: float32 is predicted to cost more than this relative error (:func:`rounding_error`).
+SPLIT_THRESHOLD = 1e-6
+#: Samples of :func:`rounding_error`: point lights, and foreground pixels they are near.
+SPLIT_SAMPLE_LIGHTS, SPLIT_SAMPLE_PIXELS = 256, 2048
+
+
+def rounding_error(gbuffer: GBuffer, lights: Lights) -> float:
+    """Predicted relative error from rounding eye-relative positions to float32.
+
+    A coordinate ``c`` rounds by up to ``2^-24·|c|``, so ``p − x`` for a light at distance
+    ``d`` from a shaded point moves by about ``2^-24·R / d`` of itself (R: the largest
+    eye-relative coordinate of the shaded points), and with it ``L``, ``N·L`` and ``1/d²``.
+    The prediction is ``2^-24·R / d_near``, with ``d_near`` the 10th percentile of the
+    distance from a strided sample of point lights to the nearest of a strided sample of
+    foreground pixels, and R taken over that sample (``SPLIT_SAMPLE_*``). 0 with no point
+    lights or no foreground.
+    """
+    fg = np.flatnonzero(gbuffer.material_id.reshape(-1) >= 0)
+    pos = lights.position[:, :3][lights.is_point]
+    if fg.size == 0 or pos.shape[0] == 0:
+        return 0.0
+    fg = fg[:: -(-fg.size // SPLIT_SAMPLE_PIXELS)]
+    x = gbuffer.position.reshape(-1, 3)[fg].astype(np.float64) - gbuffer.eye
+    p = pos[:: -(-pos.shape[0] // SPLIT_SAMPLE_LIGHTS)] - gbuffer.eye
+    # |p - x|² = |p|² + |x|² - 2 p·x: cancellation ~1e-16·R², far below d_near² here
+    d2 = np.sum(p * p, axis=1)[:, None] + np.sum(x * x, axis=1) - 2.0 * (p @ x.T)
+    d_near = float(np.sqrt(max(np.percentile(d2.min(axis=1), 10), 0.0)))
+    eps = float(np.finfo(np.float32).eps) / 2
+    return eps * float(np.abs(x).max()) / d_near if d_near > 0 else float("inf")
+
+
+def needs_position_split(gbuffer: GBuffer, lights: Lights, precision: str) -> bool:
+    """Whether a brute-force build for this scene splits positions into high + low parts:
+    float32 kernels whose :func:`rounding_error` exceeds ``SPLIT_THRESHOLD``."""
+    return precision == "float32" and rounding_error(gbuffer, lights) > SPLIT_THRESHOLD

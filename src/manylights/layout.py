@@ -27,6 +27,9 @@ LIGHT_X, LIGHT_Y, LIGHT_Z = 0, 1, 2
 LIGHT_KIND = 3
 LIGHT_R, LIGHT_G, LIGHT_B = 4, 5, 6
 LIGHT_INV_RADIUS = 7
+#: Split positions (``POSITION_SPLIT`` builds): longer records with the low parts.
+LIGHT_SPLIT_STRIDE = 12
+LIGHT_X_LO, LIGHT_Y_LO, LIGHT_Z_LO = 8, 9, 10
 
 MATERIAL_STRIDE = 12
 MATERIAL_AMBIENT_R, MATERIAL_AMBIENT_G, MATERIAL_AMBIENT_B = 0, 1, 2
@@ -110,15 +113,26 @@ def kind_ranges(kinds: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.c_[first, counts], dtype=np.int32)
 
 
-def pack_lights(lights: Lights, eye: np.ndarray, dtype) -> PackedLights:
-    """Records of ``lights`` sorted by kind (stable: each kind keeps its order)."""
+def split_low(values: np.ndarray, high: np.ndarray, dtype) -> np.ndarray:
+    """The low parts ``values − high`` (float64 ``values``, their rounding ``high``) in
+    ``dtype``: ``high + low`` is ``values`` to about ``2^-48`` relative in float32."""
+    return np.ascontiguousarray(values - high.astype(np.float64), dtype=dtype)
+
+
+def pack_lights(lights: Lights, eye: np.ndarray, dtype, *, split: bool = False) -> PackedLights:
+    """Records of ``lights`` sorted by kind (stable: each kind keeps its order); ``split``:
+    ``LIGHT_SPLIT_STRIDE`` records with the low parts of point lights' positions."""
     kinds = lights.kind
     order = np.argsort(kinds, kind="stable")
     rec = light_records(lights, eye)[order]
-    return PackedLights(
-        to_precision("lights (positions relative to the eye, I·C)", rec, dtype),
-        kind_ranges(kinds[order]),
-    )
+    high = to_precision("lights (positions relative to the eye, I·C)", rec, dtype)
+    if split:
+        low = np.zeros((len(rec), LIGHT_SPLIT_STRIDE - LIGHT_STRIDE), dtype=dtype)
+        positional = np.isin(kinds[order], POSITIONAL_KINDS)
+        xyz = slice(LIGHT_X, LIGHT_Z + 1)
+        low[positional, :3] = split_low(rec[positional, xyz], high[positional, xyz], dtype)
+        high = np.ascontiguousarray(np.c_[high, low])
+    return PackedLights(high, kind_ranges(kinds[order]))
 
 
 def pack_materials(materials: Materials, ambient_light: np.ndarray, dtype) -> np.ndarray:
@@ -135,7 +149,7 @@ def pack_materials(materials: Materials, ambient_light: np.ndarray, dtype) -> np
 class PackedPixels:
     """SoA planes for pixels ``[start, stop)`` of the flattened image, padded to ``stride``."""
 
-    position: np.ndarray  # (3, stride) eye-relative
+    position: np.ndarray  # (3, stride) eye-relative; (6, stride) split: high, low parts
     normal: np.ndarray  # (3, stride) unit or zero
     material_id: np.ndarray  # (stride,) int32, padding = -1
     start: int
@@ -146,16 +160,25 @@ class PackedPixels:
         return self.material_id.shape[0]
 
 
-def pack_pixels(gbuffer: GBuffer, start: int, stop: int, vec: int, dtype) -> PackedPixels:
-    """Pack pixels ``[start, stop)`` (row-major) into planes padded to a multiple of ``vec``."""
+def pack_pixels(
+    gbuffer: GBuffer, start: int, stop: int, vec: int, dtype, *, split: bool = False
+) -> PackedPixels:
+    """Pack pixels ``[start, stop)`` (row-major) into planes padded to a multiple of ``vec``
+    (``split``: 6 position planes, high then low parts, for ``POSITION_SPLIT`` builds)."""
     n = stop - start
     index = np.full(-(-n // vec) * vec, -1, dtype=np.int64)
     index[:n] = np.arange(start, stop)
-    return pack_pixel_selection(gbuffer, index, dtype, start=start, stop=stop)
+    return pack_pixel_selection(gbuffer, index, dtype, start=start, stop=stop, split=split)
 
 
 def pack_pixel_selection(
-    gbuffer: GBuffer, index: np.ndarray, dtype, *, start: int = 0, stop: int = 0
+    gbuffer: GBuffer,
+    index: np.ndarray,
+    dtype,
+    *,
+    start: int = 0,
+    stop: int = 0,
+    split: bool = False,
 ) -> PackedPixels:
     """Pack the flat pixel indices ``index`` (``-1`` = padding, shaded as background)."""
     stride = index.shape[0]
@@ -165,13 +188,12 @@ def pack_pixel_selection(
     fg = (ids >= 0)[:, None]
     p = gbuffer.position.reshape(-1, 3)[src]
     q = gbuffer.normal.reshape(-1, 3)[src]
-    pos = np.zeros((3, stride), dtype=dtype)
+    pos = np.zeros((6 if split else 3, stride), dtype=dtype)
     nrm = np.zeros((3, stride), dtype=dtype)
-    pos[:] = to_precision(
-        "gbuffer.position (relative to the eye)",
-        np.where(fg, p.astype(np.float64) - gbuffer.eye, 0.0).T,
-        dtype,
-    )
+    relative = np.where(fg, p.astype(np.float64) - gbuffer.eye, 0.0).T
+    pos[:3] = to_precision("gbuffer.position (relative to the eye)", relative, dtype)
+    if split:
+        pos[3:] = split_low(relative, pos[:3], dtype)
     nrm[:] = np.where(fg, normalize_or_zero(np.where(fg, q, 0.0)), 0.0).T
     return PackedPixels(pos, nrm, ids, start, stop)
 

@@ -1,8 +1,9 @@
 """``method="brute"``: every light for every pixel (``kernels/brute.cl``).
 
 The kernel is built for what the scene uses (:mod:`manylights.kernel_config`:
-light kinds, specular or not, shininess as squarings); ``specialize=False`` runs the
-general build, ``compensated=False`` sums naively instead of Kahan-compensated blocks.
+light kinds, specular or not, shininess as squarings, float32 positions split into high +
+low parts where their rounding would show, ``needs_position_split``); ``specialize=False``
+runs the general build, ``compensated=False`` sums naively instead of Kahan-compensated blocks.
 Device buffers are bounded: pixels go up in tiles of at most ``request.pixel_tile``, lights
 too many for one buffer go up per launch, and each launch does about
 ``request.launch_work`` pixel-light evaluations (progress and Ctrl-C granularity).
@@ -13,12 +14,14 @@ too many for one buffer go up per launch, and each launch does about
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 
 from .. import layout
 from ..buffers import download_planes, output_planes, read_only
+from ..kernel_config import needs_position_split
 from ..kernel_interface import SHADE_BRUTE
 from ..progress import progress_bar
 from ..runtime import max_buffer_bytes
@@ -86,16 +89,19 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
     """Shade every pixel with every light; see :mod:`manylights.methods.brute`."""
     dc, gbuffer, lights = request.device, request.gbuffer, request.lights
     cfg = request.kernel_config(specialize=specialize, compensated=compensated)
+    if specialize and needs_position_split(gbuffer, lights, cfg.precision):
+        cfg = dataclasses.replace(cfg, position_split=True)
+    split = cfg.position_split
     dt = cfg.dtype
     t0 = time.perf_counter()
     kernel = SHADE_BRUTE.build(dc, cfg.options())
     t_build = time.perf_counter() - t0
-    packed = layout.pack_lights(lights, gbuffer.eye, dt)
+    packed = layout.pack_lights(lights, gbuffer.eye, dt, split=split)
     mats = layout.pack_materials(request.materials, request.ambient_light, dt)
     # Device buffers are bounded: lights too many for one buffer go up per launch, and
     # pixel tiles keep each (3, tile) plane within one buffer.
     limit = max_buffer_bytes(dc)
-    record = layout.LIGHT_STRIDE * dt().itemsize
+    record = packed.records.shape[1] * dt().itemsize
     split_lights = packed.records.nbytes > limit
     max_per_launch = max(1, limit // record)
     t_up = t_shade = t_down = 0.0
@@ -106,7 +112,7 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
     t_up += time.perf_counter() - t0
     h, w = gbuffer.shape
     n_total = h * w
-    tile_px = min(request.pixel_tile, limit // (3 * dt().itemsize))
+    tile_px = min(request.pixel_tile, limit // ((6 if split else 3) * dt().itemsize))
     tile_px = max(cfg.vec, tile_px // cfg.vec * cfg.vec)
     out = np.empty((n_total, 3), dtype=dt)
     tiles = [(s, min(s + tile_px, n_total)) for s in range(0, n_total, tile_px)]
@@ -121,7 +127,7 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
     try:
         for (start, stop), launches in plan:
             t0 = time.perf_counter()
-            pix = layout.pack_pixels(gbuffer, start, stop, cfg.vec, dt)
+            pix = layout.pack_pixels(gbuffer, start, stop, cfg.vec, dt, split=split)
             bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
             out_buf, comp_buf = output_planes(dc, pix.stride, dt)
             dc.queue.finish()
