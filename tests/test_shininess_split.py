@@ -123,8 +123,7 @@ def power_tolerance(x, s):
 
 
 def test_split_power_tolerance_is_tight_enough(rng):
-    """The bound above is not loose: s = 1000 at x ~ 0.5 uses a good part of it, and the
-    all-lanes exp2(s·log2 x) it replaces misses the same bound there (|s·log2 x|·2^-23)."""
+    """The bound above is not loose: s = 1000.3 near x ~ 0.98 uses a good part of it."""
     s = np.full(64 * FLOAT32_VEC, 1000.3)
     x = rng.uniform(0.97, 0.99, s.size)
     split = KernelConfig(spec_power="constant", shininess=1000, shininess_fraction="any")
