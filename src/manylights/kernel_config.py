@@ -15,6 +15,16 @@ Numeric choices kept in every float32 build (their error, measured against float
   light count (see ``kernels/brute.cl``). Measured (32 pixels × 1e6 inverse-square
   lights, ``tests/test_summation.py``): rel-RMSE 4e-8 compensated, 1.2e-5 naive,
   against the float64 kernel.
+* Non-integer shininess ``s = n + f``: ``x^n`` by squarings (as for integer s) times
+  ``x^f`` (a square root for ``f = 1/2``, else ``exp2(f·log2 x)`` only in work-items with a
+  fractional lane). Error: up to about ``(n + 2|f·log2 x| + 8)·2^-24`` relative
+  (``tests/test_shininess_split.py``); ``n·2^-24`` is also what rounding x to float32 costs.
+* Positions split into float32 high + low parts (``POSITION_SPLIT``, brute force only,
+  where :func:`needs_position_split`): ``p − x`` exact where p and x are close. Measured
+  (families at seeds 0–1, 320×240 × 256 lights, against float64): rel-RMSE far 5.9e-6 /
+  1.8e-6 → 1.9e-7 / 1.4e-7, clusters 4.4e-6 / 2.7e-6 → 2.1e-7 / 1.4e-7, vpl 7.0e-6 /
+  4.5e-6 → 1.5e-6 / 3.8e-7 (vpl seed 0 keeps the specular lobe's float32 rounding of N·H;
+  diffuse alone 1.5e-7), for 2–6 % more CPU time (640×480 × 2048, far and vpl).
 """
 
 from __future__ import annotations

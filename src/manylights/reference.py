@@ -34,7 +34,11 @@ def diffuse_lambert(n_dot_l: np.ndarray) -> np.ndarray:
 
 
 def spec_power(x: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """``max(0, x)^s`` with ``pow(0, 0) = 1``."""
+    """``max(0, x)^s`` with ``pow(0, 0) = 1``.
+
+    The kernels may evaluate it as ``x^floor(s) · x^(s − floor(s))`` (``kernels/terms.h``,
+    ``SHININESS_FRACTION``): the same value, which float64 ``power`` gives to ~1e-16.
+    """
     with np.errstate(divide="ignore"):
         return np.power(np.maximum(x, 0.0), s)
 
