@@ -192,11 +192,11 @@ def test_interrupted_shade_leaves_a_working_device(monkeypatch, rng):
 
     real, calls = layout.pack_pixels, []
 
-    def pack_then_interrupt(*args):
+    def pack_then_interrupt(*args, **kwargs):
         calls.append(1)
         if len(calls) == 2:
             raise KeyboardInterrupt
-        return real(*args)
+        return real(*args, **kwargs)
 
     monkeypatch.setattr(shading, "PIXEL_TILE", 16)
     monkeypatch.setattr(layout, "pack_pixels", pack_then_interrupt)

@@ -104,7 +104,13 @@ def test_split_with_other_attenuations_and_directional_lights(rng, attenuation):
     stats = {}
     out = ml.shade(gb, both, mats, stats=stats)
     assert "-DPOSITION_SPLIT=1" in stats["options"]
-    assert rel_rmse(out, ml.reference.shade(gb, both, mats)) <= 1e-6
+    ref = ml.reference.shade(gb, both, mats)
+    assert rel_rmse(out, ref) <= 1e-6
+    if attenuation == "windowed":  # tiled culling runs the same kernel, split the same way
+        stats = {}
+        tiled = ml.shade(gb, both, mats, method="tiled", tile_size=8, stats=stats)
+        assert "-DPOSITION_SPLIT=1" in stats["options"] and stats["error_bound"] == 0.0
+        assert rel_rmse(tiled, ref) <= 1e-6
 
 
 def test_no_split_where_lights_keep_their_distance(rng):

@@ -29,6 +29,7 @@ Numeric choices kept in every float32 build (their error, measured against float
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -264,3 +265,10 @@ def needs_position_split(gbuffer: GBuffer, lights: Lights, precision: str) -> bo
     """Whether a brute-force build for this scene splits positions into high + low parts:
     float32 kernels whose :func:`rounding_error` exceeds ``SPLIT_THRESHOLD``."""
     return precision == "float32" and rounding_error(gbuffer, lights) > SPLIT_THRESHOLD
+
+
+def with_position_split(cfg: KernelConfig, gbuffer: GBuffer, lights: Lights) -> KernelConfig:
+    """``cfg`` splitting positions if this scene needs it (the brute-force kernel's
+    specialized builds: ``methods/brute.py`` and the light-list methods)."""
+    split = needs_position_split(gbuffer, lights, cfg.precision)
+    return dataclasses.replace(cfg, position_split=split) if split else cfg

@@ -14,14 +14,13 @@ too many for one buffer go up per launch, and each launch does about
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import numpy as np
 
 from .. import layout
 from ..buffers import download_planes, output_planes, read_only
-from ..kernel_config import needs_position_split
+from ..kernel_config import with_position_split
 from ..kernel_interface import SHADE_BRUTE
 from ..progress import progress_bar
 from ..runtime import max_buffer_bytes
@@ -89,8 +88,8 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
     """Shade every pixel with every light; see :mod:`manylights.methods.brute`."""
     dc, gbuffer, lights = request.device, request.gbuffer, request.lights
     cfg = request.kernel_config(specialize=specialize, compensated=compensated)
-    if specialize and needs_position_split(gbuffer, lights, cfg.precision):
-        cfg = dataclasses.replace(cfg, position_split=True)
+    if specialize:
+        cfg = with_position_split(cfg, gbuffer, lights)
     split = cfg.position_split
     dt = cfg.dtype
     t0 = time.perf_counter()

@@ -38,7 +38,7 @@ import pyopencl as cl
 
 from .. import layout
 from ..buffers import download_planes, output_planes, read_only
-from ..kernel_config import used_materials
+from ..kernel_config import used_materials, with_position_split
 from ..kernel_interface import COUNT_LIGHTS, FILL_LIGHTS, SHADE_BRUTE
 from ..progress import progress_bar
 from ..shading_inputs import eye_relative_light_vectors
@@ -181,6 +181,8 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
     cfg = dataclasses.replace(
         request.kernel_config(specialize=specialize, compensated=compensated), light_list=True
     )
+    if specialize:  # as brute force: split positions where rounding them would show
+        cfg = with_position_split(cfg, gbuffer, lights)
     described = {"kernel": cfg.describe(), "options": cfg.options()}
     if not gbuffer.foreground.any():  # nothing to light: no lists, no kernels
         stats = dict(
@@ -207,9 +209,10 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
     n_items = lists.workitem_list.size
     lengths = np.diff(offsets)
     if n_items:
-        packed = layout.pack_lights(lights, gbuffer.eye, dt)
+        split = cfg.position_split
+        packed = layout.pack_lights(lights, gbuffer.eye, dt, split=split)
         mats = layout.pack_materials(request.materials, request.ambient_light, dt)
-        pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
+        pix = layout.pack_pixel_selection(gbuffer, lists.index, dt, split=split)
         pixel_bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
         out_buf, comp_buf = output_planes(dc, pix.stride, dt)
         record_bufs = dict(
