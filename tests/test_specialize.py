@@ -28,6 +28,8 @@ CASES = {
     "constant-one": ([1.0], 1.0, 0.0, "constant"),
     "table": ([2.0, 8.0, 64.0, 255.0], 1.0, 0.2, "table"),
     "binary": ([float(s) for s in range(1, 12)], 1.0, 0.2, "binary"),
+    # materials drawn per pixel: every work-item has a fractional lane, so no split power
+    # (tests/test_shininess_split.py has the banded scenes that use it)
     "non-integer": ([8.5, 30.25], 1.0, 0.2, "exp2_log2"),
     "too-large-for-squarings": ([2000.0, 5.0], 1.0, 0.2, "exp2_log2"),
     "no-specular-colour": ([16.0], 0.0, 0.2, "pow"),

@@ -23,8 +23,9 @@ Numeric choices kept in every float32 build (their error, measured against float
   where :func:`needs_position_split`): ``p − x`` exact where p and x are close. Measured
   (families at seeds 0–1, 320×240 × 256 lights, against float64): rel-RMSE far 5.9e-6 /
   1.8e-6 → 1.9e-7 / 1.4e-7, clusters 4.4e-6 / 2.7e-6 → 2.1e-7 / 1.4e-7, vpl 7.0e-6 /
-  4.5e-6 → 1.5e-6 / 3.8e-7 (vpl seed 0 keeps the specular lobe's float32 rounding of N·H;
-  diffuse alone 1.5e-7), for 2–6 % more CPU time (640×480 × 2048, far and vpl).
+  4.5e-6 → 1.5e-6 / 3.8e-7 (vpl seed 0 keeps the specular lobe's float32 error in N·H,
+  amplified by s = 128; diffuse alone 1.5e-7 at 160×120), for 2–6 % more CPU seconds
+  (640×480 × 2048 lights, far and vpl seed 0; wall time 10–17 % on a loaded box).
 """
 
 from __future__ import annotations
