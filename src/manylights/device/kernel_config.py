@@ -15,10 +15,22 @@ Numeric choices kept in every float32 build (their error, measured against float
   light count (see ``kernels/brute.cl``). Measured (32 pixels × 1e6 inverse-square
   lights, ``tests/test_summation.py``): rel-RMSE 4e-8 compensated, 1.2e-5 naive,
   against the float64 kernel.
+* Non-integer shininess ``s = n + f``: ``x^n`` by squarings (as for integer s) times
+  ``x^f`` (a square root for ``f = 1/2``, else ``exp2(f·log2 x)`` only in work-items with a
+  fractional lane). Error: up to about ``(n + 2|f·log2 x| + 8)·2^-24`` relative
+  (``tests/test_shininess_split.py``); ``n·2^-24`` is also what rounding x to float32 costs.
+* Positions split into float32 high + low parts (``POSITION_SPLIT``, brute force only,
+  where :func:`needs_position_split`): ``p − x`` exact where p and x are close. Measured
+  (families at seeds 0–1, 320×240 × 256 lights, against float64): rel-RMSE far 5.9e-6 /
+  1.8e-6 → 1.9e-7 / 1.4e-7, clusters 4.4e-6 / 2.7e-6 → 2.1e-7 / 1.4e-7, vpl 7.0e-6 /
+  4.5e-6 → 1.5e-6 / 3.8e-7 (vpl seed 0 keeps the specular lobe's float32 error in N·H,
+  amplified by s = 128; diffuse alone 1.5e-7 at 160×120), for 2–6 % more CPU seconds
+  (640×480 × 2048 lights, far and vpl seed 0; wall time 10–17 % on a loaded box).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,12 +50,21 @@ NAIVE_SUM_BLOCK = 1 << 24
 
 #: Ways to raise to the shininess, by -D SPEC_POWER code (see kernels/terms.h).
 SPEC_POWER_CODES = {"pow": 0, "exp2_log2": 1, "binary": 2, "constant": 3, "table": 4}
+#: Fractional parts of the shininess, by -D SHININESS_FRACTION code (kernels/terms.h):
+#: "none" (every s an integer), "half" (every fractional part 0 or 1/2: a square root),
+#: "any" (exp2(f·log2 x) on the lanes with a fractional part f).
+SHININESS_FRACTION_CODES = {"none": 0, "half": 1, "any": 2}
+#: With fractional parts other than 1/2, x^floor(s)·x^f beats exp2(s·log2 x) on every lane
+#: unless nearly every work-item (VEC pixels) has a fractional lane and pays for both.
+#: Measured (glossy geometry 320×240 × 256 lights, s ∈ {4, 37.3, 1000}): 1.9× faster with
+#: materials per object, 0.93× with materials drawn per pixel (every work-item mixed).
+MAX_FRACTIONAL_SHARE = 0.9
 #: At most this many distinct integer shininess values get the "table" power.
 MAX_TABLE = 8
-#: Largest integer shininess handled by squarings ("constant", "table", "binary"); larger
-#: or non-integer exponents use exp2(s·log2 x). Measured here (320×240 × 256 inverse-square
-#: lights, demo materials, s ∈ {2,4,32,64,128}): table ~1,000 M pixel-lights/s, binary ~560,
-#: exp2_log2 ~500, pow ~170.
+#: Largest integer shininess (or integer part ``floor(s)``) handled by squarings
+#: ("constant", "table", "binary"); larger exponents use exp2(s·log2 x). Measured here
+#: (320×240 × 256 inverse-square lights, demo materials, s ∈ {2,4,32,64,128}): table
+#: ~1,000 M pixel-lights/s, binary ~560, exp2_log2 ~500, pow ~170.
 MAX_SQUARING_SHININESS = 2**10 - 1
 
 
@@ -59,9 +80,11 @@ class KernelConfig:
     shininess: int = 0  # the constant, with spec_power="constant"
     shininess_table: tuple[int, ...] = ()  # the constants, with spec_power="table"
     shininess_bits: int = 0  # with spec_power="binary"
+    shininess_fraction: str = "none"  # fractional parts: "none", "half" or "any"
     light_kinds: tuple[str, ...] = LIGHT_KINDS  # the kinds the scene has (``LIGHT_KINDS_USED``)
     compensated: bool = True
     light_list: bool = False  # per-work-item light lists (tiled / clustered culling)
+    position_split: bool = False  # positions as high + low parts (brute force, float32)
 
     @property
     def dtype(self):
@@ -92,6 +115,10 @@ class KernelConfig:
             opts += [f"-DSHININESS_{k}={c}" for k, c in enumerate(self.shininess_table)]
         if self.spec_power == "binary":
             opts.append(f"-DSHININESS_BITS={self.shininess_bits}")
+        if self.shininess_fraction != "none":
+            opts.append(f"-DSHININESS_FRACTION={SHININESS_FRACTION_CODES[self.shininess_fraction]}")
+        if self.position_split:
+            opts.append("-DPOSITION_SPLIT=1")
         if self.precision == "float32":
             opts.append("-cl-denorms-are-zero")
         return tuple(opts)
@@ -106,10 +133,36 @@ class KernelConfig:
             "exp2_log2": "s:exp2/log2",
             "pow": "s:pow",
         }[self.spec_power]
+        if self.shininess_fraction != "none":
+            power += {"half": "+1/2", "any": "+f"}[self.shininess_fraction]
         short = {"directional": "dir"}
         kinds = "+".join(short.get(k, k) for k in LIGHT_KINDS if k in self.light_kinds)
         spec = self.specular if self.specular == "none" else f"{self.specular} {power}"
-        return f"{self.precision} {self.attenuation} {spec} {kinds}"
+        split = " split" if self.position_split else ""
+        return f"{self.precision}{split} {self.attenuation} {spec} {kinds}"
+
+
+def shininess_fraction(shininess: np.ndarray) -> str:
+    """How the fractional parts of ``shininess`` are raised to (``SHININESS_FRACTION_CODES``).
+
+    >>> shininess_fraction(np.array([4.0, 12.5])), shininess_fraction(np.array([37.3]))
+    ('half', 'any')
+    """
+    fraction = shininess - np.floor(shininess)
+    if not np.any(fraction > 0):
+        return "none"
+    return "half" if np.all((fraction == 0) | (fraction == 0.5)) else "any"
+
+
+def fractional_workitems(gbuffer: GBuffer, materials: Materials, vec: int, dtype) -> float:
+    """Share of the work-items (``vec`` consecutive pixels, row-major) that show a material
+    whose shininess (in ``dtype``) has a fractional part: those pay for ``x^f``."""
+    s = materials.shininess.astype(dtype)
+    fractional = np.r_[s != np.floor(s), False]  # id -1 (background): last entry
+    ids = gbuffer.material_id.reshape(-1)
+    pad = -ids.size % vec
+    lanes = fractional[np.r_[ids, np.full(pad, -1)]].reshape(-1, vec)
+    return float(lanes.any(axis=1).mean()) if lanes.size else 0.0
 
 
 def used_materials(gbuffer: GBuffer) -> np.ndarray:
@@ -143,13 +196,18 @@ def kernel_config(
     spec_colour = materials.specular[used]
     if specular != "none" and (used.size == 0 or not np.any(spec_colour > 0)):
         specular = "none"  # no pixel has a specular colour: no specular code
-    s = materials.shininess[used]
-    integral = used.size > 0 and bool(np.all(s == np.round(s)))
-    distinct = tuple(int(v) for v in np.unique(s)) if integral else ()
-    spec_power, constant, table, bits = "exp2_log2", 0, (), 0
+    # as the kernel sees them: rounded to its precision (4 - 1e-9 is 4 in float32)
+    s = materials.shininess[used].astype(general.dtype).astype(np.float64)
+    whole = np.floor(s)  # s = whole + fraction, x^s = x^whole · x^fraction
+    distinct = tuple(int(v) for v in np.unique(whole))
+    spec_power, constant, table, bits, fraction = "exp2_log2", 0, (), 0, "none"
     if specular == "none" or used.size == 0:
         spec_power = "pow"  # unused
-    elif integral and max(distinct) <= MAX_SQUARING_SHININESS:
+    elif max(distinct) <= MAX_SQUARING_SHININESS and (
+        shininess_fraction(s) != "any"
+        or fractional_workitems(gbuffer, materials, vec, general.dtype) <= MAX_FRACTIONAL_SHARE
+    ):
+        fraction = shininess_fraction(s)
         if len(distinct) == 1:
             spec_power, constant = "constant", distinct[0]
         elif len(distinct) <= MAX_TABLE:
@@ -166,6 +224,52 @@ def kernel_config(
         shininess=constant,
         shininess_table=table,
         shininess_bits=bits,
+        shininess_fraction=fraction,
         light_kinds=tuple(LIGHT_KINDS[k] for k in present),
         compensated=compensated,
     )
+
+
+#: Split positions (``POSITION_SPLIT``) where rounding the eye-relative positions to
+#: float32 is predicted to cost more than this relative error (:func:`rounding_error`).
+SPLIT_THRESHOLD = 1e-6
+#: Samples of :func:`rounding_error`: point lights, and foreground pixels they are near.
+SPLIT_SAMPLE_LIGHTS, SPLIT_SAMPLE_PIXELS = 256, 2048
+
+
+def rounding_error(gbuffer: GBuffer, lights: Lights) -> float:
+    """Predicted relative error from rounding eye-relative positions to float32.
+
+    A coordinate ``c`` rounds by up to ``2^-24·|c|``, so ``p − x`` for a light at distance
+    ``d`` from a shaded point moves by about ``2^-24·R / d`` of itself (R: the largest
+    eye-relative coordinate of the shaded points), and with it ``L``, ``N·L`` and ``1/d²``.
+    The prediction is ``2^-24·R / d_near``, with ``d_near`` the 10th percentile of the
+    distance from a strided sample of point lights to the nearest of a strided sample of
+    foreground pixels, and R taken over that sample (``SPLIT_SAMPLE_*``). 0 with no point
+    lights or no foreground.
+    """
+    fg = np.flatnonzero(gbuffer.material_id.reshape(-1) >= 0)
+    pos = lights.position[:, :3][lights.is_point]
+    if fg.size == 0 or pos.shape[0] == 0:
+        return 0.0
+    fg = fg[:: -(-fg.size // SPLIT_SAMPLE_PIXELS)]
+    x = gbuffer.position.reshape(-1, 3)[fg].astype(np.float64) - gbuffer.eye
+    p = pos[:: -(-pos.shape[0] // SPLIT_SAMPLE_LIGHTS)] - gbuffer.eye
+    # |p - x|² = |p|² + |x|² - 2 p·x: cancellation ~1e-16·R², far below d_near² here
+    d2 = np.sum(p * p, axis=1)[:, None] + np.sum(x * x, axis=1) - 2.0 * (p @ x.T)
+    d_near = float(np.sqrt(max(np.percentile(d2.min(axis=1), 10), 0.0)))
+    eps = float(np.finfo(np.float32).eps) / 2
+    return eps * float(np.abs(x).max()) / d_near if d_near > 0 else float("inf")
+
+
+def needs_position_split(gbuffer: GBuffer, lights: Lights, precision: str) -> bool:
+    """Whether a brute-force build for this scene splits positions into high + low parts:
+    float32 kernels whose :func:`rounding_error` exceeds ``SPLIT_THRESHOLD``."""
+    return precision == "float32" and rounding_error(gbuffer, lights) > SPLIT_THRESHOLD
+
+
+def with_position_split(cfg: KernelConfig, gbuffer: GBuffer, lights: Lights) -> KernelConfig:
+    """``cfg`` splitting positions if this scene needs it (the brute-force kernel's
+    specialized builds: ``methods/brute.py`` and the light-list methods)."""
+    split = needs_position_split(gbuffer, lights, cfg.precision)
+    return dataclasses.replace(cfg, position_split=split) if split else cfg

@@ -4,7 +4,7 @@
  *     gcc -shared -fopenmp -lm (linking without -ffast-math: see c_brute.py)
  * Model and conventions: src/manylights/conventions.py (same as kernels/terms.h).
  *
- * Inputs are exactly what manylights.layout packs for the OpenCL kernel (float32):
+ * Inputs are exactly what manylights.device.layout packs for the OpenCL kernel (float32):
  *   pos, nrm   3 SoA planes of `stride` floats (eye-relative positions, unit or zero normals)
  *   ids        `stride` material ids (-1 = background or padding)
  *   mats       (n_mats, MATERIAL_STRIDE) records, ambient premultiplied by A
