@@ -194,6 +194,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     image.write_image(output.with_suffix(".exr"), radiance)
     times["write"] = time.perf_counter() - t0
     print(f"device: {stats['device']}")
+    if "auto" in stats:
+        print(_auto_summary(stats["auto"]))
     n_eval = int(gbuffer.foreground.sum()) * len(lights)
     for stage, t in times.items():
         print(f"  {stage:9s} {t * 1e3:9.1f} ms")
@@ -208,6 +210,27 @@ def _cmd_render(args: argparse.Namespace) -> int:
         )
     print(f"wrote {output.with_suffix('.png')} and {output.with_suffix('.exr')}")
     return 0
+
+
+def _auto_summary(auto: dict) -> str:
+    """Two lines: what ``method="auto"`` chose, and why (``stats["auto"]``)."""
+    chosen = auto["chosen"]
+    opts = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
+                     for k, v in chosen["options"].items())  # fmt: skip
+    bound = chosen["rel_rmse_upper95"]
+    error = "exact (float rounding)" if bound is None else f"pilot rel-RMSE bound {bound:.3g}"
+    ran = sum("predicted_s" in c for c in auto["candidates"])
+    if auto["cached"]:
+        how = "the decision made for these inputs earlier in this process"
+    elif auto["pilot"]:
+        how = f"{ran} of {len(auto['candidates'])} candidates run on the pilot"
+    else:
+        how = "no pilot"
+    return (
+        f"auto chose {chosen['method']} ({opts or 'defaults'}): predicted "
+        f"{chosen['predicted_s']:.3g} s, {error}, max_error {auto['max_error']:g}\n"
+        f"  why: {auto['reason']}; {how}; choosing took {auto['overhead_s']:.3g} s"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:

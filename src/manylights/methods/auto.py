@@ -1,34 +1,42 @@
-"""``"auto"``: the fastest method and setting whose measured error meets ``max_error``.
+"""``"auto"``: the method and setting predicted fastest among those whose error meets
+``max_error``, chosen by a cost model, not by timing candidates.
 
-How it chooses (all on this scene, nothing from tables):
+How it chooses (:func:`choose`; the model is :mod:`.auto_cost`):
 
-1. A *pilot*: about ``pilot_pixels`` pixels in full-resolution windows of
-   :data:`PILOT_WINDOW` pixels spread over the image as a grid (so tiles and shared-cut
-   blocks keep their size; :func:`manylights.pixels.window_mosaic`), and a seeded sample
-   of ``truth_pixels`` of its foreground pixels shaded exactly in float64.
-2. Every candidate — each registered method's ``"auto"`` presets (:class:`~.protocol.Preset`,
-   those meant for the lights' attenuation; options marked relative are scaled by the
-   pilot's RMS radiance), exact methods last — runs on the pilot. Its error is the
-   rel-RMSE over the truth pixels with a bootstrap 95 % upper bound; its predicted
-   full-image time is the pilot time × the ratio of foreground pixels (the second of two
-   pilot runs: the first builds the kernel).
-3. The fastest candidate whose upper bound is ≤ ``max_error`` runs on the full image.
-   Brute force (float32 rounding only) is the fallback, so auto never fails the target
-   for lack of a method — it just gets slower.
+1. A *calibration* of this device and scene's brute-force kernel build (seconds per
+   pixel-light evaluation; measured once, kept in memory and on disk). Brute force's time
+   is then predicted (foreground pixels × lights), never run. If it is under what the
+   cheapest pilot would cost (the truth pixels and one candidate's run), brute force is
+   chosen and no pilot runs: small renders pay a lookup, not a pilot.
+2. Otherwise a *pilot*: about ``pilot_pixels`` pixels in full-resolution windows of
+   :data:`PILOT_WINDOW` pixels spread over the image (so tiles and shared-cut blocks keep
+   their size; :func:`manylights.pixels.window_mosaic`) and a seeded sample of
+   ``truth_pixels`` of its foreground pixels shaded by brute force (float64, or the
+   compensated float32 build when ``max_error >= 1e-3``: its error, ~1e-6, is far below).
+3. The candidates — each registered approximate method's ``"auto"`` presets
+   (:class:`~.protocol.Preset`, those meant for the lights' attenuation; options marked
+   relative are scaled by the pilot's RMS radiance) — are taken in the order of their
+   *prior* predicted time (work measures before the pilot: a cut at ``max_cut``, …; ties
+   by method name, then preset order). A candidate runs on the pilot (once) only if its
+   prior time plus the run's own cost is under the best predicted time found so far
+   (brute force's at first); the run gives its error (rel-RMSE over the truth pixels,
+   with a bootstrap 95 % upper bound) and its work measures (mean cut, list lengths,
+   depth), from which its time is predicted again. The best is the candidate with the
+   least predicted time whose upper bound is ≤ ``max_error``; brute force (float32
+   rounding only) is the fallback, so auto never fails the target for lack of a method.
 
-The decision is kept per input signature (the records' contents and the settings), so
-the same call in one process makes the same choice and gives the same image
-(``stats["auto"]["cached"]``); the pilot timings it compares vary from run to run.
-If every candidate refuses the scene (brute force included), auto raises brute force's
-refusal.
+Nothing a timer measures during the choice decides it: given the inputs and the
+calibration the choice is the same in every process (the calibration file makes it so on
+one machine). The decision is also kept per input signature (the records' contents and
+the settings) in this process (``stats["auto"]["cached"]``). If every candidate refuses
+the scene and brute force does too, auto raises brute force's refusal.
 
-``stats["auto"]`` reports the choice, its pilot error and bound, and every candidate.
+``stats["auto"]``: :data:`AUTO_STATS`.
 """
 
 from __future__ import annotations
 
 import copy
-import hashlib
 import time
 from collections import OrderedDict
 
@@ -36,12 +44,55 @@ import numpy as np
 
 from ..metrics import rel_rmse
 from ..pixels import foreground_index, select_pixels, window_mosaic
+from . import auto_cost as cost
+from .auto_signature import signature
 from .option_types import Integer, Real
-from .protocol import REGISTRY, Method, Preset, Shaded, ShadeRequest, register, run_method
+from .protocol import (
+    REGISTRY,
+    Method,
+    Preset,
+    Shaded,
+    ShadeRequest,
+    register,
+    resolve_options,
+    run_method,
+)
 
 #: Edge of the pilot's windows in pixels: a multiple of every screen tile and block the
 #: methods use by default (4x4 tiles, 16x16 shared-cut blocks), so they see full-size ones.
 PILOT_WINDOW = 16
+#: Pilot pixels whose positions estimate light-list lengths before the pilot.
+LIST_SAMPLE = 64
+
+#: ``stats["auto"]``'s keys.
+AUTO_STATS = {
+    "chosen": "dict: method, options, predicted_s, rel_rmse and rel_rmse_upper95 on the "
+    "pilot (None where not run: brute force is exact)",
+    "reason": "why this candidate, in words (str)",
+    "predicted_s": "predicted seconds of the chosen render (float)",
+    "overhead_s": "seconds auto spent before the render: calibration, pilot, truth, pilot "
+    "runs (a cached decision: the signature only) (float)",
+    "tree_build_s": "of overhead_s, seconds building the light tree in the pilot, which the "
+    "render then reuses (float)",
+    "pilot": "whether a pilot ran (bool)",
+    "pilot_shape": "the pilot mosaic's (rows, columns) (None without a pilot)",
+    "pilot_scale": "foreground pixels of the image per foreground pixel of the pilot (float)",
+    "truth_pixels": "pilot pixels shaded by brute force to measure errors (int)",
+    "candidates": "list of dicts in prior order: method, options, prior_s, prior_measures; "
+    "if run on the pilot also predicted_s, rel_rmse, rel_rmse_upper95 and measures (the "
+    "pilot's work measures); else skipped (why) or refused (the method's error)",
+    "calibration": "dict: s_per_unit (seconds per brute-force pixel-light), device, build, "
+    "px_lights, measured_at, clock, source ('measured', 'memory', 'disk' or 'given'), path",
+    "max_error": "the max_error option (float)",
+    "cached": "the decision came from this process's cache (bool)",
+}
+#: The work measures a pilot run reports, by method (:func:`.auto_cost.work_units`).
+MEASURES = {
+    "lightcuts": ("cut_mean", "virtual_lights_mean", "tiles"),
+    "stochastic": ("depth_mean", "tiles"),
+    "tiled": ("mean_lights_per_pixel", "lists"),
+    "clustered": ("mean_lights_per_pixel", "lists"),
+}
 
 
 def _bootstrap_upper(err2: np.ndarray, ref2: np.ndarray, rng, n_boot: int = 200) -> float:
@@ -54,144 +105,166 @@ def _bootstrap_upper(err2: np.ndarray, ref2: np.ndarray, rng, n_boot: int = 200)
 
 
 def candidates(attenuation: str) -> list[tuple[str, Preset]]:
-    """``(method, preset)`` pairs auto tries for lights of ``attenuation``: the approximate
-    methods by name, then the exact ones (the fallback)."""
-    others = [m for m in REGISTRY.values() if m.name != "auto"]
-    ordered = sorted((m for m in others if not m.exact), key=lambda m: m.name)
-    ordered += [m for m in others if m.exact]
+    """``(method, preset)`` pairs auto may run on the pilot for lights of ``attenuation``:
+    the approximate methods' ``"auto"`` presets by method name, in preset order."""
+    ordered = sorted((m for m in REGISTRY.values() if m.name != "auto" and not m.exact),
+                     key=lambda m: m.name)  # fmt: skip
     return [
         (m.name, p) for m in ordered for p in m.presets_for("auto") if attenuation in p.attenuations
     ]
 
 
-#: Recent decisions by input signature (:func:`_signature`): the same inputs get the same
-#: choice, hence the same image, within a process — the choice compares pilot timings,
-#: which vary from run to run (issue 11 item 7). Across processes it may still differ
-#: where candidates' timings are within noise (a cost model instead: issue 12).
+#: Recent decisions by input signature (:func:`.auto_signature.signature`).
 DECISIONS: OrderedDict[str, dict] = OrderedDict()
 MAX_DECISIONS = 32
 
 
-def _signature(request: ShadeRequest, **settings) -> str:
-    """A digest of everything the decision depends on: the records' contents, the
-    request's settings and auto's options."""
-    g, li, m = request.gbuffer, request.lights, request.materials
-    h = hashlib.blake2b(digest_size=20)
-    arrays = (
-        g.position, g.normal, g.material_id, g.eye,
-        li.position, li.color, li.intensity, li.radius,
-        m.ambient, m.diffuse, m.specular, m.shininess,
-        request.ambient_light, request.background,
-    )  # fmt: skip
-    for a in arrays:
-        if a is None:
-            h.update(b"None")
-            continue
-        a = np.ascontiguousarray(a)
-        h.update(f"{a.dtype.str}{a.shape}".encode())
-        if a.size:  # (a memoryview of an empty array cannot be cast)
-            h.update(memoryview(a).cast("B"))
-    scalars = (
-        li.attenuation, li.d_min, request.precision, request.specular,
-        request.launch_work, request.pixel_tile, sorted(settings.items()),
-    )  # fmt: skip
-    h.update(repr(scalars).encode())
-    h.update(request.device.describe().encode())
-    return h.hexdigest()
-
-
 def _run(request: ShadeRequest, *, max_error, pilot_pixels, truth_pixels, seed) -> Shaded:
-    pilot, scale = window_mosaic(request.gbuffer, int(pilot_pixels), PILOT_WINDOW)
-    if foreground_index(pilot).size == 0:  # nothing lit: any method gives the background
-        image, stats = run_method(request, "brute", {})
-        chosen = {"method": "brute", "options": {}, "reason": "no foreground pixels to light"}
-        stats["auto"] = {
-            "chosen": chosen,
-            "max_error": max_error,
-            "pilot_shape": pilot.shape,
-            "pilot_scale": scale,
-            "truth_pixels": 0,
-            "candidates": [],
-            "cached": False,
-        }
-        return Shaded(image, stats)
+    t0 = time.perf_counter()
     settings = dict(
         max_error=max_error, pilot_pixels=pilot_pixels, truth_pixels=truth_pixels, seed=seed
     )
-    key = _signature(request, **settings)
+    key = signature(request, **settings)
     decision = DECISIONS.get(key)
     cached = decision is not None
-    if not cached:
-        decision = _decide(
-            request, pilot, scale, max_error=max_error, truth_pixels=truth_pixels, seed=seed
-        )
+    pilot_result = None
+    if cached:
+        DECISIONS.move_to_end(key)
+    else:
+        decision, pilot_result = choose(request, **settings)
         DECISIONS[key] = decision
         while len(DECISIONS) > MAX_DECISIONS:
             DECISIONS.popitem(last=False)
-    else:
-        DECISIONS.move_to_end(key)
+    overhead = time.perf_counter() - t0
     choice = decision["chosen"]
-    image, stats = run_method(request, choice["method"], choice["options"])
+    if pilot_result is not None:  # the pilot was the whole image: its run is the render
+        image, stats = pilot_result
+    else:
+        image, stats = run_method(request, choice["method"], choice["options"])
     stats["auto"] = {
         **copy.deepcopy(decision),  # (the cached decision stays as it was made)
-        "max_error": max_error,
-        "pilot_shape": pilot.shape,
-        "pilot_scale": scale,
+        "overhead_s": overhead,
+        "tree_build_s": 0.0 if cached else decision["tree_build_s"],
         "cached": cached,
     }
     return Shaded(image, stats)
 
 
-def _decide(request: ShadeRequest, pilot, scale, *, max_error, truth_pixels, seed) -> dict:
-    """Run every candidate on the pilot; the fastest whose error bound meets ``max_error``."""
+def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=None):
+    """auto's decision for ``request``: ``(decision, result)``, ``result`` the chosen
+    candidate's ``Shaded`` pilot run when the pilot was the whole image (else None).
+
+    ``calibration`` (a :class:`.auto_cost.Calibration`) replaces the measured one.
+    """
+    base = {"max_error": max_error, "truth_pixels": 0, "pilot": False, "tree_build_s": 0.0}
+    fg_pixels = int(request.gbuffer.foreground.sum())
+    brute_opts = resolve_options(REGISTRY["brute"], {})
+    if fg_pixels == 0:  # nothing lit: any method gives the background
+        chosen = {"method": "brute", "options": brute_opts, "predicted_s": 0.0,
+                  "rel_rmse": None, "rel_rmse_upper95": None}  # fmt: skip
+        return {**base, "chosen": chosen, "reason": "no foreground pixels to light",
+                "predicted_s": 0.0, "pilot_shape": None, "pilot_scale": 1.0,
+                "candidates": [], "calibration": None}, None  # fmt: skip
+    cal = calibration if calibration is not None else cost.calibrate(request)
+    s = cal.s_per_unit
+    n = len(request.lights)
+    brute_s = fg_pixels * n * s
+    f64_truth = request.precision == "float64" or max_error < 1e-3
+    truth_s = int(truth_pixels) * n * s * (cost.FLOAT64_UNITS if f64_truth else 1.0)
+    best = {"method": "brute", "options": brute_opts, "predicted_s": brute_s,
+            "rel_rmse": None, "rel_rmse_upper95": None}  # fmt: skip
+    base.update(calibration=cal.report(), pilot_shape=None, pilot_scale=1.0)
+    listed = candidates(request.lights.attenuation)
+    pilot_s = truth_s + cost.EVAL_FIXED_S
+    if not listed or brute_s <= pilot_s:
+        why = (f"brute force predicted {brute_s:.3g} s, under a pilot's {pilot_s:.3g} s"
+               if listed else "no approximate method takes these lights")  # fmt: skip
+        return {**base, "chosen": best, "reason": why, "predicted_s": brute_s,
+                "candidates": []}, None  # fmt: skip
+
+    pilot, scale = window_mosaic(request.gbuffer, int(pilot_pixels), PILOT_WINDOW)
     rng = np.random.default_rng(seed)
     fg = foreground_index(pilot)
     pick = np.sort(rng.choice(fg, size=min(int(truth_pixels), fg.size), replace=False))
     sample = select_pixels(pilot, pick)
-    exact = request.derive(gbuffer=sample, precision="float64", progress=False)
-    truth = run_method(exact, "brute", {}).image[0]
+    exact = request.derive(gbuffer=sample, precision="float64" if f64_truth else "float32",
+                           progress=False)  # fmt: skip
+    truth = run_method(exact, "brute", {}).image[0].astype(np.float64)
     level = float(np.sqrt(np.mean(np.sum(truth**2, axis=1))))
+    ref2 = np.sum(truth**2, axis=1)
     on_pilot = request.derive(gbuffer=pilot, progress=False)
-    tried, refusals = [], {}
-    for name, preset in candidates(request.lights.attenuation):
+    xyz_pick = np.sort(
+        np.random.default_rng(seed + 1).choice(fg, min(LIST_SAMPLE, fg.size), replace=False)
+    )
+    xyz = pilot.position.reshape(-1, 3)[xyz_pick].astype(np.float64)
+    tree_s = cost.tree_seconds(request)
+    radii: dict = {}  # influence radii by epsilon (light-list priors)
+
+    queue = []
+    for index, (name, preset) in enumerate(listed):
         opts = dict(preset.options)
-        for key in preset.relative:
-            opts[key] = opts[key] * max(level, 1e-30)
-        try:  # the first run also builds the kernel: time the second
-            for _ in range(2):
-                t0 = time.perf_counter()
-                img = run_method(on_pilot, name, opts).image
-                t_pilot = time.perf_counter() - t0
-        except ValueError as exc:  # the method refuses this scene: say so, move on
-            tried.append({"method": name, "options": opts, "refused": str(exc)})
-            refusals[name] = exc
+        for k in preset.relative:
+            opts[k] = opts[k] * max(level, 1e-30)
+        full = resolve_options(REGISTRY[name], opts)
+        try:
+            prior = cost.prior_measures(name, full, on_pilot, sample_xyz=xyz, radii=radii)
+        except ValueError as exc:  # the method refuses these lights before any run
+            queue.append((np.inf, name, index, opts, full, None, str(exc)))
             continue
+        units = cost.work_units(name, full, prior, request, pixels=fg_pixels, scale=scale)
+        queue.append((units * s, name, index, opts, full, prior, None))
+    queue.sort(key=lambda q: (q[0], q[1], q[2]))
+
+    tried, tree_built, tree_build_s, whole = [], False, 0.0, {}
+    for prior_s, name, _, opts, full, prior, refusal in queue:
+        entry = {"method": name, "options": opts, "prior_s": prior_s, "prior_measures": prior}
+        tried.append(entry)
+        if refusal is not None:
+            entry["refused"] = refusal
+            continue
+        needs_tree = name in cost.TREE_METHODS and not tree_built
+        total_prior = prior_s + (tree_s if needs_tree else 0.0)
+        eval_s = cost.EVAL_FIXED_S + prior_s / scale + (tree_s if needs_tree else 0.0)
+        if total_prior + eval_s >= best["predicted_s"]:
+            entry["skipped"] = (f"prior {total_prior:.3g} s + pilot run {eval_s:.3g} s >= "
+                                f"best predicted {best['predicted_s']:.3g} s")  # fmt: skip
+            continue
+        try:
+            img, stats = run_method(on_pilot, name, opts)
+        except ValueError as exc:  # the method refuses this scene: say so, move on
+            entry["refused"] = str(exc)
+            continue
+        if name in cost.TREE_METHODS:
+            tree_build_s += float(stats.get("tree_build_s", 0.0))
+            tree_built = True
+        measured = {k: stats[k] for k in MEASURES.get(name, ()) if k in stats}
+        units = cost.work_units(name, full, measured, request, pixels=fg_pixels, scale=scale)
         got = img.reshape(-1, 3)[pick].astype(np.float64)
         err2 = np.sum((got - truth) ** 2, axis=1)
-        ref2 = np.sum(truth**2, axis=1)
-        tried.append(
-            {
-                "method": name,
-                "options": opts,
-                "pilot_s": t_pilot,
-                "predicted_s": t_pilot * scale,
-                "rel_rmse": rel_rmse(got, truth),
-                "rel_rmse_upper95": _bootstrap_upper(err2, ref2, rng),
-            }
+        entry.update(
+            predicted_s=units * s,
+            rel_rmse=rel_rmse(got, truth),
+            rel_rmse_upper95=_bootstrap_upper(err2, ref2, rng),
+            measures=measured,
         )
-    ok = [
-        c
-        for c in tried
-        if "refused" not in c
-        and (REGISTRY[c["method"]].exact or c["rel_rmse_upper95"] <= max_error)
-    ]
-    if not ok:  # the exact methods refused too: auto raises brute force's refusal
-        raise refusals.get("brute") or next(iter(refusals.values()))
-    return {
-        "chosen": min(ok, key=lambda c: c["predicted_s"]),
-        "truth_pixels": int(pick.size),
-        "candidates": tried,
-    }
+        if scale == 1.0 and pilot is request.gbuffer:
+            whole[len(tried) - 1] = Shaded(img, stats)
+        if entry["rel_rmse_upper95"] <= max_error and entry["predicted_s"] < best["predicted_s"]:
+            best = {k: entry[k] for k in ("method", "options", "predicted_s", "rel_rmse",
+                                          "rel_rmse_upper95")}  # fmt: skip
+            best["index"] = len(tried) - 1
+    run_index = best.pop("index", None)
+    if best["method"] == "brute":
+        reason = (f"no candidate met max_error={max_error:g} predicted under brute force's "
+                  f"{best['predicted_s']:.3g} s")  # fmt: skip
+    else:
+        reason = (f"predicted {best['predicted_s']:.3g} s (brute force {brute_s:.3g} s), pilot "
+                  f"error bound {best['rel_rmse_upper95']:.3g} <= {max_error:g}")  # fmt: skip
+    decision = {**base, "chosen": best, "reason": reason, "predicted_s": best["predicted_s"],
+                "pilot": True, "pilot_shape": pilot.shape, "pilot_scale": scale,
+                "truth_pixels": int(pick.size), "candidates": tried,
+                "tree_build_s": tree_build_s}  # fmt: skip
+    return decision, whole.get(run_index)
 
 
 register(
@@ -205,9 +278,12 @@ register(
             "truth_pixels": Integer(1),
             "seed": Integer(0),
         },
-        summary="fastest measured method meeting max_error",
+        summary="the method predicted fastest (cost model) among those meeting max_error",
         error_option="max_error",
-        stats={"auto": "the choice, its pilot error and bound, and every candidate (dict)"},
+        stats={
+            "auto": "the choice, why, its predicted time and pilot error, every candidate, "
+            "the calibration and auto's overhead (dict: AUTO_STATS)"
+        },  # fmt: skip
         presets=(Preset({"max_error": 0.01}, ("bench",)),),
     )
 )

@@ -202,7 +202,17 @@ register(
         stats=STATS,
         extra_stats=EXTRA_STATS,
         presets=(
-            # auto: cheapest (least accurate) first
+            # auto (which orders them by its cost model; equal predictions keep this order):
+            # issue 12's fastest settings within 1 % first (Walter's rule, shared cuts), then
+            # the bounded ones, cheapest (least accurate) first
+            *(
+                Preset(
+                    {"criterion": "walter", "error_threshold": 0.02, "cut_block": 4, **o},
+                    ("auto",),
+                    stated_error=False,
+                )
+                for o in ({}, {"strata": 3})
+            ),
             *(Preset({"error_threshold": t, "cut_block": 4}, ("auto",)) for t in (0.05, 0.02)),
             Preset({"error_threshold": 0.02, "cut_block": 4, "strata": 3}, ("auto",)),
             *(Preset({"error_threshold": t}, ("auto",)) for t in (0.05, 0.02, 0.01, 0.005)),

@@ -1,0 +1,277 @@
+"""``method="auto"``'s cost model: predicted seconds of a method from measured throughput.
+
+Every cost is counted in *units*: one brute-force pixel-light evaluation of the scene's
+own kernel build. A :class:`Calibration` measures the seconds per unit on this device
+for that build (:func:`calibrate`, a short brute-force run on a seeded sample of the
+scene's pixels); each method's work, in units, is its work measure × a constant:
+
+==============================  ==============================================  ======
+method                          work (``P`` foreground pixels, ``N`` lights)    const
+==============================  ==============================================  ======
+brute                           ``P · N``                                       1
+tiled / clustered shade         ``P · mean_lights_per_pixel · K_LIST``          0.9
+tiled / clustered cull          ``lists · N · K_CULL``                          4
+lightcuts per tile              ``P · cut_mean · (K_NODE + 2**strata)``         17
+lightcuts shared cuts, select   ``blocks · VEC · cut_mean · K_SELECT``          18
+lightcuts shared cuts, shade    ``P · virtual_lights_mean · K_LIST``            0.9
+stochastic                      ``P · samples · depth_mean · K_STEP``           6
+light tree build (host, s)      ``N · TREE_S_PER_LIGHT`` (unless already built) 1.9e-6
+==============================  ==============================================  ======
+
+The constants were fitted on this project's 2-core AVX-512 box under PoCL 3.1 (CPU
+seconds of every ``"auto"`` preset at 320×240 with 1e4 "clusters" lights, within ~30 %
+of each measured time); on another kind of device their ratios to brute force may differ,
+which only moves the choice between candidates whose predictions are close.
+
+Before the pilot a method's work measure is a *prior* (:func:`prior_measures`): a
+shared cut stops at ``max_cut``, a sample descends ``log2(N / samples) − 1`` levels, a
+light list holds the lights whose influence sphere holds a sampled pixel; after the pilot
+it is what the pilot measured (:func:`pilot_measures`).
+
+Calibrations are kept per device, precision and kernel build: in this process and, so
+that separate processes decide alike on one machine and pay the measurement once, as
+JSON in :func:`cache_dir` (``$MANYLIGHTS_CACHE_DIR``, else ``$XDG_CACHE_HOME/manylights``
+or ``~/.cache/manylights``; ``MANYLIGHTS_CACHE_DIR=off`` keeps them in memory only).
+The file is named by the device, so a machine shared across devices keeps one each.
+
+On a CPU device (PoCL) the calibration run is timed in process CPU seconds over the
+device's compute units, not wall seconds: on a shared, loaded machine (this project's
+2-core box runs several jobs) wall time varies several-fold from run to run, CPU time
+does not, and a calibration taken once stands for later runs. Predicted seconds are
+then those of an idle machine.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pyopencl as cl
+
+from ..files import write_json
+from ..pixels import foreground_index, select_pixels
+from ..records import Lights
+from .light_lists import influence_radii
+from .protocol import ShadeRequest, run_method
+
+K_LIST, K_CULL, K_NODE, K_SELECT, K_STEP = 0.9, 4.0, 17.0, 18.0, 6.0
+TREE_S_PER_LIGHT = 1.9e-6
+#: Seconds a candidate's pilot run costs besides its work: its kernels' builds (from
+#: PoCL's cache: 0.1–0.2 s measured), launches and packing.
+EVAL_FIXED_S = 0.15
+#: Cost of a float64 pixel-light evaluation in units (measured 2.5 here).
+FLOAT64_UNITS = 2.5
+#: Pixel-light evaluations of one calibration run (≈ 40 ms here).
+CALIBRATION_WORK = 4e7
+#: Bumped when the calibration's meaning changes (old files are then measured again).
+CALIBRATION_VERSION = 2
+TREE_METHODS = ("lightcuts", "stochastic")
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Seconds per unit (one brute-force pixel-light evaluation) of a kernel build."""
+
+    s_per_unit: float
+    device: str
+    build: str
+    px_lights: int  # work of the timed run
+    measured_at: str  # UTC, ISO 8601
+    clock: str = "wall time"  # how the run was timed (see measure)
+    source: str = "measured"  # "measured", "memory", "disk" or "given"
+    path: str = ""
+
+    def report(self) -> dict:
+        return asdict(self)
+
+
+#: In-process calibrations by key (:func:`calibration_key`).
+CALIBRATIONS: dict[str, Calibration] = {}
+
+
+def cache_dir() -> Path | None:
+    """Where calibrations are kept on disk (None: ``MANYLIGHTS_CACHE_DIR=off``)."""
+    given = os.environ.get("MANYLIGHTS_CACHE_DIR")
+    if given is not None:
+        return None if given.strip().lower() in ("off", "") else Path(given)
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "manylights"
+
+
+def calibration_key(request: ShadeRequest) -> tuple[str, str, str]:
+    """``(device, build, key)``: the device, the kernel build brute force would run, and
+    a digest of both (with the precision and :data:`CALIBRATION_VERSION`)."""
+    device = request.device.describe()
+    build = f"{request.precision} {request.kernel_config().describe()}"
+    digest = hashlib.blake2b(f"{CALIBRATION_VERSION}|{device}|{build}".encode(), digest_size=10)
+    return device, build, digest.hexdigest()
+
+
+def _file(device: str) -> Path | None:
+    folder = cache_dir()
+    if folder is None:
+        return None
+    name = hashlib.blake2b(device.encode(), digest_size=6).hexdigest()
+    return folder / f"calibration-{name}.json"
+
+
+def _read(path: Path | None) -> dict:
+    if path is None or not path.is_file():
+        return {}
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):  # a damaged cache file is measured again, not trusted
+        return {}
+    return doc if isinstance(doc, dict) else {}
+
+
+def calibrate(request: ShadeRequest) -> Calibration:
+    """The calibration of ``request``'s device and brute-force build: from this process,
+    else from disk, else measured (and kept in both)."""
+    device, build, key = calibration_key(request)
+    if key in CALIBRATIONS:
+        found = CALIBRATIONS[key]
+        return Calibration(**{**asdict(found), "source": "memory"})
+    path = _file(device)
+    entry = _read(path).get(key)
+    if isinstance(entry, dict) and float(entry.get("s_per_unit", 0)) > 0:
+        cal = Calibration(
+            float(entry["s_per_unit"]), device, build, int(entry["px_lights"]),
+            str(entry["measured_at"]), str(entry.get("clock", "wall time")), "disk", str(path),
+        )  # fmt: skip
+    else:
+        cal = measure(request)
+        if path is not None:
+            doc = _read(path)
+            doc[key] = {k: v for k, v in cal.report().items() if k not in ("source", "path")}
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                write_json(path, doc)
+                cal = Calibration(**{**asdict(cal), "path": str(path)})
+            except OSError:  # a read-only home: the calibration stays in memory
+                pass
+    CALIBRATIONS[key] = cal
+    return cal
+
+
+def measure(request: ShadeRequest) -> Calibration:
+    """Time brute force on a seeded sample of the foreground pixels (64–4096 of them,
+    drawn again where the image has fewer) and the lights (repeated where there are few),
+    about :data:`CALIBRATION_WORK` pixel-lights: a run long enough that launches do not
+    count; the first run builds the kernel, the faster of the two after it counts."""
+    device, build, _ = calibration_key(request)
+    lights = request.lights
+    n = len(lights)
+    fg = foreground_index(request.gbuffer)
+    k = int(np.clip(CALIBRATION_WORK // max(n, 1), 64, 4096)) // 16 * 16
+    rng = np.random.default_rng(0)
+    pick = np.sort(rng.choice(fg, size=k, replace=fg.size < k))
+    reps = max(1, math.ceil(CALIBRATION_WORK / (k * n)))
+    if reps > 1:
+        radius = None if lights.radius is None else np.tile(lights.radius, reps)
+        tile = (reps, 1)
+        lights = Lights(
+            np.tile(lights.position, tile), np.tile(lights.color, tile),
+            np.tile(lights.intensity, reps), lights.attenuation, radius, lights.d_min,
+        )  # fmt: skip
+    gbuffer = select_pixels(request.gbuffer, pick)
+    sample = request.derive(gbuffer=gbuffer, lights=lights, progress=False)
+    run_method(sample, "brute", {})  # builds the kernel
+    dev = request.device.device
+    on_cpu = bool(dev.type & cl.device_type.CPU)
+    clock = time.process_time if on_cpu else time.perf_counter
+    best = math.inf
+    for _ in range(2):
+        t0 = clock()
+        run_method(sample, "brute", {})
+        best = min(best, clock() - t0)
+    if on_cpu:  # CPU seconds over the device's cores: the idle machine's wall time
+        best /= max(int(dev.max_compute_units), 1)
+    work = k * len(lights)
+    stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    clock_name = "process CPU time / compute units" if on_cpu else "wall time"
+    return Calibration(best / work, device, build, work, stamp, clock=clock_name)
+
+
+def vec_of(request: ShadeRequest) -> int:
+    """Pixels per light-tree work-item (4×4 in float32, 2×2 in float64)."""
+    return 4 if request.precision == "float64" else 16
+
+
+def prior_measures(method, options, request, *, sample_xyz=None, radii=None) -> dict:
+    """A method's work measures before the pilot (see the module docstring); ``radii``
+    keeps the lights' influence radii by ``epsilon`` between calls."""
+    lights = request.lights
+    n = len(lights)
+    if method == "lightcuts":
+        cut = min(int(options["max_cut"]), n)
+        return {"cut_mean": cut, "virtual_lights_mean": cut * 2 ** int(options["strata"])}
+    if method == "stochastic":
+        depth = max(1.0, math.log2(max(n, 1) / int(options["samples"])) - 1)
+        return {"depth_mean": depth}
+    if method in ("tiled", "clustered"):
+        return {"mean_lights_per_pixel": _list_prior(request, options, sample_xyz, radii)}
+    return {}
+
+
+def _list_prior(request, options, sample_xyz, known) -> float:
+    """Mean lights per pixel of a light list, from the lights (up to 4096, seeded) whose
+    influence sphere holds one of the sampled pixels; directional lights count whole."""
+    lights = request.lights
+    eps = options["epsilon"]
+    known = {} if known is None else known
+    if eps not in known:
+        known[eps] = influence_radii(lights, request.materials, request.gbuffer, eps)
+    radii = known[eps]
+    centres = lights.position[lights.is_point, :3].astype(np.float64)
+    n_point = centres.shape[0]
+    n_other = len(lights) - n_point
+    if n_point == 0 or sample_xyz is None or len(sample_xyz) == 0:
+        return float(len(lights))
+    rng = np.random.default_rng(1)
+    take = np.sort(rng.choice(n_point, size=min(n_point, 4096), replace=False))
+    d2 = ((sample_xyz[:, None, :] - centres[take][None, :, :]) ** 2).sum(axis=2)
+    share = float(np.mean(d2 <= radii[take][None, :] ** 2))
+    return share * n_point + n_other
+
+
+def work_units(method, options, measures, request, *, pixels: int, scale: float) -> float:
+    """Units of work of ``method`` with ``options`` over ``pixels`` foreground pixels,
+    from its work ``measures``; ``scale`` turns the pilot's list/tile counts into the
+    image's."""
+    lights = request.lights
+    n, n_point = len(lights), int(lights.is_point.sum())
+    if method == "brute":
+        return float(pixels) * n
+    if method in ("tiled", "clustered"):
+        tile = int(options["tile_size"])
+        lists = measures.get("lists")
+        lists = (
+            lists * scale
+            if lists is not None
+            else pixels / tile**2 * (4 if method == "clustered" else 1)
+        )
+        return pixels * measures["mean_lights_per_pixel"] * K_LIST + lists * n_point * K_CULL
+    if method == "lightcuts":
+        cut = measures["cut_mean"]
+        if int(options["cut_block"]) == 1:
+            return pixels * cut * (K_NODE + 2 ** int(options["strata"]))
+        blocks = measures.get("tiles")
+        block_px = (int(options["cut_block"]) * math.isqrt(vec_of(request))) ** 2
+        blocks = blocks * scale if blocks is not None else pixels / block_px
+        select = blocks * vec_of(request) * cut * K_SELECT
+        return select + pixels * measures["virtual_lights_mean"] * K_LIST
+    if method == "stochastic":
+        return pixels * int(options["samples"]) * max(measures["depth_mean"], 1.0) * K_STEP
+    raise ValueError(f"auto has no cost model for method={method!r}")
+
+
+def tree_seconds(request: ShadeRequest) -> float:
+    """Host seconds of building the light tree of ``request``'s lights."""
+    return len(request.lights) * TREE_S_PER_LIGHT
