@@ -1,15 +1,44 @@
-"""method="auto": where approximate methods must be chosen it chooses one and meets
-max_error against float64 near the target; the same inputs give the same choice and image;
-float64 and directional lights; a clear refusal of a bad target."""
+"""method="auto": a cost model picks the candidate predicted fastest among those whose pilot
+error meets max_error, and that choice meets max_error against float64 (random scenes and
+two scene families); small renders skip the pilot; no timer decides (fresh decision caches,
+the same calibration: equal decisions); the calibration's disk cache; the model's ordering
+with made-up calibrations; stats["auto"] as documented; clear refusals of bad options.
+
+Calibrations are made up where a test depends on which side of the pilot's cost brute
+force falls (a measured one depends on the machine): ``fixed_calibration``."""
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pytest
 
 import manylights as ml
 from conftest import random_gbuffer, random_materials
+from manylights.bench.families import AMBIENT_LIGHT, family_lights
+from manylights.bench.scenes import family_bench_scene
+from manylights.methods import auto, auto_cost
+from manylights.methods.protocol import ShadeRequest
 from manylights.metrics import rel_rmse
+
+#: Seconds per brute-force pixel-light on this project's 2-core box (measured ~1.1e-9):
+#: a made-up calibration near it keeps decisions independent of the machine running tests.
+BOX = 1.5e-9
+
+
+def made_up(s_per_unit: float) -> auto_cost.Calibration:
+    return auto_cost.Calibration(s_per_unit, "made up", "any", 1, "2026-12-15T00:00:00Z",
+                                 source="given")  # fmt: skip
+
+
+@pytest.fixture
+def fixed_calibration(monkeypatch):
+    """auto calibrates to ``BOX`` (or what the test sets) with empty decision caches."""
+    monkeypatch.setattr(auto, "DECISIONS", type(auto.DECISIONS)())
+    cal = {"s": BOX}
+    monkeypatch.setattr(auto_cost, "calibrate", lambda request: made_up(cal["s"]))
+    return cal
 
 
 def held_out_lights(rng, attenuation, n=3000):
@@ -27,8 +56,8 @@ def held_out_lights(rng, attenuation, n=3000):
 @pytest.fixture(scope="module")
 def many_lights():
     """48×64 pixels × 20,000 dim inverse-square lights, a seed not used while developing
-    auto: brute force costs several times a light-tree method's time here (measured on the
-    pilot: 0.67 s vs 0.15 s for lightcuts cut_block=4, box loaded), so auto must trade."""
+    auto; on a slow machine (1e-8 s per pixel-light) brute force is predicted at ~0.6 s,
+    several times a light-tree method, so auto must trade."""
     rng = np.random.default_rng(2024)
     gb = random_gbuffer(rng, h=48, w=64)
     mats = random_materials(rng)
@@ -39,25 +68,64 @@ def many_lights():
 TARGET = 0.03
 
 
-def test_auto_chooses_an_approximate_method_near_the_target(many_lights):
-    """Not brute force, not an exact setting; the whole image within the target against
-    float64, and near it: auto spends the error it is allowed."""
+def test_auto_chooses_an_approximate_method_near_the_target(many_lights, fixed_calibration):
+    """Not brute force; the whole image within the target against float64, and near it:
+    auto spends the error it is allowed."""
+    fixed_calibration["s"] = 1e-8
     gb, lights, mats, truth = many_lights
     stats = {}
     img = ml.shade(gb, lights, mats, method="auto", max_error=TARGET, stats=stats)
-    chosen = stats["auto"]["chosen"]
+    a = stats["auto"]
+    chosen = a["chosen"]
     assert chosen["method"] != "brute" and chosen["rel_rmse"] > 1e-4, chosen
     err = rel_rmse(img, truth)
     assert TARGET / 20 <= err <= TARGET
     assert chosen["rel_rmse_upper95"] <= TARGET
     assert err <= 2 * chosen["rel_rmse_upper95"]  # the pilot's estimate stood for the image
-    refused = [c for c in stats["auto"]["candidates"] if "refused" in c]
-    assert refused == []  # inverse-square lights: every method takes them (epsilon given)
+    assert a["pilot"] and a["pilot_scale"] == 1.0  # the pilot was the whole image
+    assert [c for c in a["candidates"] if "refused" in c] == []  # (epsilon given)
+    brute_s = gb.foreground.sum() * len(lights) * 1e-8
+    assert chosen["predicted_s"] < brute_s
+
+
+@pytest.mark.parametrize("family", ["clusters", "glossy"])
+def test_auto_meets_max_error_on_scene_families(family, fixed_calibration):
+    """Two families (lights hugging the surfaces; shininess up to 1000 and non-integer),
+    seed 3 (not tuned on), 160×120 × 1e4 lights: the image within max_error of float64,
+    whatever auto chose, and a pilot that ran (brute force predicted above its cost)."""
+    scene = family_bench_scene(family, (160, 120), 3)
+    lights = family_lights(scene.family, 10_000).lights
+    args = (scene.gbuffer, lights, scene.materials)
+    truth = ml.shade(*args, ambient_light=AMBIENT_LIGHT, precision="float64")
+    stats = {}
+    img = ml.shade(*args, ambient_light=AMBIENT_LIGHT, method="auto", max_error=0.02,
+                   stats=stats)  # fmt: skip
+    assert stats["auto"]["pilot"], stats["auto"]["reason"]
+    assert rel_rmse(img, truth) <= 0.02, stats["auto"]["chosen"]
+
+
+def test_same_inputs_same_decision_in_fresh_caches(many_lights, fixed_calibration):
+    """No timer decides: two decisions from empty caches with one calibration are equal,
+    candidate by candidate (predictions, errors, skips), and so are the images."""
+    fixed_calibration["s"] = 1e-8
+    gb, lights, mats, _ = many_lights
+    runs = []
+    for _ in range(2):
+        auto.DECISIONS.clear()
+        stats = {}
+        image = ml.shade(gb, lights, mats, method="auto", max_error=TARGET, stats=stats)
+        assert not stats["auto"]["cached"]
+        runs.append((image, {k: v for k, v in stats["auto"].items()
+                             if k not in ("overhead_s", "tree_build_s")}))  # fmt: skip
+    (a, first), (b, second) = runs
+    assert first == second
+    assert sum("predicted_s" in c for c in first["candidates"]) >= 1
+    np.testing.assert_array_equal(a, b)
 
 
 def test_auto_same_inputs_same_choice_same_image(many_lights):
     """Issue 11 item 7: the same call twice (also with new records holding the same
-    values) makes the same choice and gives the same image."""
+    values) is served from the decision cache: the same choice and image."""
     gb, lights, mats, _ = many_lights
     first, second, copied = {}, {}, {}
     a = ml.shade(gb, lights, mats, method="auto", max_error=TARGET, stats=first)
@@ -88,6 +156,95 @@ def test_auto_decides_again_when_the_inputs_change():
     assert [s["auto"]["cached"] for s in (first, again, moved_stats)] == [False, True, False]
 
 
+def test_small_renders_skip_the_pilot():
+    """32×32 × 500 lights (1.6e7 pixel-lights, measured calibration): brute force is
+    predicted under what a pilot costs, so it runs with no pilot, no candidate, and gives
+    brute force's image; stats["auto"] has every documented key."""
+    rng = np.random.default_rng(5)
+    gb, mats = random_gbuffer(rng, h=32, w=32), random_materials(rng)
+    lights = held_out_lights(rng, "inverse_square", n=500)
+    stats = {}
+    img = ml.shade(gb, lights, mats, method="auto", stats=stats)
+    a = stats["auto"]
+    assert set(a) == set(auto.AUTO_STATS)
+    assert not a["pilot"] and a["candidates"] == [] and a["chosen"]["method"] == "brute"
+    assert a["predicted_s"] < auto_cost.EVAL_FIXED_S, a["reason"]
+    assert a["calibration"]["s_per_unit"] > 0
+    np.testing.assert_array_equal(img, ml.shade(gb, lights, mats, method="brute"))
+
+
+def request_of(gb, lights, mats):
+    return ShadeRequest(gb, lights, mats)
+
+
+def test_model_ordering_with_made_up_calibrations(many_lights):
+    """A calibration so fast that brute force beats any pilot: no pilot. One so slow that
+    it does not: candidates listed by prior time; each one skipped had a prior above the
+    best prediction found; the choice is the least predicted of those meeting the target."""
+    gb, lights, mats, _ = many_lights
+    request = request_of(gb, lights, mats)
+    opts = dict(max_error=TARGET, pilot_pixels=4096, truth_pixels=256, seed=0)
+    fast, _, _ = auto.choose(request, **opts, calibration=made_up(1e-13))
+    assert not fast["pilot"] and fast["chosen"]["method"] == "brute"
+    slow, _, _ = auto.choose(request, **opts, calibration=made_up(1e-8))
+    cands = slow["candidates"]
+    priors = [c["prior_s"] for c in cands]
+    assert priors == sorted(priors)
+    best = slow["chosen"]["predicted_s"]
+    for c in cands:
+        if "skipped" in c:
+            assert c["prior_s"] + auto_cost.EVAL_FIXED_S >= best, c
+    meeting = [c for c in cands if c.get("rel_rmse_upper95", 1) <= TARGET]
+    assert best == min(c["predicted_s"] for c in meeting)
+    assert slow["calibration"]["source"] == "given"
+
+
+def test_work_model_orders_settings_as_their_work(many_lights):
+    """The work model, on one set of measures: a shared cut is cheaper than per-tile cuts
+    of the same size, more strata cost more, more samples cost more; brute force is P·N."""
+    gb, lights, mats, _ = many_lights
+    request = request_of(gb, lights, mats)
+    px = 1000
+
+    def units(method, measures, **options):
+        full = ml.methods.resolve_options(ml.methods.get(method), options)
+        return auto_cost.work_units(method, full, measures, request, pixels=px, scale=1.0)
+
+    cut = {"cut_mean": 500, "virtual_lights_mean": 2000}
+    assert units("lightcuts", cut, cut_block=4) < units("lightcuts", cut, cut_block=1)
+    deeper = {"cut_mean": 500, "virtual_lights_mean": 4000}
+    assert units("lightcuts", cut, cut_block=4) < units("lightcuts", deeper, cut_block=4, strata=3)
+    depth = {"depth_mean": 6.0}
+    assert units("stochastic", depth, samples=16) < units("stochastic", depth, samples=64)
+    assert units("brute", {}) == px * len(lights)
+    with pytest.raises(ValueError, match="auto has no cost model for method='auto'"):
+        auto_cost.work_units("auto", {}, {}, request, pixels=px, scale=1.0)
+
+
+def test_calibration_kept_on_disk(monkeypatch, tmp_path):
+    """Measured once, then read back from the cache dir by a fresh process (here: an empty
+    in-memory table); a damaged file is measured again; "off" writes nothing."""
+    rng = np.random.default_rng(9)
+    gb, mats = random_gbuffer(rng, h=16, w=16), random_materials(rng)
+    request = request_of(gb, held_out_lights(rng, "inverse_square", n=200), mats)
+    monkeypatch.setenv("MANYLIGHTS_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(auto_cost, "CALIBRATIONS", {})
+    first = auto_cost.calibrate(request)
+    assert first.source == "measured" and first.s_per_unit > 0 and first.px_lights >= 1e7
+    (path,) = tmp_path.glob("calibration-*.json")
+    assert first.path == str(path)
+    assert auto_cost.calibrate(request).source == "memory"
+    auto_cost.CALIBRATIONS.clear()
+    again = auto_cost.calibrate(request)
+    assert again.source == "disk" and again.s_per_unit == first.s_per_unit
+    path.write_text("{not json")
+    auto_cost.CALIBRATIONS.clear()
+    assert auto_cost.calibrate(request).source == "measured"
+    assert json.loads(path.read_text())  # rewritten whole
+    monkeypatch.setenv("MANYLIGHTS_CACHE_DIR", "off")
+    assert auto_cost.cache_dir() is None
+
+
 def test_auto_float64_with_directional_lights():
     """float64 and a mix of point and directional lights: the target met against the
     reference; at a target only exact candidates meet, float64 exactness (1e-12)."""
@@ -112,9 +269,19 @@ def test_auto_float64_with_directional_lights():
         assert rel_rmse(img, truth) <= tol, stats["auto"]["chosen"]
 
 
-def test_auto_rejects_bad_target():
+@pytest.mark.parametrize(
+    ("options", "error", "match"),
+    [
+        ({"max_error": 0}, ValueError, r"max_error must be a number in \(0, 1\)"),
+        ({"max_error": 1.5}, ValueError, r"max_error must be a number in \(0, 1\)"),
+        ({"pilot_pixels": 0}, ValueError, r"pilot_pixels must be an integer >= 1, got 0"),
+        ({"truth_pixels": 2.5}, ValueError, r"truth_pixels must be an integer >= 1, got 2.5"),
+        ({"epsilon": 1e-3}, TypeError, r"method='auto' takes no option 'epsilon'"),
+    ],
+)
+def test_auto_rejects_bad_options(options, error, match):
     rng = np.random.default_rng(1)
     gb = random_gbuffer(rng, h=8, w=8)
     lights = held_out_lights(rng, "windowed", n=10)
-    with pytest.raises(ValueError, match=r"max_error must be a number in \(0, 1\)"):
-        ml.shade(gb, lights, random_materials(rng), method="auto", max_error=0)
+    with pytest.raises(error, match=match):
+        ml.shade(gb, lights, random_materials(rng), method="auto", **options)

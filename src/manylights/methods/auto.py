@@ -131,7 +131,7 @@ def _run(request: ShadeRequest, *, max_error, pilot_pixels, truth_pixels, seed) 
     if cached:
         DECISIONS.move_to_end(key)
     else:
-        decision, pilot_result = choose(request, **settings)
+        decision, pilot_result, tree_build_s = choose(request, **settings)
         DECISIONS[key] = decision
         while len(DECISIONS) > MAX_DECISIONS:
             DECISIONS.popitem(last=False)
@@ -144,19 +144,21 @@ def _run(request: ShadeRequest, *, max_error, pilot_pixels, truth_pixels, seed) 
     stats["auto"] = {
         **copy.deepcopy(decision),  # (the cached decision stays as it was made)
         "overhead_s": overhead,
-        "tree_build_s": 0.0 if cached else decision["tree_build_s"],
+        "tree_build_s": 0.0 if cached else tree_build_s,
         "cached": cached,
     }
     return Shaded(image, stats)
 
 
 def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=None):
-    """auto's decision for ``request``: ``(decision, result)``, ``result`` the chosen
-    candidate's ``Shaded`` pilot run when the pilot was the whole image (else None).
+    """auto's decision for ``request``: ``(decision, result, tree_build_s)``, ``result``
+    the chosen candidate's ``Shaded`` pilot run when the pilot was the whole image (else
+    None), ``tree_build_s`` the seconds the pilot spent building the light tree. The
+    decision holds no timing: the same inputs and calibration give an equal one.
 
     ``calibration`` (a :class:`.auto_cost.Calibration`) replaces the measured one.
     """
-    base = {"max_error": max_error, "truth_pixels": 0, "pilot": False, "tree_build_s": 0.0}
+    base = {"max_error": max_error, "truth_pixels": 0, "pilot": False}
     fg_pixels = int(request.gbuffer.foreground.sum())
     brute_opts = resolve_options(REGISTRY["brute"], {})
     if fg_pixels == 0:  # nothing lit: any method gives the background
@@ -164,7 +166,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
                   "rel_rmse": None, "rel_rmse_upper95": None}  # fmt: skip
         return {**base, "chosen": chosen, "reason": "no foreground pixels to light",
                 "predicted_s": 0.0, "pilot_shape": None, "pilot_scale": 1.0,
-                "candidates": [], "calibration": None}, None  # fmt: skip
+                "candidates": [], "calibration": None}, None, 0.0  # fmt: skip
     cal = calibration if calibration is not None else cost.calibrate(request)
     s = cal.s_per_unit
     n = len(request.lights)
@@ -180,7 +182,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
         why = (f"brute force predicted {brute_s:.3g} s, under a pilot's {pilot_s:.3g} s"
                if listed else "no approximate method takes these lights")  # fmt: skip
         return {**base, "chosen": best, "reason": why, "predicted_s": brute_s,
-                "candidates": []}, None  # fmt: skip
+                "candidates": []}, None, 0.0  # fmt: skip
 
     pilot, scale = window_mosaic(request.gbuffer, int(pilot_pixels), PILOT_WINDOW)
     rng = np.random.default_rng(seed)
@@ -262,9 +264,8 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
                   f"error bound {best['rel_rmse_upper95']:.3g} <= {max_error:g}")  # fmt: skip
     decision = {**base, "chosen": best, "reason": reason, "predicted_s": best["predicted_s"],
                 "pilot": True, "pilot_shape": pilot.shape, "pilot_scale": scale,
-                "truth_pixels": int(pick.size), "candidates": tried,
-                "tree_build_s": tree_build_s}  # fmt: skip
-    return decision, whole.get(run_index)
+                "truth_pixels": int(pick.size), "candidates": tried}  # fmt: skip
+    return decision, whole.get(run_index), tree_build_s
 
 
 register(
