@@ -285,3 +285,24 @@ def test_auto_rejects_bad_options(options, error, match):
     lights = held_out_lights(rng, "windowed", n=10)
     with pytest.raises(error, match=match):
         ml.shade(gb, lights, random_materials(rng), method="auto", **options)
+
+
+def test_render_prints_what_auto_chose_and_why(tmp_path, capsys, fixed_calibration):
+    """`manylights render --method auto`: the method, its options, the predicted time and
+    the pilot's error bound (or that brute force is exact), and why."""
+    from manylights import cli
+
+    args = ["render", "--demo", "--resolution", "48x27", "--supersample", "1"]
+    args += ["--method", "auto", "--out", str(tmp_path)]
+    fixed_calibration["s"] = 1e-12  # brute force is cheaper than any pilot
+    assert cli.main([*args, "--lights", "64"]) == 0
+    out = capsys.readouterr().out
+    assert "auto chose brute (specialize=True, compensated=True): predicted " in out
+    assert "exact (float rounding), max_error 0.01" in out
+    assert "why: brute force predicted" in out and "no pilot" in out
+    fixed_calibration["s"] = 1e-6  # brute force is not
+    assert cli.main([*args, "--lights", "2000"]) == 0
+    out = capsys.readouterr().out
+    chose = next(line for line in out.splitlines() if line.startswith("auto chose "))
+    assert "pilot rel-RMSE bound" in chose and "auto chose brute" not in chose, out
+    assert "candidates run on the pilot; choosing took" in out
