@@ -5,9 +5,9 @@ How it chooses (:func:`choose`; the model is :mod:`.auto_cost`):
 
 1. A *calibration* of this device and scene's brute-force kernel build (seconds per
    pixel-light evaluation; measured once, kept in memory and on disk). Brute force's time
-   is then predicted (foreground pixels × lights), never run. If it is under what the
-   cheapest pilot would cost (the truth pixels and one candidate's run), brute force is
-   chosen and no pilot runs: small renders pay a lookup, not a pilot.
+   is then predicted (foreground pixels × lights), never run. If it is under what a
+   pilot would cost (the truth pixels and :data:`.auto_cost.PILOT_RUNS` candidates' runs),
+   brute force is chosen and no pilot runs: small renders pay a lookup, not a pilot.
 2. Otherwise a *pilot*: about ``pilot_pixels`` pixels in full-resolution windows of
    :data:`PILOT_WINDOW` pixels spread over the image (so tiles and shared-cut blocks keep
    their size; :func:`manylights.pixels.window_mosaic`) and a seeded sample of
@@ -19,9 +19,13 @@ How it chooses (:func:`choose`; the model is :mod:`.auto_cost`):
    *prior* predicted time (work measures before the pilot: a cut at ``max_cut``, …; ties
    by method name, then preset order). A candidate runs on the pilot (once) only if its
    prior time plus the run's own cost is under the best predicted time found so far
-   (brute force's at first); the run gives its error (rel-RMSE over the truth pixels,
-   with a bootstrap 95 % upper bound) and its work measures (mean cut, list lengths,
-   depth), from which its time is predicted again. The best is the candidate with the
+   (brute force's at first), the pilot's predicted cost stays within its budget
+   (:data:`.auto_cost.OVERHEAD_SHARE` of that best, at least
+   :data:`.auto_cost.OVERHEAD_FLOOR_S`), and no cheaper setting of the same method erred
+   too much for this one to meet the target (:func:`.auto_cost.optimistic_error`). The
+   run gives its error (rel-RMSE over the truth pixels, with a bootstrap 95 % upper
+   bound) and its work measures (mean cut, list lengths, depth), from which its time is
+   predicted again. The best is the candidate with the
    least predicted time whose upper bound is ≤ ``max_error``; brute force (float32
    rounding only) is the fallback, so auto never fails the target for lack of a method.
 
@@ -177,7 +181,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
             "rel_rmse": None, "rel_rmse_upper95": None}  # fmt: skip
     base.update(calibration=cal.report(), pilot_shape=None, pilot_scale=1.0)
     listed = candidates(request.lights.attenuation)
-    pilot_s = truth_s + cost.EVAL_FIXED_S
+    pilot_s = truth_s + cost.PILOT_RUNS * cost.EVAL_FIXED_S
     if not listed or brute_s <= pilot_s:
         why = (f"brute force predicted {brute_s:.3g} s, under a pilot's {pilot_s:.3g} s"
                if listed else "no approximate method takes these lights")  # fmt: skip
@@ -218,6 +222,8 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
     queue.sort(key=lambda q: (q[0], q[1], q[2]))
 
     tried, tree_built, tree_build_s, whole = [], False, 0.0, {}
+    whole_image = scale == 1.0 and pilot is request.gbuffer
+    spent, run = truth_s, []  # predicted seconds of the pilot so far; (full options, error)
     for prior_s, name, _, opts, full, prior, refusal in queue:
         entry = {"method": name, "options": opts, "prior_s": prior_s, "prior_measures": prior}
         tried.append(entry)
@@ -226,11 +232,15 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
             continue
         needs_tree = name in cost.TREE_METHODS and not tree_built
         total_prior = prior_s + (tree_s if needs_tree else 0.0)
-        eval_s = cost.EVAL_FIXED_S + prior_s / scale + (tree_s if needs_tree else 0.0)
-        if total_prior + eval_s >= best["predicted_s"]:
-            entry["skipped"] = (f"prior {total_prior:.3g} s + pilot run {eval_s:.3g} s >= "
-                                f"best predicted {best['predicted_s']:.3g} s")  # fmt: skip
+        # a run on a pilot that is the whole image is the render, if chosen: its work is
+        # not the pilot's (only a run that is not chosen is lost)
+        eval_s = cost.EVAL_FIXED_S + (0.0 if whole_image else prior_s / scale)
+        skip = _skip_reason(name, full, total_prior, eval_s + (tree_s if needs_tree else 0.0),
+                            spent, best["predicted_s"], run, max_error)  # fmt: skip
+        if skip:
+            entry["skipped"] = skip
             continue
+        spent += eval_s
         try:
             img, stats = run_method(on_pilot, name, opts)
         except ValueError as exc:  # the method refuses this scene: say so, move on
@@ -249,7 +259,8 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
             rel_rmse_upper95=_bootstrap_upper(err2, ref2, rng),
             measures=measured,
         )
-        if scale == 1.0 and pilot is request.gbuffer:
+        run.append((name, full, entry["rel_rmse"]))
+        if whole_image:
             whole[len(tried) - 1] = Shaded(img, stats)
         if entry["rel_rmse_upper95"] <= max_error and entry["predicted_s"] < best["predicted_s"]:
             best = {k: entry[k] for k in ("method", "options", "predicted_s", "rel_rmse",
@@ -266,6 +277,22 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
                 "pilot": True, "pilot_shape": pilot.shape, "pilot_scale": scale,
                 "truth_pixels": int(pick.size), "candidates": tried}  # fmt: skip
     return decision, whole.get(run_index), tree_build_s
+
+
+def _skip_reason(name, full, prior_s, eval_s, spent, best_s, run, max_error) -> str:
+    """Why a candidate is not run on the pilot ("" if it is): it cannot pay for its run,
+    the pilot's budget is spent, or a cheaper setting of its accuracy option
+    (:data:`.auto_cost.KNOBS`) erred so much that even the optimistic fall-off misses."""
+    if prior_s + eval_s >= best_s:
+        return f"prior {prior_s:.3g} s + pilot run {eval_s:.3g} s >= best predicted {best_s:.3g} s"
+    budget = max(cost.OVERHEAD_SHARE * best_s, cost.OVERHEAD_FLOOR_S)
+    if spent + eval_s > budget:
+        return f"pilot budget: {spent:.3g} s spent + {eval_s:.3g} s > {budget:.3g} s"
+    for other, options, error in run:
+        hope = cost.optimistic_error(name, full, other, options, error)
+        if hope is not None and hope > max_error:
+            return f"a cheaper setting erred {error:.3g}: at best {hope:.3g} here"
+    return ""
 
 
 register(

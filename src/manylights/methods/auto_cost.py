@@ -62,13 +62,21 @@ from .protocol import ShadeRequest, run_method
 
 K_LIST, K_CULL, K_NODE, K_SELECT, K_STEP = 0.9, 4.0, 17.0, 18.0, 6.0
 TREE_S_PER_LIGHT = 1.9e-6
-#: Seconds a candidate's pilot run costs besides its work: its kernels' builds (from
-#: PoCL's cache: 0.1–0.2 s measured), launches and packing.
-EVAL_FIXED_S = 0.15
+#: Seconds a candidate's pilot run costs besides its work: its kernels' builds (0.1–0.2 s
+#: from PoCL's cache, 0.5–1 s for a scene's new build), launches and packing (measured:
+#: ~0.3 CPU s per candidate in a fresh process on a new scene).
+EVAL_FIXED_S = 0.3
+#: The pilot's budget: pilot runs stop once their predicted seconds would pass this share
+#: of the best predicted render found so far (or OVERHEAD_FLOOR_S, if more): issue 12's
+#: "≤ 15 % of the render at 1080p × 1e6 lights, ≤ 1 s under 1e10 pixel-lights".
+OVERHEAD_SHARE, OVERHEAD_FLOOR_S = 0.15, 1.0
+#: Candidates a pilot is counted to run when deciding whether to run one at all: brute
+#: force predicted under the truth pixels plus this many runs is chosen with no pilot.
+PILOT_RUNS = 3
 #: Cost of a float64 pixel-light evaluation in units (measured 2.5 here).
 FLOAT64_UNITS = 2.5
 #: Pixel-light evaluations of one calibration run (≈ 40 ms here).
-CALIBRATION_WORK = 4e7
+CALIBRATION_WORK = 2e7
 #: Bumped when the calibration's meaning changes (old files are then measured again).
 CALIBRATION_VERSION = 2
 TREE_METHODS = ("lightcuts", "stochastic")
@@ -270,6 +278,38 @@ def work_units(method, options, measures, request, *, pixels: int, scale: float)
     if method == "stochastic":
         return pixels * int(options["samples"]) * max(measures["depth_mean"], 1.0) * K_STEP
     raise ValueError(f"auto has no cost model for method={method!r}")
+
+
+#: Each method's accuracy option and the most its error can fall per factor of it:
+#: ``error ∝ value ** power`` at best (stochastic: ∝ 1/samples, faster than the
+#: stratified ~samples^-0.85 measured; a list's epsilon and a cut's threshold: ∝ value).
+KNOBS = {"stochastic": ("samples", -1.0), "tiled": ("epsilon", 1.0),
+         "clustered": ("epsilon", 1.0), "lightcuts": ("error_threshold", 1.0)}  # fmt: skip
+
+
+#: Methods whose errors at one setting are alike: tiled and clustered lists of one epsilon
+#: drop much the same light (measured 0.171 vs 0.181 and 0.042 vs 0.040 rel-RMSE): one's
+#: error, divided by SIBLING_LEEWAY, stands for the other's least.
+SIBLINGS = {"tiled": "clustered", "clustered": "tiled"}
+SIBLING_LEEWAY = 2.0
+
+
+def optimistic_error(method, options, other, other_options, error) -> float | None:
+    """The least error ``method`` with ``options`` can have, given ``error`` measured with
+    ``other_options`` of the same method differing only in its accuracy option (None
+    where they differ otherwise, or the option is not a number)."""
+    kin = SIBLINGS.get(method)
+    if method not in KNOBS or other not in (method, kin):
+        return None
+    knob, power = KNOBS[method]
+    same = {k: v for k, v in options.items() if k != knob}
+    if same != {k: v for k, v in other_options.items() if k != knob}:
+        return None
+    a, b = options[knob], other_options[knob]
+    if not (isinstance(a, (int, float)) and isinstance(b, (int, float))) or a <= 0 or b <= 0:
+        return None
+    # towards more accuracy the error falls by at most that; towards less, it does not fall
+    return float(error) * min((a / b) ** power, 1.0) / (SIBLING_LEEWAY if other != method else 1)
 
 
 def tree_seconds(request: ShadeRequest) -> float:

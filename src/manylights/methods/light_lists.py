@@ -304,9 +304,11 @@ KERNEL_OPTIONS = {"specialize": True, "compensated": True}
 
 def _presets(epsilons_rel, epsilons_abs) -> tuple[Preset, ...]:
     """auto: relative epsilons (inverse-square lights; windowed ones are exact without
-    one; no fall-off, nothing to cull); bench: absolute ones (the benchmark scenes' pixels
-    are ~0.05 on average whatever the light count, so at 1e4 lights epsilon=1e-3 culls
-    nearly everything: rel-RMSE ~0.5); stability: one small epsilon."""
+    one; no fall-off, nothing to cull; 1e-3 left out: 17–60 % rel-RMSE measured on the
+    families, never within a target auto is asked for); bench: absolute ones (the
+    benchmark scenes' pixels are ~0.05 on average whatever the light count, so at 1e4
+    lights epsilon=1e-3 culls nearly everything: rel-RMSE ~0.5); stability: one small
+    epsilon."""
     return (
         *(
             Preset(
@@ -344,7 +346,7 @@ register(
         stats=STATS,
         radiance_options=("epsilon",),
         radiance_stats=("error_bound",),
-        presets=_presets((1e-3, 1e-4, 1e-5), (1e-4, 1e-3, 1e-5)),
+        presets=_presets((1e-4, 1e-5), (1e-4, 1e-3, 1e-5)),
     )
 )
 register(
@@ -362,6 +364,6 @@ register(
         stats=STATS,
         radiance_options=("epsilon",),
         radiance_stats=("error_bound",),
-        presets=_presets((1e-3, 1e-4, 1e-5), (1e-4, 1e-3, 1e-5)),
+        presets=_presets((1e-4, 1e-5), (1e-4, 1e-3, 1e-5)),
     )
 )
