@@ -103,7 +103,7 @@ def test_auto_meets_max_error_on_scene_families(family, fixed_calibration):
     stats = {}
     img = ml.shade(*args, ambient_light=AMBIENT_LIGHT, method="auto", max_error=0.02,
                    stats=stats)  # fmt: skip
-    assert stats["auto"]["pilot"], stats["auto"]["reason"]
+    assert stats["auto"]["pilot"], stats["auto"]["chosen"]["reason"]
     assert rel_rmse(img, truth) <= 0.02, stats["auto"]["chosen"]
 
 
@@ -171,7 +171,7 @@ def test_small_renders_skip_the_pilot():
     a = stats["auto"]
     assert set(a) == set(auto.AUTO_STATS)
     assert not a["pilot"] and a["candidates"] == [] and a["chosen"]["method"] == "brute"
-    assert a["predicted_s"] < auto_cost.EVAL_FIXED_S, a["reason"]
+    assert a["predicted_s"] < auto_cost.EVAL_FIXED_S, a["chosen"]["reason"]
     assert a["calibration"]["s_per_unit"] > 0
     np.testing.assert_array_equal(img, ml.shade(gb, lights, mats, method="brute"))
 

@@ -229,7 +229,7 @@ def _auto_summary(auto: dict) -> str:
     return (
         f"auto chose {chosen['method']} ({opts or 'defaults'}): predicted "
         f"{chosen['predicted_s']:.3g} s, {error}, max_error {auto['max_error']:g}\n"
-        f"  why: {auto['reason']}; {how}; choosing took {auto['overhead_s']:.3g} s"
+        f"  why: {chosen['reason']}; {how}; choosing took {auto['overhead_s']:.3g} s"
     )
 
 

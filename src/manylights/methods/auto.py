@@ -71,8 +71,7 @@ LIST_SAMPLE = 64
 #: ``stats["auto"]``'s keys.
 AUTO_STATS = {
     "chosen": "dict: method, options, predicted_s, rel_rmse and rel_rmse_upper95 on the "
-    "pilot (None where not run: brute force is exact)",
-    "reason": "why this candidate, in words (str)",
+    "pilot (None where not run: brute force is exact), reason (why it, in words)",
     "predicted_s": "predicted seconds of the chosen render (float)",
     "overhead_s": "seconds auto spent before the render: calibration, pilot, truth, pilot "
     "runs (a cached decision: the signature only) (float)",
@@ -86,7 +85,8 @@ AUTO_STATS = {
     "if run on the pilot also predicted_s, rel_rmse, rel_rmse_upper95 and measures (the "
     "pilot's work measures); else skipped (why) or refused (the method's error)",
     "calibration": "dict: s_per_unit (seconds per brute-force pixel-light), device, build, "
-    "px_lights, measured_at, clock, source ('measured', 'memory', 'disk' or 'given'), path",
+    "px_lights, measured_at, clock, source ('measured', 'memory', 'disk' or 'given'), path "
+    "(None with nothing to light)",
     "max_error": "the max_error option (float)",
     "cached": "the decision came from this process's cache (bool)",
 }
@@ -168,7 +168,8 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
     if fg_pixels == 0:  # nothing lit: any method gives the background
         chosen = {"method": "brute", "options": brute_opts, "predicted_s": 0.0,
                   "rel_rmse": None, "rel_rmse_upper95": None}  # fmt: skip
-        return {**base, "chosen": chosen, "reason": "no foreground pixels to light",
+        chosen["reason"] = "no foreground pixels to light"
+        return {**base, "chosen": chosen,
                 "predicted_s": 0.0, "pilot_shape": None, "pilot_scale": 1.0,
                 "candidates": [], "calibration": None}, None, 0.0  # fmt: skip
     cal = calibration if calibration is not None else cost.calibrate(request)
@@ -185,7 +186,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
     if not listed or brute_s <= pilot_s:
         why = (f"brute force predicted {brute_s:.3g} s, under a pilot's {pilot_s:.3g} s"
                if listed else "no approximate method takes these lights")  # fmt: skip
-        return {**base, "chosen": best, "reason": why, "predicted_s": brute_s,
+        return {**base, "chosen": {**best, "reason": why}, "predicted_s": brute_s,
                 "candidates": []}, None, 0.0  # fmt: skip
 
     pilot, scale = window_mosaic(request.gbuffer, int(pilot_pixels), PILOT_WINDOW)
@@ -218,7 +219,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
             queue.append((np.inf, name, index, opts, full, None, str(exc)))
             continue
         units = cost.work_units(name, full, prior, request, pixels=fg_pixels, scale=scale)
-        queue.append((units * s, name, index, opts, full, prior, None))
+        queue.append((float(units * s), name, index, opts, full, prior, None))
     queue.sort(key=lambda q: (q[0], q[1], q[2]))
 
     tried, tree_built, tree_build_s, whole = [], False, 0.0, {}
@@ -254,7 +255,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
         got = img.reshape(-1, 3)[pick].astype(np.float64)
         err2 = np.sum((got - truth) ** 2, axis=1)
         entry.update(
-            predicted_s=units * s,
+            predicted_s=float(units * s),
             rel_rmse=rel_rmse(got, truth),
             rel_rmse_upper95=_bootstrap_upper(err2, ref2, rng),
             measures=measured,
@@ -273,7 +274,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
     else:
         reason = (f"predicted {best['predicted_s']:.3g} s (brute force {brute_s:.3g} s), pilot "
                   f"error bound {best['rel_rmse_upper95']:.3g} <= {max_error:g}")  # fmt: skip
-    decision = {**base, "chosen": best, "reason": reason, "predicted_s": best["predicted_s"],
+    decision = {**base, "chosen": {**best, "reason": reason}, "predicted_s": best["predicted_s"],
                 "pilot": True, "pilot_shape": pilot.shape, "pilot_scale": scale,
                 "truth_pixels": int(pick.size), "candidates": tried}  # fmt: skip
     return decision, whole.get(run_index), tree_build_s
