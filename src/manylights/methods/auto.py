@@ -192,6 +192,10 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
     pilot, scale = window_mosaic(request.gbuffer, int(pilot_pixels), PILOT_WINDOW)
     rng = np.random.default_rng(seed)
     fg = foreground_index(pilot)
+    if fg.size == 0:  # the pilot's windows missed every lit pixel: nothing to measure on
+        why = "the pilot's windows hold no foreground pixel to measure errors on"
+        return {**base, "chosen": {**best, "reason": why}, "predicted_s": brute_s,
+                "candidates": []}, None, 0.0  # fmt: skip
     pick = np.sort(rng.choice(fg, size=min(int(truth_pixels), fg.size), replace=False))
     sample = select_pixels(pilot, pick)
     exact = request.derive(gbuffer=sample, precision="float64" if f64_truth else "float32",
