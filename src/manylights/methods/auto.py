@@ -182,7 +182,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
             "rel_rmse": None, "rel_rmse_upper95": None}  # fmt: skip
     base.update(calibration=cal.report(), pilot_shape=None, pilot_scale=1.0)
     listed = candidates(request.lights.attenuation)
-    pilot_s = truth_s + cost.PILOT_RUNS * cost.EVAL_FIXED_S
+    pilot_s = truth_s + cost.PILOT_RUNS * cost.eval_seconds(request)
     if not listed or brute_s <= pilot_s:
         why = (f"brute force predicted {brute_s:.3g} s, under a pilot's {pilot_s:.3g} s"
                if listed else "no approximate method takes these lights")  # fmt: skip
@@ -239,7 +239,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
         total_prior = prior_s + (tree_s if needs_tree else 0.0)
         # a run on a pilot that is the whole image is the render, if chosen: its work is
         # not the pilot's (only a run that is not chosen is lost)
-        eval_s = cost.EVAL_FIXED_S + (0.0 if whole_image else prior_s / scale)
+        eval_s = cost.eval_seconds(request) + (0.0 if whole_image else prior_s / scale)
         skip = _skip_reason(name, full, total_prior, eval_s + (tree_s if needs_tree else 0.0),
                             spent, best["predicted_s"], run, max_error)  # fmt: skip
         if skip:

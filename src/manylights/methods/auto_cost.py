@@ -66,6 +66,10 @@ TREE_S_PER_LIGHT = 1.9e-6
 #: from PoCL's cache, 0.5–1 s for a scene's new build), launches and packing (measured:
 #: ~0.3 CPU s per candidate in a fresh process on a new scene).
 EVAL_FIXED_S = 0.3
+#: … and per light: a light-tree method packs and uploads the tree for each setting, a
+#: list method uploads and culls the lights (measured ~1.4 CPU s per lightcuts pilot run
+#: at 1e6 lights, 4096 pilot pixels).
+EVAL_S_PER_LIGHT = 7e-7
 #: The pilot's budget: pilot runs stop once their predicted seconds would pass this share
 #: of the best predicted render found so far (or OVERHEAD_FLOOR_S, if more): issue 12's
 #: "≤ 15 % of the render at 1080p × 1e6 lights, ≤ 1 s under 1e10 pixel-lights".
@@ -77,8 +81,10 @@ PILOT_RUNS = 3
 FLOAT64_UNITS = 2.5
 #: Pixel-light evaluations of one calibration run (≈ 40 ms here).
 CALIBRATION_WORK = 2e7
+#: Most lights of the calibration run (a seeded subset of the scene's).
+CALIBRATION_LIGHTS = 8192
 #: Bumped when the calibration's meaning changes (old files are then measured again).
-CALIBRATION_VERSION = 2
+CALIBRATION_VERSION = 3
 TREE_METHODS = ("lightcuts", "stochastic")
 
 
@@ -169,16 +175,24 @@ def calibrate(request: ShadeRequest) -> Calibration:
 
 
 def measure(request: ShadeRequest) -> Calibration:
-    """Time brute force on a seeded sample of the foreground pixels (64–4096 of them,
-    drawn again where the image has fewer) and the lights (repeated where there are few),
-    about :data:`CALIBRATION_WORK` pixel-lights: a run long enough that launches do not
-    count; the first run builds the kernel, the faster of the two after it counts."""
+    """Time brute force on a seeded sample of the foreground pixels (drawn again where
+    the image has fewer) and of at most :data:`CALIBRATION_LIGHTS` lights (repeated where
+    there are fewer), about :data:`CALIBRATION_WORK` pixel-lights: long enough that
+    launches do not count; the first run builds the kernel, the faster of the two after it
+    counts. A light count that stays in cache is what the model's constants were fitted
+    at (its other methods sum lists and cuts of a few thousand lights); brute force over
+    a million lights streams them from memory, which only makes it slower than predicted."""
     device, build, _ = calibration_key(request)
     lights = request.lights
+    rng = np.random.default_rng(0)
+    if len(lights) > CALIBRATION_LIGHTS:
+        keep = np.sort(rng.choice(len(lights), CALIBRATION_LIGHTS, replace=False))
+        radius = None if lights.radius is None else lights.radius[keep]
+        lights = Lights(lights.position[keep], lights.color[keep], lights.intensity[keep],
+                        lights.attenuation, radius, lights.d_min)  # fmt: skip
     n = len(lights)
     fg = foreground_index(request.gbuffer)
-    k = int(np.clip(CALIBRATION_WORK // max(n, 1), 64, 4096)) // 16 * 16
-    rng = np.random.default_rng(0)
+    k = int(np.clip(CALIBRATION_WORK // n, 64, 4096)) // 16 * 16
     pick = np.sort(rng.choice(fg, size=k, replace=fg.size < k))
     reps = max(1, math.ceil(CALIBRATION_WORK / (k * n)))
     if reps > 1:
@@ -310,6 +324,11 @@ def optimistic_error(method, options, other, other_options, error) -> float | No
         return None
     # towards more accuracy the error falls by at most that; towards less, it does not fall
     return float(error) * min((a / b) ** power, 1.0) / (SIBLING_LEEWAY if other != method else 1)
+
+
+def eval_seconds(request: ShadeRequest) -> float:
+    """Seconds a pilot run costs besides its share of the work."""
+    return EVAL_FIXED_S + len(request.lights) * EVAL_S_PER_LIGHT
 
 
 def tree_seconds(request: ShadeRequest) -> float:

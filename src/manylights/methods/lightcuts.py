@@ -213,8 +213,9 @@ register(
                 )
                 for o in ({}, {"strata": 3})
             ),
-            *(Preset({"error_threshold": t, "cut_block": 4}, ("auto",)) for t in (0.05, 0.02)),
-            Preset({"error_threshold": 0.02, "cut_block": 4, "strata": 3}, ("auto",)),
+            # (0.02 with cut_block=4 left to bench: at 1e6 lights it erred as 0.05 did, the
+            # cuts at max_cut, and cost more)
+            Preset({"error_threshold": 0.05, "cut_block": 4}, ("auto",)),
             *(Preset({"error_threshold": t}, ("auto",)) for t in (0.05, 0.02, 0.01, 0.005)),
             Preset({"error_threshold": 0.02}, ("bench",)),
             Preset({"error_threshold": 0.02, "cut_block": 4}, ("bench",)),

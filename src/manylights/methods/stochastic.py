@@ -91,6 +91,7 @@ register(
             "strata_mean": "strata (inner cut nodes, one sample each) per tile",
             "depth_mean": "tree levels descended per sample",
         },
-        presets=tuple(Preset({"samples": n}, ("auto",)) for n in (16, 64, 256)),
+        # auto: 16 samples left out (35–85 % rel-RMSE on every family measured)
+        presets=tuple(Preset({"samples": n}, ("auto",)) for n in (64, 256)),
     )
 )
