@@ -312,9 +312,9 @@ def test_render_prints_what_auto_chose_and_why(tmp_path, capsys, fixed_calibrati
     assert "auto chose brute (specialize=True, compensated=True): predicted " in out
     assert "exact (float rounding), max_error 0.01" in out
     assert "why: brute force predicted" in out and "no pilot" in out
-    fixed_calibration["s"] = 2e-7  # brute force is not: a pilot runs
+    fixed_calibration["s"] = 2e-8  # brute force is not: a pilot runs
     args[3] = "96x54"
-    assert cli.main([*args, "--lights", "2000", "--option", "max_error=0.05"]) == 0
+    assert cli.main([*args, "--lights", "20000", "--option", "max_error=0.05"]) == 0
     out = capsys.readouterr().out
     chose = next(line for line in out.splitlines() if line.startswith("auto chose "))
     if "auto chose brute" in chose:  # (no candidate met the target within the budget)
