@@ -54,7 +54,7 @@ from pathlib import Path
 import numpy as np
 import pyopencl as cl
 
-from ..files import write_json
+from ..io.files import write_json
 from ..pixels import foreground_index, select_pixels
 from ..records import Lights
 from .light_lists import influence_radii
