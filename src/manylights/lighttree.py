@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -133,9 +134,56 @@ def _spread_bits(v: np.ndarray) -> np.ndarray:
     return v
 
 
+#: :func:`_spread_bits` of every byte: a 21-bit coordinate is spread byte by byte.
+_SPREAD_BYTE = _spread_bits(np.arange(256, dtype=np.uint64))
+_LOW32 = np.uint64(0xFFFFFFFF)
+
+
+def morton_codes(points: np.ndarray) -> np.ndarray:
+    """``(n,)`` uint64 63-bit Morton codes of ``(n, 3)`` points quantized to 21 bits per
+    axis over their bounding cube (see :func:`morton_order`)."""
+    cols = [np.ascontiguousarray(points[:, a]) for a in range(3)]
+    lo = np.array([c.min() for c in cols])
+    extent = max(float(c.max() - m) for c, m in zip(cols, lo, strict=True))
+    scale = (2**_MORTON_BITS - 1) / (extent if extent > 0 else 1.0)
+    code = np.zeros(points.shape[0], np.uint64)
+    q = np.empty(points.shape[0], np.float64)
+    for axis, c in enumerate(cols):
+        np.subtract(c, lo[axis], out=q)
+        q *= scale
+        qi = q.astype(np.intp) & 0x1FFFFF
+        for byte in range(3):
+            part = _SPREAD_BYTE.take((qi >> (8 * byte)) & 0xFF)
+            part <<= np.uint64(24 * byte + axis)
+            code |= part
+    return code
+
+
+def _stable_argsort(code: np.ndarray) -> np.ndarray:
+    """``np.argsort(code, kind="stable")`` for uint64 codes, by two sorts of
+    ``(32-bit digit, index)`` keys (least significant digit first): NumPy's sort of plain
+    64-bit keys is several times faster than its stable argsort."""
+    n = code.size
+    if n >= 2**32:
+        return np.argsort(code, kind="stable")
+    index = np.arange(n, dtype=np.uint64)
+    key = code << np.uint64(32)
+    key |= index
+    key.sort()
+    key &= _LOW32
+    perm = key.astype(np.intp)
+    key = code.take(perm)
+    key >>= np.uint64(32)
+    key <<= np.uint64(32)
+    key |= index
+    key.sort()
+    key &= _LOW32
+    return perm.take(key.astype(np.intp))
+
+
 def morton_order(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(order, sorted codes)``: ``(n, 3)`` points sorted by the Morton code of their
-    quantized positions.
+    """``(order, sorted codes)``: ``(n, 3)`` points sorted (stably) by the Morton code of
+    their quantized positions.
 
     One scale for all axes (the largest extent): Morton cells are cubes, so clusters stay
     compact for flat light sets too. Measured on the demo scene (lights in a 9 × 1.5 × 8
@@ -144,67 +192,95 @@ def morton_order(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     lights per-axis scaling was slightly more accurate per second (99.7 % of pixels within
     2 % in 1.25 s, cubes 98.2 % in 1.12 s), which a smaller threshold makes up.
     """
-    lo = points.min(axis=0)
-    extent = float((points.max(axis=0) - lo).max())
-    scale = (2**_MORTON_BITS - 1) / (extent if extent > 0 else 1.0)
-    q = ((points - lo) * scale).astype(np.uint64)
-    code = _spread_bits(q[:, 0]) | (_spread_bits(q[:, 1]) << np.uint64(1))
-    code |= _spread_bits(q[:, 2]) << np.uint64(2)
-    order = np.argsort(code, kind="stable")
-    return order, code[order]
+    code = morton_codes(points)
+    order = _stable_argsort(code)
+    return order, code.take(order)
 
 
-def _build_kind(points, radiance, weight, inv_radius, leaf0: int, node0: int, rng, out):
+class _Level(NamedTuple):
+    """One level's nodes (or leaves) as views: boxes and radiance ``(3, m)``, the rest
+    ``(m,)``; ``ref`` the references the parents store as children."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    rad: np.ndarray
+    w: np.ndarray
+    min_inv_r: np.ndarray
+    max_inv_r: np.ndarray
+    rep: np.ndarray
+    size: np.ndarray
+    ref: np.ndarray
+
+    def part(self, s: slice) -> _Level:
+        return _Level(*(a[..., s] for a in self))
+
+
+def _pair(a: _Level, b: _Level, store: dict, dst: slice, u: np.ndarray) -> None:
+    """Parents of the pairs ``(a[j], b[j])`` into ``store[...][dst]``; ``u`` the uniform
+    draws that pick each parent's representative (child ``a`` with probability
+    ``w_a / w``; always ``a`` when ``w <= 0``)."""
+    for name, ufunc in (("lo", np.minimum), ("hi", np.maximum), ("rad", np.add)):
+        ufunc(getattr(a, name), getattr(b, name), out=store[name][:, dst])
+    w = np.add(a.w, b.w, out=store["w"][dst])
+    np.minimum(a.min_inv_r, b.min_inv_r, out=store["min_inv_r"][dst])
+    np.maximum(a.max_inv_r, b.max_inv_r, out=store["max_inv_r"][dst])
+    np.add(a.size, b.size, out=store["size"][dst])
+    pick_a = u * w < a.w
+    pick_a |= w <= 0
+    store["rep"][dst] = np.where(pick_a, a.rep, b.rep)
+    store["child"][dst, 0] = a.ref
+    store["child"][dst, 1] = b.ref
+
+
+def _build_kind(points, radiance, inv_radius, leaf0: int, node0: int, rng, store):
     """Build one kind's tree over leaves ``leaf0 + k`` (``k`` in Morton order).
 
-    Internal nodes are written into ``out`` from index ``node0``, top-down (root first).
-    Returns ``(order, root reference, number of internal nodes, levels)``.
+    Internal nodes are written into ``store`` from index ``node0``, top-down (root
+    first), level by level from the leaves up: the pairs ``(2j, 2j + 1)`` of a level in
+    three array operations per field, written straight into their place, and an odd last
+    node carried up (it pairs with the last node of a later level). Returns ``(order,
+    sorted weights, root reference, number of internal nodes, levels)``.
     """
     order, _ = morton_order(points)
     n = order.size
-    lev = {
-        "lo": points[order],
-        "rad": radiance[order],
-        "w": weight[order],
-        "rep": np.arange(leaf0, leaf0 + n, dtype=np.int64),
-        "inv_r": inv_radius[order],
-        "max_inv_r": inv_radius[order],
-        "size": np.ones(n, np.int64),
-    }
-    lev["hi"] = lev["lo"]
-    ref = -1 - lev["rep"]
+    rad = np.take(radiance, order, axis=0)
+    w_leaf = rad.sum(axis=1)
+    pts = np.ascontiguousarray(np.take(points, order, axis=0).T)
+    inv_r = inv_radius.take(order)
+    rep = np.arange(leaf0, leaf0 + n, dtype=np.int32)
+    size = np.broadcast_to(np.int64(1), (n,))
+    level = _Level(pts, pts, np.ascontiguousarray(rad.T), w_leaf, inv_r, inv_r, rep, size, -1 - rep)
+    del rad
     sizes, m = [], n  # internal nodes per level, bottom-up
     while m > 1:
         sizes.append(m // 2)
         m = -(-m // 2)
     n_int = sum(sizes)
-    top = np.cumsum([0, *sizes[::-1]])  # top-down start of each level
-    starts = [node0 + top[len(sizes) - 1 - li] for li in range(len(sizes))]  # bottom-up
-    for li, m in enumerate(sizes):
-        cnt = ref.size
-        a, b = slice(0, 2 * m, 2), slice(1, 2 * m, 2)
-        idx = slice(starts[li], starts[li] + m)
-        nxt = {
-            "lo": np.minimum(lev["lo"][a], lev["lo"][b]),
-            "hi": np.maximum(lev["hi"][a], lev["hi"][b]),
-            "rad": lev["rad"][a] + lev["rad"][b],
-            "w": lev["w"][a] + lev["w"][b],
-            "inv_r": np.minimum(lev["inv_r"][a], lev["inv_r"][b]),
-            "max_inv_r": np.maximum(lev["max_inv_r"][a], lev["max_inv_r"][b]),
-            "size": lev["size"][a] + lev["size"][b],
-        }
-        pick_a = (rng.random(m) * nxt["w"] < lev["w"][a]) | (nxt["w"] <= 0)
-        nxt["rep"] = np.where(pick_a, lev["rep"][a], lev["rep"][b])
-        for k in ("lo", "hi", "rad", "w", "rep", "inv_r", "max_inv_r", "size"):
-            out[k][idx] = nxt[k]
-        out["child"][idx, 0] = ref[a]
-        out["child"][idx, 1] = ref[b]
-        new_ref = np.arange(idx.start, idx.stop, dtype=np.int64)
-        if cnt % 2:  # the odd last node goes up unchanged
-            nxt = {k: np.concatenate([v, lev[k][-1:]]) for k, v in nxt.items()}
-            new_ref = np.concatenate([new_ref, ref[-1:]])
-        lev, ref = nxt, new_ref
-    return order, int(ref[0]), n_int, len(sizes) + 1
+    start = node0 + n_int
+    carried = None  # the odd node waiting for a partner: a one-element _Level
+    for m in sizes:
+        start -= m
+        u = rng.random(m)
+        v = level.w.size
+        p = v // 2
+        _pair(
+            level.part(slice(0, 2 * p, 2)),
+            level.part(slice(1, 2 * p, 2)),
+            store,
+            slice(start, start + p),
+            u[:p],
+        )
+        if v % 2 and carried is not None:
+            _pair(level.part(slice(v - 1, v)), carried, store, slice(start + p, start + m), u[p:])
+            carried = None
+        elif v % 2:
+            carried = level.part(slice(v - 1, v))
+        level = _Level(
+            *(store[k][..., start : start + m] for k in _Level._fields[:-1]),
+            np.arange(start, start + m, dtype=np.int32),
+        )
+    root = int(level.ref[0]) if carried is None else int(carried.ref[0])
+    return order, w_leaf, root, n_int, len(sizes) + 1
 
 
 def build_tree(lights: Lights, seed: int = 0) -> LightTree:
@@ -213,53 +289,62 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
         raise ValueError("a light tree needs at least one light")
     rng = np.random.default_rng(seed)
     rad = lights.radiance
-    weight = rad.sum(axis=1)
     inv_r = 1.0 / lights.radius if lights.radius is not None else np.zeros(len(lights))
     kind = lights.kind
     kinds = [np.flatnonzero(kind == k) for k in range(LIGHT_KINDS)]
     n_int = sum(max(k.size - 1, 0) for k in kinds)
-    out = {
-        "lo": np.empty((n_int, 3)),
-        "hi": np.empty((n_int, 3)),
-        "rad": np.empty((n_int, 3)),
+    store = {
+        "lo": np.empty((3, n_int)),
+        "hi": np.empty((3, n_int)),
+        "rad": np.empty((3, n_int)),
         "w": np.empty(n_int),
-        "rep": np.empty(n_int, np.int32),
-        "inv_r": np.empty(n_int),
+        "min_inv_r": np.empty(n_int),
         "max_inv_r": np.empty(n_int),
+        "rep": np.empty(n_int, np.int32),
         "size": np.empty(n_int, np.int64),
         "child": np.empty((n_int, 2), np.int32),
     }
     orders, roots, root_kinds, depth = [], [], [], 0
     kind_nodes, kind_leaves = [0], [0]
+    w_rep = np.empty(n_int)
     for k, idx in enumerate(kinds):
         node0, leaf0 = kind_nodes[-1], kind_leaves[-1]
         count = 0
         if idx.size:
-            xyz = lights.position[idx, :3]
+            whole = idx.size == len(lights)  # one kind: no copies of the inputs
+            xyz = lights.position[:, :3] if whole else np.take(lights.position[:, :3], idx, 0)
             pts = xyz if k in POSITIONAL_KINDS else normalize_or_zero(xyz)
-            order, root, count, levels = _build_kind(
-                pts, rad[idx], weight[idx], inv_r[idx], leaf0, node0, rng, out
+            order, w_leaf, root, count, levels = _build_kind(
+                pts,
+                rad if whole else np.take(rad, idx, axis=0),
+                inv_r if whole else inv_r.take(idx),
+                leaf0,
+                node0,
+                rng,
+                store,
             )
-            orders.append(idx[order])
+            orders.append(order if whole else idx.take(order))
+            nodes = slice(node0, node0 + count)
+            w_rep[nodes] = w_leaf.take(store["rep"][nodes] - leaf0)
             roots.append(root)
             root_kinds.append(k)
             depth = max(depth, levels)
         kind_nodes.append(node0 + count)
         kind_leaves.append(leaf0 + idx.size)
-    order = np.concatenate(orders)
-    w_rep = weight[order[out["rep"]]]
-    ratio = np.divide(out["w"], w_rep, out=np.zeros(n_int), where=w_rep > 0)
+    del rad
+    order = orders[0] if len(orders) == 1 else np.concatenate(orders)
+    ratio = np.divide(store["w"], w_rep, out=np.zeros(n_int), where=w_rep > 0)
     return LightTree(
         order=order,
-        lo=out["lo"],
-        hi=out["hi"],
-        child=out["child"],
-        rep=out["rep"],
-        radiance=out["rad"],
+        lo=np.ascontiguousarray(store.pop("lo").T),
+        hi=np.ascontiguousarray(store.pop("hi").T),
+        child=store["child"],
+        rep=store["rep"],
+        radiance=np.ascontiguousarray(store.pop("rad").T),
         ratio=ratio,
-        min_inv_radius=out["inv_r"],
-        max_inv_radius=out["max_inv_r"],
-        size=out["size"],
+        min_inv_radius=store["min_inv_r"],
+        max_inv_radius=store["max_inv_r"],
+        size=store["size"],
         roots=tuple(roots),
         root_kinds=tuple(root_kinds),
         kind_nodes=tuple(kind_nodes),
