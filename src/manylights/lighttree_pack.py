@@ -40,11 +40,19 @@ from .records import Lights
 _WIDEN_REL, _WIDEN_ABS = 2.0**-22, 1e-30
 
 
-def _outward(a: np.ndarray, sign: float, dtype) -> np.ndarray:
-    """``a`` rounded to ``dtype`` so the result is <= a (``sign = -1``) or >= a (``+1``)."""
+def _outward(a: np.ndarray, sign: float, dtype, out: np.ndarray | None = None) -> np.ndarray:
+    """``a`` rounded to ``dtype`` so the result is <= a (``sign = -1``) or >= a (``+1``);
+    written into ``out`` when given."""
+    if out is None:
+        out = np.empty(a.shape, dtype)
     if np.dtype(dtype) == np.float64:
-        return a
-    return (a + sign * (np.abs(a) * _WIDEN_REL + _WIDEN_ABS)).astype(dtype)
+        out[...] = a
+        return out
+    t = np.abs(a)
+    t *= _WIDEN_REL
+    t += _WIDEN_ABS
+    (np.add if sign > 0 else np.subtract)(a, t, out=out, casting="same_kind")
+    return out
 
 
 def strata_spread(tree: LightTree, depth: int) -> np.ndarray:
@@ -55,16 +63,34 @@ def strata_spread(tree: LightTree, depth: int) -> np.ndarray:
     (``kernels/lightcuts.cl``); 1 for ``depth = 0``.
     """
     n = tree.n_internal
-    w = tree.radiance.sum(axis=1)
+    rad = tree.radiance
+    w = (rad[:, 0] + rad[:, 1]) + rad[:, 2]  # as rad.sum(axis=1), in fewer passes
     if depth == 0 or n == 0:
         return np.ones(n)
     # s_k(node) = sum of I_d^2 over inner descendants d exactly k levels down (leaves: 0)
     s = w * w
     a, b = tree.child[:, 0], tree.child[:, 1]
     ia, ib = np.maximum(a, 0), np.maximum(b, 0)
+    leaf_a, leaf_b = a < 0, b < 0
     for _ in range(depth):
-        s = np.where(a >= 0, s[ia], 0.0) + np.where(b >= 0, s[ib], 0.0)
+        sa, sb = s.take(ia), s.take(ib)
+        sa[leaf_a] = 0.0
+        sb[leaf_b] = 0.0
+        s = np.add(sa, sb, out=sa)
     return np.sqrt(s) / np.where(w > 0, w, 1.0)
+
+
+def _grandchildren_of(child: np.ndarray, rows: slice) -> np.ndarray:
+    """:func:`grandchildren` of the nodes ``rows``."""
+    part = child[rows]
+    out = np.empty((part.shape[0], 4), np.int32)
+    for k in range(2):
+        c = part[:, k]
+        inner = c >= 0
+        below = np.take(child, np.maximum(c, 0), axis=0)
+        out[:, 2 * k] = np.where(inner, below[:, 0], c)
+        out[:, 2 * k + 1] = np.where(inner, below[:, 1], NO_STRATUM)
+    return out
 
 
 def grandchildren(tree: LightTree) -> np.ndarray:
@@ -72,14 +98,40 @@ def grandchildren(tree: LightTree) -> np.ndarray:
 
     Under a leaf child, its two slots hold the leaf and :data:`NO_STRATUM`.
     """
-    out = np.empty((tree.n_internal, 4), np.int32)
-    for k in range(2):
-        c = tree.child[:, k]
-        inner = c >= 0
-        below = tree.child[np.maximum(c, 0)]
-        out[:, 2 * k] = np.where(inner, below[:, 0], c)
-        out[:, 2 * k + 1] = np.where(inner, below[:, 1], NO_STRATUM)
-    return out
+    return _grandchildren_of(tree.child, slice(None))
+
+
+#: Nodes packed per block: a block's records (and their sources) stay in the cache while
+#: its columns are written one by one.
+_BLOCK = 8192
+
+
+def _check_ranges(tree: LightTree, rec: np.ndarray, eye: np.ndarray, dtype) -> None:
+    """Refuse records beyond ``dtype``'s range (:func:`layout.to_precision`): eye-relative
+    light positions, lights' ``I·C``, the tree's radiance sums.
+
+    Decided on the roots when they are in range: a root's box bounds its lights' positions
+    exactly (rounded subtraction is monotone) and its radiance sum every ``I·C`` and sum
+    under it (all non-negative). Otherwise every record is checked, in that order, so that
+    the message names the first culprit.
+    """
+    extremes = [np.zeros(1)]
+    for r, k in zip(tree.roots, tree.root_kinds, strict=True):
+        if r < 0:  # a kind with one light: its record
+            row = rec[tree.order[-1 - r]]
+            extremes += [row[layout.LIGHT_X : layout.LIGHT_Z + 1], row[layout.LIGHT_R :]]
+            continue
+        extremes.append(tree.radiance[r])
+        if k in layout.POSITIONAL_KINDS:
+            extremes += [tree.lo[r] - eye, tree.hi[r] - eye]
+    if np.abs(np.concatenate(extremes)).max() <= np.finfo(dtype).max:
+        return
+    for name, a in (
+        ("lights (positions relative to the eye)", rec[:, layout.LIGHT_X : layout.LIGHT_Z + 1]),
+        ("lights (I·C)", rec[:, layout.LIGHT_R : layout.LIGHT_B + 1]),
+        ("light-tree radiance sums", tree.radiance),
+    ):
+        layout.to_precision(name, a, dtype)
 
 
 def packed_nodes(tree: LightTree, lights: Lights, eye: np.ndarray, dtype, strata: int = 0):
@@ -91,36 +143,38 @@ def packed_nodes(tree: LightTree, lights: Lights, eye: np.ndarray, dtype, strata
     order (:func:`manylights.layout.light_records`: positions eye-relative).
     """
     eye = np.asarray(eye, np.float64)
-    rec = layout.light_records(lights, eye)[tree.order]
-    for name, a in (
-        ("lights (positions relative to the eye)", rec[:, layout.LIGHT_X : layout.LIGHT_Z + 1]),
-        ("lights (I·C)", lights.radiance),
-        ("light-tree radiance sums", tree.radiance),
-    ):  # beyond the kernel precision's range: a clear refusal, not inf
-        layout.to_precision(name, a[:0] if a.size == 0 else a, dtype)
-    leaves = rec.astype(dtype)
+    rec = layout.light_records(lights, eye)
+    _check_ranges(tree, rec, eye, dtype)  # beyond the kernel precision: a clear refusal
+    leaves = np.take(rec.astype(dtype, copy=False), tree.order, axis=0)
+    del rec
     kind = tree.node_kind
-    nodes = np.zeros((tree.n_internal, NODE_STRIDE), dtype=dtype)
-    positional = np.isin(kind, layout.POSITIONAL_KINDS)
-    for col, box, sign in ((NODE_LO, tree.lo, -1.0), (NODE_HI, tree.hi, 1.0)):
-        rel = box.copy()
-        rel[positional] -= eye
-        nodes[:, col : col + 3] = _outward(rel, sign, dtype)
-    nodes[:, NODE_RADIANCE : NODE_RADIANCE + 3] = tree.radiance
-    nodes[:, NODE_RATIO] = tree.ratio
-    nodes[:, NODE_KIND] = kind
-    if lights.radius is not None:
-        nodes[:, NODE_MIN_INV_RADIUS] = _outward(tree.min_inv_radius, -1.0, dtype)
-        nodes[:, NODE_MAX_INV_RADIUS] = _outward(tree.max_inv_radius, 1.0, dtype)
-    nodes[:, NODE_STRATA_SPREAD] = _outward(strata_spread(tree, strata), 1.0, dtype)
-    rep = leaves[tree.rep]
-    nodes[:, NODE_REP_POS : NODE_REP_POS + 3] = rep[:, layout.LIGHT_X : layout.LIGHT_Z + 1]
-    nodes[:, NODE_REP_RGB : NODE_REP_RGB + 3] = rep[:, layout.LIGHT_R : layout.LIGHT_B + 1]
-    nodes[:, NODE_REP_INV_RADIUS] = rep[:, layout.LIGHT_INV_RADIUS]
+    positional = np.isin(kind, layout.POSITIONAL_KINDS)[:, None]
+    spread = strata_spread(tree, strata)
+    n = tree.n_internal
+    nodes = np.zeros((n, NODE_STRIDE), dtype=dtype)
     ints = nodes.view(np.int32) if np.dtype(dtype) == np.float32 else nodes
-    ints[:, NODE_CHILD_A : NODE_CHILD_B + 1] = tree.child
-    ints[:, NODE_REP] = tree.rep
-    ints[:, NODE_GRANDCHILD : NODE_GRANDCHILD + 4] = grandchildren(tree)
+    for s in range(0, n, _BLOCK):
+        rows = slice(s, min(s + _BLOCK, n))
+        out = nodes[rows]
+        shift = positional[rows]
+        for col, box, sign in ((NODE_LO, tree.lo, -1.0), (NODE_HI, tree.hi, 1.0)):
+            rel = box[rows] - eye if shift.all() else np.where(shift, box[rows] - eye, box[rows])
+            _outward(rel, sign, dtype, out=out[:, col : col + 3])
+        out[:, NODE_RADIANCE : NODE_RADIANCE + 3] = tree.radiance[rows]
+        out[:, NODE_RATIO] = tree.ratio[rows]
+        out[:, NODE_KIND] = kind[rows]
+        if lights.radius is not None:
+            _outward(tree.min_inv_radius[rows], -1.0, dtype, out=out[:, NODE_MIN_INV_RADIUS])
+            _outward(tree.max_inv_radius[rows], 1.0, dtype, out=out[:, NODE_MAX_INV_RADIUS])
+        _outward(spread[rows], 1.0, dtype, out=out[:, NODE_STRATA_SPREAD])
+        rep = np.take(leaves, tree.rep[rows], axis=0)
+        out[:, NODE_REP_POS : NODE_REP_POS + 3] = rep[:, layout.LIGHT_X : layout.LIGHT_Z + 1]
+        out[:, NODE_REP_RGB : NODE_REP_RGB + 3] = rep[:, layout.LIGHT_R : layout.LIGHT_B + 1]
+        out[:, NODE_REP_INV_RADIUS] = rep[:, layout.LIGHT_INV_RADIUS]
+        block = ints[rows]
+        block[:, NODE_CHILD_A : NODE_CHILD_B + 1] = tree.child[rows]
+        block[:, NODE_REP] = tree.rep[rows]
+        block[:, NODE_GRANDCHILD : NODE_GRANDCHILD + 4] = _grandchildren_of(tree.child, rows)
     return nodes, leaves
 
 

@@ -52,7 +52,11 @@ def normalize_or_zero(v: np.ndarray) -> np.ndarray:
 def eye_relative_light_vectors(lights: Lights, eye: np.ndarray) -> np.ndarray:
     """``(N, 3)`` float64: point lights as ``p − eye``, directional lights as unit directions."""
     xyz = lights.position[:, :3]
-    return np.where(lights.is_point[:, None], xyz - eye, normalize_or_zero(xyz))
+    out = xyz - eye
+    directional = ~lights.is_point
+    if directional.any():  # normalize only the directional rows (row-wise: same values)
+        out[directional] = normalize_or_zero(xyz[directional])
+    return out
 
 
 def squared_distance_floor(d_min: float, dtype) -> float:
