@@ -134,16 +134,19 @@ def _spread_bits(v: np.ndarray) -> np.ndarray:
     return v
 
 
-#: :func:`_spread_bits` of every byte: a 21-bit coordinate is spread byte by byte.
-_SPREAD_BYTE = _spread_bits(np.arange(256, dtype=np.uint64))
+#: :func:`_spread_bits` of every 11-bit value, shifted into place per axis (``[axis]``) for
+#: the low 11 bits of a coordinate (``_SPREAD_LOW``) and its high 10 (``_SPREAD_HIGH``).
+_SPREAD_11 = _spread_bits(np.arange(2048, dtype=np.uint64))
+_SPREAD_LOW = [_SPREAD_11 << np.uint64(a) for a in range(3)]
+_SPREAD_HIGH = [_SPREAD_11 << np.uint64(33 + a) for a in range(3)]
 _LOW32 = np.uint64(0xFFFFFFFF)
 
 
 def morton_codes(points: np.ndarray) -> np.ndarray:
     """``(n,)`` uint64 63-bit Morton codes of ``(n, 3)`` points quantized to 21 bits per
     axis over their bounding cube (see :func:`morton_order`)."""
-    cols = [np.ascontiguousarray(points[:, a]) for a in range(3)]
-    lo = np.array([c.min() for c in cols])
+    cols = [points[:, a] for a in range(3)]
+    lo = [c.min() for c in cols]
     extent = max(float(c.max() - m) for c, m in zip(cols, lo, strict=True))
     scale = (2**_MORTON_BITS - 1) / (extent if extent > 0 else 1.0)
     code = np.zeros(points.shape[0], np.uint64)
@@ -151,11 +154,11 @@ def morton_codes(points: np.ndarray) -> np.ndarray:
     for axis, c in enumerate(cols):
         np.subtract(c, lo[axis], out=q)
         q *= scale
-        qi = q.astype(np.intp) & 0x1FFFFF
-        for byte in range(3):
-            part = _SPREAD_BYTE.take((qi >> (8 * byte)) & 0xFF)
-            part <<= np.uint64(24 * byte + axis)
-            code |= part
+        qi = q.astype(np.intp)
+        qi &= 0x1FFFFF
+        code |= _SPREAD_HIGH[axis].take(qi >> 11)
+        qi &= 0x7FF
+        code |= _SPREAD_LOW[axis].take(qi)
     return code
 
 
@@ -195,6 +198,11 @@ def morton_order(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     code = morton_codes(points)
     order = _stable_argsort(code)
     return order, code.take(order)
+
+
+def _morton_sort(points: np.ndarray) -> np.ndarray:
+    """The ``order`` of :func:`morton_order` alone."""
+    return _stable_argsort(morton_codes(points))
 
 
 class _Level(NamedTuple):
@@ -241,16 +249,16 @@ def _build_kind(points, radiance, inv_radius, leaf0: int, node0: int, rng, store
     node carried up (it pairs with the last node of a later level). Returns ``(order,
     sorted weights, root reference, number of internal nodes, levels)``.
     """
-    order, _ = morton_order(points)
+    order = _morton_sort(points)
     n = order.size
-    rad = np.take(radiance, order, axis=0)
-    w_leaf = rad.sum(axis=1)
     pts = np.ascontiguousarray(np.take(points, order, axis=0).T)
-    inv_r = inv_radius.take(order)
+    rad = np.ascontiguousarray(np.take(radiance, order, axis=0).T)
+    w_leaf = rad[0] + rad[1]
+    w_leaf += rad[2]  # as radiance.sum(axis=1)
+    inv_r = inv_radius.take(order) if inv_radius.any() else np.zeros(n)
     rep = np.arange(leaf0, leaf0 + n, dtype=np.int32)
     size = np.broadcast_to(np.int64(1), (n,))
-    level = _Level(pts, pts, np.ascontiguousarray(rad.T), w_leaf, inv_r, inv_r, rep, size, -1 - rep)
-    del rad
+    level = _Level(pts, pts, rad, w_leaf, inv_r, inv_r, rep, size, -1 - rep)
     sizes, m = [], n  # internal nodes per level, bottom-up
     while m > 1:
         sizes.append(m // 2)
