@@ -240,8 +240,9 @@ def _pair(a: _Level, b: _Level, store: dict, dst: slice, u: np.ndarray) -> None:
     store["child"][dst, 1] = b.ref
 
 
-def _build_kind(points, radiance, inv_radius, leaf0: int, node0: int, rng, store):
-    """Build one kind's tree over leaves ``leaf0 + k`` (``k`` in Morton order).
+def _build_kind(points, lights: Lights, idx, leaf0: int, node0: int, rng, store):
+    """Build one kind's tree over leaves ``leaf0 + k`` (``k`` in Morton order of
+    ``points``, the kind's lights ``idx``, or all lights when ``idx`` is None).
 
     Internal nodes are written into ``store`` from index ``node0``, top-down (root
     first), level by level from the leaves up: the pairs ``(2j, 2j + 1)`` of a level in
@@ -251,11 +252,17 @@ def _build_kind(points, radiance, inv_radius, leaf0: int, node0: int, rng, store
     """
     order = _morton_sort(points)
     n = order.size
-    pts = np.ascontiguousarray(np.take(points, order, axis=0).T)
-    rad = np.ascontiguousarray(np.take(radiance, order, axis=0).T)
+    light = order if idx is None else idx.take(order)
+    pts, rad = np.empty((3, n)), np.empty((3, n))  # the leaves in order, one row per axis
+    intensity = lights.intensity.take(light)
+    for a in range(3):
+        points[:, a].take(order, out=pts[a])
+        lights.color[:, a].take(light, out=rad[a])
+        rad[a] *= intensity  # as lights.radiance
+    del intensity
     w_leaf = rad[0] + rad[1]
     w_leaf += rad[2]  # as radiance.sum(axis=1)
-    inv_r = inv_radius.take(order) if inv_radius.any() else np.zeros(n)
+    inv_r = np.zeros(n) if lights.radius is None else 1.0 / lights.radius.take(light)
     rep = np.arange(leaf0, leaf0 + n, dtype=np.int32)
     size = np.broadcast_to(np.int64(1), (n,))
     level = _Level(pts, pts, rad, w_leaf, inv_r, inv_r, rep, size, -1 - rep)
@@ -296,8 +303,6 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
     if len(lights) == 0:
         raise ValueError("a light tree needs at least one light")
     rng = np.random.default_rng(seed)
-    rad = lights.radiance
-    inv_r = 1.0 / lights.radius if lights.radius is not None else np.zeros(len(lights))
     kind = lights.kind
     kinds = [np.flatnonzero(kind == k) for k in range(LIGHT_KINDS)]
     n_int = sum(max(k.size - 1, 0) for k in kinds)
@@ -323,13 +328,7 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
             xyz = lights.position[:, :3] if whole else np.take(lights.position[:, :3], idx, 0)
             pts = xyz if k in POSITIONAL_KINDS else normalize_or_zero(xyz)
             order, w_leaf, root, count, levels = _build_kind(
-                pts,
-                rad if whole else np.take(rad, idx, axis=0),
-                inv_r if whole else inv_r.take(idx),
-                leaf0,
-                node0,
-                rng,
-                store,
+                pts, lights, None if whole else idx, leaf0, node0, rng, store
             )
             orders.append(order if whole else idx.take(order))
             nodes = slice(node0, node0 + count)
@@ -339,7 +338,6 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
             depth = max(depth, levels)
         kind_nodes.append(node0 + count)
         kind_leaves.append(leaf0 + idx.size)
-    del rad
     order = orders[0] if len(orders) == 1 else np.concatenate(orders)
     ratio = np.divide(store["w"], w_rep, out=np.zeros(n_int), where=w_rep > 0)
     return LightTree(
