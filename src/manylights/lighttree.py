@@ -149,16 +149,19 @@ def morton_codes(points: np.ndarray) -> np.ndarray:
     lo = [c.min() for c in cols]
     extent = max(float(c.max() - m) for c, m in zip(cols, lo, strict=True))
     scale = (2**_MORTON_BITS - 1) / (extent if extent > 0 else 1.0)
-    code = np.zeros(points.shape[0], np.uint64)
-    q = np.empty(points.shape[0], np.float64)
+    n = points.shape[0]
+    code = np.zeros(n, np.uint64)
+    q, qi, part = np.empty(n), np.empty(n, np.intp), np.empty(n, np.intp)
+    bits = q.view(np.uint64)  # reused for the table look-ups once qi is set
     for axis, c in enumerate(cols):
         np.subtract(c, lo[axis], out=q)
         q *= scale
-        qi = q.astype(np.intp)
+        np.copyto(qi, q, casting="unsafe")  # truncation, as astype
         qi &= 0x1FFFFF
-        code |= _SPREAD_HIGH[axis].take(qi >> 11)
+        np.right_shift(qi, 11, out=part)
+        code |= _SPREAD_HIGH[axis].take(part, out=bits, mode="clip")  # indices < 1024
         qi &= 0x7FF
-        code |= _SPREAD_LOW[axis].take(qi)
+        code |= _SPREAD_LOW[axis].take(qi, out=bits, mode="clip")
     return code
 
 
@@ -174,14 +177,14 @@ def _stable_argsort(code: np.ndarray) -> np.ndarray:
     key |= index
     key.sort()
     key &= _LOW32
-    perm = key.astype(np.intp)
-    key = code.take(perm)
-    key >>= np.uint64(32)
-    key <<= np.uint64(32)
-    key |= index
-    key.sort()
-    key &= _LOW32
-    return perm.take(key.astype(np.intp))
+    perm = key.view(np.intp)  # indices < 2^32: the same values
+    high = code.take(perm)
+    high >>= np.uint64(32)
+    high <<= np.uint64(32)
+    high |= index
+    high.sort()
+    high &= _LOW32
+    return perm.take(high.view(np.intp), out=index.view(np.intp), mode="clip")
 
 
 def morton_order(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -304,8 +307,9 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
         raise ValueError("a light tree needs at least one light")
     rng = np.random.default_rng(seed)
     kind = lights.kind
-    kinds = [np.flatnonzero(kind == k) for k in range(LIGHT_KINDS)]
-    n_int = sum(max(k.size - 1, 0) for k in kinds)
+    counts = np.bincount(kind, minlength=LIGHT_KINDS).tolist()
+    kinds = [None if c == len(lights) else np.flatnonzero(kind == k) for k, c in enumerate(counts)]
+    n_int = sum(max(c - 1, 0) for c in counts)
     store = {
         "lo": np.empty((3, n_int)),
         "hi": np.empty((3, n_int)),
@@ -320,24 +324,23 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
     orders, roots, root_kinds, depth = [], [], [], 0
     kind_nodes, kind_leaves = [0], [0]
     w_rep = np.empty(n_int)
-    for k, idx in enumerate(kinds):
+    for k, idx in enumerate(kinds):  # idx None: every light is of kind k
         node0, leaf0 = kind_nodes[-1], kind_leaves[-1]
         count = 0
-        if idx.size:
-            whole = idx.size == len(lights)  # one kind: no copies of the inputs
-            xyz = lights.position[:, :3] if whole else np.take(lights.position[:, :3], idx, 0)
+        if counts[k]:
+            xyz = lights.position[:, :3] if idx is None else np.take(lights.position[:, :3], idx, 0)
             pts = xyz if k in POSITIONAL_KINDS else normalize_or_zero(xyz)
             order, w_leaf, root, count, levels = _build_kind(
-                pts, lights, None if whole else idx, leaf0, node0, rng, store
+                pts, lights, idx, leaf0, node0, rng, store
             )
-            orders.append(order if whole else idx.take(order))
+            orders.append(order if idx is None else idx.take(order))
             nodes = slice(node0, node0 + count)
             w_rep[nodes] = w_leaf.take(store["rep"][nodes] - leaf0)
             roots.append(root)
             root_kinds.append(k)
             depth = max(depth, levels)
         kind_nodes.append(node0 + count)
-        kind_leaves.append(leaf0 + idx.size)
+        kind_leaves.append(leaf0 + counts[k])
     order = orders[0] if len(orders) == 1 else np.concatenate(orders)
     ratio = np.divide(store["w"], w_rep, out=np.zeros(n_int), where=w_rep > 0)
     return LightTree(

@@ -72,12 +72,16 @@ def strata_spread(tree: LightTree, depth: int) -> np.ndarray:
     a, b = tree.child[:, 0], tree.child[:, 1]
     ia, ib = np.maximum(a, 0), np.maximum(b, 0)
     leaf_a, leaf_b = a < 0, b < 0
+    sa, sb = np.empty(n), np.empty(n)
     for _ in range(depth):
-        sa, sb = s.take(ia), s.take(ib)
-        sa[leaf_a] = 0.0
-        sb[leaf_b] = 0.0
-        s = np.add(sa, sb, out=sa)
-    return np.sqrt(s) / np.where(w > 0, w, 1.0)
+        s.take(ia, out=sa, mode="clip")  # indices in range: no buffered copy
+        s.take(ib, out=sb, mode="clip")
+        np.copyto(sa, 0.0, where=leaf_a)
+        np.copyto(sb, 0.0, where=leaf_b)
+        np.add(sa, sb, out=s)
+    np.sqrt(s, out=s)
+    s /= np.where(w > 0, w, 1.0)
+    return s
 
 
 def _grandchildren_of(child: np.ndarray, rows: slice) -> np.ndarray:
