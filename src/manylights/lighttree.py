@@ -343,13 +343,19 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
         kind_leaves.append(leaf0 + counts[k])
     order = orders[0] if len(orders) == 1 else np.concatenate(orders)
     ratio = np.divide(store["w"], w_rep, out=np.zeros(n_int), where=w_rep > 0)
+    boxes = {}  # (n_internal, 3) rows, each written into the memory of the field before
+    spare = np.empty((n_int, 3))
+    for name in ("lo", "hi", "rad"):
+        soa = store.pop(name)
+        np.copyto(spare, soa.T)
+        boxes[name], spare = spare, soa.reshape(n_int, 3)
     return LightTree(
         order=order,
-        lo=np.ascontiguousarray(store.pop("lo").T),
-        hi=np.ascontiguousarray(store.pop("hi").T),
+        lo=boxes["lo"],
+        hi=boxes["hi"],
         child=store["child"],
         rep=store["rep"],
-        radiance=np.ascontiguousarray(store.pop("rad").T),
+        radiance=boxes["rad"],
         ratio=ratio,
         min_inv_radius=store["min_inv_r"],
         max_inv_radius=store["max_inv_r"],
