@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import manylights as ml
-from manylights import layout, lighttree, lighttree_pack
+from manylights import layout, lighttree, lighttree_pack, morton
 from manylights.shading_inputs import normalize_or_zero
 
 FIELDS = ("order", "lo", "hi", "child", "rep", "radiance", "ratio")
@@ -135,7 +135,7 @@ def test_build_equals_the_reference_exactly(case, seed):
 def test_morton_order_is_the_stable_sort_of_the_codes():
     rng = np.random.default_rng(2)
     pts = rng.integers(0, 6, (3000, 3)) * rng.uniform(0.5, 2.0)  # many equal codes
-    order, codes = lighttree.morton_order(pts)
+    order, codes = morton.morton_order(pts)
     ref = reference_morton(pts)
     np.testing.assert_array_equal(order, sorted(range(len(ref)), key=lambda j: (ref[j], j)))
     np.testing.assert_array_equal(codes, np.array(ref, np.uint64)[order])

@@ -2,13 +2,18 @@
 
 One tree per light kind (``Lights.kind``): point lights clustered by position, directional
 lights by direction (their unit vectors, treated as points around the origin). Built bottom-up,
-level by level, with array operations only (no Python loop over lights):
+level by level, with array operations only (no Python loop over lights or nodes):
 
-1. Sort the lights by the 63-bit Morton code of their quantized positions.
+1. Sort the lights stably by the 63-bit Morton code of their quantized positions
+   (:mod:`manylights.morton`).
 2. Pair neighbours ``(2j, 2j + 1)`` of each level into parents; an odd last node is
-   carried up unchanged. A parent's box is the union of its children's, its radiance the
-   sum, and its *representative* light one child's representative, picked with probability
-   proportional to scalar intensity (Walter et al. 2005), from a seeded generator.
+   carried up unchanged (it pairs with the last node of a later level). A parent's box is
+   the union of its children's, its radiance the sum, and its *representative* light one
+   child's representative: child ``a``'s when ``u · I_node < I_a`` (or ``I_node <= 0``)
+   for ``u`` the level's next ``rng.random(pairs)`` draw, i.e. with probability
+   proportional to scalar intensity (Walter et al. 2005), from a seeded generator. Each
+   level's fields are computed straight into their place in the output, one array
+   operation per field (one row per axis while building).
 
 Internal nodes are stored top-down (root first); children are references (internal node or
 leaf). Node estimates scale the representative's radiance so that the estimate is unbiased
@@ -20,7 +25,9 @@ over the representative choice, channel by channel::
 channel). Measured alternative: a radix split at the highest differing Morton bit (Karras
 2012: octree-aligned clusters) gave 40 % smaller cuts but larger errors per cut on the demo
 scene, and needed longer than these balanced pairs to get 99 % of pixels within 2 %.
-Build time, 1e6 point lights on the 2-core machine: 0.8–1.3 s (21 levels).
+Build plus pack (:mod:`manylights.lighttree_pack`, float32, strata 2), 1e6 lights of the
+``clusters``/``volume`` families on the 2-core machine under load: 0.51–0.65 cpu-s,
+2.4–3.3× less than the earlier builder (which made the same trees, bit for bit).
 
 Trees are cached per :class:`~manylights.records.Lights` object (weakly: a tree lives as
 long as its light set) and per ``seed``; :mod:`manylights.lighttree_pack` turns one into
@@ -36,13 +43,12 @@ from typing import NamedTuple
 import numpy as np
 
 from .layout import LIGHT_KINDS, POSITIONAL_KINDS
+from .morton import morton_order, morton_sort  # noqa: F401 (morton_order: re-exported)
 from .records import Lights
 from .shading_inputs import normalize_or_zero
 
 #: Most levels below a cut node that its estimate may be stratified over.
 MAX_STRATA = 4
-
-_MORTON_BITS = 21
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,94 +126,6 @@ class LightTree:
         return lights.radiance[self.order[self.rep]] * self.ratio[:, None]
 
 
-def _spread_bits(v: np.ndarray) -> np.ndarray:
-    """Insert two zero bits between each of the low 21 bits of ``v`` (uint64)."""
-    v = v.astype(np.uint64) & np.uint64(0x1FFFFF)
-    for shift, mask in (
-        (32, 0x1F00000000FFFF),
-        (16, 0x1F0000FF0000FF),
-        (8, 0x100F00F00F00F00F),
-        (4, 0x10C30C30C30C30C3),
-        (2, 0x1249249249249249),
-    ):
-        v = (v | (v << np.uint64(shift))) & np.uint64(mask)
-    return v
-
-
-#: :func:`_spread_bits` of every 11-bit value, shifted into place per axis (``[axis]``) for
-#: the low 11 bits of a coordinate (``_SPREAD_LOW``) and its high 10 (``_SPREAD_HIGH``).
-_SPREAD_11 = _spread_bits(np.arange(2048, dtype=np.uint64))
-_SPREAD_LOW = [_SPREAD_11 << np.uint64(a) for a in range(3)]
-_SPREAD_HIGH = [_SPREAD_11 << np.uint64(33 + a) for a in range(3)]
-_LOW32 = np.uint64(0xFFFFFFFF)
-
-
-def morton_codes(points: np.ndarray) -> np.ndarray:
-    """``(n,)`` uint64 63-bit Morton codes of ``(n, 3)`` points quantized to 21 bits per
-    axis over their bounding cube (see :func:`morton_order`)."""
-    cols = [points[:, a] for a in range(3)]
-    lo = [c.min() for c in cols]
-    extent = max(float(c.max() - m) for c, m in zip(cols, lo, strict=True))
-    scale = (2**_MORTON_BITS - 1) / (extent if extent > 0 else 1.0)
-    n = points.shape[0]
-    code = np.zeros(n, np.uint64)
-    q, qi, part = np.empty(n), np.empty(n, np.intp), np.empty(n, np.intp)
-    bits = q.view(np.uint64)  # reused for the table look-ups once qi is set
-    for axis, c in enumerate(cols):
-        np.subtract(c, lo[axis], out=q)
-        q *= scale
-        np.copyto(qi, q, casting="unsafe")  # truncation, as astype
-        qi &= 0x1FFFFF
-        np.right_shift(qi, 11, out=part)
-        code |= _SPREAD_HIGH[axis].take(part, out=bits, mode="clip")  # indices < 1024
-        qi &= 0x7FF
-        code |= _SPREAD_LOW[axis].take(qi, out=bits, mode="clip")
-    return code
-
-
-def _stable_argsort(code: np.ndarray) -> np.ndarray:
-    """``np.argsort(code, kind="stable")`` for uint64 codes, by two sorts of
-    ``(32-bit digit, index)`` keys (least significant digit first): NumPy's sort of plain
-    64-bit keys is several times faster than its stable argsort."""
-    n = code.size
-    if n >= 2**32:
-        return np.argsort(code, kind="stable")
-    index = np.arange(n, dtype=np.uint64)
-    key = code << np.uint64(32)
-    key |= index
-    key.sort()
-    key &= _LOW32
-    perm = key.view(np.intp)  # indices < 2^32: the same values
-    high = code.take(perm)
-    high >>= np.uint64(32)
-    high <<= np.uint64(32)
-    high |= index
-    high.sort()
-    high &= _LOW32
-    return perm.take(high.view(np.intp), out=index.view(np.intp), mode="clip")
-
-
-def morton_order(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(order, sorted codes)``: ``(n, 3)`` points sorted (stably) by the Morton code of
-    their quantized positions.
-
-    One scale for all axes (the largest extent): Morton cells are cubes, so clusters stay
-    compact for flat light sets too. Measured on the demo scene (lights in a 9 × 1.5 × 8
-    slab, 480×270, error_threshold 0.2): with 1e4 lights, 0.56 s of shading against 5.3 s
-    for per-axis scaling (whose slab-shaped clusters needed 4× larger cuts); with 1e6
-    lights per-axis scaling was slightly more accurate per second (99.7 % of pixels within
-    2 % in 1.25 s, cubes 98.2 % in 1.12 s), which a smaller threshold makes up.
-    """
-    code = morton_codes(points)
-    order = _stable_argsort(code)
-    return order, code.take(order)
-
-
-def _morton_sort(points: np.ndarray) -> np.ndarray:
-    """The ``order`` of :func:`morton_order` alone."""
-    return _stable_argsort(morton_codes(points))
-
-
 class _Level(NamedTuple):
     """One level's nodes (or leaves) as views: boxes and radiance ``(3, m)``, the rest
     ``(m,)``; ``ref`` the references the parents store as children."""
@@ -253,7 +171,7 @@ def _build_kind(points, lights: Lights, idx, leaf0: int, node0: int, rng, store)
     node carried up (it pairs with the last node of a later level). Returns ``(order,
     sorted weights, root reference, number of internal nodes, levels)``.
     """
-    order = _morton_sort(points)
+    order = morton_sort(points)
     n = order.size
     light = order if idx is None else idx.take(order)
     pts, rad = np.empty((3, n)), np.empty((3, n))  # the leaves in order, one row per axis
