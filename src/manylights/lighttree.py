@@ -2,13 +2,18 @@
 
 One tree per light kind (``Lights.kind``): point lights clustered by position, directional
 lights by direction (their unit vectors, treated as points around the origin). Built bottom-up,
-level by level, with array operations only (no Python loop over lights):
+level by level, with array operations only (no Python loop over lights or nodes):
 
-1. Sort the lights by the 63-bit Morton code of their quantized positions.
+1. Sort the lights stably by the 63-bit Morton code of their quantized positions
+   (:mod:`manylights.morton`).
 2. Pair neighbours ``(2j, 2j + 1)`` of each level into parents; an odd last node is
-   carried up unchanged. A parent's box is the union of its children's, its radiance the
-   sum, and its *representative* light one child's representative, picked with probability
-   proportional to scalar intensity (Walter et al. 2005), from a seeded generator.
+   carried up unchanged (it pairs with the last node of a later level). A parent's box is
+   the union of its children's, its radiance the sum, and its *representative* light one
+   child's representative: child ``a``'s when ``u · I_node < I_a`` (or ``I_node <= 0``)
+   for ``u`` the level's next ``rng.random(pairs)`` draw, i.e. with probability
+   proportional to scalar intensity (Walter et al. 2005), from a seeded generator. Each
+   level's fields are computed straight into their place in the output, one array
+   operation per field (one row per axis while building).
 
 Internal nodes are stored top-down (root first); children are references (internal node or
 leaf). Node estimates scale the representative's radiance so that the estimate is unbiased
@@ -20,7 +25,9 @@ over the representative choice, channel by channel::
 channel). Measured alternative: a radix split at the highest differing Morton bit (Karras
 2012: octree-aligned clusters) gave 40 % smaller cuts but larger errors per cut on the demo
 scene, and needed longer than these balanced pairs to get 99 % of pixels within 2 %.
-Build time, 1e6 point lights on the 2-core machine: 0.8–1.3 s (21 levels).
+Build plus pack (:mod:`manylights.lighttree_pack`, float32, strata 2), 1e6 lights of the
+``clusters``/``volume`` families on the 2-core machine under load: 0.51–0.65 cpu-s,
+2.4–3.3× less than the earlier builder (which made the same trees, bit for bit).
 
 Trees are cached per :class:`~manylights.records.Lights` object (weakly: a tree lives as
 long as its light set) and per ``seed``; :mod:`manylights.lighttree_pack` turns one into
@@ -31,17 +38,17 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from .device.layout import LIGHT_KINDS, POSITIONAL_KINDS
+from .morton import morton_sort
 from .records import Lights
 from .shading_inputs import normalize_or_zero
 
 #: Most levels below a cut node that its estimate may be stratified over.
 MAX_STRATA = 4
-
-_MORTON_BITS = 21
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,92 +126,97 @@ class LightTree:
         return lights.radiance[self.order[self.rep]] * self.ratio[:, None]
 
 
-def _spread_bits(v: np.ndarray) -> np.ndarray:
-    """Insert two zero bits between each of the low 21 bits of ``v`` (uint64)."""
-    v = v.astype(np.uint64) & np.uint64(0x1FFFFF)
-    for shift, mask in (
-        (32, 0x1F00000000FFFF),
-        (16, 0x1F0000FF0000FF),
-        (8, 0x100F00F00F00F00F),
-        (4, 0x10C30C30C30C30C3),
-        (2, 0x1249249249249249),
-    ):
-        v = (v | (v << np.uint64(shift))) & np.uint64(mask)
-    return v
+class _Level(NamedTuple):
+    """One level's nodes (or leaves) as views: boxes and radiance ``(3, m)``, the rest
+    ``(m,)``; ``ref`` the references the parents store as children."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    rad: np.ndarray
+    w: np.ndarray
+    min_inv_r: np.ndarray
+    max_inv_r: np.ndarray
+    rep: np.ndarray
+    size: np.ndarray
+    ref: np.ndarray
+
+    def part(self, s: slice) -> _Level:
+        return _Level(*(a[..., s] for a in self))
 
 
-def morton_order(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(order, sorted codes)``: ``(n, 3)`` points sorted by the Morton code of their
-    quantized positions.
+def _pair(a: _Level, b: _Level, store: dict, dst: slice, u: np.ndarray) -> None:
+    """Parents of the pairs ``(a[j], b[j])`` into ``store[...][dst]``; ``u`` the uniform
+    draws that pick each parent's representative (child ``a`` with probability
+    ``w_a / w``; always ``a`` when ``w <= 0``)."""
+    for name, ufunc in (("lo", np.minimum), ("hi", np.maximum), ("rad", np.add)):
+        ufunc(getattr(a, name), getattr(b, name), out=store[name][:, dst])
+    w = np.add(a.w, b.w, out=store["w"][dst])
+    np.minimum(a.min_inv_r, b.min_inv_r, out=store["min_inv_r"][dst])
+    np.maximum(a.max_inv_r, b.max_inv_r, out=store["max_inv_r"][dst])
+    np.add(a.size, b.size, out=store["size"][dst])
+    pick_a = u * w < a.w
+    pick_a |= w <= 0
+    store["rep"][dst] = np.where(pick_a, a.rep, b.rep)
+    store["child"][dst, 0] = a.ref
+    store["child"][dst, 1] = b.ref
 
-    One scale for all axes (the largest extent): Morton cells are cubes, so clusters stay
-    compact for flat light sets too. Measured on the demo scene (lights in a 9 × 1.5 × 8
-    slab, 480×270, error_threshold 0.2): with 1e4 lights, 0.56 s of shading against 5.3 s
-    for per-axis scaling (whose slab-shaped clusters needed 4× larger cuts); with 1e6
-    lights per-axis scaling was slightly more accurate per second (99.7 % of pixels within
-    2 % in 1.25 s, cubes 98.2 % in 1.12 s), which a smaller threshold makes up.
+
+def _build_kind(points, lights: Lights, idx, leaf0: int, node0: int, rng, store):
+    """Build one kind's tree over leaves ``leaf0 + k`` (``k`` in Morton order of
+    ``points``, the kind's lights ``idx``, or all lights when ``idx`` is None).
+
+    Internal nodes are written into ``store`` from index ``node0``, top-down (root
+    first), level by level from the leaves up: the pairs ``(2j, 2j + 1)`` of a level in
+    three array operations per field, written straight into their place, and an odd last
+    node carried up (it pairs with the last node of a later level). Returns ``(order,
+    sorted weights, root reference, number of internal nodes, levels)``.
     """
-    lo = points.min(axis=0)
-    extent = float((points.max(axis=0) - lo).max())
-    scale = (2**_MORTON_BITS - 1) / (extent if extent > 0 else 1.0)
-    q = ((points - lo) * scale).astype(np.uint64)
-    code = _spread_bits(q[:, 0]) | (_spread_bits(q[:, 1]) << np.uint64(1))
-    code |= _spread_bits(q[:, 2]) << np.uint64(2)
-    order = np.argsort(code, kind="stable")
-    return order, code[order]
-
-
-def _build_kind(points, radiance, weight, inv_radius, leaf0: int, node0: int, rng, out):
-    """Build one kind's tree over leaves ``leaf0 + k`` (``k`` in Morton order).
-
-    Internal nodes are written into ``out`` from index ``node0``, top-down (root first).
-    Returns ``(order, root reference, number of internal nodes, levels)``.
-    """
-    order, _ = morton_order(points)
+    order = morton_sort(points)
     n = order.size
-    lev = {
-        "lo": points[order],
-        "rad": radiance[order],
-        "w": weight[order],
-        "rep": np.arange(leaf0, leaf0 + n, dtype=np.int64),
-        "inv_r": inv_radius[order],
-        "max_inv_r": inv_radius[order],
-        "size": np.ones(n, np.int64),
-    }
-    lev["hi"] = lev["lo"]
-    ref = -1 - lev["rep"]
+    light = order if idx is None else idx.take(order)
+    pts, rad = np.empty((3, n)), np.empty((3, n))  # the leaves in order, one row per axis
+    intensity = lights.intensity.take(light)
+    for a in range(3):
+        points[:, a].take(order, out=pts[a])
+        lights.color[:, a].take(light, out=rad[a])
+        rad[a] *= intensity  # as lights.radiance
+    del intensity
+    w_leaf = rad[0] + rad[1]
+    w_leaf += rad[2]  # as radiance.sum(axis=1)
+    inv_r = np.zeros(n) if lights.radius is None else 1.0 / lights.radius.take(light)
+    rep = np.arange(leaf0, leaf0 + n, dtype=np.int32)
+    size = np.broadcast_to(np.int64(1), (n,))
+    level = _Level(pts, pts, rad, w_leaf, inv_r, inv_r, rep, size, -1 - rep)
     sizes, m = [], n  # internal nodes per level, bottom-up
     while m > 1:
         sizes.append(m // 2)
         m = -(-m // 2)
     n_int = sum(sizes)
-    top = np.cumsum([0, *sizes[::-1]])  # top-down start of each level
-    starts = [node0 + top[len(sizes) - 1 - li] for li in range(len(sizes))]  # bottom-up
-    for li, m in enumerate(sizes):
-        cnt = ref.size
-        a, b = slice(0, 2 * m, 2), slice(1, 2 * m, 2)
-        idx = slice(starts[li], starts[li] + m)
-        nxt = {
-            "lo": np.minimum(lev["lo"][a], lev["lo"][b]),
-            "hi": np.maximum(lev["hi"][a], lev["hi"][b]),
-            "rad": lev["rad"][a] + lev["rad"][b],
-            "w": lev["w"][a] + lev["w"][b],
-            "inv_r": np.minimum(lev["inv_r"][a], lev["inv_r"][b]),
-            "max_inv_r": np.maximum(lev["max_inv_r"][a], lev["max_inv_r"][b]),
-            "size": lev["size"][a] + lev["size"][b],
-        }
-        pick_a = (rng.random(m) * nxt["w"] < lev["w"][a]) | (nxt["w"] <= 0)
-        nxt["rep"] = np.where(pick_a, lev["rep"][a], lev["rep"][b])
-        for k in ("lo", "hi", "rad", "w", "rep", "inv_r", "max_inv_r", "size"):
-            out[k][idx] = nxt[k]
-        out["child"][idx, 0] = ref[a]
-        out["child"][idx, 1] = ref[b]
-        new_ref = np.arange(idx.start, idx.stop, dtype=np.int64)
-        if cnt % 2:  # the odd last node goes up unchanged
-            nxt = {k: np.concatenate([v, lev[k][-1:]]) for k, v in nxt.items()}
-            new_ref = np.concatenate([new_ref, ref[-1:]])
-        lev, ref = nxt, new_ref
-    return order, int(ref[0]), n_int, len(sizes) + 1
+    start = node0 + n_int
+    carried = None  # the odd node waiting for a partner: a one-element _Level
+    for m in sizes:
+        start -= m
+        u = rng.random(m)
+        v = level.w.size
+        p = v // 2
+        _pair(
+            level.part(slice(0, 2 * p, 2)),
+            level.part(slice(1, 2 * p, 2)),
+            store,
+            slice(start, start + p),
+            u[:p],
+        )
+        if v % 2 and carried is not None:
+            _pair(level.part(slice(v - 1, v)), carried, store, slice(start + p, start + m), u[p:])
+            carried = None
+        elif v % 2:
+            carried = level.part(slice(v - 1, v))
+        level = _Level(
+            *(store[k][..., start : start + m] for k in _Level._fields[:-1]),
+            np.arange(start, start + m, dtype=np.int32),
+        )
+    root = int(level.ref[0]) if carried is None else int(carried.ref[0])
+    return order, w_leaf, root, n_int, len(sizes) + 1
 
 
 def build_tree(lights: Lights, seed: int = 0) -> LightTree:
@@ -212,54 +224,60 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
     if len(lights) == 0:
         raise ValueError("a light tree needs at least one light")
     rng = np.random.default_rng(seed)
-    rad = lights.radiance
-    weight = rad.sum(axis=1)
-    inv_r = 1.0 / lights.radius if lights.radius is not None else np.zeros(len(lights))
     kind = lights.kind
-    kinds = [np.flatnonzero(kind == k) for k in range(LIGHT_KINDS)]
-    n_int = sum(max(k.size - 1, 0) for k in kinds)
-    out = {
-        "lo": np.empty((n_int, 3)),
-        "hi": np.empty((n_int, 3)),
-        "rad": np.empty((n_int, 3)),
+    counts = np.bincount(kind, minlength=LIGHT_KINDS).tolist()
+    kinds = [None if c == len(lights) else np.flatnonzero(kind == k) for k, c in enumerate(counts)]
+    n_int = sum(max(c - 1, 0) for c in counts)
+    store = {
+        "lo": np.empty((3, n_int)),
+        "hi": np.empty((3, n_int)),
+        "rad": np.empty((3, n_int)),
         "w": np.empty(n_int),
-        "rep": np.empty(n_int, np.int32),
-        "inv_r": np.empty(n_int),
+        "min_inv_r": np.empty(n_int),
         "max_inv_r": np.empty(n_int),
+        "rep": np.empty(n_int, np.int32),
         "size": np.empty(n_int, np.int64),
         "child": np.empty((n_int, 2), np.int32),
     }
     orders, roots, root_kinds, depth = [], [], [], 0
     kind_nodes, kind_leaves = [0], [0]
-    for k, idx in enumerate(kinds):
+    w_rep = np.empty(n_int)
+    for k, idx in enumerate(kinds):  # idx None: every light is of kind k
         node0, leaf0 = kind_nodes[-1], kind_leaves[-1]
         count = 0
-        if idx.size:
-            xyz = lights.position[idx, :3]
+        if counts[k]:
+            xyz = lights.position[:, :3] if idx is None else np.take(lights.position[:, :3], idx, 0)
             pts = xyz if k in POSITIONAL_KINDS else normalize_or_zero(xyz)
-            order, root, count, levels = _build_kind(
-                pts, rad[idx], weight[idx], inv_r[idx], leaf0, node0, rng, out
+            order, w_leaf, root, count, levels = _build_kind(
+                pts, lights, idx, leaf0, node0, rng, store
             )
-            orders.append(idx[order])
+            orders.append(order if idx is None else idx.take(order))
+            nodes = slice(node0, node0 + count)
+            w_rep[nodes] = w_leaf.take(store["rep"][nodes] - leaf0)
             roots.append(root)
             root_kinds.append(k)
             depth = max(depth, levels)
         kind_nodes.append(node0 + count)
-        kind_leaves.append(leaf0 + idx.size)
-    order = np.concatenate(orders)
-    w_rep = weight[order[out["rep"]]]
-    ratio = np.divide(out["w"], w_rep, out=np.zeros(n_int), where=w_rep > 0)
+        kind_leaves.append(leaf0 + counts[k])
+    order = orders[0] if len(orders) == 1 else np.concatenate(orders)
+    ratio = np.divide(store["w"], w_rep, out=np.zeros(n_int), where=w_rep > 0)
+    boxes = {}  # (n_internal, 3) rows, each written into the memory of the field before
+    spare = np.empty((n_int, 3))
+    for name in ("lo", "hi", "rad"):
+        soa = store.pop(name)
+        np.copyto(spare, soa.T)
+        boxes[name], spare = spare, soa.reshape(n_int, 3)
     return LightTree(
         order=order,
-        lo=out["lo"],
-        hi=out["hi"],
-        child=out["child"],
-        rep=out["rep"],
-        radiance=out["rad"],
+        lo=boxes["lo"],
+        hi=boxes["hi"],
+        child=store["child"],
+        rep=store["rep"],
+        radiance=boxes["rad"],
         ratio=ratio,
-        min_inv_radius=out["inv_r"],
-        max_inv_radius=out["max_inv_r"],
-        size=out["size"],
+        min_inv_radius=store["min_inv_r"],
+        max_inv_radius=store["max_inv_r"],
+        size=store["size"],
         roots=tuple(roots),
         root_kinds=tuple(root_kinds),
         kind_nodes=tuple(kind_nodes),
