@@ -63,23 +63,33 @@ TARGET_RMSE, TARGET_WITHIN = 0.01, 0.99
 TILE = 4
 
 
+#: Further lightcuts options a ``--setting`` may name as ``:name=value`` fields.
+NAMED = {"cut_reuse": str, "block_threshold": float}
+
+
 def setting_key(s: dict) -> str:
-    """``criterion:threshold:cut_block:strata[:max_cut]`` (the ``--setting`` syntax)."""
+    """``criterion:threshold:cut_block:strata[:max_cut][:name=value...]`` (the
+    ``--setting`` syntax; names from :data:`NAMED`, e.g. ``:cut_reuse=refine``)."""
     key = f"{s['criterion']}:{s['error_threshold']:g}:{s['cut_block']}:{s['strata']}"
-    return key + (f":{s['max_cut']}" if "max_cut" in s else "")
+    key += f":{s['max_cut']}" if "max_cut" in s else ""
+    return key + "".join(f":{k}={s[k]:g}" if k == "block_threshold" else f":{k}={s[k]}"
+                         for k in NAMED if k in s)  # fmt: skip
 
 
 def parse_setting(text: str) -> dict:
     try:
         crit, eps, block, strata, *rest = text.split(":")
         s = dict(error_threshold=float(eps), cut_block=int(block), strata=int(strata))
-        if len(rest) > 1:
+        named = [r.split("=", 1) for r in rest if "=" in r]
+        rest = [r for r in rest if "=" not in r]
+        if len(rest) > 1 or any(k not in NAMED for k, _ in named):
             raise ValueError
         s.update({"max_cut": int(rest[0])} if rest else {})
+        s.update({k: NAMED[k](v) for k, v in named})
     except ValueError:
         raise argparse.ArgumentTypeError(
-            "expected criterion:threshold:cut_block:strata[:max_cut], e.g. walter:0.02:4:2, "
-            f"got {text!r}"
+            "expected criterion:threshold:cut_block:strata[:max_cut][:name=value...] with "
+            f"names from {sorted(NAMED)}, e.g. walter:0.02:4:2:cut_reuse=refine, got {text!r}"
         ) from None
     if crit not in CRITERIA:
         raise argparse.ArgumentTypeError(f"criterion must be one of {CRITERIA}, got {crit!r}")

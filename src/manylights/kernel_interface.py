@@ -193,6 +193,17 @@ SHADE_LIGHTCUTS = _tree_kernel(
         scalar("n_internal", "int", only="WRITE_CUT"),
     ),
 )
+SHADE_REFINE_CUTS = _tree_kernel(
+    "shade_refine_cuts",
+    "refine_cuts.cl",
+    (scalar("eps", "real"), scalar("max_cut", "int")),
+    (
+        buffer("cut_in", "int"),
+        buffer("cut_lists", "int"),
+        buffer("tile_block", "int"),
+        scalar("n_internal", "int"),
+    ),
+)
 SHADE_STOCHASTIC = _tree_kernel(
     "shade_stochastic",
     "stochastic.cl",
@@ -213,5 +224,13 @@ FMA_PEAK = KernelInterface(
 #: Every kernel, by name.
 KERNELS: dict[str, KernelInterface] = {
     k.name: k
-    for k in (SHADE_BRUTE, COUNT_LIGHTS, FILL_LIGHTS, SHADE_LIGHTCUTS, SHADE_STOCHASTIC, FMA_PEAK)
+    for k in (
+        SHADE_BRUTE,
+        COUNT_LIGHTS,
+        FILL_LIGHTS,
+        SHADE_LIGHTCUTS,
+        SHADE_REFINE_CUTS,
+        SHADE_STOCHASTIC,
+        FMA_PEAK,
+    )
 }

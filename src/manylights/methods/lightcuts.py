@@ -68,6 +68,7 @@ from .. import layout, lighttree
 from ..kernel_interface import SHADE_LIGHTCUTS
 from .option_types import Choice, Integer, Real
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
+from .refined_cuts import CUT_REUSE, REFINE_STATS, refine_threshold, run_refined
 from .shared_cuts import run_blocks
 from .tree_driver import TREE_STATS, run_tiles
 
@@ -89,19 +90,32 @@ def run(
     strata,
     tree_seed,
     cut_block,
+    cut_reuse,
+    block_threshold,
 ) -> Shaded:
     """Shade with Lightcuts; see :mod:`manylights.methods.lightcuts`."""
     # option types and ranges: checked by the registry (option_types below)
     lights = request.lights
     n_roots = np.unique(lights.kind).size  # one tree per light kind
-    if max_cut < n_roots and cut_block == 1:
+    if max_cut < n_roots and (cut_block == 1 or cut_reuse == "refine"):
         raise ValueError(
             f"max_cut={max_cut} is less than {n_roots}, the number of light trees (point and "
             "directional lights have one each): use max_cut >= 2"
         )
     options = (f"-DMAX_CUT={int(max_cut)}", f"-DCRITERION={CRITERIA[criterion]}")
     args = {"eps": error_threshold, "max_cut": max_cut}
-    if cut_block > 1:
+    if cut_reuse == "refine" or block_threshold is not None:
+        img, unit_stats, fg, times = run_refined(
+            request,
+            cut_block=int(cut_block),
+            options=options,
+            args=args,
+            max_cut=int(max_cut),
+            strata=int(strata),
+            tree_seed=tree_seed,
+            block_threshold=refine_threshold(cut_reuse, error_threshold, block_threshold),
+        )
+    elif cut_block > 1:
         img, unit_stats, fg, times = run_blocks(
             request,
             cut_block=int(cut_block),
@@ -130,6 +144,7 @@ def run(
         criterion=criterion,
         strata=int(strata),
         cut_block=int(cut_block),
+        cut_reuse=cut_reuse,
     )
     return Shaded(img, stats)
 
@@ -168,10 +183,14 @@ STATS = {
     "criterion": "the criterion option",
     "strata": "the strata option",
     "cut_block": "the cut_block option",
+    "cut_reuse": "the cut_reuse option",
 }
 EXTRA_STATS = {
-    "block": "(cut_block > 1) pixels per block sharing a cut, (rows, columns)",
-    "select_s": "(cut_block > 1) seconds of the cut-selection pass (part of shade_s)",
+    "block": "(cut_block > 1 or cut_reuse='refine') pixels per block sharing a cut, "
+    "(rows, columns)",
+    "select_s": "(cut_block > 1 or cut_reuse='refine') seconds of the cut-selection pass "
+    "(part of shade_s)",
+    **REFINE_STATS,
 }
 
 register(
@@ -185,6 +204,8 @@ register(
             "strata": 2,
             "tree_seed": 0,
             "cut_block": 1,
+            "cut_reuse": "sum",
+            "block_threshold": None,
         },
         option_types={
             "error_threshold": Real(0, 1),
@@ -193,6 +214,8 @@ register(
             "strata": Integer(0, lighttree.MAX_STRATA),
             "tree_seed": Integer(0),
             "cut_block": Integer(1, MAX_CUT_BLOCK),
+            "cut_reuse": Choice(CUT_REUSE),
+            "block_threshold": Real(0, 1, optional=True),
         },
         summary="Lightcuts: per-tile cuts of a light tree, error bound < threshold × estimate",
         error_option="error_threshold",

@@ -1,0 +1,316 @@
+"""Lightcuts refined per tile from a block's cut (``method="lightcuts"``, ``cut_reuse="refine"``).
+
+Neighbouring tiles need nearly the same cut. Summing one block's cut at every pixel
+(``cut_reuse="sum"``, :mod:`manylights.methods.shared_cuts`) keeps the stopping rule at the
+block's sample pixels only; refining every tile from the roots (``cut_block=1``) pays at
+every tile for the same top of the tree. Here the block's cut is the *start*:
+
+1. *select* (``kernels/lightcuts.cl``, ``WRITE_CUT=1``, ``WRITE_STRATA=0``): one
+   work-item per block of ``cut_block × cut_block`` tiles refines a cut at the block's
+   sample pixels (:func:`~manylights.methods.shared_cuts.block_samples`) to the coarser
+   ``block_threshold`` and writes its members as tree references;
+2. *refine* (``kernels/refine_cuts.cl``): one work-item per tile starts from its block's
+   cut (plus the roots of the directional trees, which the select pass does not cover),
+   evaluates every member at the tile's own pixels and refines with the usual stopping
+   rule at ``error_threshold`` until every pixel of the tile meets it (or ``max_cut``).
+
+Each tile pays for the block's cut once and then only for the refinements its own pixels
+need, and the stopping rule, with what it guarantees (:mod:`manylights.methods.lightcuts`),
+holds at every pixel whose tile did not stop at ``max_cut``, as with per-tile cuts. The
+estimator is the same (a cut of the tree, each inner node by its strata); only the cut
+reached differs. With ``cut_block=1`` and ``block_threshold=error_threshold`` the select
+pass computes the tile's own lightcut and the refine pass reproduces per-tile lightcuts
+(``tests/test_refine_cuts.py``).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pyopencl as cl
+
+from .. import layout
+from ..buffers import read_only
+from ..kernel_interface import SHADE_LIGHTCUTS, SHADE_REFINE_CUTS
+from ..progress import progress_bar
+from .light_lists import group_pixels
+from .protocol import ShadeRequest
+from .shared_cuts import CUT_BUFFER_BYTES, block_samples
+from .tree_driver import (
+    LAUNCH_TILES,
+    LEAVES,
+    LOCAL_SIZE,
+    TREE,
+    sized_launches,
+    tile_index,
+    tile_side,
+    tree_args,
+    tree_program,
+)
+
+#: ``cut_reuse`` choices: sum the block's cut at every pixel (shared_cuts.py) or refine from it.
+CUT_REUSE = ("sum", "refine")
+#: ``stats`` of ``cut_reuse="refine"`` (the lightcuts method's ``extra_stats``).
+REFINE_STATS = {
+    "block_threshold": "(cut_reuse='refine') the select pass's threshold for the block cuts",
+    "block_cut_mean": "(cut_reuse='refine') nodes of the starting (block) cut, averaged "
+    "over foreground pixels",
+    "block_unmet_fraction": "(cut_reuse='refine') foreground pixels whose block cut "
+    "stopped at max_cut",
+}
+#: The default ``block_threshold``: this many times ``error_threshold`` (at most
+#: :data:`MAX_BLOCK_THRESHOLD`).
+BLOCK_THRESHOLD_FACTOR = 4.0
+MAX_BLOCK_THRESHOLD = 0.5
+
+
+def refine_threshold(cut_reuse: str, error_threshold: float, block_threshold) -> float:
+    """The select pass's threshold: ``block_threshold``, or by default
+    :data:`BLOCK_THRESHOLD_FACTOR` × ``error_threshold`` (at most
+    :data:`MAX_BLOCK_THRESHOLD`). ``ValueError`` if it is finer than ``error_threshold``,
+    or given without ``cut_reuse="refine"`` (it would be ignored).
+
+    >>> refine_threshold("refine", 0.02, None)
+    0.08
+    >>> refine_threshold("refine", 0.02, 0.05)
+    0.05
+    """
+    if cut_reuse != "refine":
+        raise ValueError(
+            f"block_threshold={block_threshold!r} applies to cut_reuse='refine' only (got "
+            f"cut_reuse={cut_reuse!r}, which sums the block's cut as selected at "
+            "error_threshold): use cut_reuse='refine' or leave block_threshold=None"
+        )
+    if block_threshold is None:
+        return max(
+            min(BLOCK_THRESHOLD_FACTOR * error_threshold, MAX_BLOCK_THRESHOLD), error_threshold
+        )
+    if block_threshold < error_threshold:
+        raise ValueError(
+            f"block_threshold={block_threshold!r} is finer than error_threshold="
+            f"{error_threshold!r}: the block's cut is only the start of each tile's "
+            "refinement to error_threshold; use block_threshold >= error_threshold"
+        )
+    return float(block_threshold)
+
+
+def tiles_of_blocks(gbuffer, *, block_px: int, vec: int):
+    """``(tile lanes, tile_block)``: the flat pixel index of the lanes of every tile with a
+    foreground pixel (``(n_tiles * vec,)``, ``-1``: padding), and the index of each tile's
+    block among ``group_pixels(gbuffer, tile_size=block_px, ...)``'s lists (blocks with
+    foreground pixels, in their key order)."""
+    h, w = gbuffer.shape
+    side = tile_side(vec)
+    index = tile_index(h, w, side).reshape(-1, vec)
+    ids = gbuffer.material_id.reshape(-1)
+    fg = np.where(index >= 0, ids[np.maximum(index, 0)] >= 0, False).any(axis=1)
+    tw = -(-w // side)
+    per = block_px // side
+    bx = -(-w // block_px)
+    ty, tx = np.divmod(np.flatnonzero(fg), tw)
+    key = (ty // per) * bx + tx // per
+    fg_pix = np.flatnonzero(ids >= 0)
+    block_keys = np.unique((fg_pix // w // block_px) * bx + (fg_pix % w) // block_px)
+    tile_block = np.searchsorted(block_keys, key).astype(np.int32)
+    return index[fg].reshape(-1), tile_block
+
+
+def select_block_cuts(request, select, lists, smp_bufs, *, block_threshold, max_cut):
+    """Run the select pass over every block; ``(members, cut_lists, block stats)``: the
+    blocks' cuts back to back (``write_member`` numbering) and each block's
+    ``(offset, count)`` in them."""
+    dc = request.device
+    n_blocks = lists.n_pixels.size
+    n_padded = -(-n_blocks // LOCAL_SIZE) * LOCAL_SIZE
+    per_launch = max(1, CUT_BUFFER_BYTES // (4 * max_cut) // LOCAL_SIZE) * LOCAL_SIZE
+    n_stats = layout.LIGHTCUTS_STATS
+    mf = cl.mem_flags
+    cut_buf = cl.Buffer(dc.context, mf.READ_WRITE, 4 * max_cut * min(per_launch, n_padded))
+    st_buf = cl.Buffer(dc.context, mf.READ_WRITE, n_stats * 4 * n_padded)
+    no_image = cl.Buffer(dc.context, mf.READ_WRITE, 3 * smp_bufs["vec_bytes"])
+    stats = np.zeros((n_padded, n_stats), np.int32)
+    parts = []
+    for a in range(0, n_padded, per_launch):
+        b = min(a + per_launch, n_padded)
+        SHADE_LIGHTCUTS.launch(
+            dc.queue,
+            select,
+            (b - a,),
+            (LOCAL_SIZE,),
+            dtype=smp_bufs["dtype"],
+            **smp_bufs["bufs"],
+            eps=block_threshold,
+            max_cut=max_cut,
+            bg_r=0,
+            bg_g=0,
+            bg_b=0,
+            plane_stride=smp_bufs["stride"],
+            first_tile=a,
+            out=no_image,  # (WRITE_CUT writes the cut instead)
+            tile_stats=st_buf,
+            cut_out=cut_buf,
+            cut_stride=max_cut,
+            n_internal=smp_bufs["n_internal"],
+        )
+        cl.enqueue_copy(dc.queue, stats[a:b], st_buf, src_offset=n_stats * 4 * a)
+        cuts = np.empty((b - a, max_cut), np.int32)
+        cl.enqueue_copy(dc.queue, cuts, cut_buf)
+        count = stats[a:b, layout.LIGHTCUTS_STAT_MEMBERS]
+        parts.append(cuts[np.arange(max_cut) < count[:, None]])
+    stats = stats[:n_blocks]
+    counts = stats[:, layout.LIGHTCUTS_STAT_MEMBERS].astype(np.int64)
+    cut_lists = np.c_[np.r_[0, np.cumsum(counts)[:-1]], counts].astype(np.int32)
+    return np.concatenate(parts), cut_lists, stats
+
+
+def run_refined(
+    request: ShadeRequest,
+    *,
+    cut_block: int,
+    options: tuple[str, ...],
+    args: dict,
+    max_cut: int,
+    strata: int,
+    tree_seed: int,
+    block_threshold: float,
+):
+    """Shade with per-tile cuts refined from block cuts. Returns ``(image, per-tile stats,
+    fg pixels per tile, times)``; ``times`` also has ``select_s``, ``block_cut_mean``."""
+    dc, gbuffer, lights, background = (
+        request.device,
+        request.gbuffer,
+        request.lights,
+        request.background,
+    )
+    if not gbuffer.foreground.any():  # nothing to light: no tree, no kernels
+        cfg = request.kernel_config()
+        times = {"shade_s": 0.0, "kernel": cfg.describe(), "options": (*cfg.options(), *options)}
+        empty = np.zeros((0, layout.LIGHTCUTS_STATS), np.int32), np.zeros(0, np.int64)
+        return request.background_image(), *empty, times
+    strata_opt = f"-DSTRATA={int(strata)}"
+    cfg, tree, nodes, leaves, select, times = tree_program(
+        request,
+        kernel=SHADE_LIGHTCUTS,
+        options=(*options, strata_opt, "-DWRITE_STRATA=0", "-DWRITE_CUT=1"),
+        tree_seed=tree_seed,
+        strata=strata,
+    )
+    dt, vec = cfg.dtype, cfg.vec
+    t0 = time.perf_counter()
+    refine = SHADE_REFINE_CUTS.build(dc, (*cfg.options(), *options, strata_opt))
+    times["build_s"] += time.perf_counter() - t0
+    t0 = time.perf_counter()
+    block_px = cut_block * tile_side(vec)
+    lists = group_pixels(gbuffer, tile_size=block_px, slices=1, vec=vec)
+    n_blocks = lists.n_pixels.size
+    n_padded = -(-n_blocks // LOCAL_SIZE) * LOCAL_SIZE
+    samples = np.full(n_padded * vec, -1, np.int64)
+    samples[: n_blocks * vec] = block_samples(gbuffer, lists, block_px=block_px, vec=vec)
+    smp = layout.pack_pixel_selection(gbuffer, samples, dt)
+    lanes, tile_block = tiles_of_blocks(gbuffer, block_px=block_px, vec=vec)
+    pix = layout.pack_pixel_selection(gbuffer, lanes, dt)
+    planes = ("position", "normal", "material_id")
+    shared = dict(
+        materials=read_only(
+            dc, layout.pack_materials(request.materials, request.ambient_light, dt)
+        ),
+        nodes=read_only(dc, nodes, TREE, per_light=True),
+        leaves=read_only(dc, leaves, LEAVES, per_light=True),
+    )
+    point_root = tree.roots_of((layout.LIGHT_KIND_POINT,))
+    other_roots = [r for r in tree.roots if r not in set(point_root)]
+    select_bufs = {k: read_only(dc, getattr(smp, k)) for k in planes}
+    select_bufs.update(shared, **tree_args(dc, tree, lights, dt, roots=point_root))
+    times["upload_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    if point_root:
+        # (room in each tile's cut for the other kinds' roots)
+        members, cut_lists, block_stats = select_block_cuts(
+            request,
+            select,
+            lists,
+            dict(
+                bufs=select_bufs,
+                stride=smp.stride,
+                dtype=dt,
+                vec_bytes=vec * np.dtype(dt).itemsize,
+                n_internal=tree.n_internal,
+            ),
+            block_threshold=block_threshold,
+            max_cut=max(1, max_cut - len(other_roots)),
+        )
+    else:  # directional lights only: every tile starts at their roots
+        members = np.zeros(0, np.int32)
+        cut_lists = np.zeros((n_blocks, 2), np.int32)
+        block_stats = np.zeros((n_blocks, layout.LIGHTCUTS_STATS), np.int32)
+    times["select_s"] = time.perf_counter() - t0
+    bufs = {k: read_only(dc, getattr(pix, k)) for k in planes}
+    bufs.update(shared, **tree_args(dc, tree, lights, dt, roots=np.array(other_roots, np.int32)))
+    bufs.update(
+        cut_in=read_only(dc, members),
+        cut_lists=read_only(dc, cut_lists),
+        tile_block=read_only(dc, tile_block),
+    )
+    n_tiles = tile_block.size
+    stride = lanes.size
+    mf = cl.mem_flags
+    out_buf = cl.Buffer(dc.context, mf.WRITE_ONLY, 3 * stride * np.dtype(dt).itemsize)
+    n_stats = layout.LIGHTCUTS_STATS
+    st_buf = cl.Buffer(dc.context, mf.WRITE_ONLY, n_stats * n_tiles * 4)
+    long = n_tiles > 32 * LAUNCH_TILES
+    bar = progress_bar(request.progress, n_tiles, long=long, unit="tile", desc="lightcuts")
+    try:
+        for first, n_items, group in sized_launches(dc, n_tiles):
+            SHADE_REFINE_CUTS.launch(
+                dc.queue,
+                refine,
+                (n_items,),
+                (group,),
+                dtype=dt,
+                **bufs,
+                **args,
+                bg_r=background[0],
+                bg_g=background[1],
+                bg_b=background[2],
+                plane_stride=stride,
+                first_tile=first,
+                out=out_buf,
+                tile_stats=st_buf,
+                n_internal=tree.n_internal,
+            )
+            if bar is not None:
+                bar.update(n_items)
+        dc.queue.finish()
+    finally:
+        if bar is not None:
+            bar.close()
+        dc.queue.finish()
+    times["shade_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    out = np.empty((3, stride), dtype=dt)
+    cl.enqueue_copy(dc.queue, out, out_buf)
+    tile_stats = np.empty((n_tiles, n_stats), np.int32)
+    cl.enqueue_copy(dc.queue, tile_stats, st_buf)
+    h, w = gbuffer.shape
+    img = np.empty((h * w, 3), dtype=dt)
+    img[:] = background.astype(dt)
+    valid = lanes >= 0
+    img[lanes[valid]] = out[:, valid].T
+    times["download_s"] = time.perf_counter() - t0
+    side = tile_side(vec)
+    fg_per_tile = (pix.material_id.reshape(n_tiles, vec) >= 0).sum(axis=1)
+    start = tile_stats[:, layout.LIGHTCUTS_STAT_MEMBERS]
+    n_fg = max(int(fg_per_tile.sum()), 1)
+    times.update(
+        tile=(side, side),
+        block=(block_px, block_px),
+        block_threshold=float(block_threshold),
+        block_cut_mean=float((start * fg_per_tile).sum() / n_fg),
+        block_unmet_fraction=float(
+            (block_stats[:, layout.LIGHTCUTS_STAT_UNMET] * lists.n_pixels).sum()
+            / max(int(lists.n_pixels.sum()), 1)
+        ),
+    )
+    tile_stats[:, layout.LIGHTCUTS_STAT_MEMBERS] = 0  # (no virtual lights are summed)
+    return img.reshape(h, w, 3), tile_stats, fg_per_tile, times
