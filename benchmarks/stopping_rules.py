@@ -179,6 +179,8 @@ STAT_KEYS = (
     "build_s",
     "upload_s",
     "select_s",
+    "block_cut_mean",
+    "block_unmet_fraction",
     "shade_s",
     "download_s",
     "kernel",

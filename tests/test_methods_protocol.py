@@ -126,10 +126,13 @@ def test_stats_schema_with_nothing_to_light(scene, name):
 
 
 def test_stats_schema_of_shared_cuts(scene):
-    stats: dict = {}
-    ml.shade(*scene, method="lightcuts", cut_block=2, stats=stats)
-    check_schema("lightcuts", stats, lit=True)
-    assert set(methods.get("lightcuts").extra_stats) <= set(stats)
+    seen: set = set()
+    for reuse in ("sum", "refine"):
+        stats: dict = {}
+        ml.shade(*scene, method="lightcuts", cut_block=2, cut_reuse=reuse, stats=stats)
+        check_schema("lightcuts", stats, lit=True)
+        seen |= set(stats)
+    assert set(methods.get("lightcuts").extra_stats) <= seen
 
 
 def test_request_is_validated_once_where_it_is_made(scene):
