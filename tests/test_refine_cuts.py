@@ -42,21 +42,22 @@ def test_hoeffding_rule_at_every_pixel_of_families(family_scene):
     assert np.mean(err <= 0.02) >= 0.999
     assert rel_rmse(img, truth) < 0.02
     assert stats["block_cut_mean"] <= stats["cut_mean"] < len(lights)
-    assert stats["block_threshold"] == pytest.approx(0.08)
+    assert stats["block_threshold"] == 0.02
 
 
 @pytest.mark.parametrize("materials", [DIFFUSE, GLOSSY], ids=["diffuse", "glossy"])
 def test_walter_rule_error_against_float64(rng, materials):
     """Walter's rule bounds no error (measured): >= 98 % of pixels within 2 % here, as per
-    tile."""
+    tile, from a coarser block cut (4x the threshold)."""
     gb, lights = random_gbuffer(rng, h=32, w=48), spread_lights(rng, 5000)
     truth = ml.shade(gb, lights, materials, ambient_light=AMBIENT, precision="float64")
     stats = {}
     img = ml.shade(
         gb, lights, materials, ambient_light=AMBIENT, **REFINE, criterion="walter",
-        error_threshold=0.02, cut_block=4, stats=stats,
+        error_threshold=0.02, block_threshold=0.08, cut_block=4, max_cut=4096, stats=stats,
     )  # fmt: skip
     assert stats["unmet_fraction"] == 0
+    assert stats["block_cut_mean"] < stats["cut_mean"]  # (the tiles refined further)
     err = per_pixel_rel_error(img, truth)[gb.foreground]
     assert np.mean(err <= 0.02) >= 0.98
     assert stats["cut_mean"] < len(lights) / 4
@@ -162,8 +163,8 @@ def test_tiles_map_to_their_blocks(rng):
 
 
 def test_default_block_threshold():
-    assert refine_threshold("refine", 0.02, None) == pytest.approx(0.08)
-    assert refine_threshold("refine", 0.3, None) == 0.5
+    assert refine_threshold("refine", 0.02, None) == 0.02
+    assert refine_threshold("refine", 0.02, 0.08) == 0.08
     assert refine_threshold("refine", 0.7, None) == 0.7
 
 

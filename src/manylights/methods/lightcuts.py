@@ -49,9 +49,17 @@ per tile (``cut_block=1``)           22.5    0.98 %       97.4 %
 At 1e6 lights every setting stops at ``max_cut`` (``unmet_fraction`` ≈ 1), so the error
 is set by the cut size and the strata, not by ``error_threshold``.
 
+Refined block cuts (``cut_reuse="refine"``, :mod:`manylights.methods.refined_cuts`): the
+block's cut, selected at ``block_threshold`` (default ``error_threshold``), is the
+starting cut of every tile's own refinement, so the rule holds at every pixel as per
+tile. Measured: 0.5–0.7× the CPU time of per-tile cuts at about their error, 1.5–2× that
+of ``cut_reuse="sum"`` at no better error; so ``"sum"`` stays the default.
+
 Options: ``error_threshold`` (0.02), ``max_cut`` (1000, at most :data:`MAX_CUT`),
 ``criterion``, ``strata`` (0–4, default 2), ``tree_seed`` (representatives), ``cut_block``
-(1: a cut per tile; at most :data:`MAX_CUT_BLOCK`).
+(1: a cut per tile; at most :data:`MAX_CUT_BLOCK`), ``cut_reuse`` (``"sum"``: with
+``cut_block > 1`` sum the block's cut; ``"refine"``: refine each tile from it),
+``block_threshold`` (``cut_reuse="refine"`` only; ``None``: the default above).
 ``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per cut, averaged over foreground
 pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles`` (tiles or blocks with foreground),
 ``tile``, ``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``, ``build_s``,

@@ -7,8 +7,9 @@ every tile for the same top of the tree. Here the block's cut is the *start*:
 
 1. *select* (``kernels/lightcuts.cl``, ``WRITE_CUT=1``, ``WRITE_STRATA=0``): one
    work-item per block of ``cut_block × cut_block`` tiles refines a cut at the block's
-   sample pixels (:func:`~manylights.methods.shared_cuts.block_samples`) to the coarser
-   ``block_threshold`` and writes its members as tree references;
+   sample pixels (:func:`~manylights.methods.shared_cuts.block_samples`) to
+   ``block_threshold`` (default: ``error_threshold``; a coarser one starts the tiles
+   higher in the tree) and writes its members as tree references;
 2. *refine* (``kernels/refine_cuts.cl``): one work-item per tile starts from its block's
    cut (plus the roots of the directional trees, which the select pass does not cover),
    evaluates every member at the tile's own pixels and refines with the usual stopping
@@ -60,8 +61,12 @@ REFINE_STATS = {
     "stopped at max_cut",
 }
 #: The default ``block_threshold``: this many times ``error_threshold`` (at most
-#: :data:`MAX_BLOCK_THRESHOLD`).
-BLOCK_THRESHOLD_FACTOR = 4.0
+#: :data:`MAX_BLOCK_THRESHOLD`). Measured on the 480x256 mosaics of clusters, vpl and glossy
+#: (seeds 0-1, 1e5 and 1e6 lights, walter 2 %): 1 (start at the block's own cut at the
+#: target) cost 0.8-0.9x the CPU time of 4 in 7 of 8 rows and had the lower rel-RMSE in
+#: 6 of 8 (a coarse start leaves each tile's cut smaller, and refining costs more per node
+#: than evaluating a given member).
+BLOCK_THRESHOLD_FACTOR = 1.0
 MAX_BLOCK_THRESHOLD = 0.5
 
 
@@ -72,7 +77,7 @@ def refine_threshold(cut_reuse: str, error_threshold: float, block_threshold) ->
     or given without ``cut_reuse="refine"`` (it would be ignored).
 
     >>> refine_threshold("refine", 0.02, None)
-    0.08
+    0.02
     >>> refine_threshold("refine", 0.02, 0.05)
     0.05
     """
