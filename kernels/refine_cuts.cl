@@ -16,7 +16,8 @@
  * A cut of the tree stays a cut after refinement, and any cut is an unbiased estimator, so
  * the starting cut changes the cost and the cut reached, never the rule's meaning. With the
  * block's cut selected at a tile's own pixels, at the tile's threshold, the rule already
- * holds and this reproduces lightcuts.cl's image (tests/test_refine_cuts.py).
+ * holds and this reproduces lightcuts.cl's image (CRITERION_WALTER: up to a few nodes more,
+ * its bucketed test re-keyed afresh here; tests/test_refine_cuts.py).
  *
  * Stats: LIGHTCUTS_STATS per tile, as lightcuts.cl; LIGHTCUTS_STAT_MEMBERS: the size of the
  * starting cut.

@@ -21,7 +21,11 @@ holds at every pixel whose tile did not stop at ``max_cut``, as with per-tile cu
 estimator is the same (a cut of the tree, each inner node by its strata); only the cut
 reached differs. With ``cut_block=1`` and ``block_threshold=error_threshold`` the select
 pass computes the tile's own lightcut and the refine pass reproduces per-tile lightcuts
-(``tests/test_refine_cuts.py``).
+(``"hoeffding"``: within float rounding; ``"walter"``: a few tiles refine a few nodes
+further, its bucketed test being re-keyed afresh; ``tests/test_refine_cuts.py``).
+
+Measured (``benchmarks/refine_cuts.md``): 0.5–0.9× the CPU time of per-tile cuts at their
+error or lower, 0.9–2× that of ``cut_reuse="sum"`` at about its error.
 """
 
 from __future__ import annotations
