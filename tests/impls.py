@@ -81,6 +81,11 @@ IMPLS: dict[str, Impl] = {
             _kernel(method="lightcuts", error_threshold=1e-7, cut_block=2),
             "float32",
         ),
+        Impl(
+            "lightcuts-refine",
+            _kernel(method="lightcuts", error_threshold=1e-7, cut_block=2, cut_reuse="refine"),
+            "float32",
+        ),
         Impl("stochastic", _kernel(method="stochastic", samples=64), "float32"),
     )
 }
