@@ -17,7 +17,7 @@ from manylights.batch import relighting as relighting_mod
 from manylights.batch.animation import parse_animation
 from manylights.batch.cli import parse_frames, pocl_environment
 from manylights.cli import main
-from manylights.files import temp_path
+from manylights.io.files import temp_path
 from manylights.scene import Camera
 
 CAMERA = Camera((0, -6, 2), (0, 0, 0), view_up=(0, 0, 1), view_angle=40, resolution=(32, 24))
@@ -126,8 +126,11 @@ def test_light_and_material_files(tmp_path):
     with pytest.raises(ValueError, match=r"must be an \(N, 7\.\.9\) array .* got shape \(20, 5\)"):
         inputs.load_lights(tmp_path / "bad.npy")
     (tmp_path / "junk.npy").write_bytes(b"not numpy")
-    with pytest.raises(ValueError, match="junk.npy.*not a readable .npy array"):
+    with pytest.raises(ValueError, match=r"light set .*junk\.npy' is not a NumPy \.npy array"):
         inputs.load_lights(tmp_path / "junk.npy")
+    np.save(tmp_path / "objects.npy", np.array([{"x": 1}], dtype=object))
+    with pytest.raises(ValueError, match=r"objects\.npy' holds Python objects \(dtype=object\)"):
+        inputs.load_lights(tmp_path / "objects.npy")  # refused, never unpickled
     with pytest.raises(FileNotFoundError, match="light set .*missing.npy"):
         inputs.load_lights(tmp_path / "missing.npy")
     (tmp_path / "m.toml").write_text("[[materials]]\nambient = [0, 0, 0]\ndiffuse = [1, 1, 1]\n")

@@ -8,7 +8,7 @@ collects the point lights whose influence sphere reaches the box bounding that l
 G-buffer positions — the axis-aligned box of the actual positions, which is as
 conservative as the classical frustum × [min, max] depth test and tighter. The brute-force
 kernel, built with ``LIGHT_LIST=1``, then sums each list over its pixels, with every
-specialization of :mod:`manylights.kernel_config` (``specialize=`` and ``compensated=``
+specialization of :mod:`manylights.device.kernel_config` (``specialize=`` and ``compensated=``
 apply as for ``method="brute"``).
 
 Influence radius of a point light:
@@ -36,10 +36,10 @@ from dataclasses import dataclass
 import numpy as np
 import pyopencl as cl
 
-from .. import layout
-from ..buffers import download_planes, output_planes, read_only
-from ..kernel_config import used_materials
-from ..kernel_interface import COUNT_LIGHTS, FILL_LIGHTS, SHADE_BRUTE
+from ..device import layout
+from ..device.buffers import download_planes, output_planes, read_only
+from ..device.kernel_config import used_materials, with_position_split
+from ..device.kernel_interface import COUNT_LIGHTS, FILL_LIGHTS, SHADE_BRUTE
 from ..progress import progress_bar
 from ..shading_inputs import eye_relative_light_vectors
 from .brute import KERNEL_OPTION_TYPES, enqueue_shade
@@ -181,6 +181,8 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
     cfg = dataclasses.replace(
         request.kernel_config(specialize=specialize, compensated=compensated), light_list=True
     )
+    if specialize:  # as brute force: split positions where rounding them would show
+        cfg = with_position_split(cfg, gbuffer, lights)
     described = {"kernel": cfg.describe(), "options": cfg.options()}
     if not gbuffer.foreground.any():  # nothing to light: no lists, no kernels
         stats = dict(
@@ -207,9 +209,10 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
     n_items = lists.workitem_list.size
     lengths = np.diff(offsets)
     if n_items:
-        packed = layout.pack_lights(lights, gbuffer.eye, dt)
+        split = cfg.position_split
+        packed = layout.pack_lights(lights, gbuffer.eye, dt, split=split)
         mats = layout.pack_materials(request.materials, request.ambient_light, dt)
-        pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
+        pix = layout.pack_pixel_selection(gbuffer, lists.index, dt, split=split)
         pixel_bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
         out_buf, comp_buf = output_planes(dc, pix.stride, dt)
         record_bufs = dict(
@@ -304,9 +307,11 @@ KERNEL_OPTIONS = {"specialize": True, "compensated": True}
 
 def _presets(epsilons_rel, epsilons_abs) -> tuple[Preset, ...]:
     """auto: relative epsilons (inverse-square lights; windowed ones are exact without
-    one; no fall-off, nothing to cull); bench: absolute ones (the benchmark scenes' pixels
-    are ~0.05 on average whatever the light count, so at 1e4 lights epsilon=1e-3 culls
-    nearly everything: rel-RMSE ~0.5); stability: one small epsilon."""
+    one; no fall-off, nothing to cull; 1e-3 left out: 17–60 % rel-RMSE measured on the
+    families, never within a target auto is asked for); bench: absolute ones (the
+    benchmark scenes' pixels are ~0.05 on average whatever the light count, so at 1e4
+    lights epsilon=1e-3 culls nearly everything: rel-RMSE ~0.5); stability: one small
+    epsilon."""
     return (
         *(
             Preset(
@@ -344,7 +349,7 @@ register(
         stats=STATS,
         radiance_options=("epsilon",),
         radiance_stats=("error_bound",),
-        presets=_presets((1e-3, 1e-4, 1e-5), (1e-4, 1e-3, 1e-5)),
+        presets=_presets((1e-4, 1e-5), (1e-4, 1e-3, 1e-5)),
     )
 )
 register(
@@ -362,6 +367,6 @@ register(
         stats=STATS,
         radiance_options=("epsilon",),
         radiance_stats=("error_bound",),
-        presets=_presets((1e-3, 1e-4, 1e-5), (1e-4, 1e-3, 1e-5)),
+        presets=_presets((1e-4, 1e-5), (1e-4, 1e-3, 1e-5)),
     )
 )

@@ -35,9 +35,9 @@ import time
 import numpy as np
 import pyopencl as cl
 
-from .. import layout
-from ..buffers import read_only
-from ..kernel_interface import SHADE_LIGHTCUTS, SHADE_REFINE_CUTS
+from ..device import layout
+from ..device.buffers import read_only
+from ..device.kernel_interface import SHADE_LIGHTCUTS, SHADE_REFINE_CUTS
 from ..progress import progress_bar
 from .light_lists import group_pixels
 from .protocol import ShadeRequest

@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import layout
-from ..kernel_interface import SHADE_STOCHASTIC
+from ..device import layout
+from ..device.kernel_interface import SHADE_STOCHASTIC
 from .option_types import Integer
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 from .tree_driver import TREE_STATS, run_tiles
@@ -91,6 +91,7 @@ register(
             "strata_mean": "strata (inner cut nodes, one sample each) per tile",
             "depth_mean": "tree levels descended per sample",
         },
-        presets=tuple(Preset({"samples": n}, ("auto",)) for n in (16, 64, 256)),
+        # auto: 16 samples left out (35–85 % rel-RMSE on every family measured)
+        presets=tuple(Preset({"samples": n}, ("auto",)) for n in (64, 256)),
     )
 )

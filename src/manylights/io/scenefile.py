@@ -68,11 +68,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validate import as_float_array, as_rgb
-from .conventions import PRECISIONS, SPECULARS
-from .inputfiles import check_input_file, load_npy_table
-from .records import Lights, Materials
-from .transforms import check_affine, compose, rotation_about_axis, rotation_xyz
+from ..conventions import PRECISIONS, SPECULARS
+from ..records import Lights, Materials
+from ..transforms import check_affine, compose, rotation_about_axis, rotation_xyz
+from ..validation import as_float_array, as_rgb
+from .inputfiles import check_input_file, light_table_columns, load_npy_table
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -214,16 +214,7 @@ def _lights(path: Path, spec: dict) -> Lights:
         if not lf.exists():
             raise FileNotFoundError(f"{path}: lights.file: {str(lf)!r} not found")
         table = _wrap(path, "lights.file", load_npy_table, lf, "lights file")
-        if table.ndim != 2 or not 7 <= table.shape[1] <= 9:
-            raise SceneFileError(
-                f"{path}: lights.file: {lf.name} must be an (N, 7..9) array "
-                f"(x y z w r g b [intensity [radius]]), got {table.shape}"
-            )
-        kw["position"], kw["color"] = table[:, :4], table[:, 4:7]
-        if table.shape[1] >= 8:
-            kw["intensity"] = table[:, 7]
-        if table.shape[1] == 9:
-            kw["radius"] = table[:, 8]
+        kw.update(_wrap(path, "lights.file", light_table_columns, table, lf.name))
     else:
         kw.update({k: spec[k] for k in INLINE_LIGHT_KEYS if k in spec})
         if "position" not in kw or "color" not in kw:
@@ -262,7 +253,7 @@ def _placement(path: Path, where: str, m: dict) -> np.ndarray | None:
 
 
 def _meshes(path: Path, data: dict, n_materials: int):
-    from .scene import Scene
+    from ..scene import Scene
 
     scene = Scene()
     meshes = _section(path, data, "meshes", list)
@@ -308,7 +299,7 @@ def _render(path: Path, spec: dict) -> dict:
     for key in ("ambient_light", "background"):
         if key in out:
             out[key] = tuple(_wrap(path, f"[render] {key}", as_rgb, key, out[key]).tolist())
-    from .methods import names  # the registry (imports the kernels' modules: lazily)
+    from ..methods import names  # the registry (imports the kernels' modules: lazily)
 
     for key, valid in (("specular", SPECULARS), ("precision", PRECISIONS), ("method", names())):
         if key in out and out[key] not in valid:
@@ -340,8 +331,8 @@ def _render(path: Path, spec: dict) -> dict:
 
 def check_method_options(method: str, options: dict) -> None:
     """TypeError if ``method`` has no option named like a key of ``options``."""
-    from . import shading  # noqa: F401  (registers "brute")
-    from .methods import get, resolve_options
+    from .. import shading  # noqa: F401  (registers "brute")
+    from ..methods import get, resolve_options
 
     resolve_options(get(method), options)
 
@@ -356,7 +347,7 @@ def load_scene_file(path: str | Path) -> SceneFile:
     SceneFileError
         (a ``ValueError``) anything else wrong, naming the file and the key.
     """
-    from .scene import Camera
+    from ..scene import Camera
 
     path = Path(path)
     data = _load_dict(path)
