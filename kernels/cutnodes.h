@@ -10,6 +10,7 @@
 
 #define CRITERION_HOEFFDING 0
 #define CRITERION_WALTER 1
+#define CRITERION_BOUND 2
 #define E_FLOOR ((real)1e-15f)
 /* Range guard: a val is clamped at VAL_MAX (so the sum of squares of up to 65536 stays
  * finite; such a node is refined first anyway). */
@@ -51,7 +52,11 @@ ML_INLINE void add_estimate(const int q, __global const real *nodes,
         rb = lf[LIGHT_B];
     } else {
         __global const real *nd = nodes + q * NODE_STRIDE;
+#if ESTIMATE == ESTIMATE_CENTROID
+        *rep = -2 - q; /* (its own light: matches no other node's, nor any leaf) */
+#else
         *rep = NODE_INT(nd, NODE_REP);
+#endif
         rep_weights(nd, p, &wd, &ws);
         node_est_rgb(nd, &rr, &rg, &rb);
     }
@@ -113,7 +118,8 @@ ML_INLINE void node_estimate(const int r, __global const real *nodes, __global c
 }
 
 /* Add the contribution of reference r to the totals and return its val: 0 for leaves
- * (exact), else (U - L) * strata spread (CRITERION_HOEFFDING) or U (CRITERION_WALTER).
+ * (exact), else (U - L) * strata spread (CRITERION_HOEFFDING), U (CRITERION_WALTER) or
+ * U - L (CRITERION_BOUND).
  * reps, wds, wss: N_STRATA entries, as node_estimate (a leaf: itself, then -1s). */
 ML_INLINE realv add_ref(const int r, __global const real *nodes,
                         __global const real *leaves, const surface_t *p, totals_t *t, int *reps,
@@ -139,6 +145,8 @@ ML_INLINE realv add_ref(const int r, __global const real *nodes,
     inner_bounds(nd, er, eg, eb, p, &u, &l);
 #if CRITERION == CRITERION_HOEFFDING
     return min(max(u - l, ZERO) * nd[NODE_STRATA_SPREAD], (realv)(VAL_MAX));
+#elif CRITERION == CRITERION_BOUND
+    return min(max(u - l, ZERO), (realv)(VAL_MAX));
 #else
     return min(u, (realv)(VAL_MAX));
 #endif
@@ -147,7 +155,8 @@ ML_INLINE realv add_ref(const int r, __global const real *nodes,
 /* Remove internal node r's estimate from the totals. Each of its strata (STRATA levels down)
  * has the representative of one of its children, which are among r's children's strata:
  * their weights (reps, wds, wss: 2 N_STRATA entries) are reused; a leaf stratum (not
- * recorded as a representative) is evaluated again. */
+ * recorded as a representative) is evaluated again. ESTIMATE_CENTROID: every node has its
+ * own light (its centroid), so each stratum is evaluated again. */
 ML_INLINE void remove_ref(const int r, __global const real *nodes,
                           __global const real *leaves, const surface_t *p, totals_t *t,
                           const int *reps, const realv *wds, const realv *wss)
@@ -159,11 +168,13 @@ ML_INLINE void remove_ref(const int r, __global const real *nodes,
         if (q == NO_STRATUM)
             continue;
         int found = -1;
+#if ESTIMATE == ESTIMATE_REPRESENTATIVE
         if (q >= 0) {
             const int rep = NODE_INT(nodes + q * NODE_STRIDE, NODE_REP);
             for (int j = 0; j < 2 * N_STRATA; ++j)
                 found = reps[j] == rep ? j : found;
         }
+#endif
         if (found >= 0) {
             real rr, rg, rb;
             realv xr, xg, xb;

@@ -43,7 +43,8 @@
 /* One light-tree internal node (lighttree.h; built by lighttree.py): NODE_STRIDE `real`
  * values (128 bytes in float32) holding all that evaluating it needs: its box (point
  * nodes: eye-relative positions; directional ones: unit directions), summed radiance,
- * the ratio I_node / I_rep, smallest and largest 1/radius, the strata spread, a copy of
+ * its intensity-weighted centroid (lighttree_moments.py; directional nodes: one light's
+ * direction) and mean 1/radius, the ratio I_node / I_rep, smallest and largest 1/radius, the strata spread, a copy of
  * its representative's record (position, radiance, 1/radius), its kind, and int fields
  * (child and grandchild references, the representative's leaf index) stored as bit
  * patterns (float32) or values (float64). Tree references: r >= 0 is internal node r,
@@ -52,6 +53,7 @@
 #define NODE_LO 0
 #define NODE_HI 3
 #define NODE_RADIANCE 6
+#define NODE_CENTROID 9
 #define NODE_RATIO 12
 #define NODE_MIN_INV_RADIUS 13
 #define NODE_MAX_INV_RADIUS 14
@@ -64,6 +66,7 @@
 #define NODE_CHILD_B 25
 #define NODE_REP 26
 #define NODE_GRANDCHILD 27 /* 4 references: children of child a, then of child b */
+#define NODE_CENTROID_INV_RADIUS 31
 #define NO_STRATUM (-2147483647 - 1) /* a grandchild slot under a leaf child */
 
 /* Per-tile statistics, ints. lightcuts.cl: LIGHTCUTS_STATS per tile (or block); with
@@ -81,13 +84,15 @@
 #define STOCHASTIC_STAT_STRATA 1 /* inner nodes in it (one sample each) */
 #define STOCHASTIC_STAT_DEPTH 2  /* tree levels descended, summed over samples */
 
-/* Option codes for -D ATTENUATION=... and -D SPECULAR=... */
+/* Option codes for -D ATTENUATION=..., -D SPECULAR=... and -D ESTIMATE=... (lighttree.h) */
 #define ATTENUATION_NONE 0
 #define ATTENUATION_INVERSE_SQUARE 1
 #define ATTENUATION_WINDOWED 2
 #define SPECULAR_NONE 0
 #define SPECULAR_BLINN_PHONG 1
 #define SPECULAR_PHONG 2
+#define ESTIMATE_REPRESENTATIVE 0
+#define ESTIMATE_CENTROID 1
 
 /* G-buffer and output planes (SoA): plane k of an array starts at k * plane_stride, with
  * plane_stride a multiple of VEC; pixels past the image are padding (material id -1). */

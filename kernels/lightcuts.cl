@@ -18,6 +18,12 @@
  *  CRITERION_WALTER (1): every inner cut node has U <= eps * |E| (the paper's rule).
  * |E| is floored at E_FLOOR (absolute), so a black pixel never divides by zero.
  *
+
+ *  CRITERION_BOUND (2): sum over inner cut nodes of (U - L) <= eps' |E|. Deterministic:
+ *      E and T lie in [L, U] for every node (lighttree.h, either ESTIMATE), so
+ *      |E - T|_2 <= |E - T|_1 <= sum (U - L) <= eps' |E|, hence |E - T| <= eps |T|, at
+ *      every pixel whose tile did not stop at max_cut (up to float rounding).
+ *
  * Refinement order: a bucket queue of the cut's inner nodes keyed by max over lanes of
  * val * w (val = U - L or U), w = 1 / |E_ref| on lanes still refining (0 elsewhere). Keys
  * affect only the order, never the rules above; when an estimate drifts by more than REKEY
@@ -33,7 +39,8 @@
  * kernel then sums that list over every pixel of the block (methods/shared_cuts.py).
  *
  * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER (+ its constants),
- * MAX_CUT (queue capacity: the max_cut option), CRITERION, STRATA, WRITE_CUT. */
+ * MAX_CUT (queue capacity: the max_cut option), CRITERION, STRATA, ESTIMATE (lighttree.h),
+ * WRITE_CUT. */
 #ifndef MAX_CUT
 #define MAX_CUT 1000
 #endif
@@ -93,10 +100,18 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
     t.er = t.eg = t.eb = t.cer = t.ceg = t.ceb = ZERO;
     queue_t q;
     queue_init(&q);
-    realv s2 = ZERO, cs2 = ZERO; /* sum of val^2 over the cut's inner nodes (Kahan) */
+    realv s2 = ZERO, cs2 = ZERO; /* sum of SUM_TERM(val) over the cut's inner nodes (Kahan) */
     realv s2_fresh = ZERO;       /* its last recomputed value */
     int cut = 0, rekeys = 0, unmet = 0, since_rekey = 0;
+#if CRITERION == CRITERION_BOUND
+    const real tol = eps / (1 + eps); /* eps' */
+#define SUM_TERM(v) (v)
+#define SUM_LIMIT(ec) (tol * (ec))
+#else
     const real tol = eps / (1 + eps) * (real)0.5; /* Hoeffding: eps' / 2 */
+#define SUM_TERM(v) ((v) * (v))
+#define SUM_LIMIT(ec) ((tol * tol) * ((ec) * (ec)))
+#endif
     if (p.any_active) {
         realv w = select(ZERO, ONE / norm_e(amb_r, amb_g, amb_b, &t), active != ZERO);
         for (int i = 0; i < n_roots; ++i) {
@@ -107,7 +122,7 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
             cut++;
             if (roots[i] >= 0 && any(v > ZERO)) {
                 queue_push(&q, roots[i], v, 0);
-                KAHAN(s2, cs2, v * v);
+                KAHAN(s2, cs2, SUM_TERM(v));
             } else {
                 FINAL_MEMBER(roots[i]);
             }
@@ -116,18 +131,17 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
         for (int first = 1; q.size > 0; first = 0) {
             const realv e = norm_e(amb_r, amb_g, amb_b, &t);
             const realv ec = min(e, (realv)(E_CLAMP)); /* (e * e stays finite) */
-#if CRITERION == CRITERION_HOEFFDING
+#if CRITERION != CRITERION_WALTER
             /* The running sum cancels: recompute it when it has fallen far below its last
              * recomputed value, and before every stop. */
-            realv need = select(ZERO, ONE, (s2 - cs2 > (tol * tol) * (ec * ec)) &
-                                               (active != ZERO));
+            realv need = select(ZERO, ONE, (s2 - cs2 > SUM_LIMIT(ec)) & (active != ZERO));
             if (!any(need != ZERO) || any(s2 - cs2 < s2_fresh * (real)0x1p-10f)) {
                 s2 = cs2 = ZERO;
                 for (int i = 0; i < q.n_slots; ++i)
                     if (q.ref[i] >= 0)
-                        KAHAN(s2, cs2, q.val[i] * q.val[i]);
+                        KAHAN(s2, cs2, SUM_TERM(q.val[i]));
                 s2_fresh = s2 - cs2;
-                need = select(ZERO, ONE, (s2_fresh > (tol * tol) * (ec * ec)) & (active != ZERO));
+                need = select(ZERO, ONE, (s2_fresh > SUM_LIMIT(ec)) & (active != ZERO));
             }
             if (!any(need != ZERO))
                 break;
@@ -158,7 +172,7 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
             }
             /* refine the node: its two children replace it */
             const int r = q.ref[slot];
-            KAHAN(s2, cs2, -(q.val[slot] * q.val[slot]));
+            KAHAN(s2, cs2, -SUM_TERM(q.val[slot]));
             queue_pop(&q, slot);
             int reps[2 * N_STRATA];
             realv wds[2 * N_STRATA], wss[2 * N_STRATA];
@@ -170,7 +184,7 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
                                  active != ZERO);
                 if (ch >= 0 && any(v > ZERO)) {
                     queue_push(&q, ch, v, hmax(v * w));
-                    KAHAN(s2, cs2, v * v);
+                    KAHAN(s2, cs2, SUM_TERM(v));
                 } else {
                     FINAL_MEMBER(ch);
                 }

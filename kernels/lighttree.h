@@ -225,22 +225,48 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
     *l = att_lo * ul;
 }
 
-/* Radiance of internal node nd's representative estimate: its representative leaf's
- * radiance times the node's ratio I_node / I_rep (unbiased over the tree's random choice). */
+/* How an inner node is estimated (-D ESTIMATE, layout.h codes):
+ *  ESTIMATE_REPRESENTATIVE: its representative leaf's radiance times the node's ratio
+ *      I_node / I_rep, at the representative's position (random over the tree's seeded
+ *      choice, unbiased: mean T_node);
+ *  ESTIMATE_CENTROID: the node's summed radiance at its intensity-weighted centroid
+ *      (lighttree_moments.py: deterministic, the colour sum exact, the first-order Taylor
+ *      term about the centroid zero; the centroid is in the node's box and its 1/radius
+ *      within the node's range, so the estimate obeys node_bounds like the truth).
+ * Either way L <= E_node <= U and L <= T_node <= U at every lane (node_bounds), so
+ * |E_node - T_node|_1 <= U - L per lane, deterministically. */
+#ifndef ESTIMATE
+#define ESTIMATE ESTIMATE_REPRESENTATIVE
+#endif
+
+/* Radiance of internal node nd's estimate (ESTIMATE above). */
 ML_INLINE void node_est_rgb(__global const real *nd, real *er, real *eg, real *eb)
 {
+#if ESTIMATE == ESTIMATE_CENTROID
+    *er = nd[NODE_RADIANCE];
+    *eg = nd[NODE_RADIANCE + 1];
+    *eb = nd[NODE_RADIANCE + 2];
+#else
     real ratio = nd[NODE_RATIO];
     *er = nd[NODE_REP_RGB] * ratio;
     *eg = nd[NODE_REP_RGB + 1] * ratio;
     *eb = nd[NODE_REP_RGB + 2] * ratio;
+#endif
 }
 
-/* sample_weights for internal node nd's representative (a copy of its leaf record). */
+/* sample_weights of internal node nd's estimate light: its representative (a copy of its
+ * leaf record) or its centroid (ESTIMATE above). */
 ML_INLINE void rep_weights(__global const real *nd, const surface_t *p, realv *wd, realv *ws)
 {
+#if ESTIMATE == ESTIMATE_CENTROID
+    const light_sample_t s =
+        light_sample(NODE_KIND_OF(nd), nd[NODE_CENTROID], nd[NODE_CENTROID + 1],
+                     nd[NODE_CENTROID + 2], nd[NODE_CENTROID_INV_RADIUS], p, EXACT_STEPS);
+#else
     const light_sample_t s =
         light_sample(NODE_KIND_OF(nd), nd[NODE_REP_POS], nd[NODE_REP_POS + 1],
                      nd[NODE_REP_POS + 2], nd[NODE_REP_INV_RADIUS], p, EXACT_STEPS);
+#endif
     sample_weights(s, p, wd, ws);
 }
 

@@ -37,6 +37,7 @@ MATERIAL_SHININESS = 9
 #: Light-tree internal node (``lighttree.h``): ``NODE_STRIDE`` reals per node.
 NODE_STRIDE = 32
 NODE_LO, NODE_HI, NODE_RADIANCE = 0, 3, 6
+NODE_CENTROID, NODE_CENTROID_INV_RADIUS = 9, 31
 NODE_RATIO, NODE_MIN_INV_RADIUS, NODE_MAX_INV_RADIUS = 12, 13, 14
 NODE_KIND = 15
 NODE_STRATA_SPREAD = 16
@@ -52,6 +53,10 @@ LIGHTCUTS_STAT_UNMET, LIGHTCUTS_STAT_MEMBERS = 3, 4
 #: Per-tile statistics of ``stochastic.cl``.
 STOCHASTIC_STATS = 4
 STOCHASTIC_STAT_CUT, STOCHASTIC_STAT_STRATA, STOCHASTIC_STAT_DEPTH = 0, 1, 2
+
+#: ``-D ESTIMATE`` codes (``lighttree.h``): how an inner node is estimated.
+ESTIMATE_REPRESENTATIVE, ESTIMATE_CENTROID = 0, 1
+ESTIMATES = {"representative": ESTIMATE_REPRESENTATIVE, "centroid": ESTIMATE_CENTROID}
 
 #: ``-D`` codes, named as in layout.h (``ATTENUATION_INVERSE_SQUARE`` etc.).
 OPTION_CODES: dict[str, int] = {

@@ -15,6 +15,8 @@ import numpy as np
 from . import layout
 from .layout import (
     NO_STRATUM,
+    NODE_CENTROID,
+    NODE_CENTROID_INV_RADIUS,
     NODE_CHILD_A,
     NODE_CHILD_B,
     NODE_GRANDCHILD,
@@ -33,6 +35,7 @@ from .layout import (
     NODE_STRIDE,
 )
 from .lighttree import LightTree, get_tree
+from .lighttree_moments import get_centroids
 from .records import Lights
 
 #: Relative outward widening of rounded boxes: more than half an ulp of float32 (2^-24),
@@ -82,14 +85,26 @@ def grandchildren(tree: LightTree) -> np.ndarray:
     return out
 
 
-def packed_nodes(tree: LightTree, lights: Lights, eye: np.ndarray, dtype, strata: int = 0):
+def packed_nodes(
+    tree: LightTree,
+    lights: Lights,
+    eye: np.ndarray,
+    dtype,
+    strata: int = 0,
+    estimate: str = "representative",
+):
     """Kernel records for ``eye``: ``(nodes, leaves)``.
 
     ``nodes`` is ``(n_internal, NODE_STRIDE)`` of ``dtype`` with the boxes of positional
     kinds' nodes relative to ``eye``, rounded outwards (the rounded box still contains every
     light of the node); ``leaves`` the light records ``(n_lights, LIGHT_STRIDE)`` in tree
-    order (:func:`manylights.layout.light_records`: positions eye-relative).
+    order (:func:`manylights.layout.light_records`: positions eye-relative). With
+    ``estimate="centroid"`` the ``NODE_CENTROID*`` fields hold
+    :func:`manylights.lighttree_moments.node_centroids` (eye-relative, clipped to the
+    rounded box); otherwise they are 0.
     """
+    if estimate not in layout.ESTIMATES:
+        raise ValueError(f"estimate must be one of {tuple(layout.ESTIMATES)}, got {estimate!r}")
     eye = np.asarray(eye, np.float64)
     rec = layout.light_records(lights, eye)[tree.order]
     for name, a in (
@@ -113,6 +128,18 @@ def packed_nodes(tree: LightTree, lights: Lights, eye: np.ndarray, dtype, strata
         nodes[:, NODE_MIN_INV_RADIUS] = _outward(tree.min_inv_radius, -1.0, dtype)
         nodes[:, NODE_MAX_INV_RADIUS] = _outward(tree.max_inv_radius, 1.0, dtype)
     nodes[:, NODE_STRATA_SPREAD] = _outward(strata_spread(tree, strata), 1.0, dtype)
+    if estimate == "centroid":
+        cen = get_centroids(tree, lights)
+        rel = cen.position.copy()
+        rel[positional] -= eye
+        lo, hi = nodes[:, NODE_LO : NODE_LO + 3], nodes[:, NODE_HI : NODE_HI + 3]
+        nodes[:, NODE_CENTROID : NODE_CENTROID + 3] = np.clip(rel.astype(dtype), lo, hi)
+        if lights.radius is not None:
+            nodes[:, NODE_CENTROID_INV_RADIUS] = np.clip(
+                cen.inv_radius.astype(dtype),
+                nodes[:, NODE_MIN_INV_RADIUS],
+                nodes[:, NODE_MAX_INV_RADIUS],
+            )
     rep = leaves[tree.rep]
     nodes[:, NODE_REP_POS : NODE_REP_POS + 3] = rep[:, layout.LIGHT_X : layout.LIGHT_Z + 1]
     nodes[:, NODE_REP_RGB : NODE_REP_RGB + 3] = rep[:, layout.LIGHT_R : layout.LIGHT_B + 1]
@@ -124,18 +151,26 @@ def packed_nodes(tree: LightTree, lights: Lights, eye: np.ndarray, dtype, strata
     return nodes, leaves
 
 
-def get_packed(lights: Lights, eye: np.ndarray, dtype, seed: int = 0, strata: int = 0) -> tuple:
-    """``(tree, records, timings)``: the cached tree and its records for this eye and dtype.
+def get_packed(
+    lights: Lights,
+    eye: np.ndarray,
+    dtype,
+    seed: int = 0,
+    strata: int = 0,
+    estimate: str = "representative",
+) -> tuple:
+    """``(tree, records, timings)``: the cached tree and its records for this eye, dtype,
+    strata and estimate (:func:`packed_nodes`).
 
     ``timings`` has ``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``.
     """
     t0 = time.perf_counter()
     tree, cached = get_tree(lights, seed)
     t1 = time.perf_counter()
-    key = (tuple(np.asarray(eye, np.float64).tolist()), np.dtype(dtype).name, strata)
+    key = (tuple(np.asarray(eye, np.float64).tolist()), np.dtype(dtype).name, strata, estimate)
     entry = _packed.get(tree)
     if entry is None or entry[0] != key:
-        entry = (key, packed_nodes(tree, lights, eye, dtype, strata))
+        entry = (key, packed_nodes(tree, lights, eye, dtype, strata, estimate))
         _packed[tree] = entry
     t2 = time.perf_counter()
     times = {"tree_build_s": 0.0 if cached else t1 - t0, "tree_pack_s": t2 - t1}

@@ -75,7 +75,7 @@ from .tree_driver import TREE_STATS, run_tiles
 #: on the OpenCL worker's stack; PoCL crashed at 8000 here).
 MAX_CUT = 4096
 #: Stopping rules (``kernels/lightcuts.cl``, -D CRITERION).
-CRITERIA = {"hoeffding": 0, "walter": 1}
+CRITERIA = {"hoeffding": 0, "walter": 1, "bound": 2}
 #: Largest cut_block (tiles per block side).
 MAX_CUT_BLOCK = 64
 
@@ -89,6 +89,7 @@ def run(
     strata,
     tree_seed,
     cut_block,
+    estimate,
 ) -> Shaded:
     """Shade with Lightcuts; see :mod:`manylights.methods.lightcuts`."""
     # option types and ranges: checked by the registry (option_types below)
@@ -99,7 +100,11 @@ def run(
             f"max_cut={max_cut} is less than {n_roots}, the number of light trees (point and "
             "directional lights have one each): use max_cut >= 2"
         )
-    options = (f"-DMAX_CUT={int(max_cut)}", f"-DCRITERION={CRITERIA[criterion]}")
+    options = (
+        f"-DMAX_CUT={int(max_cut)}",
+        f"-DCRITERION={CRITERIA[criterion]}",
+        f"-DESTIMATE={layout.ESTIMATES[estimate]}",
+    )
     args = {"eps": error_threshold, "max_cut": max_cut}
     if cut_block > 1:
         img, unit_stats, fg, times = run_blocks(
@@ -110,6 +115,7 @@ def run(
             max_cut=int(max_cut),
             strata=int(strata),
             tree_seed=tree_seed,
+            estimate=estimate,
         )
     else:
         img, unit_stats, fg, times = run_tiles(
@@ -117,6 +123,7 @@ def run(
             kernel=SHADE_LIGHTCUTS,
             options=(*options, f"-DSTRATA={int(strata)}"),
             strata=int(strata),
+            estimate=estimate,
             args=args,
             tree_seed=tree_seed,
             n_stats=layout.LIGHTCUTS_STATS,
@@ -130,6 +137,7 @@ def run(
         criterion=criterion,
         strata=int(strata),
         cut_block=int(cut_block),
+        estimate=estimate,
     )
     return Shaded(img, stats)
 
@@ -168,6 +176,7 @@ STATS = {
     "criterion": "the criterion option",
     "strata": "the strata option",
     "cut_block": "the cut_block option",
+    "estimate": "the estimate option",
 }
 EXTRA_STATS = {
     "block": "(cut_block > 1) pixels per block sharing a cut, (rows, columns)",
@@ -185,6 +194,7 @@ register(
             "strata": 2,
             "tree_seed": 0,
             "cut_block": 1,
+            "estimate": "representative",
         },
         option_types={
             "error_threshold": Real(0, 1),
@@ -193,6 +203,7 @@ register(
             "strata": Integer(0, lighttree.MAX_STRATA),
             "tree_seed": Integer(0),
             "cut_block": Integer(1, MAX_CUT_BLOCK),
+            "estimate": Choice(tuple(layout.ESTIMATES)),
         },
         summary="Lightcuts: per-tile cuts of a light tree, error bound < threshold × estimate",
         error_option="error_threshold",

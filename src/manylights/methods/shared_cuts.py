@@ -85,17 +85,24 @@ def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
     return out
 
 
-def virtual_lights(tree, lights, nodes, leaves, dt) -> np.ndarray:
+def virtual_lights(tree, lights, nodes, leaves, dt, estimate="representative") -> np.ndarray:
     """Light records of every tree reference (``cutnodes.h`` ``write_member`` numbering).
 
     Row ``q < n_internal``: internal node ``q`` as its representative with the node's
-    estimate ``radiance[rep] · I_node / I_rep``; row ``n_internal + l``: leaf ``l``.
+    estimate ``radiance[rep] · I_node / I_rep`` (``estimate="centroid"``: at its centroid,
+    ``NODE_CENTROID*``, with its summed radiance); row ``n_internal + l``: leaf ``l``.
     """
     table = np.empty((tree.n_internal + leaves.shape[0], layout.LIGHT_STRIDE), dt)
     inner = table[: tree.n_internal]
     inner[:] = leaves[tree.rep]
     rgb = slice(layout.LIGHT_R, layout.LIGHT_B + 1)
-    inner[:, rgb] = tree.estimate_radiance(lights).astype(dt)
+    if estimate == "centroid":
+        xyz = slice(layout.LIGHT_X, layout.LIGHT_Z + 1)
+        inner[:, xyz] = nodes[:, layout.NODE_CENTROID : layout.NODE_CENTROID + 3]
+        inner[:, layout.LIGHT_INV_RADIUS] = nodes[:, layout.NODE_CENTROID_INV_RADIUS]
+        inner[:, rgb] = tree.radiance.astype(dt)
+    else:
+        inner[:, rgb] = tree.estimate_radiance(lights).astype(dt)
     table[tree.n_internal :] = leaves
     return table
 
@@ -109,6 +116,7 @@ def run_blocks(
     max_cut: int,
     strata: int,
     tree_seed: int,
+    estimate: str = "representative",
 ):
     """Shade with block-shared cuts. Returns ``(image, per-block stats, fg pixels, times)``."""
     dc, gbuffer, lights, background = (
@@ -133,6 +141,7 @@ def run_blocks(
         ),
         tree_seed=tree_seed,
         strata=strata,
+        estimate=estimate,
     )
     dt, vec = cfg.dtype, cfg.vec
     t0 = time.perf_counter()
@@ -156,7 +165,10 @@ def run_blocks(
     pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
     mats = read_only(dc, layout.pack_materials(request.materials, request.ambient_light, dt))
     table = read_only(
-        dc, virtual_lights(tree, lights, nodes, leaves, dt), "the virtual lights", per_light=True
+        dc,
+        virtual_lights(tree, lights, nodes, leaves, dt, estimate),
+        "the virtual lights",
+        per_light=True,
     )
     # the shade pass: the blocks' cuts from the point tree, every other kind's leaves whole
     ranges = np.zeros((layout.LIGHT_KINDS, 2), np.int32)

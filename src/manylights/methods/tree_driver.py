@@ -110,12 +110,19 @@ def tree_program(
     options: tuple[str, ...],
     tree_seed: int,
     strata: int,
+    estimate: str = "representative",
 ):
-    """``(cfg, tree, nodes, leaves, kernel, times)``: the cached tree, its records, the
-    kernel built with the scene's options and ``options``."""
+    """``(cfg, tree, nodes, leaves, kernel, times)``: the cached tree, its records (with
+    ``estimate``'s fields: :func:`manylights.lighttree_pack.packed_nodes`), the kernel built
+    with the scene's options and ``options``."""
     cfg = request.kernel_config()
     tree, (nodes, leaves), times = get_packed(
-        request.lights, request.gbuffer.eye, cfg.dtype, seed=tree_seed, strata=strata
+        request.lights,
+        request.gbuffer.eye,
+        cfg.dtype,
+        seed=tree_seed,
+        strata=strata,
+        estimate=estimate,
     )
     t0 = time.perf_counter()
     opts = (*cfg.options(), *options)
@@ -144,6 +151,7 @@ def run_tiles(
     args: dict,
     tree_seed: int,
     strata: int = 0,
+    estimate: str = "representative",
     n_stats: int,
     desc: str,
 ):
@@ -165,6 +173,7 @@ def run_tiles(
         options=options,
         tree_seed=tree_seed,
         strata=strata,
+        estimate=estimate,
     )
     dt = cfg.dtype
     t0 = time.perf_counter()

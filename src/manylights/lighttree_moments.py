@@ -1,0 +1,148 @@
+"""Intensity-weighted centroids of light-tree nodes: the deterministic cluster estimate.
+
+A node of lights ``i`` (scalar intensities ``w_i = Σ_channels I_i·C_i``, positions
+``p_i``) is estimated, with ``estimate="centroid"`` (``kernels/lighttree.h``
+``centroid_weights``), as one light of the node's summed radiance ``Σ I_i·C_i`` at the
+intensity-weighted centroid ``c = Σ w_i p_i / Σ w_i``:
+
+    E_node = (Σ_i I_i·C_i) ⊙ (Cd · wd(c) + Cs · ws(c))
+
+Its colour sum is exact (every light of a node shares its geometry in the estimate, so the
+intensity-weighted mean colour times the summed intensity is the summed radiance), and the
+first-order term of the Taylor expansion of any term ``f(p)`` about ``c`` vanishes:
+``Σ w_i f(p_i) = W f(c) + ½ Σ w_i (p_i − c)ᵀ ∇²f (p_i − c) + …``: the error is second
+order in the node's spread, where a random representative's is first order (and random).
+
+The second-order term needs the node's full covariance (6 numbers): for the diffuse
+inverse-square term ``f = N·(p − x) / |p − x|³`` (a dipole field, harmonic away from
+``x``) the trace part vanishes (``∇²f = 0``), so an isotropic spread alone corrects
+nothing; the covariance would not fit the 32-real node record (``NODE_STRIDE``) and is not
+used.
+
+Validity of the bounds: ``c`` is a convex combination of the node's lights, so it lies in
+the node's box (and in its rounded, outward-widened copy), and its window radius (the
+intensity-weighted mean of ``1/r``) within ``[min 1/r, max 1/r]``: the estimate is one of
+the values ``node_bounds`` bounds, ``L <= E <= U``, like the truth ``T``; hence, per pixel
+and deterministically, ``‖E − T‖₁ <= U − L`` (L1 colour; ``tests/test_lightcuts.py``).
+
+Directional nodes hold unit directions: their normalized mean may leave the node's box,
+so a directional node's estimate direction is that of one of its lights, the one nearest
+(largest dot product) to the intensity-weighted mean direction among its children's picks
+(deterministic; exact when all its lights point alike).
+
+Computed bottom-up from the tree's structure only (``child``, ``order``): any build that
+gives a valid :class:`~manylights.lighttree.LightTree` gives valid centroids.
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from .layout import LIGHT_KIND_DIRECTIONAL
+from .lighttree import LightTree
+from .records import Lights
+from .shading_inputs import normalize_or_zero
+
+
+@dataclass(frozen=True, eq=False)
+class NodeCentroids:
+    """Per internal node (world coordinates, float64).
+
+    Attributes
+    ----------
+    position : (n_internal, 3)
+        Point nodes: the intensity-weighted centroid (the box centre where the node's
+        intensity is 0); directional nodes: the unit direction of the light picked.
+    inv_radius : (n_internal,)
+        Intensity-weighted mean ``1 / r`` (windowed lights; 0 otherwise).
+    weight : (n_internal,)
+        ``W = Σ w_i``, the node's scalar intensity.
+    """
+
+    position: np.ndarray
+    inv_radius: np.ndarray
+    weight: np.ndarray
+
+
+def levels_bottom_up(tree: LightTree) -> list[np.ndarray]:
+    """Internal nodes grouped by depth below their root, deepest group first."""
+    n = tree.n_internal
+    depth = np.full(n, -1, np.int64)
+    level = np.array([r for r in tree.roots if r >= 0], np.int64)
+    groups = []
+    d = 0
+    while level.size:
+        if np.any(depth[level] >= 0):
+            raise ValueError("the light tree is not a forest: a node is reached twice")
+        depth[level] = d
+        groups.append(level)
+        ch = tree.child[level].reshape(-1)
+        level = ch[ch >= 0].astype(np.int64)
+        d += 1
+    if np.any(depth < 0):
+        raise ValueError("the light tree has internal nodes no root reaches")
+    return groups[::-1]
+
+
+def node_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
+    """The :class:`NodeCentroids` of ``tree`` over ``lights`` (see the module docstring)."""
+    n = tree.n_internal
+    order = tree.order
+    pos = np.asarray(lights.position[:, :3], np.float64)[order]
+    rgb = np.asarray(lights.radiance, np.float64)[order]
+    leaf_w = rgb.sum(axis=1)
+    leaf_ir = (
+        np.zeros(order.size) if lights.radius is None else 1.0 / np.asarray(lights.radius)[order]
+    )
+    leaf_kind = np.asarray(lights.kind)[order]
+    directional = leaf_kind == LIGHT_KIND_DIRECTIONAL
+    leaf_pos = np.where(directional[:, None], normalize_or_zero(pos), pos)
+    w = np.zeros(n)
+    wp = np.zeros((n, 3))  # Σ w_i p_i
+    wir = np.zeros(n)  # Σ w_i / r_i
+    pick = np.zeros((n, 3))  # directional: the chosen light's direction
+    for level in levels_bottom_up(tree):
+        cw = np.zeros((level.size, 2))
+        cwp = np.zeros((level.size, 2, 3))
+        cwir = np.zeros((level.size, 2))
+        cpick = np.zeros((level.size, 2, 3))
+        for k in range(2):
+            c = tree.child[level, k].astype(np.int64)
+            inner, leaf = c >= 0, -1 - c
+            ci, cl = np.maximum(c, 0), np.maximum(leaf, 0)
+            cw[:, k] = np.where(inner, w[ci], leaf_w[cl])
+            cwp[:, k] = np.where(inner[:, None], wp[ci], leaf_w[cl, None] * leaf_pos[cl])
+            cwir[:, k] = np.where(inner, wir[ci], leaf_w[cl] * leaf_ir[cl])
+            cpick[:, k] = np.where(inner[:, None], pick[ci], leaf_pos[cl])
+        w[level] = cw.sum(axis=1)
+        wp[level] = cwp.sum(axis=1)
+        wir[level] = cwir.sum(axis=1)
+        # directional: the child's pick nearer the node's mean direction
+        mean = wp[level]
+        dots = np.einsum("kj,kij->ki", mean, cpick)
+        best = np.argmax(dots, axis=1)
+        pick[level] = cpick[np.arange(level.size), best]
+    lit = w > 0
+    safe = np.where(lit, w, 1.0)
+    centre = 0.5 * (tree.lo + tree.hi)
+    position = np.where(lit[:, None], wp / safe[:, None], centre)
+    # (rounding: keep it in the box, where the bounds hold)
+    position = np.clip(position, tree.lo, tree.hi)
+    position = np.where((tree.node_kind == LIGHT_KIND_DIRECTIONAL)[:, None], pick, position)
+    inv_radius = np.where(lit, wir / safe, 0.5 * (tree.min_inv_radius + tree.max_inv_radius))
+    inv_radius = np.clip(inv_radius, tree.min_inv_radius, tree.max_inv_radius)
+    return NodeCentroids(position, inv_radius, w)
+
+
+def get_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
+    """:func:`node_centroids`, cached per tree (weakly, as the tree itself)."""
+    got = _cache.get(tree)
+    if got is None:
+        got = _cache[tree] = node_centroids(tree, lights)
+    return got
+
+
+_cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
