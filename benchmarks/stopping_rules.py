@@ -52,8 +52,10 @@ import numpy as np
 import manylights as ml
 from manylights import metrics
 from manylights.bench import accuracy, families, scenes
+from manylights.pixels import select_pixels
 
-CRITERIA = ("hoeffding", "walter")
+CRITERIA = ("hoeffding", "walter", "bound")
+ESTIMATES = ("representative", "centroid")
 THRESHOLDS = (0.01, 0.02, 0.05)
 BLOCKS = (1, 4)
 STRATA = (2, 3)
@@ -64,9 +66,11 @@ TILE = 4
 
 
 def setting_key(s: dict) -> str:
-    """``criterion:threshold:cut_block:strata[:max_cut]`` (the ``--setting`` syntax)."""
+    """``criterion:threshold:cut_block:strata[:max_cut]`` (the ``--setting`` syntax), then
+    ``@estimate`` where ``--estimate`` named one."""
     key = f"{s['criterion']}:{s['error_threshold']:g}:{s['cut_block']}:{s['strata']}"
-    return key + (f":{s['max_cut']}" if "max_cut" in s else "")
+    key += f":{s['max_cut']}" if "max_cut" in s else ""
+    return key + (f"@{s['estimate']}" if "estimate" in s else "")
 
 
 def parse_setting(text: str) -> dict:
@@ -139,7 +143,7 @@ def mosaic(scene):
 
 def truth(scene, lights, pixels) -> np.ndarray:
     """float64 brute force at ``pixels`` (flat indices): ``(k, 3)``."""
-    gb = accuracy.subset_gbuffer(scene.gbuffer, pixels)
+    gb = select_pixels(scene.gbuffer, pixels)
     img = ml.shade(
         gb, lights, scene.materials, precision="float64", progress=False, **scene.shade_kwargs
     )
@@ -270,6 +274,8 @@ def run(args, mode: str) -> None:
     path = out / f"{mode}.jsonl"
     args.done = done_keys(path)
     settings = args.setting or grid()
+    if args.estimate:
+        settings = [{**s, "estimate": e} for e in args.estimate for s in settings]
     args.mosaic = mode == "grid" and args.resolution is None
     resolution = args.resolution or (1920, 1080)
     tag = args.tag = "mosaic" if args.mosaic else f"{resolution[0]}x{resolution[1]}"
@@ -315,8 +321,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--setting", type=parse_setting, action="append", help="c:eps:block:strata[:max_cut]"
     )
+    p.add_argument(
+        "--estimate",
+        type=lambda t: tuple(t.split(",")),
+        help=f"lightcuts estimates to run each setting with ({', '.join(ESTIMATES)})",
+    )
     p.add_argument("--md", help="report: write the markdown here")
     args = p.parse_args(argv)
+    for name in args.estimate or ():
+        if name not in ESTIMATES:
+            p.error(f"unknown estimate {name!r}; expected names from {', '.join(ESTIMATES)}")
     for name in args.families:
         if name not in families.FAMILIES:
             p.error(f"unknown family {name!r}; expected names from {', '.join(families.FAMILIES)}")

@@ -7,6 +7,9 @@ import pytest
 
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
+from manylights import layout, lighttree, lighttree_moments, lighttree_pack
+from manylights.bench import scenes
+from manylights.methods.lightcuts import PER_TILE_HOEFFDING
 from manylights.metrics import per_pixel_rel_error, rel_rmse
 
 AMBIENT = (0.02, 0.02, 0.02)
@@ -44,7 +47,8 @@ def spread_lights(rng, n):
 @pytest.mark.parametrize("specular", ["blinn-phong", "phong"])
 @pytest.mark.parametrize(("n", "threshold"), [(5000, 0.02), (20000, 0.05)])
 def test_per_pixel_error_within_threshold(rng, materials, specular, n, threshold):
-    """The stated guarantee: per-pixel relative error <= error_threshold on >= 99.9 %."""
+    """"hoeffding" per tile with representatives: per-pixel relative error <=
+    error_threshold on >= 99.9 % (its stated probability, 7e-4, on these scenes)."""
     gb, lights = random_gbuffer(rng, h=32, w=48), spread_lights(rng, n)
     truth = ml.shade(  # the float64 kernel (tests/test_shade_vs_reference.py: = reference)
         gb, lights, materials, ambient_light=AMBIENT, specular=specular, precision="float64"
@@ -60,6 +64,7 @@ def test_per_pixel_error_within_threshold(rng, materials, specular, n, threshold
         error_threshold=threshold,
         max_cut=4096,
         stats=stats,
+        **PER_TILE_HOEFFDING,
     )
     assert stats["unmet_fraction"] == 0  # the rule was met everywhere (not cut off)
     err = per_pixel_rel_error(img, truth)[gb.foreground]
@@ -167,10 +172,13 @@ def test_all_background_and_tree_cache(rng):
     gb = ml.GBuffer(np.zeros((5, 7, 3)), np.ones((5, 7, 3)), -np.ones((5, 7), int), (0, 0, 1))
     lights = random_lights(rng, n=50)
     stats = {}
-    img = ml.shade(gb, lights, DIFFUSE, method="lightcuts", background=(1, 0, 0), stats=stats)
+    img = ml.shade(gb, lights, DIFFUSE, method="lightcuts", background=(1, 0, 0))
+    np.testing.assert_array_equal(img, np.broadcast_to(np.float32([1, 0, 0]), img.shape))
+    kw = dict(method="lightcuts", cut_block=1)  # (shared cuts build no tree for no pixels)
+    img = ml.shade(gb, lights, DIFFUSE, background=(1, 0, 0), stats=stats, **kw)
     np.testing.assert_array_equal(img, np.broadcast_to(np.float32([1, 0, 0]), img.shape))
     again = {}
-    ml.shade(gb, lights, DIFFUSE, method="lightcuts", stats=again)
+    ml.shade(gb, lights, DIFFUSE, stats=again, **kw)
     assert not stats["tree_cached"] and again["tree_cached"] and again["tree_build_s"] == 0
 
 
@@ -181,9 +189,10 @@ def test_all_background_and_tree_cache(rng):
         ({"error_threshold": 1.5}, "error_threshold"),
         ({"max_cut": 0}, "max_cut"),
         ({"max_cut": 2.5}, "max_cut"),
-        ({"max_cut": 1}, "number of light trees"),
+        ({"max_cut": 1, "cut_block": 1}, "number of light trees"),
         ({"criterion": "exact"}, "criterion"),
         ({"strata": 9}, "strata"),
+        ({"estimate": "median"}, "estimate"),
     ],
 )
 def test_bad_options(rng, options, match):
@@ -196,3 +205,90 @@ def test_unknown_option_lists_valid_ones(rng):
     gb, lights = lit_scene(rng, n=10, h=4, w=4)
     with pytest.raises(TypeError, match="error_threshold"):
         ml.shade(gb, lights, DIFFUSE, method="lightcuts", epsilon=0.1)
+
+
+@pytest.mark.parametrize("estimate", ["representative", "centroid"])
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_bound_criterion_holds_at_every_pixel(rng, estimate, precision):
+    """criterion="bound" is deterministic: E and T lie in [L, U] for every cut node, so
+    Σ (U − L) <= ε'‖E‖ gives ‖E − T‖ <= ε‖T‖ at every pixel (unmet_fraction 0), for either
+    estimate; float32 only adds its rounding (1e-3 of ε). (Diffuse: the lobe's lower
+    bound is 0, so on glossy surfaces the rule refines specular nodes to the leaves.)"""
+    n, eps = 2000, 0.1
+    centres = np.c_[rng.uniform(-3, 3, (4, 2)), rng.uniform(2, 3, 4)]
+    xyz = centres[rng.integers(0, 4, n)] + rng.normal(0, 0.05, (n, 3))
+    lights = ml.Lights(np.c_[xyz, np.ones(n)], rng.uniform(0, 1, (n, 3)), np.full(n, 40 / n))
+    gb = random_gbuffer(rng, h=12, w=16)
+    kw = dict(ambient_light=AMBIENT)
+    truth = ml.shade(gb, lights, DIFFUSE, precision="float64", **kw)
+    stats = {}
+    img = ml.shade(
+        gb, lights, DIFFUSE, method="lightcuts", criterion="bound", error_threshold=eps,
+        estimate=estimate, max_cut=4096, precision=precision, stats=stats, **kw,
+    )  # fmt: skip
+    assert stats["unmet_fraction"] == 0
+    err = per_pixel_rel_error(img, truth)[gb.foreground]
+    assert err.max() <= eps * (1 + 1e-3)
+    assert stats["cut_mean"] < n / 2  # it stopped before the leaves
+
+
+@pytest.mark.parametrize("attenuation", ["inverse_square", "windowed"])
+@pytest.mark.parametrize("strata", [0, 2])
+def test_centroid_estimate_mirrors_numpy(rng, attenuation, strata):
+    """A cut of the roots only (max_cut = number of roots): the kernel's centroid estimate
+    (each root: its strata, ``strata`` levels down, as centroid lights; leaves exact) equals
+    the NumPy reference shading lighttree_moments.centroid_lights (float64)."""
+    gb, lights = lit_scene(rng, n=400, attenuation=attenuation, h=8, w=12)
+    mats = random_materials(rng)
+    tree, _ = lighttree.get_tree(lights, 0)
+    img = ml.shade(
+        gb, lights, mats, method="lightcuts", estimate="centroid", precision="float64",
+        max_cut=len(tree.roots), strata=strata, ambient_light=AMBIENT,
+    )  # fmt: skip
+    refs = list(tree.roots)
+    if strata == 2:
+        refs = [q for r in refs for q in lighttree_pack.grandchildren(tree)[r]]
+        refs = [q for q in refs if q != layout.NO_STRATUM]
+    inner = [q for q in refs if q >= 0]
+    leaf = [tree.order[-1 - q] for q in refs if q < 0]
+    one = lighttree_moments.centroid_lights(tree, lights, inner)
+    both = ml.Lights(
+        np.r_[one.position, lights.position[leaf]],
+        np.r_[one.color, lights.color[leaf]],
+        np.r_[one.intensity, lights.intensity[leaf]],
+        attenuation=attenuation,
+        radius=None if lights.radius is None else np.r_[one.radius, lights.radius[leaf]],
+        d_min=lights.d_min,
+    )
+    want = ml.reference.shade(gb, both, mats, ambient_light=AMBIENT)
+    np.testing.assert_allclose(img, want, rtol=1e-9, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def family_scenes():
+    out = {}
+    for name in ("clusters", "glossy"):
+        scene = scenes.make_scene(name, (96, 64), 0)
+        out[name] = scene, scenes.make_lights("family", 20000, scene, 0)
+    return out
+
+
+@pytest.mark.parametrize("family", ["clusters", "glossy"])
+def test_stated_probability_and_default_on_families(family_scenes, family):
+    """On two scene families (small images): "hoeffding" per tile with representatives
+    exceeds ε = 2 % on at most its stated 7e-4 of pixels (+ sampling slack, 3e-3 of ~4k);
+    the default (centroid, "walter" 2 %, cut_block 4) has ≥ 99 % of pixels within 2 % (a
+    measured property, stated as such in lightcuts.py)."""
+    scene, lights = family_scenes[family]
+    gb, fg = scene.gbuffer, scene.gbuffer.foreground
+    truth = ml.shade(gb, lights, scene.materials, precision="float64", **scene.shade_kwargs)
+    st = {}
+    img = ml.shade(
+        gb, lights, scene.materials, method="lightcuts", criterion="hoeffding",
+        estimate="representative", cut_block=1, max_cut=4096, stats=st, **scene.shade_kwargs,
+    )  # fmt: skip
+    err = per_pixel_rel_error(img, truth)[fg]
+    assert st["unmet_fraction"] < 0.01
+    assert np.mean(err > 0.02) <= 7e-4 + 3e-3
+    img = ml.shade(gb, lights, scene.materials, method="lightcuts", **scene.shade_kwargs)
+    assert np.mean(per_pixel_rel_error(img, truth)[fg] <= 0.02) >= 0.99

@@ -12,7 +12,7 @@ import pytest
 
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
-from manylights import layout, lighttree, lighttree_pack
+from manylights import layout, lighttree, lighttree_moments, lighttree_pack
 from manylights.kernel_config import kernel_config
 from manylights.layout import pack_pixel_selection
 from manylights.methods.tree_driver import tile_index
@@ -228,3 +228,66 @@ def test_node_bounds_hold(attenuation, specular):
         tol = 1e-5 * np.maximum(uu, 1e-6)
         assert np.all(truth <= uu + tol) and np.all(truth >= ll - tol)
         assert np.all(ee <= uu + tol) and np.all(ee >= ll - tol)
+
+
+@pytest.mark.parametrize("attenuation", ["inverse_square", "windowed"])
+def test_centroids_are_weighted_means_inside_the_boxes(attenuation):
+    """lighttree_moments: each point node's centroid is Σ w_i p_i / Σ w_i over its lights
+    (w = Σ channels of I·C), inside its float32-packed box; its 1/r within the node's
+    range; a directional node's direction is one of its lights'."""
+    rng = np.random.default_rng(5)
+    lights = mixed_lights(rng, 400)
+    if attenuation == "windowed":
+        lights = ml.Lights(
+            lights.position, lights.color, lights.intensity, attenuation="windowed",
+            radius=rng.uniform(0.5, 50, 400),
+        )  # fmt: skip
+    tree = lighttree.build_tree(lights)
+    cen = lighttree_moments.node_centroids(tree, lights)
+    eye = np.array([0.3, -0.2, 5.0])
+    nodes, _ = lighttree_pack.packed_nodes(tree, lights, eye, np.float32, estimate="centroid")
+    packed = nodes[:, layout.NODE_CENTROID : layout.NODE_CENTROID + 3]
+    w = lights.radiance.sum(axis=1)
+    for r in range(tree.n_internal):
+        under = subtree_lights(tree, r)
+        assert np.all(packed[r] >= nodes[r, 0:3]) and np.all(packed[r] <= nodes[r, 3:6])
+        if tree.node_kind[r] == layout.LIGHT_KIND_DIRECTIONAL:
+            dirs = lights.position[under, :3] / np.linalg.norm(
+                lights.position[under, :3], axis=1, keepdims=True
+            )
+            assert np.min(np.abs(dirs - cen.position[r]).max(axis=1)) < 1e-12
+            continue
+        want = (w[under, None] * lights.position[under, :3]).sum(0) / w[under].sum()
+        np.testing.assert_allclose(cen.position[r], want, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(packed[r] + eye, want, rtol=1e-5, atol=1e-5)
+        if attenuation == "windowed":
+            ir = 1 / lights.radius[under]
+            assert ir.min() * (1 - 1e-12) <= cen.inv_radius[r] <= ir.max() * (1 + 1e-12)
+            np.testing.assert_allclose(cen.inv_radius[r], (w[under] * ir).sum() / w[under].sum())
+
+
+def test_centroid_error_is_second_order():
+    """The first-order term vanishes about the centroid: shrinking a cluster of lights of
+    one colour (above a plane, every light lit at every pixel) by 2 cuts the centroid
+    estimate's error ~4x; NumPy reference, one node, diffuse and a smooth lobe. (Mixed
+    colours keep a first-order term per channel: lighttree_moments' docstring.)"""
+    rng = np.random.default_rng(2)
+    n = 64
+    offsets, intensity = rng.normal(size=(n, 3)), rng.uniform(0.5, 1.5, n)
+    colour = np.tile([0.9, 0.6, 0.3], (n, 1))
+    y, x = np.mgrid[-1:1:6j, -1:1:8j]
+    gb = ml.GBuffer(
+        np.dstack([x, y, np.zeros_like(x)]), np.dstack([0 * x, 0 * x, 1 + 0 * x]),
+        np.zeros(x.shape, np.int32), eye=(0.0, 0.0, 5.0),
+    )  # fmt: skip
+    mats = ml.Materials([[0, 0, 0]], [[0.6, 0.5, 0.4]], [[0.3, 0.3, 0.3]], [8.0])
+    errs = []
+    for h in (0.08, 0.04, 0.02):
+        pos = np.array([0.3, -0.2, 1.6]) + h * offsets
+        lights = ml.Lights(np.c_[pos, np.ones(n)], colour, intensity)
+        tree = lighttree.build_tree(lights)
+        one = lighttree_moments.centroid_lights(tree, lights, tree.roots)
+        truth = ml.reference.shade(gb, lights, mats, ambient_light=(0, 0, 0))
+        est = ml.reference.shade(gb, one, mats, ambient_light=(0, 0, 0))
+        errs.append(np.abs(est - truth).sum() / np.abs(truth).sum())
+    assert errs[0] / errs[1] > 3.5 and errs[1] / errs[2] > 3.5, errs

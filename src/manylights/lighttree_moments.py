@@ -7,11 +7,17 @@ intensity-weighted centroid ``c = Σ w_i p_i / Σ w_i``:
 
     E_node = (Σ_i I_i·C_i) ⊙ (Cd · wd(c) + Cs · ws(c))
 
-Its colour sum is exact (every light of a node shares its geometry in the estimate, so the
-intensity-weighted mean colour times the summed intensity is the summed radiance), and the
-first-order term of the Taylor expansion of any term ``f(p)`` about ``c`` vanishes:
-``Σ w_i f(p_i) = W f(c) + ½ Σ w_i (p_i − c)ᵀ ∇²f (p_i − c) + …``: the error is second
-order in the node's spread, where a random representative's is first order (and random).
+Its colour sum is exact (the intensity-weighted mean colour times the summed intensity is
+the summed radiance), and the first-order term of the Taylor expansion of any smooth term
+``f(p)`` about ``c`` vanishes for the scalar intensity:
+``Σ w_i f(p_i) = W f(c) + ½ Σ w_i (p_i − c)ᵀ ∇²f (p_i − c) + …``: for a node whose
+lights share one colour the error is second order in the node's spread
+(``tests/test_lighttree.py``: halving a cluster quarters it), where a random
+representative's is first order (and random). With mixed colours each channel keeps a
+first-order residue, ``(Σ_i I_ic p_i − I_c c)·∇f``, proportional to how colour varies
+with position across the node (per-channel centroids would need 6 more reals per node).
+Terms with kinks (the horizon ``max(0, N·L)``, a sharp lobe) are first order where the
+kink crosses the node; the bounds' refinement handles those.
 
 The second-order term needs the node's full covariance (6 numbers): for the diffuse
 inverse-square term ``f = N·(p − x) / |p − x|³`` (a dipole field, harmonic away from
@@ -135,6 +141,39 @@ def node_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
     inv_radius = np.where(lit, wir / safe, 0.5 * (tree.min_inv_radius + tree.max_inv_radius))
     inv_radius = np.clip(inv_radius, tree.min_inv_radius, tree.max_inv_radius)
     return NodeCentroids(position, inv_radius, w)
+
+
+def centroid_lights(tree: LightTree, lights: Lights, nodes) -> Lights:
+    """Internal ``nodes`` of ``tree`` as the lights their centroid estimate shades: one
+    light each at :attr:`NodeCentroids.position` with the node's summed radiance and mean
+    ``1/r``. The NumPy mirror of ``lighttree.h``'s ESTIMATE_CENTROID: the reference
+    shading these lights is the kernel's estimate of the nodes (``tests/test_lightcuts.py``).
+
+    Examples
+    --------
+    >>> import numpy as np, manylights as ml
+    >>> from manylights import lighttree
+    >>> lights = ml.Lights([[0, 0, 1, 1], [2, 0, 1, 1]], [[1, 1, 1], [1, 0, 0]], [1.0, 3.0])
+    >>> tree = lighttree.build_tree(lights)
+    >>> one = centroid_lights(tree, lights, tree.roots)
+    >>> one.position[0, :3].tolist(), one.radiance[0].tolist()  # weights 3 and 3
+    ([1.0, 0.0, 1.0], [4.0, 1.0, 1.0])
+    """
+    nodes = np.asarray(nodes, np.int64)
+    cen = get_centroids(tree, lights)
+    rad = tree.radiance[nodes]
+    scale = rad.max(axis=1)
+    colour = rad / np.where(scale > 0, scale, 1.0)[:, None]
+    w = np.where(tree.node_kind[nodes] == LIGHT_KIND_DIRECTIONAL, 0.0, 1.0)
+    radius = None if lights.radius is None else 1.0 / cen.inv_radius[nodes]
+    return Lights(
+        np.c_[cen.position[nodes], w],
+        colour,
+        scale,
+        attenuation=lights.attenuation,
+        radius=radius,
+        d_min=lights.d_min,
+    )
 
 
 def get_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:

@@ -78,6 +78,21 @@ MAX_CUT = 4096
 CRITERIA = {"hoeffding": 0, "walter": 1, "bound": 2}
 #: Largest cut_block (tiles per block side).
 MAX_CUT_BLOCK = 64
+#: The default options (chosen from benchmarks/stopping_rules.py: see the docstring).
+DEFAULTS = {
+    "error_threshold": 0.02,
+    "max_cut": 1000,
+    "criterion": "walter",
+    "strata": 2,
+    "tree_seed": 0,
+    "cut_block": 4,
+    "estimate": "centroid",
+}
+#: The previous defaults: per-tile cuts, random representatives, the Hoeffding rule (its
+#: probable per-pixel bound); the presets that meant them name them.
+PER_TILE_HOEFFDING = {"criterion": "hoeffding", "estimate": "representative", "cut_block": 1}
+OLD = {"estimate": "representative"}
+OLD_PER_TILE = {"estimate": "representative", "cut_block": 1}
 
 
 def run(
@@ -187,15 +202,7 @@ register(
     Method(
         "lightcuts",
         run,
-        options={
-            "error_threshold": 0.02,
-            "max_cut": 1000,
-            "criterion": "hoeffding",
-            "strata": 2,
-            "tree_seed": 0,
-            "cut_block": 1,
-            "estimate": "representative",
-        },
+        options=DEFAULTS,
         option_types={
             "error_threshold": Real(0, 1),
             "max_cut": Integer(1, MAX_CUT),
@@ -214,23 +221,44 @@ register(
         extra_stats=EXTRA_STATS,
         presets=(
             # auto: cheapest (least accurate) first
-            *(Preset({"error_threshold": t, "cut_block": 4}, ("auto",)) for t in (0.05, 0.02)),
-            Preset({"error_threshold": 0.02, "cut_block": 4, "strata": 3}, ("auto",)),
-            *(Preset({"error_threshold": t}, ("auto",)) for t in (0.05, 0.02, 0.01, 0.005)),
-            Preset({"error_threshold": 0.02}, ("bench",)),
-            Preset({"error_threshold": 0.02, "cut_block": 4}, ("bench",)),
-            Preset({"error_threshold": 0.02, "cut_block": 4, "strata": 3}, ("bench",)),
-            Preset({"error_threshold": 0.005}, ("bench",)),
+            *(
+                Preset({**PER_TILE_HOEFFDING, "error_threshold": t, "cut_block": 4}, ("auto",))
+                for t in (0.05, 0.02)
+            ),
+            Preset(
+                {**PER_TILE_HOEFFDING, "error_threshold": 0.02, "cut_block": 4, "strata": 3},
+                ("auto",),
+            ),
+            *(
+                Preset({**PER_TILE_HOEFFDING, "error_threshold": t}, ("auto",))
+                for t in (0.05, 0.02, 0.01, 0.005)
+            ),
+            Preset({**PER_TILE_HOEFFDING, "error_threshold": 0.02}, ("bench",)),
+            Preset({**PER_TILE_HOEFFDING, "error_threshold": 0.02, "cut_block": 4}, ("bench",)),
+            Preset(
+                {**PER_TILE_HOEFFDING, "error_threshold": 0.02, "cut_block": 4, "strata": 3},
+                ("bench",),
+            ),
+            Preset({**PER_TILE_HOEFFDING, "error_threshold": 0.005}, ("bench",)),
             # Walter et al.'s relative stopping rule (issue 12's --preset many): no bound
             *(
                 Preset(o, ("bench",), stated_error=False)
                 for o in (
-                    {"error_threshold": 0.05, "criterion": "walter"},
-                    {"error_threshold": 0.02, "criterion": "walter", "cut_block": 4},
+                    {"error_threshold": 0.05, "criterion": "walter", **OLD_PER_TILE},
+                    {"error_threshold": 0.02, "criterion": "walter", "cut_block": 4, **OLD},
+                    {"error_threshold": 0.02},  # the default
                 )
             ),
+            # the deterministic rule (criterion="bound"): a real per-pixel bound, per tile
+            Preset({"criterion": "bound", "error_threshold": 0.05, "cut_block": 1}, ("bench",)),
             # shared cuts: the stopping rule holds at the sample pixels only
-            Preset({"cut_block": 4}, ("stability",), label="cut_block=4", stated_error=False),
+            Preset(
+                {**PER_TILE_HOEFFDING, "cut_block": 4},
+                ("stability",),
+                label="cut_block=4",
+                stated_error=False,
+            ),
+            Preset(PER_TILE_HOEFFDING, ("stability",), label="per tile hoeffding"),
         ),
     )
 )
