@@ -2,20 +2,23 @@
  *
  * One work-item shades a tile of VEC pixels (4x4 in float32) as one vector. The tile shares
  * one cut, refined while any lane (pixel) fails its stopping rule, or until the cut has
- * max_cut nodes. Leaves are exact; inner cut nodes are estimated by their representative:
- *     E_node = radiance[rep] * ratio * (Cd wd(rep) + Cs ws(rep))       (ratio = I_node / I_rep)
- * which, over the tree's random choice of representatives, has mean T_node (the truth) and
- * lies with T_node in [L, U] (node_bounds: L1 colour bounds at this lane's pixel). With
+ * max_cut nodes. Leaves are exact; inner cut nodes are estimated (lighttree.h, -D ESTIMATE)
+ * by their representative (random, unbiased: mean T_node) or their centroid (deterministic):
+ *     E_node = radiance_est * (Cd wd(light) + Cs ws(light))
+ * and lie with T_node in [L, U] (node_bounds: L1 colour bounds at this lane's pixel). With
  * STRATA = k the node is estimated by the sum of its 2^k descendants k levels down (their
- * representatives, independent), and U - L is scaled by the node's strata spread
- * sqrt(sum I_d^2) / I_node (lighttree.py strata_spread): the Hoeffding range of that sum.
+ * estimates: independent representatives, or centroids), and for CRITERION_HOEFFDING
+ * U - L is scaled by the node's strata spread sqrt(sum I_d^2) / I_node (lighttree.py
+ * strata_spread): the Hoeffding range of that sum.
  *
  * Stopping rules (-D CRITERION), per lane, E the lane's current estimate (RGB norm):
  *  CRITERION_HOEFFDING (0): sum over inner cut nodes of (U - L)^2 <= (eps' |E| / 2)^2,
- *      eps' = eps / (1 + eps). For a fixed cut with independent representatives,
- *      Hoeffding's inequality gives P(|E - T| >= eps' |E|) <= 2 exp(-8) < 7e-4, and
- *      |E - T| < eps' |E| implies |E - T| < eps |T|.
- *  CRITERION_WALTER (1): every inner cut node has U <= eps * |E| (the paper's rule).
+ *      eps' = eps / (1 + eps). In probability, with ESTIMATE_REPRESENTATIVE only: for a
+ *      fixed cut with independent representatives, Hoeffding's inequality gives
+ *      P(|E - T| >= eps' |E|) <= 2 exp(-8) < 7e-4 per pixel, and |E - T| < eps' |E|
+ *      implies |E - T| < eps |T| (with centroids: a heuristic, nothing is random).
+ *  CRITERION_WALTER (1): every inner cut node has U <= eps * |E| (the paper's rule): no
+ *      per-pixel guarantee (the nodes' errors add up); measured only.
  * |E| is floored at E_FLOOR (absolute), so a black pixel never divides by zero.
  *
 

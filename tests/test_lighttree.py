@@ -233,8 +233,8 @@ def test_node_bounds_hold(attenuation, specular):
 @pytest.mark.parametrize("attenuation", ["inverse_square", "windowed"])
 def test_centroids_are_weighted_means_inside_the_boxes(attenuation):
     """lighttree_moments: each point node's centroid is Σ w_i p_i / Σ w_i over its lights
-    (w = Σ channels of I·C), inside its float32-packed box; its 1/r within the node's
-    range; a directional node's direction is one of its lights'."""
+    (w = Σ channels of I·C), inside its float32-packed box; its 1/r its representative's;
+    a directional node's direction is one of its lights'."""
     rng = np.random.default_rng(5)
     lights = mixed_lights(rng, 400)
     if attenuation == "windowed":
@@ -260,10 +260,8 @@ def test_centroids_are_weighted_means_inside_the_boxes(attenuation):
         want = (w[under, None] * lights.position[under, :3]).sum(0) / w[under].sum()
         np.testing.assert_allclose(cen.position[r], want, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(packed[r] + eye, want, rtol=1e-5, atol=1e-5)
-        if attenuation == "windowed":
-            ir = 1 / lights.radius[under]
-            assert ir.min() * (1 - 1e-12) <= cen.inv_radius[r] <= ir.max() * (1 + 1e-12)
-            np.testing.assert_allclose(cen.inv_radius[r], (w[under] * ir).sum() / w[under].sum())
+        if attenuation == "windowed":  # the representative's (an unbiased window)
+            assert cen.inv_radius[r] == 1 / lights.radius[tree.order[tree.rep[r]]]
 
 
 def test_centroid_error_is_second_order():

@@ -25,9 +25,17 @@ inverse-square term ``f = N·(p − x) / |p − x|³`` (a dipole field, harmonic
 nothing; the covariance would not fit the 32-real node record (``NODE_STRIDE``) and is not
 used.
 
+Windowed lights: the window ``(1 − (d/r)⁴)²`` cuts each light off at its own radius, so
+no single mean radius stands for a node whose radii differ (an intensity-weighted mean
+``1/r`` gave 27 % rel-RMSE on the windowed family, radii varying 100×: the small radii
+dominate the mean and shut the window). The centroid light takes the radius of the node's
+representative (chosen ∝ intensity when the tree is built): its window factor is then
+unbiased over that choice, ``E[W·win(d, r_rep)] = Σ w_i win(d, r_i)``, while the
+position keeps the centroid's second-order error; such estimates are random again.
+
 Validity of the bounds: ``c`` is a convex combination of the node's lights, so it lies in
-the node's box (and in its rounded, outward-widened copy), and its window radius (the
-intensity-weighted mean of ``1/r``) within ``[min 1/r, max 1/r]``: the estimate is one of
+the node's box (and in its rounded, outward-widened copy), and its window radius (a
+light's of the node) within ``[min 1/r, max 1/r]``: the estimate is one of
 the values ``node_bounds`` bounds, ``L <= E <= U``, like the truth ``T``; hence, per pixel
 and deterministically, ``‖E − T‖₁ <= U − L`` (L1 colour; ``tests/test_lightcuts.py``).
 
@@ -63,7 +71,7 @@ class NodeCentroids:
         Point nodes: the intensity-weighted centroid (the box centre where the node's
         intensity is 0); directional nodes: the unit direction of the light picked.
     inv_radius : (n_internal,)
-        Intensity-weighted mean ``1 / r`` (windowed lights; 0 otherwise).
+        ``1 / r`` of the node's representative (windowed lights; 0 otherwise).
     weight : (n_internal,)
         ``W = Σ w_i``, the node's scalar intensity.
     """
@@ -108,12 +116,10 @@ def node_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
     leaf_pos = np.where(directional[:, None], normalize_or_zero(pos), pos)
     w = np.zeros(n)
     wp = np.zeros((n, 3))  # Σ w_i p_i
-    wir = np.zeros(n)  # Σ w_i / r_i
     pick = np.zeros((n, 3))  # directional: the chosen light's direction
     for level in levels_bottom_up(tree):
         cw = np.zeros((level.size, 2))
         cwp = np.zeros((level.size, 2, 3))
-        cwir = np.zeros((level.size, 2))
         cpick = np.zeros((level.size, 2, 3))
         for k in range(2):
             c = tree.child[level, k].astype(np.int64)
@@ -121,11 +127,9 @@ def node_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
             ci, cl = np.maximum(c, 0), np.maximum(leaf, 0)
             cw[:, k] = np.where(inner, w[ci], leaf_w[cl])
             cwp[:, k] = np.where(inner[:, None], wp[ci], leaf_w[cl, None] * leaf_pos[cl])
-            cwir[:, k] = np.where(inner, wir[ci], leaf_w[cl] * leaf_ir[cl])
             cpick[:, k] = np.where(inner[:, None], pick[ci], leaf_pos[cl])
         w[level] = cw.sum(axis=1)
         wp[level] = cwp.sum(axis=1)
-        wir[level] = cwir.sum(axis=1)
         # directional: the child's pick nearer the node's mean direction
         mean = wp[level]
         dots = np.einsum("kj,kij->ki", mean, cpick)
@@ -138,15 +142,15 @@ def node_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
     # (rounding: keep it in the box, where the bounds hold)
     position = np.clip(position, tree.lo, tree.hi)
     position = np.where((tree.node_kind == LIGHT_KIND_DIRECTIONAL)[:, None], pick, position)
-    inv_radius = np.where(lit, wir / safe, 0.5 * (tree.min_inv_radius + tree.max_inv_radius))
-    inv_radius = np.clip(inv_radius, tree.min_inv_radius, tree.max_inv_radius)
+    # the window radius: the representative's (see the module docstring)
+    inv_radius = np.clip(leaf_ir[tree.rep], tree.min_inv_radius, tree.max_inv_radius)
     return NodeCentroids(position, inv_radius, w)
 
 
 def centroid_lights(tree: LightTree, lights: Lights, nodes) -> Lights:
     """Internal ``nodes`` of ``tree`` as the lights their centroid estimate shades: one
-    light each at :attr:`NodeCentroids.position` with the node's summed radiance and mean
-    ``1/r``. The NumPy mirror of ``lighttree.h``'s ESTIMATE_CENTROID: the reference
+    light each at :attr:`NodeCentroids.position` with the node's summed radiance and its
+    representative's radius. The NumPy mirror of ``lighttree.h``'s ESTIMATE_CENTROID: the reference
     shading these lights is the kernel's estimate of the nodes (``tests/test_lightcuts.py``).
 
     Examples

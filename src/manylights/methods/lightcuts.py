@@ -1,6 +1,6 @@
 """``method="lightcuts"``: Lightcuts (Walter et al. 2005) over a cached binary light tree.
 
-Design (``kernels/lightcuts.cl``; measured alternatives in the issue report):
+Design (``kernels/lightcuts.cl``; measured alternatives in the issue reports):
 
 * The tree (:mod:`manylights.lighttree`) is built once per light set, in NumPy.
 * One OpenCL work-item shades a screen tile of ``VEC`` pixels (4×4 in float32, 2×2 in
@@ -8,50 +8,61 @@ Design (``kernels/lightcuts.cl``; measured alternatives in the issue report):
   bounds) runs for all its pixels at once, and the cut is refined until the stopping rule
   holds for *every pixel separately* (a pixel's rule uses that pixel's own bounds and
   estimate). The tile's cut is the union of what its pixels need.
-* Each inner cut node is estimated by its ``2**strata`` descendants' representatives
-  (``strata=2``: 4), each node bounded by ``L <= contribution <= U`` per pixel (attenuation
-  at the box's nearest/farthest point, cosine and Blinn-Phong/Phong lobe cones; see
-  ``kernels/lighttree.h``).
+* Each inner cut node is bounded by ``L <= contribution <= U`` per pixel (attenuation at
+  the box's nearest/farthest point, cosine and Blinn-Phong/Phong lobe cones; see
+  ``kernels/lighttree.h``) and estimated by its ``2**strata`` descendants ``strata``
+  levels down, each as (``estimate``):
+
+  ``"centroid"`` (default)
+      one light of the node's summed radiance at its intensity-weighted centroid
+      (:mod:`manylights.lighttree_moments`): deterministic, colour sum exact, the
+      first-order Taylor term zero for one-coloured nodes;
+  ``"representative"``
+      a random light of the node (chosen ∝ intensity when the tree is built, seeded by
+      ``tree_seed``) scaled by ``I_node / I_rep``: unbiased over that choice.
+
+  Either estimate lies in ``[L, U]`` like the truth ``T``: per pixel and
+  deterministically, ``‖E_node − T_node‖₁ <= U − L``.
 
 Stopping rules (``criterion``), per pixel, ``E`` its estimate (RGB norm, ambient included),
-``ε`` = ``error_threshold``, ``ε' = ε / (1 + ε)``:
+``ε`` = ``error_threshold``, ``ε' = ε / (1 + ε)``, sums over the cut's inner nodes:
 
-``"hoeffding"`` (default)
-    ``Σ (spread · (U − L))² <= (ε' · max(‖E‖, 1e-15) / 2)²`` over the inner cut nodes.
-``"walter"``
-    the paper's rule: every inner cut node has ``U <= ε · ‖E‖``.
+``"walter"`` (default)
+    the paper's rule: every inner cut node has ``U <= ε · ‖E‖``. Guarantees nothing per
+    pixel (the sum of the nodes' errors is not bounded); its error is measured (table).
+``"bound"``
+    ``Σ (U − L) <= ε' · ‖E‖``. **Deterministic**, per pixel, for either estimate:
+    ``‖E − T‖₂ <= ‖E − T‖₁ <= Σ (U − L) <= ε'‖E‖``, hence ``‖E − T‖ <= ε‖T‖``, at every
+    pixel whose tile did not stop at ``max_cut`` (up to float rounding:
+    ``tests/test_lightcuts.py``). Costly: ``U − L`` shrinks only linearly with a node's
+    size, and the specular lobe's lower bound is 0, so glossy nodes refine to the leaves
+    (at 1e6 lights every tile stops at ``max_cut``).
+``"hoeffding"``
+    ``Σ (spread · (U − L))² <= (ε' · max(‖E‖, 1e-15) / 2)²``, ``spread`` the strata's
+    (:func:`manylights.lighttree_pack.strata_spread`). **In probability**, with
+    ``estimate="representative"`` only: for a fixed cut, Hoeffding's inequality over the
+    tree's random representatives gives ``P(|ΣE − ΣT| >= ε'‖E‖) <= 2e⁻⁸ < 7e-4`` per
+    pixel (L1 colour sums); the cut is chosen adaptively, so this is not a theorem:
+    ``tests/test_lightcuts.py`` checks the fraction of pixels above ε against 7e-4 on
+    random scenes and on two scene families. With centroids it is a heuristic (no
+    randomness to average over: use ``"bound"`` for a bound).
 
-Guarantee. Deterministic: a pixel whose tile did not stop at ``max_cut`` (the fraction of
-pixels that did is ``stats["unmet_fraction"]``) satisfies its rule exactly. Probabilistic:
-with ``"hoeffding"``, if the cut were fixed, Hoeffding's inequality over the tree's random
-representatives gives ``P(‖E − T‖₁ >= ε'‖E‖) <= 2e⁻⁸ < 7e-4`` per pixel, and
-``‖E − T‖ < ε'‖E‖`` implies ``‖E − T‖ < ε‖T‖`` (``T`` the truth): the per-pixel relative
-error is ``<= error_threshold`` except on about 0.07 % of pixels (the cut is chosen
-adaptively, so this is not a theorem; ``tests/test_lightcuts.py`` checks ≥ 99.9 % against
-float64 on diffuse and glossy scenes). ``"walter"`` guarantees neither: its errors reach
-the threshold (measured: 96 % of pixels within it).
+Per tile, per pixel, in probability: every rule is checked per pixel (never on a tile's
+mean). ``stats["unmet_fraction"]`` is the fraction of foreground pixels whose tile (or
+block) stopped at ``max_cut``, where no rule holds. With shared cuts (``cut_block=k > 1``,
+:mod:`manylights.methods.shared_cuts`: one cut per block of k×k tiles, refined at 16
+sample pixels of the block and summed at every pixel as virtual lights) the rule holds at
+the sample pixels only; elsewhere the error is measured, not bounded.
 
-Shared cuts (``cut_block=k > 1``, :mod:`manylights.methods.shared_cuts`): one cut per
-block of k×k tiles, refined at 16 sample pixels of the block and summed at every pixel by
-the brute-force kernel as virtual lights. The guarantee above then holds at the sample
-pixels only; elsewhere the error is measured, not bounded. ``manylights bench`` at
-1920×1080 with 1e6 uniform inverse-square lights (2 cores; rel-RMSE and pixels within 2 %
-on a seeded 419-pixel sample against float64; seconds per call, tree cached):
-
-=================================  ======  ========  =============
-setting                            s/call  rel-RMSE  within 2 %
-=================================  ======  ========  =============
-per tile (``cut_block=1``)           22.5    0.98 %       97.4 %
-``cut_block=4``                       5.3    1.01 %       97.9 %
-``cut_block=4, strata=3``             8.8    0.73 %       99.8 %
-=================================  ======  ========  =============
-
-At 1e6 lights every setting stops at ``max_cut`` (``unmet_fraction`` ≈ 1), so the error
-is set by the cut size and the strata, not by ``error_threshold``.
+Defaults (``estimate="centroid"``, ``criterion="walter"``, ``error_threshold=0.02``,
+``cut_block=4``, ``strata=2``, ``max_cut=1000``), chosen with
+``benchmarks/stopping_rules.py`` on the 8 scene families (:mod:`manylights.bench.families`,
+tuning seeds 0–1) at 1e6 lights on the 480×256 mosaic of the 1920×1080 frame (1024
+seeded pixels against float64): STUDY_TABLE
 
 Options: ``error_threshold`` (0.02), ``max_cut`` (1000, at most :data:`MAX_CUT`),
-``criterion``, ``strata`` (0–4, default 2), ``tree_seed`` (representatives), ``cut_block``
-(1: a cut per tile; at most :data:`MAX_CUT_BLOCK`).
+``criterion``, ``estimate``, ``strata`` (0–4, default 2), ``tree_seed``
+(representatives), ``cut_block`` (4; 1: a cut per tile; at most :data:`MAX_CUT_BLOCK`).
 ``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per cut, averaged over foreground
 pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles`` (tiles or blocks with foreground),
 ``tile``, ``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``, ``build_s``,
