@@ -52,6 +52,11 @@ def _c(gb, lights, mats, **kw):
 #: epsilon far below any term here: inverse-square lights reach every pixel (none culled)
 NO_CULL = 1e-30
 
+#: Lightcuts refined as far as its deterministic rule asks (criterion="bound" at 1e-7: the
+#: per-pixel error is below 1e-7 plus rounding), per tile.
+EXACT_LIGHTCUTS = {"cut_block": 1, "criterion": "bound", "estimate": "representative"}
+
+
 IMPLS: dict[str, Impl] = {
     i.name: i
     for i in (
@@ -70,10 +75,16 @@ IMPLS: dict[str, Impl] = {
             "float64",
             ALL[1:],
         ),
-        Impl("lightcuts", _kernel(method="lightcuts", error_threshold=1e-7), "float32"),
+        Impl(
+            "lightcuts",
+            _kernel(method="lightcuts", error_threshold=1e-7, **EXACT_LIGHTCUTS),
+            "float32",
+        ),
         Impl(
             "lightcuts-f64",
-            _kernel(method="lightcuts", error_threshold=1e-7, precision="float64"),
+            _kernel(
+                method="lightcuts", error_threshold=1e-7, precision="float64", **EXACT_LIGHTCUTS
+            ),
             "float64",
         ),
         Impl(

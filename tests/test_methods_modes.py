@@ -22,7 +22,13 @@ EXACT = {
     "brute": {},
     "tiled": {"tile_size": 8},
     "clustered": {"tile_size": 8, "slices": 4},
-    "lightcuts": {"error_threshold": 1e-7, "max_cut": 1000},
+    "lightcuts": {
+        "error_threshold": 1e-7,
+        "max_cut": 1000,
+        "cut_block": 1,
+        "criterion": "bound",
+        "estimate": "representative",
+    },
     "stochastic": {"samples": N_LIGHTS + 8},
 }
 TOL = {"float32": (5e-7, 1e-5), "float64": (1e-14, 1e-13)}

@@ -205,7 +205,13 @@ FIXED_MATERIALS = ml.Materials(
 EXACT = {
     "tiled": {"tile_size": 4},
     "clustered": {"tile_size": 4, "slices": 3},
-    "lightcuts": {"error_threshold": 1e-7, "max_cut": 1000},
+    "lightcuts": {
+        "error_threshold": 1e-7,
+        "max_cut": 1000,
+        "cut_block": 1,
+        "criterion": "bound",
+        "estimate": "representative",
+    },
     "stochastic": {"samples": 256},  # more than the lights: every leaf in the cut
 }
 
