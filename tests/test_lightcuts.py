@@ -224,7 +224,7 @@ def test_bound_criterion_holds_at_every_pixel(rng, estimate, precision):
     stats = {}
     img = ml.shade(
         gb, lights, DIFFUSE, method="lightcuts", criterion="bound", error_threshold=eps,
-        estimate=estimate, max_cut=4096, precision=precision, stats=stats, **kw,
+        estimate=estimate, max_cut=4096, precision=precision, cut_block=1, stats=stats, **kw,
     )  # fmt: skip
     assert stats["unmet_fraction"] == 0
     err = per_pixel_rel_error(img, truth)[gb.foreground]
@@ -243,7 +243,7 @@ def test_centroid_estimate_mirrors_numpy(rng, attenuation, strata):
     tree, _ = lighttree.get_tree(lights, 0)
     img = ml.shade(
         gb, lights, mats, method="lightcuts", estimate="centroid", precision="float64",
-        max_cut=len(tree.roots), strata=strata, ambient_light=AMBIENT,
+        max_cut=len(tree.roots), strata=strata, cut_block=1, ambient_light=AMBIENT,
     )  # fmt: skip
     refs = list(tree.roots)
     if strata == 2:
@@ -275,7 +275,7 @@ def family_scenes():
 
 @pytest.mark.parametrize("family", ["clusters", "glossy"])
 def test_default_meets_its_measured_claim_on_families(family_scenes, family):
-    """The default (centroids, "walter" 2 %, cut_block 4) on two scene families (small
+    """The default (centroids, "walter" 3 %, cut_block 4) on two scene families (small
     images, 1e4 lights): ≥ 99 % of pixels within 2 % and rel-RMSE ≤ 1 % (a measured
     property, stated as such in lightcuts.py); the old estimate at the same setting is
     measurably worse (rel-RMSE ≥ 1.25× the new); "hoeffding" exceeds ε on no more than its

@@ -54,13 +54,13 @@ block) stopped at ``max_cut``, where no rule holds. With shared cuts (``cut_bloc
 sample pixels of the block and summed at every pixel as virtual lights) the rule holds at
 the sample pixels only; elsewhere the error is measured, not bounded.
 
-Defaults (``estimate="centroid"``, ``criterion="walter"``, ``error_threshold=0.02``,
+Defaults (``estimate="centroid"``, ``criterion="walter"``, ``error_threshold=0.03``,
 ``cut_block=4``, ``strata=2``, ``max_cut=1000``), chosen with
 ``benchmarks/stopping_rules.py`` on the 8 scene families (:mod:`manylights.bench.families`,
 tuning seeds 0–1) at 1e6 lights on the 480×256 mosaic of the 1920×1080 frame (1024
 seeded pixels against float64): STUDY_TABLE
 
-Options: ``error_threshold`` (0.02), ``max_cut`` (1000, at most :data:`MAX_CUT`),
+Options: ``error_threshold`` (0.03), ``max_cut`` (1000, at most :data:`MAX_CUT`),
 ``criterion``, ``estimate``, ``strata`` (0–4, default 2), ``tree_seed``
 (representatives), ``cut_block`` (4; 1: a cut per tile; at most :data:`MAX_CUT_BLOCK`).
 ``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per cut, averaged over foreground
@@ -91,7 +91,7 @@ CRITERIA = {"hoeffding": 0, "walter": 1, "bound": 2}
 MAX_CUT_BLOCK = 64
 #: The default options (chosen from benchmarks/stopping_rules.py: see the docstring).
 DEFAULTS = {
-    "error_threshold": 0.02,
+    "error_threshold": 0.03,
     "max_cut": 1000,
     "criterion": "walter",
     "strata": 2,
@@ -257,7 +257,7 @@ register(
                 for o in (
                     {"error_threshold": 0.05, "criterion": "walter", **OLD_PER_TILE},
                     {"error_threshold": 0.02, "criterion": "walter", "cut_block": 4, **OLD},
-                    {"error_threshold": 0.02},  # the default
+                    {"error_threshold": 0.03},  # the default
                 )
             ),
             # the deterministic rule (criterion="bound"): a real per-pixel bound, per tile
