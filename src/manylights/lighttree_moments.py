@@ -114,27 +114,22 @@ def node_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
     leaf_kind = np.asarray(lights.kind)[order]
     directional = leaf_kind == LIGHT_KIND_DIRECTIONAL
     leaf_pos = np.where(directional[:, None], normalize_or_zero(pos), pos)
-    w = np.zeros(n)
-    wp = np.zeros((n, 3))  # Σ w_i p_i
-    pick = np.zeros((n, 3))  # directional: the chosen light's direction
+    # one table per quantity: internal nodes first, then the leaves (reference r: row r,
+    # leaf l: row n + l), so each level is two gathers per quantity
+    w = np.r_[np.zeros(n), leaf_w]
+    wp = np.r_[np.zeros((n, 3)), leaf_w[:, None] * leaf_pos]  # Σ w_i p_i
+    any_directional = bool(np.any(directional))
+    pick = np.r_[np.zeros((n, 3)), leaf_pos]  # directional: the chosen light's direction
+    row = np.where(tree.child >= 0, tree.child, n - 1 - tree.child.astype(np.int64))
     for level in levels_bottom_up(tree):
-        cw = np.zeros((level.size, 2))
-        cwp = np.zeros((level.size, 2, 3))
-        cpick = np.zeros((level.size, 2, 3))
-        for k in range(2):
-            c = tree.child[level, k].astype(np.int64)
-            inner, leaf = c >= 0, -1 - c
-            ci, cl = np.maximum(c, 0), np.maximum(leaf, 0)
-            cw[:, k] = np.where(inner, w[ci], leaf_w[cl])
-            cwp[:, k] = np.where(inner[:, None], wp[ci], leaf_w[cl, None] * leaf_pos[cl])
-            cpick[:, k] = np.where(inner[:, None], pick[ci], leaf_pos[cl])
-        w[level] = cw.sum(axis=1)
-        wp[level] = cwp.sum(axis=1)
-        # directional: the child's pick nearer the node's mean direction
-        mean = wp[level]
-        dots = np.einsum("kj,kij->ki", mean, cpick)
-        best = np.argmax(dots, axis=1)
-        pick[level] = cpick[np.arange(level.size), best]
+        ra, rb = row[level, 0], row[level, 1]
+        w[level] = w[ra] + w[rb]
+        wp[level] = wp[ra] + wp[rb]
+        if any_directional:  # the child's pick nearer the node's mean direction
+            pa, pb = pick[ra], pick[rb]
+            better_b = np.einsum("kj,kj->k", wp[level], pb - pa) > 0
+            pick[level] = np.where(better_b[:, None], pb, pa)
+    w, wp, pick = w[:n], wp[:n], pick[:n]
     lit = w > 0
     safe = np.where(lit, w, 1.0)
     centre = 0.5 * (tree.lo + tree.hi)

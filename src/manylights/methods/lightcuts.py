@@ -58,7 +58,35 @@ Defaults (``estimate="centroid"``, ``criterion="walter"``, ``error_threshold=0.0
 ``cut_block=4``, ``strata=2``, ``max_cut=1000``), chosen with
 ``benchmarks/stopping_rules.py`` on the 8 scene families (:mod:`manylights.bench.families`,
 tuning seeds 0–1) at 1e6 lights on the 480×256 mosaic of the 1920×1080 frame (1024
-seeded pixels against float64): STUDY_TABLE
+seeded pixels against float64), worst of the two seeds for
+rel-RMSE, within 2 % and the fraction of pixels whose block stopped at ``max_cut``; mean
+over them for the mean cut and the shade call's CPU seconds (``cpu_s``, 2-core box shared
+by 7 jobs: compare within a row). *new*: the defaults; *old*: the best setting before
+(``estimate="representative", criterion="walter", error_threshold=0.02, cut_block=4,
+strata=3``). The new one meets the target (rel-RMSE ≤ 1 %, ≥ 99 % of pixels within 2 %)
+on every family but ``windowed``, with cuts 0.65–0.75× as large, 1.3–4.4× less error and
+0.4–0.6× the CPU; the old one misses rel-RMSE on ``glossy``. ``windowed`` (radii varying
+100×) misses the target on seed 0 with either (new: 1.50 %, 72 % within 2 %; seed 1:
+0.90 %, 99.1 %): the window's cutoff is what the estimate and the bounds handle worst (the
+representative's radius keeps the window unbiased, not accurate).
+
+=============  ==============  ==============  =========  =============  ==========
+family         rel-RMSE        within 2 %      mean cut   max_cut frac.  cpu_s
+               new / old       new / old       new / old  new / old      new / old
+=============  ==============  ==============  =========  =============  ==========
+clusters       0.48 / 1.00 %   100.0 / 100.0   438 / 645   2.1 / 13.1 %   0.51 / 1.08
+volume         0.34 / 1.00 %    99.8 /  99.3   362 / 560   0.8 /  7.7 %   0.51 / 0.89
+vpl            0.62 / 0.82 %   100.0 / 100.0   414 / 552   3.8 / 43.8 %   0.45 / 0.84
+directional    0.35 / 0.69 %   100.0 / 100.0   454 / 666   2.1 /  6.9 %   0.53 / 1.05
+glossy         0.25 / 1.11 %   100.0 /  99.9   476 / 710   2.5 /  9.0 %   1.08 / 2.81
+materials      0.21 / 0.76 %   100.0 / 100.0   479 / 708   3.1 / 18.5 %   0.56 / 1.13
+windowed       1.50 / 1.48 %    72.0 /  90.4   623 / 866   5.0 / 55.4 %   0.61 / 1.23
+far            0.48 / 0.98 %   100.0 / 100.0   437 / 644   2.1 / 12.9 %   0.56 / 1.06
+=============  ==============  ==============  =========  =============  ==========
+
+Mean cut at 1e4 / 1e5 / 1e6 lights (seed 0, defaults): 228–335 / 320–474 / 376–566 per
+family (``benchmarks/stopping_rules.py grid --lights 10000,100000,1000000``): the cut grows
+by about 1.4× per decade of lights.
 
 Options: ``error_threshold`` (0.03), ``max_cut`` (1000, at most :data:`MAX_CUT`),
 ``criterion``, ``estimate``, ``strata`` (0–4, default 2), ``tree_seed``
