@@ -54,7 +54,8 @@ from manylights import metrics
 from manylights.bench import accuracy, families, scenes
 from manylights.pixels import select_pixels
 
-CRITERIA = ("hoeffding", "walter")
+CRITERIA = ("hoeffding", "walter", "bound")
+ESTIMATES = ("representative", "centroid")
 THRESHOLDS = (0.01, 0.02, 0.05)
 BLOCKS = (1, 4)
 STRATA = (2, 3)
@@ -70,11 +71,13 @@ NAMED = {"cut_reuse": str, "block_threshold": float}
 
 def setting_key(s: dict) -> str:
     """``criterion:threshold:cut_block:strata[:max_cut][:name=value...]`` (the
-    ``--setting`` syntax; names from :data:`NAMED`, e.g. ``:cut_reuse=refine``)."""
+    ``--setting`` syntax; names from :data:`NAMED`, e.g. ``:cut_reuse=refine``), then
+    ``@estimate`` where ``--estimate`` named one."""
     key = f"{s['criterion']}:{s['error_threshold']:g}:{s['cut_block']}:{s['strata']}"
     key += f":{s['max_cut']}" if "max_cut" in s else ""
-    return key + "".join(f":{k}={s[k]:g}" if k == "block_threshold" else f":{k}={s[k]}"
-                         for k in NAMED if k in s)  # fmt: skip
+    key += "".join(f":{k}={s[k]:g}" if k == "block_threshold" else f":{k}={s[k]}"
+                   for k in NAMED if k in s)  # fmt: skip
+    return key + (f"@{s['estimate']}" if "estimate" in s else "")
 
 
 def parse_setting(text: str) -> dict:
@@ -283,6 +286,8 @@ def run(args, mode: str) -> None:
     path = out / f"{mode}.jsonl"
     args.done = done_keys(path)
     settings = args.setting or grid()
+    if args.estimate:
+        settings = [{**s, "estimate": e} for e in args.estimate for s in settings]
     args.mosaic = mode == "grid" and args.resolution is None
     resolution = args.resolution or (1920, 1080)
     tag = args.tag = "mosaic" if args.mosaic else f"{resolution[0]}x{resolution[1]}"
@@ -328,8 +333,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--setting", type=parse_setting, action="append", help="c:eps:block:strata[:max_cut]"
     )
+    p.add_argument(
+        "--estimate",
+        type=lambda t: tuple(t.split(",")),
+        help=f"lightcuts estimates to run each setting with ({', '.join(ESTIMATES)})",
+    )
     p.add_argument("--md", help="report: write the markdown here")
     args = p.parse_args(argv)
+    for name in args.estimate or ():
+        if name not in ESTIMATES:
+            p.error(f"unknown estimate {name!r}; expected names from {', '.join(ESTIMATES)}")
     for name in args.families:
         if name not in families.FAMILIES:
             p.error(f"unknown family {name!r}; expected names from {', '.join(families.FAMILIES)}")

@@ -1,6 +1,6 @@
 """``method="lightcuts"``: Lightcuts (Walter et al. 2005) over a cached binary light tree.
 
-Design (``kernels/lightcuts.cl``; measured alternatives in the issue report):
+Design (``kernels/lightcuts.cl``; measured alternatives in the issue reports):
 
 * The tree (:mod:`manylights.lighttree`) is built once per light set, in NumPy.
 * One OpenCL work-item shades a screen tile of ``VEC`` pixels (4×4 in float32, 2×2 in
@@ -8,60 +8,100 @@ Design (``kernels/lightcuts.cl``; measured alternatives in the issue report):
   bounds) runs for all its pixels at once, and the cut is refined until the stopping rule
   holds for *every pixel separately* (a pixel's rule uses that pixel's own bounds and
   estimate). The tile's cut is the union of what its pixels need.
-* Each inner cut node is estimated by its ``2**strata`` descendants' representatives
-  (``strata=2``: 4), each node bounded by ``L <= contribution <= U`` per pixel (attenuation
-  at the box's nearest/farthest point, cosine and Blinn-Phong/Phong lobe cones; see
-  ``kernels/lighttree.h``).
+* Each inner cut node is bounded by ``L <= contribution <= U`` per pixel (attenuation at
+  the box's nearest/farthest point, cosine and Blinn-Phong/Phong lobe cones; see
+  ``kernels/lighttree.h``) and estimated by its ``2**strata`` descendants ``strata``
+  levels down, each as (``estimate``):
+
+  ``"centroid"`` (default)
+      one light of the node's summed radiance at its intensity-weighted centroid
+      (:mod:`manylights.lighttree_moments`): deterministic, colour sum exact, the
+      first-order Taylor term zero for one-coloured nodes;
+  ``"representative"``
+      a random light of the node (chosen ∝ intensity when the tree is built, seeded by
+      ``tree_seed``) scaled by ``I_node / I_rep``: unbiased over that choice.
+
+  Either estimate lies in ``[L, U]`` like the truth ``T``: per pixel and
+  deterministically, ``‖E_node − T_node‖₁ <= U − L``.
 
 Stopping rules (``criterion``), per pixel, ``E`` its estimate (RGB norm, ambient included),
-``ε`` = ``error_threshold``, ``ε' = ε / (1 + ε)``:
+``ε`` = ``error_threshold``, ``ε' = ε / (1 + ε)``, sums over the cut's inner nodes:
 
-``"hoeffding"`` (default)
-    ``Σ (spread · (U − L))² <= (ε' · max(‖E‖, 1e-15) / 2)²`` over the inner cut nodes.
-``"walter"``
-    the paper's rule: every inner cut node has ``U <= ε · ‖E‖``.
+``"walter"`` (default)
+    the paper's rule: every inner cut node has ``U <= ε · ‖E‖``. Guarantees nothing per
+    pixel (the sum of the nodes' errors is not bounded); its error is measured (table).
+``"bound"``
+    ``Σ (U − L) <= ε' · ‖E‖``. **Deterministic**, per pixel, for either estimate:
+    ``‖E − T‖₂ <= ‖E − T‖₁ <= Σ (U − L) <= ε'‖E‖``, hence ``‖E − T‖ <= ε‖T‖``, at every
+    pixel whose tile did not stop at ``max_cut`` (up to float rounding:
+    ``tests/test_lightcuts.py``). Costly: ``U − L`` shrinks only linearly with a node's
+    size, and the specular lobe's lower bound is 0, so glossy nodes refine to the leaves
+    (at 1e6 lights every tile stops at ``max_cut``).
+``"hoeffding"``
+    ``Σ (spread · (U − L))² <= (ε' · max(‖E‖, 1e-15) / 2)²``, ``spread`` the strata's
+    (:func:`manylights.lighttree_pack.strata_spread`). **In probability**, with
+    ``estimate="representative"`` only: for a fixed cut, Hoeffding's inequality over the
+    tree's random representatives gives ``P(|ΣE − ΣT| >= ε'‖E‖) <= 2e⁻⁸ < 7e-4`` per
+    pixel (L1 colour sums); the cut is chosen adaptively, so this is not a theorem:
+    ``tests/test_lightcuts.py`` checks the fraction of pixels above ε against 7e-4 on
+    random scenes and on two scene families. With centroids it is a heuristic (no
+    randomness to average over: use ``"bound"`` for a bound).
 
-Guarantee. Deterministic: a pixel whose tile did not stop at ``max_cut`` (the fraction of
-pixels that did is ``stats["unmet_fraction"]``) satisfies its rule exactly. Probabilistic:
-with ``"hoeffding"``, if the cut were fixed, Hoeffding's inequality over the tree's random
-representatives gives ``P(‖E − T‖₁ >= ε'‖E‖) <= 2e⁻⁸ < 7e-4`` per pixel, and
-``‖E − T‖ < ε'‖E‖`` implies ``‖E − T‖ < ε‖T‖`` (``T`` the truth): the per-pixel relative
-error is ``<= error_threshold`` except on about 0.07 % of pixels (the cut is chosen
-adaptively, so this is not a theorem; ``tests/test_lightcuts.py`` checks ≥ 99.9 % against
-float64 on diffuse and glossy scenes). ``"walter"`` guarantees neither: its errors reach
-the threshold (measured: 96 % of pixels within it).
+Per tile, per pixel, in probability: every rule is checked per pixel (never on a tile's
+mean). ``stats["unmet_fraction"]`` is the fraction of foreground pixels whose tile (or
+block) stopped at ``max_cut``, where no rule holds. With shared cuts (``cut_block=k > 1``,
+:mod:`manylights.methods.shared_cuts`: one cut per block of k×k tiles, refined at 16
+sample pixels of the block and summed at every pixel as virtual lights) the rule holds at
+the sample pixels only; elsewhere the error is measured, not bounded.
 
-Shared cuts (``cut_block=k > 1``, :mod:`manylights.methods.shared_cuts`): one cut per
-block of k×k tiles, refined at 16 sample pixels of the block and summed at every pixel by
-the brute-force kernel as virtual lights. The guarantee above then holds at the sample
-pixels only; elsewhere the error is measured, not bounded. ``manylights bench`` at
-1920×1080 with 1e6 uniform inverse-square lights (2 cores; rel-RMSE and pixels within 2 %
-on a seeded 419-pixel sample against float64; seconds per call, tree cached):
+Defaults (``estimate="centroid"``, ``criterion="walter"``, ``error_threshold=0.03``,
+``cut_block=4``, ``strata=2``, ``max_cut=1000``), chosen with
+``benchmarks/stopping_rules.py`` on the 8 scene families (:mod:`manylights.bench.families`,
+tuning seeds 0–1) at 1e6 lights on the 480×256 mosaic of the 1920×1080 frame (1024
+seeded pixels against float64), worst of the two seeds for
+rel-RMSE, within 2 % and the fraction of pixels whose block stopped at ``max_cut``; mean
+over them for the mean cut and the shade call's CPU seconds (``cpu_s``, 2-core box shared
+by 7 jobs: compare within a row). *new*: the defaults; *old*: the best setting before
+(``estimate="representative", criterion="walter", error_threshold=0.02, cut_block=4,
+strata=3``). The new one meets the target (rel-RMSE ≤ 1 %, ≥ 99 % of pixels within 2 %)
+on every family but ``windowed``, with cuts 0.65–0.75× as large, 1.3–4.4× less error and
+0.4–0.6× the CPU; the old one misses rel-RMSE on ``glossy``. ``windowed`` (radii varying
+100×) misses the target on seed 0 with either (new: 1.50 %, 72 % within 2 %; seed 1:
+0.90 %, 99.1 %): the window's cutoff is what the estimate and the bounds handle worst (the
+representative's radius keeps the window unbiased, not accurate).
 
-=================================  ======  ========  =============
-setting                            s/call  rel-RMSE  within 2 %
-=================================  ======  ========  =============
-per tile (``cut_block=1``)           22.5    0.98 %       97.4 %
-``cut_block=4``                       5.3    1.01 %       97.9 %
-``cut_block=4, strata=3``             8.8    0.73 %       99.8 %
-=================================  ======  ========  =============
+=============  ==============  ==============  =========  =============  ==========
+family         rel-RMSE        within 2 %      mean cut   max_cut frac.  cpu_s
+               new / old       new / old       new / old  new / old      new / old
+=============  ==============  ==============  =========  =============  ==========
+clusters       0.48 / 1.00 %   100.0 / 100.0   438 / 645   2.1 / 13.1 %   0.51 / 1.08
+volume         0.34 / 1.00 %    99.8 /  99.3   362 / 560   0.8 /  7.7 %   0.51 / 0.89
+vpl            0.62 / 0.82 %   100.0 / 100.0   414 / 552   3.8 / 43.8 %   0.45 / 0.84
+directional    0.35 / 0.69 %   100.0 / 100.0   454 / 666   2.1 /  6.9 %   0.53 / 1.05
+glossy         0.25 / 1.11 %   100.0 /  99.9   476 / 710   2.5 /  9.0 %   1.08 / 2.81
+materials      0.21 / 0.76 %   100.0 / 100.0   479 / 708   3.1 / 18.5 %   0.56 / 1.13
+windowed       1.50 / 1.48 %    72.0 /  90.4   623 / 866   5.0 / 55.4 %   0.61 / 1.23
+far            0.48 / 0.98 %   100.0 / 100.0   437 / 644   2.1 / 12.9 %   0.56 / 1.06
+=============  ==============  ==============  =========  =============  ==========
 
-At 1e6 lights every setting stops at ``max_cut`` (``unmet_fraction`` ≈ 1), so the error
-is set by the cut size and the strata, not by ``error_threshold``.
+Mean cut at 1e4 / 1e5 / 1e6 lights (seed 0, defaults): 228–335 / 320–474 / 376–566 per
+family (``benchmarks/stopping_rules.py grid --lights 10000,100000,1000000``): the cut grows
+by about 1.4× per decade of lights.
 
 Refined block cuts (``cut_reuse="refine"``, :mod:`manylights.methods.refined_cuts`): the
 block's cut, selected at ``block_threshold`` (default ``error_threshold``), is the
 starting cut of every tile's own refinement, so the rule holds at every pixel as per
-tile. Measured (``cut_block=4``, walter 2 %, clusters/vpl/glossy, 1e5 and 1e6 lights:
-``benchmarks/refine_cuts.md``): 0.5–0.9× the CPU time of per-tile cuts at their error or
-lower (10 of 12 rows), 0.9–2× that of ``cut_reuse="sum"`` at about its error (fewer
+tile. Measured (``cut_block=4``, walter 2 %, representative estimate, clusters/vpl/glossy,
+1e5 and 1e6 lights: ``benchmarks/refine_cuts.md``): 0.5–0.9× the CPU time of per-tile cuts
+at their error or lower (10 of 12 rows), 0.9–2× that of ``cut_reuse="sum"`` at about its error (fewer
 ``max_cut`` stops); so ``"sum"`` stays the default for ``cut_block > 1``.
 
-Options: ``error_threshold`` (0.02), ``max_cut`` (1000, at most :data:`MAX_CUT`),
-``criterion``, ``strata`` (0–4, default 2), ``tree_seed`` (representatives), ``cut_block``
-(1: a cut per tile; at most :data:`MAX_CUT_BLOCK`), ``cut_reuse`` (``"sum"``: with
-``cut_block > 1`` sum the block's cut; ``"refine"``: refine each tile from it),
-``block_threshold`` (``cut_reuse="refine"`` only; ``None``: the default above).
+Options: ``error_threshold`` (0.03), ``max_cut`` (1000, at most :data:`MAX_CUT`),
+``criterion``, ``estimate``, ``strata`` (0–4, default 2), ``tree_seed``
+(representatives), ``cut_block`` (4; 1: a cut per tile; at most :data:`MAX_CUT_BLOCK`),
+``cut_reuse`` (``"sum"``: with ``cut_block > 1`` sum the block's cut; ``"refine"``: refine
+each tile from it), ``block_threshold`` (``cut_reuse="refine"`` only; ``None``: the
+target ``error_threshold``).
 ``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per cut, averaged over foreground
 pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles`` (tiles or blocks with foreground),
 ``tile``, ``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``, ``build_s``,
@@ -87,9 +127,26 @@ from .tree_driver import TREE_STATS, run_tiles
 #: on the OpenCL worker's stack; PoCL crashed at 8000 here).
 MAX_CUT = 4096
 #: Stopping rules (``kernels/lightcuts.cl``, -D CRITERION).
-CRITERIA = {"hoeffding": 0, "walter": 1}
+CRITERIA = {"hoeffding": 0, "walter": 1, "bound": 2}
 #: Largest cut_block (tiles per block side).
 MAX_CUT_BLOCK = 64
+#: The default options (chosen from benchmarks/stopping_rules.py: see the docstring).
+DEFAULTS = {
+    "error_threshold": 0.03,
+    "max_cut": 1000,
+    "criterion": "walter",
+    "strata": 2,
+    "tree_seed": 0,
+    "cut_block": 4,
+    "estimate": "centroid",
+    "cut_reuse": "sum",
+    "block_threshold": None,
+}
+#: The previous defaults: per-tile cuts, random representatives, the Hoeffding rule (its
+#: probable per-pixel bound); the presets that meant them name them.
+PER_TILE_HOEFFDING = {"criterion": "hoeffding", "estimate": "representative", "cut_block": 1}
+OLD = {"estimate": "representative"}
+OLD_PER_TILE = {"estimate": "representative", "cut_block": 1}
 
 
 def run(
@@ -103,6 +160,7 @@ def run(
     cut_block,
     cut_reuse,
     block_threshold,
+    estimate,
 ) -> Shaded:
     """Shade with Lightcuts; see :mod:`manylights.methods.lightcuts`."""
     # option types and ranges: checked by the registry (option_types below)
@@ -113,7 +171,11 @@ def run(
             f"max_cut={max_cut} is less than {n_roots}, the number of light trees (point and "
             "directional lights have one each): use max_cut >= 2"
         )
-    options = (f"-DMAX_CUT={int(max_cut)}", f"-DCRITERION={CRITERIA[criterion]}")
+    options = (
+        f"-DMAX_CUT={int(max_cut)}",
+        f"-DCRITERION={CRITERIA[criterion]}",
+        f"-DESTIMATE={layout.ESTIMATES[estimate]}",
+    )
     args = {"eps": error_threshold, "max_cut": max_cut}
     if cut_reuse == "refine" or block_threshold is not None:
         img, unit_stats, fg, times = run_refined(
@@ -125,6 +187,7 @@ def run(
             strata=int(strata),
             tree_seed=tree_seed,
             block_threshold=refine_threshold(cut_reuse, error_threshold, block_threshold),
+            estimate=estimate,
         )
     elif cut_block > 1:
         img, unit_stats, fg, times = run_blocks(
@@ -135,6 +198,7 @@ def run(
             max_cut=int(max_cut),
             strata=int(strata),
             tree_seed=tree_seed,
+            estimate=estimate,
         )
     else:
         img, unit_stats, fg, times = run_tiles(
@@ -142,6 +206,7 @@ def run(
             kernel=SHADE_LIGHTCUTS,
             options=(*options, f"-DSTRATA={int(strata)}"),
             strata=int(strata),
+            estimate=estimate,
             args=args,
             tree_seed=tree_seed,
             n_stats=layout.LIGHTCUTS_STATS,
@@ -156,6 +221,7 @@ def run(
         strata=int(strata),
         cut_block=int(cut_block),
         cut_reuse=cut_reuse,
+        estimate=estimate,
     )
     return Shaded(img, stats)
 
@@ -195,6 +261,7 @@ STATS = {
     "strata": "the strata option",
     "cut_block": "the cut_block option",
     "cut_reuse": "the cut_reuse option",
+    "estimate": "the estimate option",
 }
 EXTRA_STATS = {
     "block": "(cut_block > 1 or cut_reuse='refine') pixels per block sharing a cut, "
@@ -208,16 +275,7 @@ register(
     Method(
         "lightcuts",
         run,
-        options={
-            "error_threshold": 0.02,
-            "max_cut": 1000,
-            "criterion": "hoeffding",
-            "strata": 2,
-            "tree_seed": 0,
-            "cut_block": 1,
-            "cut_reuse": "sum",
-            "block_threshold": None,
-        },
+        options=DEFAULTS,
         option_types={
             "error_threshold": Real(0, 1),
             "max_cut": Integer(1, MAX_CUT),
@@ -227,6 +285,7 @@ register(
             "cut_block": Integer(1, MAX_CUT_BLOCK),
             "cut_reuse": Choice(CUT_REUSE),
             "block_threshold": Real(0, 1, optional=True),
+            "estimate": Choice(tuple(layout.ESTIMATES)),
         },
         summary="Lightcuts: per-tile cuts of a light tree, error bound < threshold × estimate",
         error_option="error_threshold",
@@ -237,34 +296,47 @@ register(
         extra_stats=EXTRA_STATS,
         presets=(
             # auto (which orders them by its cost model; equal predictions keep this order):
-            # issue 12's fastest settings within 1 % first (Walter's rule, shared cuts), then
-            # the bounded ones, cheapest (least accurate) first
+            # issue 12's fastest settings within 1 % first (Walter's rule, shared cuts, node
+            # centroids: the default and two finer ones), then the bounded ones
             *(
-                Preset(
-                    {"criterion": "walter", "error_threshold": 0.02, "cut_block": 4, **o},
-                    ("auto",),
-                    stated_error=False,
+                Preset({**o}, ("auto",), stated_error=False)
+                for o in (
+                    {},  # the default
+                    {"error_threshold": 0.02},
+                    {"error_threshold": 0.02, "strata": 3},
                 )
-                for o in ({}, {"strata": 3})
             ),
-            # (0.02 with cut_block=4 left to bench: at 1e6 lights it erred as 0.05 did, the
-            # cuts at max_cut, and cost more)
-            Preset({"error_threshold": 0.05, "cut_block": 4}, ("auto",)),
-            *(Preset({"error_threshold": t}, ("auto",)) for t in (0.05, 0.02, 0.01, 0.005)),
-            Preset({"error_threshold": 0.02}, ("bench",)),
-            Preset({"error_threshold": 0.02, "cut_block": 4}, ("bench",)),
-            Preset({"error_threshold": 0.02, "cut_block": 4, "strata": 3}, ("bench",)),
-            Preset({"error_threshold": 0.005}, ("bench",)),
+            Preset({**PER_TILE_HOEFFDING, "error_threshold": 0.05, "cut_block": 4}, ("auto",)),
+            *(
+                Preset({**PER_TILE_HOEFFDING, "error_threshold": t}, ("auto",))
+                for t in (0.05, 0.02, 0.01, 0.005)
+            ),
+            Preset({**PER_TILE_HOEFFDING, "error_threshold": 0.02}, ("bench",)),
+            Preset({**PER_TILE_HOEFFDING, "error_threshold": 0.02, "cut_block": 4}, ("bench",)),
+            Preset(
+                {**PER_TILE_HOEFFDING, "error_threshold": 0.02, "cut_block": 4, "strata": 3},
+                ("bench",),
+            ),
+            Preset({**PER_TILE_HOEFFDING, "error_threshold": 0.005}, ("bench",)),
             # Walter et al.'s relative stopping rule (issue 12's --preset many): no bound
             *(
                 Preset(o, ("bench",), stated_error=False)
                 for o in (
-                    {"error_threshold": 0.05, "criterion": "walter"},
-                    {"error_threshold": 0.02, "criterion": "walter", "cut_block": 4},
+                    {"error_threshold": 0.05, "criterion": "walter", **OLD_PER_TILE},
+                    {"error_threshold": 0.02, "criterion": "walter", "cut_block": 4, **OLD},
+                    {"error_threshold": 0.03},  # the default
                 )
             ),
+            # the deterministic rule (criterion="bound"): a real per-pixel bound, per tile
+            Preset({"criterion": "bound", "error_threshold": 0.05, "cut_block": 1}, ("bench",)),
             # shared cuts: the stopping rule holds at the sample pixels only
-            Preset({"cut_block": 4}, ("stability",), label="cut_block=4", stated_error=False),
+            Preset(
+                {**PER_TILE_HOEFFDING, "cut_block": 4},
+                ("stability",),
+                label="cut_block=4",
+                stated_error=False,
+            ),
+            Preset(PER_TILE_HOEFFDING, ("stability",), label="per tile hoeffding"),
         ),
     )
 )

@@ -183,6 +183,7 @@ def run_refined(
     strata: int,
     tree_seed: int,
     block_threshold: float,
+    estimate: str,
 ):
     """Shade with per-tile cuts refined from block cuts. Returns ``(image, per-tile stats,
     fg pixels per tile, times)``; ``times`` also has ``select_s``, ``block_cut_mean``."""
@@ -204,6 +205,7 @@ def run_refined(
         options=(*options, strata_opt, "-DWRITE_STRATA=0", "-DWRITE_CUT=1"),
         tree_seed=tree_seed,
         strata=strata,
+        estimate=estimate,
     )
     dt, vec = cfg.dtype, cfg.vec
     t0 = time.perf_counter()
