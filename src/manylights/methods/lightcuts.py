@@ -93,8 +93,8 @@ block's cut, selected at ``block_threshold`` (default ``error_threshold``), is t
 starting cut of every tile's own refinement, so the rule holds at every pixel as per
 tile. Measured (``cut_block=4``, walter 2 %, representative estimate, clusters/vpl/glossy,
 1e5 and 1e6 lights: ``benchmarks/refine_cuts.md``): 0.5–0.9× the CPU time of per-tile cuts
-at their error or lower (10 of 12 rows), 0.9–2× that of ``cut_reuse="sum"`` at about its error (fewer
-``max_cut`` stops); so ``"sum"`` stays the default for ``cut_block > 1``.
+at their error or lower (10 of 12 rows), 0.9–2× that of ``cut_reuse="sum"`` at about its
+error (fewer ``max_cut`` stops); so ``"sum"`` stays the default for ``cut_block > 1``.
 
 Options: ``error_threshold`` (0.03), ``max_cut`` (1000, at most :data:`MAX_CUT`),
 ``criterion``, ``estimate``, ``strata`` (0–4, default 2), ``tree_seed``
