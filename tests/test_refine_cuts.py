@@ -101,7 +101,7 @@ def test_per_tile_block_at_the_target_reproduces_per_tile_lightcuts(
     gb, lights = random_gbuffer(rng, h=16, w=32), spread_lights(rng, 2000)
     mats = random_materials(rng)
     kw = dict(ambient_light=AMBIENT, method="lightcuts", criterion=criterion, strata=strata)
-    kw.update(error_threshold=0.05, precision=precision)
+    kw.update(error_threshold=0.05, precision=precision, cut_block=1)
     per_tile, refined = {}, {}
     a = ml.shade(gb, lights, mats, **kw, stats=per_tile)
     b = ml.shade(gb, lights, mats, **kw, cut_reuse="refine", block_threshold=0.05, stats=refined)
