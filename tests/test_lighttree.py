@@ -285,3 +285,30 @@ def test_centroid_error_is_second_order():
         est = ml.reference.shade(gb, one, mats, ambient_light=(0, 0, 0))
         errs.append(np.abs(est - truth).sum() / np.abs(truth).sum())
     assert errs[0] / errs[1] > 3.5 and errs[1] / errs[2] > 3.5, errs
+
+
+def test_packed_records_are_kept_per_strata_and_estimate(rng):
+    """Switching strata or estimate on one tree re-uses earlier packs (up to
+    PACKED_PER_TREE of them), and each key gets its own records."""
+    lights = random_lights(rng, n=300, attenuation="inverse_square")
+    eye = np.array([0.0, 0.0, 5.0])
+
+    def records(strata, estimate):
+        return lighttree_pack.get_packed(lights, eye, np.float32, strata=strata, estimate=estimate)
+
+    _, first, _ = records(2, "centroid")
+    _, other, _ = records(3, "centroid")
+    _, third, _ = records(2, "representative")
+    _, again, times = records(2, "centroid")
+    assert again[0] is first[0] and times["tree_cached"]
+    assert other[0] is not first[0] and third[0] is not first[0]
+    spread = layout.NODE_STRATA_SPREAD
+    assert not np.array_equal(first[0][:, spread], other[0][:, spread])
+    tree = records(2, "centroid")[0]
+    fresh = lighttree_pack.packed_nodes(tree, lights, eye, np.float32, 2, "centroid")
+    np.testing.assert_array_equal(first[0], fresh[0])
+    for strata in range(lighttree_pack.PACKED_PER_TREE):  # three other keys push it out
+        records(strata, "representative")
+    _, evicted, _ = records(2, "centroid")
+    assert evicted[0] is not first[0]
+    np.testing.assert_array_equal(evicted[0], first[0])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 import weakref
+from collections import OrderedDict
 
 import numpy as np
 
@@ -226,13 +227,20 @@ def get_packed(
     tree, cached = get_tree(lights, seed)
     t1 = time.perf_counter()
     key = (tuple(np.asarray(eye, np.float64).tolist()), np.dtype(dtype).name, strata, estimate)
-    entry = _packed.get(tree)
-    if entry is None or entry[0] != key:
-        entry = (key, packed_nodes(tree, lights, eye, dtype, strata, estimate))
-        _packed[tree] = entry
+    entries = _packed.setdefault(tree, OrderedDict())
+    if key in entries:
+        entries.move_to_end(key)
+    else:  # (auto's pilot tries several strata and estimates on one tree)
+        entries[key] = packed_nodes(tree, lights, eye, dtype, strata, estimate)
+        while len(entries) > PACKED_PER_TREE:
+            entries.popitem(last=False)
+    records = entries[key]
     t2 = time.perf_counter()
     times = {"tree_build_s": 0.0 if cached else t1 - t0, "tree_pack_s": t2 - t1}
-    return tree, entry[1], {**times, "tree_cached": cached}
+    return tree, records, {**times, "tree_cached": cached}
 
 
+#: Packed records kept per tree (most recently used): about 176 bytes per light each in
+#: float32.
+PACKED_PER_TREE = 3
 _packed: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
