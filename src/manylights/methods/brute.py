@@ -26,6 +26,11 @@ from ..shading_inputs import squared_distance_floor
 from .option_types import Flag
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 
+#: Work-items per work-group of ``shade_brute`` launches (here and in :mod:`.light_lists`),
+#: launches padded to whole groups: with ``local_size=None`` PoCL chose a size from each
+#: launch's length and compiled a work-group function per image size (seconds each, cold).
+GROUP = 16
+
 
 def plan_launches(ranges: np.ndarray, n_pix: int, max_per_launch: int, launch_work: int):
     """The ``light_ranges`` of each launch: one kind's lights ``[first, first + count)``
@@ -110,6 +115,10 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
     tile_px = max(cfg.vec, tile_px // cfg.vec * cfg.vec)
     out = np.empty((n_total, 3), dtype=dt)
     tiles = [(s, min(s + tile_px, n_total)) for s in range(0, n_total, tile_px)]
+    # planes padded to whole work-groups of background pixels, unless that outgrows a buffer
+    pad_px = cfg.vec * GROUP
+    grouped = 3 * dt().itemsize * (-(-tile_px // pad_px) * pad_px) <= limit
+    pad_px, local_size = (pad_px, (GROUP,)) if grouped else (cfg.vec, None)
     plan = [
         (t, plan_launches(packed.ranges, t[1] - t[0], max_per_launch, request.launch_work))
         for t in tiles
@@ -121,7 +130,7 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
     try:
         for (start, stop), launches in plan:
             t0 = time.perf_counter()
-            pix = layout.pack_pixels(gbuffer, start, stop, cfg.vec, dt)
+            pix = layout.pack_pixels(gbuffer, start, stop, pad_px, dt)
             bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
             out_buf, comp_buf = output_planes(dc, pix.stride, dt)
             dc.queue.finish()
@@ -145,6 +154,7 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
                     d_min=lights.d_min,
                     background=request.background,
                     accumulate=k > 0,
+                    local_size=local_size,
                     materials=mat_buf,
                     lights=lights_buf,
                     light_ranges=read_only(dc, ranges),

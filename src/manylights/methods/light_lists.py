@@ -42,13 +42,16 @@ from ..kernel_config import used_materials
 from ..kernel_interface import COUNT_LIGHTS, FILL_LIGHTS, SHADE_BRUTE
 from ..progress import progress_bar
 from ..shading_inputs import eye_relative_light_vectors
-from .brute import KERNEL_OPTION_TYPES, enqueue_shade
+from .brute import GROUP, KERNEL_OPTION_TYPES, enqueue_shade
 from .option_types import Integer, Real
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 
 DEFAULT_TILE = 16  # tiled: measured best of 8/16/32 (demo scene, 320x240, 1e5 windowed lights)
 DEFAULT_CLUSTER_TILE = 32  # clustered: measured best of 16/32/64 on the same scene
 DEFAULT_SLICES = 16
+#: Padding lists' boxes (``lo = FAR``, ``hi = -FAR``): squared distance ~3·FAR², finite in
+#: float32, so only lights of radius >~ 1.7e18 reach them (their entries are discarded).
+PAD_BOX_FAR = 1e18
 
 
 @dataclass(frozen=True)
@@ -134,9 +137,31 @@ def influence_radii(lights, materials, gbuffer, epsilon) -> np.ndarray:
     return radius
 
 
+def padded_to_groups(lists: PixelLists, vec: int) -> PixelLists:
+    """``lists`` with background work-items appended up to a whole number of
+    :data:`GROUP`-sized work-groups (the kernel only writes the background there)."""
+    pad = -lists.workitem_list.size % GROUP
+    if not pad:
+        return lists
+    last = lists.workitem_list[-1:] if lists.workitem_list.size else np.zeros(1, np.int32)
+    return dataclasses.replace(
+        lists,
+        index=np.r_[lists.index, np.full(pad * vec, -1, lists.index.dtype)],
+        workitem_list=np.r_[lists.workitem_list, np.repeat(last, pad)],
+    )
+
+
 def _cull(dc, lists: PixelLists, centres: np.ndarray, radii: np.ndarray):
-    """``(offsets, light_index)`` of every list, from ``kernels/cull.cl``."""
+    """``(offsets, light_index)`` of every list, from ``kernels/cull.cl``.
+
+    The kernels run over whole work-groups of :data:`GROUP` lists: padding lists (boxes
+    out of reach, after the real ones) are counted and filled too, and left out of the
+    offsets returned."""
     n_lists = lists.box.shape[0]
+    n_groups = max(1, -(-n_lists // GROUP)) * GROUP
+    box = np.empty((n_groups, 6), np.float32)
+    box[:n_lists] = lists.box
+    box[n_lists:, :3], box[n_lists:, 3:] = PAD_BOX_FAR, -PAD_BOX_FAR
     n = centres.shape[0]
     n_pad = max(16, -(-n // 16) * 16)
     planes = np.zeros((4, n_pad), np.float32)
@@ -146,32 +171,34 @@ def _cull(dc, lists: PixelLists, centres: np.ndarray, radii: np.ndarray):
     r = np.nextafter(np.minimum(radii, 1e30).astype(np.float32), np.float32(np.inf))
     planes[3, :n] = r.astype(np.float64) ** 2
     inputs = dict(
-        box=read_only(dc, lists.box),
+        box=read_only(dc, box),
         light_x=read_only(dc, planes[0]),
         light_y=read_only(dc, planes[1]),
         light_z=read_only(dc, planes[2]),
         light_r2=read_only(dc, planes[3]),
         n_blocks=n_pad // 16,
     )
-    counts = np.zeros(max(n_lists, 1), np.int32)
+    counts = np.zeros(n_groups, np.int32)
     counts_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, counts.nbytes)
     count = COUNT_LIGHTS.build(dc, ())
-    COUNT_LIGHTS.launch(dc.queue, count, (n_lists,), **inputs, counts=counts_buf)
+    COUNT_LIGHTS.launch(dc.queue, count, (n_groups,), (GROUP,), **inputs, counts=counts_buf)
     cl.enqueue_copy(dc.queue, counts, counts_buf)
-    offsets = np.zeros(n_lists + 1, np.int64)
-    np.cumsum(counts[:n_lists], out=offsets[1:])
+    offsets = np.zeros(n_groups + 1, np.int64)
+    np.cumsum(counts, out=offsets[1:])
     if offsets[-1] >= 2**31:
         raise ValueError(
-            f"light lists would hold {offsets[-1]} entries (> 2^31): use a smaller "
+            f"light lists would hold {offsets[n_lists]} entries (> 2^31): use a smaller "
             "tile_size, more slices, a larger epsilon, or method='brute'"
         )
     offsets = offsets.astype(np.int32)
     index = np.zeros(max(int(offsets[-1]), 1), np.int32)
-    off_buf = read_only(dc, np.c_[offsets[:-1], counts[:n_lists]])  # (first, count): brute.cl
+    off_buf = read_only(dc, np.c_[offsets[:-1], counts])  # (first, count): brute.cl
     index_buf = cl.Buffer(dc.context, cl.mem_flags.READ_WRITE, index.nbytes)
     fill = FILL_LIGHTS.build(dc, ())
-    FILL_LIGHTS.launch(dc.queue, fill, (n_lists,), **inputs, offsets=off_buf, light_index=index_buf)
-    return offsets, off_buf, index_buf
+    FILL_LIGHTS.launch(
+        dc.queue, fill, (n_groups,), (GROUP,), **inputs, offsets=off_buf, light_index=index_buf
+    )
+    return offsets[: n_lists + 1], off_buf, index_buf
 
 
 def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compensated):
@@ -209,7 +236,8 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
     if n_items:
         packed = layout.pack_lights(lights, gbuffer.eye, dt)
         mats = layout.pack_materials(request.materials, request.ambient_light, dt)
-        pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
+        groups = padded_to_groups(lists, cfg.vec)
+        pix = layout.pack_pixel_selection(gbuffer, groups.index, dt)
         pixel_bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
         out_buf, comp_buf = output_planes(dc, pix.stride, dt)
         record_bufs = dict(
@@ -222,16 +250,18 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
         list_bufs = dict(
             light_index=index_buf,
             list_offsets=off_buf,
-            workitem_list=read_only(dc, lists.workitem_list),
+            workitem_list=read_only(dc, groups.workitem_list),
         )
         n_dir = len(packed.records) - len(packed.of_kind(layout.LIGHT_KIND_POINT))
-        # launches over work-item ranges of about launch_work pixel-lights each
+        # launches over work-item ranges of about launch_work pixel-lights each, cut at
+        # whole work-groups (the padding work-items cost nothing)
         per_launch = request.launch_work
         work = (lengths[lists.workitem_list] + n_dir).astype(np.int64) * cfg.vec
+        work = np.r_[work, np.zeros(groups.workitem_list.size - n_items, np.int64)]
         cuts = np.searchsorted(
             np.cumsum(work), np.arange(1, 1 + work.sum() // per_launch) * per_launch
         )
-        bounds = np.unique(np.r_[0, cuts, n_items])
+        bounds = np.unique(np.r_[0, -(-cuts // GROUP) * GROUP, groups.workitem_list.size])
         bar = progress_bar(
             request.progress,
             int(work.sum()),
@@ -252,6 +282,7 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
                     background=request.background,
                     accumulate=False,
                     offset=int(a),
+                    local_size=(GROUP,),
                     out=out_buf,
                     comp=comp_buf,
                     **record_bufs,
@@ -265,7 +296,7 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
             if bar is not None:
                 bar.close()
         t_shade = time.perf_counter() - t0
-        download_lists(dc, out_buf, comp_buf, lists, out, compensated=cfg.compensated)
+        download_lists(dc, out_buf, comp_buf, groups, out, compensated=cfg.compensated)
     else:
         t_shade = 0.0
     per_pixel = np.repeat(lengths, lists.n_pixels) if lengths.size else np.zeros(1)

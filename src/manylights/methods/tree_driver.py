@@ -171,6 +171,10 @@ def run_tiles(
     h, w = gbuffer.shape
     side = tile_side(cfg.vec)
     index = tile_index(h, w, side)
+    n_real = index.size // cfg.vec
+    # background tiles up to whole work-groups: every launch then has LOCAL_SIZE groups, one
+    # PoCL work-group build per kernel (a remainder group was another build per size)
+    index = np.r_[index, np.full(-n_real % LOCAL_SIZE * cfg.vec, -1, index.dtype)]
     n_tiles = index.size // cfg.vec
     pix = layout.pack_pixel_selection(gbuffer, index, dt)
     mats = layout.pack_materials(request.materials, request.ambient_light, dt)
@@ -185,8 +189,8 @@ def run_tiles(
     st_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, n_stats * n_tiles * 4)
     bufs.update(tree_args(dc, tree, lights, dt))
     times["upload_s"] = time.perf_counter() - t0
-    long = n_tiles > 32 * LAUNCH_TILES
-    bar = progress_bar(request.progress, n_tiles, long=long, unit="tile", desc=desc)
+    long = n_real > 32 * LAUNCH_TILES
+    bar = progress_bar(request.progress, n_real, long=long, unit="tile", desc=desc)
     t0 = time.perf_counter()
     try:
         for first, n_items, group in sized_launches(dc, n_tiles):
@@ -207,7 +211,7 @@ def run_tiles(
                 tile_stats=st_buf,
             )
             if bar is not None:
-                bar.update(n_items)
+                bar.update(max(0, min(first + n_items, n_real) - first))
         dc.queue.finish()
     finally:
         if bar is not None:
@@ -225,4 +229,4 @@ def run_tiles(
     times["download_s"] = time.perf_counter() - t0
     times.update(tile=(side, side))
     fg_per_tile = (pix.material_id.reshape(n_tiles, cfg.vec) >= 0).sum(axis=1)
-    return img.reshape(h, w, 3), tile_stats, fg_per_tile, times
+    return img.reshape(h, w, 3), tile_stats[:n_real], fg_per_tile[:n_real], times
