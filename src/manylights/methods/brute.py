@@ -32,6 +32,13 @@ from .protocol import Method, Preset, Shaded, ShadeRequest, register
 GROUP = 16
 
 
+def group_size(n_items: int) -> int:
+    """Work-group size of a launch over ``n_items`` work-items (padded to a multiple of
+    it): :data:`GROUP`, or 1 for a single work-item (PoCL's one-item build is the cheapest,
+    measured 0.05-0.25 s less per kernel cold; many scenes of the tests are one pixel)."""
+    return 1 if n_items <= 1 else GROUP
+
+
 def plan_launches(ranges: np.ndarray, n_pix: int, max_per_launch: int, launch_work: int):
     """The ``light_ranges`` of each launch: one kind's lights ``[first, first + count)``
     each, about ``launch_work`` pixel-lights per launch (one launch when there are none)."""
@@ -116,9 +123,10 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
     out = np.empty((n_total, 3), dtype=dt)
     tiles = [(s, min(s + tile_px, n_total)) for s in range(0, n_total, tile_px)]
     # planes padded to whole work-groups of background pixels, unless that outgrows a buffer
-    pad_px = cfg.vec * GROUP
+    group = group_size(-(-n_total // cfg.vec))
+    pad_px = cfg.vec * group
     grouped = 3 * dt().itemsize * (-(-tile_px // pad_px) * pad_px) <= limit
-    pad_px, local_size = (pad_px, (GROUP,)) if grouped else (cfg.vec, None)
+    pad_px, local_size = (pad_px, (group,)) if grouped else (cfg.vec, None)
     plan = [
         (t, plan_launches(packed.ranges, t[1] - t[0], max_per_launch, request.launch_work))
         for t in tiles

@@ -42,7 +42,7 @@ from ..kernel_config import used_materials
 from ..kernel_interface import COUNT_LIGHTS, FILL_LIGHTS, SHADE_BRUTE
 from ..progress import progress_bar
 from ..shading_inputs import eye_relative_light_vectors
-from .brute import GROUP, KERNEL_OPTION_TYPES, enqueue_shade
+from .brute import KERNEL_OPTION_TYPES, enqueue_shade, group_size
 from .option_types import Integer, Real
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 
@@ -137,10 +137,10 @@ def influence_radii(lights, materials, gbuffer, epsilon) -> np.ndarray:
     return radius
 
 
-def padded_to_groups(lists: PixelLists, vec: int) -> PixelLists:
-    """``lists`` with background work-items appended up to a whole number of
-    :data:`GROUP`-sized work-groups (the kernel only writes the background there)."""
-    pad = -lists.workitem_list.size % GROUP
+def padded_to_groups(lists: PixelLists, vec: int, group: int) -> PixelLists:
+    """``lists`` with background work-items appended up to a whole number of work-groups
+    of ``group`` (the kernel only writes the background there)."""
+    pad = -lists.workitem_list.size % group
     if not pad:
         return lists
     last = lists.workitem_list[-1:] if lists.workitem_list.size else np.zeros(1, np.int32)
@@ -154,11 +154,12 @@ def padded_to_groups(lists: PixelLists, vec: int) -> PixelLists:
 def _cull(dc, lists: PixelLists, centres: np.ndarray, radii: np.ndarray):
     """``(offsets, light_index)`` of every list, from ``kernels/cull.cl``.
 
-    The kernels run over whole work-groups of :data:`GROUP` lists: padding lists (boxes
-    out of reach, after the real ones) are counted and filled too, and left out of the
-    offsets returned."""
+    The kernels run over whole work-groups (:func:`.brute.group_size`): padding lists
+    (boxes out of reach, after the real ones) are counted and filled too, and left out of
+    the offsets returned."""
     n_lists = lists.box.shape[0]
-    n_groups = max(1, -(-n_lists // GROUP)) * GROUP
+    group = group_size(n_lists)
+    n_groups = max(1, -(-n_lists // group)) * group
     box = np.empty((n_groups, 6), np.float32)
     box[:n_lists] = lists.box
     box[n_lists:, :3], box[n_lists:, 3:] = PAD_BOX_FAR, -PAD_BOX_FAR
@@ -181,7 +182,7 @@ def _cull(dc, lists: PixelLists, centres: np.ndarray, radii: np.ndarray):
     counts = np.zeros(n_groups, np.int32)
     counts_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, counts.nbytes)
     count = COUNT_LIGHTS.build(dc, ())
-    COUNT_LIGHTS.launch(dc.queue, count, (n_groups,), (GROUP,), **inputs, counts=counts_buf)
+    COUNT_LIGHTS.launch(dc.queue, count, (n_groups,), (group,), **inputs, counts=counts_buf)
     cl.enqueue_copy(dc.queue, counts, counts_buf)
     offsets = np.zeros(n_groups + 1, np.int64)
     np.cumsum(counts, out=offsets[1:])
@@ -196,7 +197,7 @@ def _cull(dc, lists: PixelLists, centres: np.ndarray, radii: np.ndarray):
     index_buf = cl.Buffer(dc.context, cl.mem_flags.READ_WRITE, index.nbytes)
     fill = FILL_LIGHTS.build(dc, ())
     FILL_LIGHTS.launch(
-        dc.queue, fill, (n_groups,), (GROUP,), **inputs, offsets=off_buf, light_index=index_buf
+        dc.queue, fill, (n_groups,), (group,), **inputs, offsets=off_buf, light_index=index_buf
     )
     return offsets[: n_lists + 1], off_buf, index_buf
 
@@ -236,7 +237,8 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
     if n_items:
         packed = layout.pack_lights(lights, gbuffer.eye, dt)
         mats = layout.pack_materials(request.materials, request.ambient_light, dt)
-        groups = padded_to_groups(lists, cfg.vec)
+        group = group_size(n_items)
+        groups = padded_to_groups(lists, cfg.vec, group)
         pix = layout.pack_pixel_selection(gbuffer, groups.index, dt)
         pixel_bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
         out_buf, comp_buf = output_planes(dc, pix.stride, dt)
@@ -261,7 +263,7 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
         cuts = np.searchsorted(
             np.cumsum(work), np.arange(1, 1 + work.sum() // per_launch) * per_launch
         )
-        bounds = np.unique(np.r_[0, -(-cuts // GROUP) * GROUP, groups.workitem_list.size])
+        bounds = np.unique(np.r_[0, -(-cuts // group) * group, groups.workitem_list.size])
         bar = progress_bar(
             request.progress,
             int(work.sum()),
@@ -282,7 +284,7 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
                     background=request.background,
                     accumulate=False,
                     offset=int(a),
-                    local_size=(GROUP,),
+                    local_size=(group,),
                     out=out_buf,
                     comp=comp_buf,
                     **record_bufs,

@@ -173,8 +173,10 @@ def run_tiles(
     index = tile_index(h, w, side)
     n_real = index.size // cfg.vec
     # background tiles up to whole work-groups: every launch then has LOCAL_SIZE groups, one
-    # PoCL work-group build per kernel (a remainder group was another build per size)
-    index = np.r_[index, np.full(-n_real % LOCAL_SIZE * cfg.vec, -1, index.dtype)]
+    # PoCL work-group build per kernel (a remainder group was another build per size); a
+    # single tile stays one group of one (the cheapest build)
+    pad = -n_real % LOCAL_SIZE if n_real > 1 else 0
+    index = np.r_[index, np.full(pad * cfg.vec, -1, index.dtype)]
     n_tiles = index.size // cfg.vec
     pix = layout.pack_pixel_selection(gbuffer, index, dt)
     mats = layout.pack_materials(request.materials, request.ambient_light, dt)
