@@ -24,6 +24,20 @@ from manylights.stability.report import to_markdown, write_report
 from manylights.stability.scenes import Limit
 
 VARIANTS = run.variants()
+#: auto on these cases: 3-7 s each first on a cold PoCL cache (every candidate's kernels
+#: built for the case's shininess or view; measured: this file 94 s -> 78 s cold without
+#: them), slow only. By default auto runs the other 33 cases, and every candidate method
+#: runs these cases in its own column.
+AUTO_SLOW = {
+    "shininess-0",
+    "shininess-1",
+    "shininess-8.5",
+    "shininess-1023",
+    "shininess-mixed",
+    "opposite-view-rounded",
+    "grazing-1e-3",
+    "light-on-point-windowed",
+}
 
 
 def _params():
@@ -31,6 +45,8 @@ def _params():
         for v in VARIANTS:
             bug = run.known_bug(case, v.label)
             marks = [pytest.mark.xfail(strict=True, reason=bug)] if bug else []
+            if v.method == "auto" and case.name in AUTO_SLOW:
+                marks.append(pytest.mark.slow)
             yield pytest.param(case.name, v, marks=marks, id=f"{case.name}-{v.label}")
 
 
