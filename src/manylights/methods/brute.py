@@ -28,6 +28,18 @@ from ..shading_inputs import squared_distance_floor
 from .option_types import Flag
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 
+#: Work-items per work-group of ``shade_brute`` launches (here and in :mod:`.light_lists`),
+#: launches padded to whole groups: with ``local_size=None`` PoCL chose a size from each
+#: launch's length and compiled a work-group function per image size (seconds each, cold).
+GROUP = 16
+
+
+def group_size(n_items: int) -> int:
+    """Work-group size of a launch over ``n_items`` work-items (padded to a multiple of
+    it): :data:`GROUP`, or 1 for a single work-item (PoCL's one-item build is the cheapest,
+    measured 0.05-0.25 s less per kernel cold; many scenes of the tests are one pixel)."""
+    return 1 if n_items <= 1 else GROUP
+
 
 def plan_launches(ranges: np.ndarray, n_pix: int, max_per_launch: int, launch_work: int):
     """The ``light_ranges`` of each launch: one kind's lights ``[first, first + count)``
@@ -111,10 +123,16 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
     t_up += time.perf_counter() - t0
     h, w = gbuffer.shape
     n_total = h * w
-    tile_px = min(request.pixel_tile, limit // ((6 if split else 3) * dt().itemsize))
+    planes = 6 if split else 3  # position planes (high + low parts when split)
+    tile_px = min(request.pixel_tile, limit // (planes * dt().itemsize))
     tile_px = max(cfg.vec, tile_px // cfg.vec * cfg.vec)
     out = np.empty((n_total, 3), dtype=dt)
     tiles = [(s, min(s + tile_px, n_total)) for s in range(0, n_total, tile_px)]
+    # planes padded to whole work-groups of background pixels, unless that outgrows a buffer
+    group = group_size(-(-n_total // cfg.vec))
+    pad_px = cfg.vec * group
+    grouped = planes * dt().itemsize * (-(-tile_px // pad_px) * pad_px) <= limit
+    pad_px, local_size = (pad_px, (group,)) if grouped else (cfg.vec, None)
     plan = [
         (t, plan_launches(packed.ranges, t[1] - t[0], max_per_launch, request.launch_work))
         for t in tiles
@@ -126,7 +144,7 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
     try:
         for (start, stop), launches in plan:
             t0 = time.perf_counter()
-            pix = layout.pack_pixels(gbuffer, start, stop, cfg.vec, dt, split=split)
+            pix = layout.pack_pixels(gbuffer, start, stop, pad_px, dt, split=split)
             bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
             out_buf, comp_buf = output_planes(dc, pix.stride, dt)
             dc.queue.finish()
@@ -150,6 +168,7 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
                     d_min=lights.d_min,
                     background=request.background,
                     accumulate=k > 0,
+                    local_size=local_size,
                     materials=mat_buf,
                     lights=lights_buf,
                     light_ranges=read_only(dc, ranges),
