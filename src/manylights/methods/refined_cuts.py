@@ -39,7 +39,7 @@ from ..device import layout
 from ..device.buffers import read_only
 from ..device.kernel_interface import SHADE_LIGHTCUTS, SHADE_REFINE_CUTS
 from ..progress import progress_bar
-from .light_lists import group_pixels
+from .pixel_lists import group_pixels
 from .protocol import ShadeRequest
 from .shared_cuts import CUT_BUFFER_BYTES, block_samples
 from .tree_driver import (

@@ -40,7 +40,7 @@ from ..device.buffers import output_planes, read_only
 from ..device.kernel_interface import SHADE_BRUTE, SHADE_LIGHTCUTS
 from ..progress import progress_bar
 from .brute import enqueue_shade
-from .light_lists import download_lists, group_pixels
+from .pixel_lists import download_lists, group_pixels
 from .protocol import ShadeRequest
 from .tree_driver import LEAVES, LOCAL_SIZE, TREE, tile_side, tree_args, tree_program
 
