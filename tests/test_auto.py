@@ -322,3 +322,17 @@ def test_render_prints_what_auto_chose_and_why(tmp_path, capsys, fixed_calibrati
     else:
         assert re.search(r"predicted \S+ s, pilot rel-RMSE bound \S+, max_error 0.05$", chose)
     assert re.search(r"; [1-9]\d* of \d+ candidates run on the pilot; choosing took", out), out
+
+
+def test_no_lights_is_the_ambient_term_without_a_calibration():
+    """An empty light set (valid: ambient only) needs no pilot and no calibration."""
+    rng = np.random.default_rng(5)
+    gb, mats = random_gbuffer(rng, h=8, w=8), random_materials(rng)
+    lights = ml.Lights(np.zeros((0, 4)), np.zeros((0, 3)), attenuation="inverse_square")
+    stats: dict = {}
+    img = ml.shade(gb, lights, mats, method="auto", ambient_light=(0.2, 0.1, 0.3), stats=stats)
+    expected = ml.reference.shade(gb, lights, mats, ambient_light=(0.2, 0.1, 0.3))
+    np.testing.assert_allclose(img, expected, rtol=1e-6, atol=0)
+    chosen = stats["auto"]["chosen"]
+    assert chosen["method"] == "brute" and "no lights" in chosen["reason"]
+    assert stats["auto"]["calibration"] is None

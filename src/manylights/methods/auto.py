@@ -165,10 +165,11 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
     base = {"max_error": max_error, "truth_pixels": 0, "pilot": False}
     fg_pixels = int(request.gbuffer.foreground.sum())
     brute_opts = resolve_options(REGISTRY["brute"], {})
-    if fg_pixels == 0:  # nothing lit: any method gives the background
+    if fg_pixels == 0 or len(request.lights) == 0:  # nothing to sum: brute force is exact
         chosen = {"method": "brute", "options": brute_opts, "predicted_s": 0.0,
                   "rel_rmse": None, "rel_rmse_upper95": None}  # fmt: skip
-        chosen["reason"] = "no foreground pixels to light"
+        chosen["reason"] = "no lights: the ambient term only" if fg_pixels else (
+            "no foreground pixels to light")  # fmt: skip
         return {**base, "chosen": chosen,
                 "predicted_s": 0.0, "pilot_shape": None, "pilot_scale": 1.0,
                 "candidates": [], "calibration": None}, None, 0.0  # fmt: skip
