@@ -52,3 +52,16 @@ def random_lights(rng, n=64, attenuation="none", directional=0.2):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(autouse=True, scope="session")
+def calibration_cache_of_this_session(tmp_path_factory):
+    """auto's device calibrations (``methods/auto_cost.py``) go to a folder of this test
+    session, not the user's cache: a run never reads another machine's or run's timings."""
+    saved = os.environ.get("MANYLIGHTS_CACHE_DIR")
+    os.environ["MANYLIGHTS_CACHE_DIR"] = str(tmp_path_factory.mktemp("manylights-cache"))
+    yield
+    if saved is None:
+        os.environ.pop("MANYLIGHTS_CACHE_DIR", None)
+    else:
+        os.environ["MANYLIGHTS_CACHE_DIR"] = saved
