@@ -16,7 +16,7 @@ inline realv diffuse_lambert(realv n_dot_l) { return fmax(n_dot_l, ZERO); }
  *                       |s log2 x| * 2^-23 (log2(0) = -inf gives exp2(-inf) = 0; the s = 0
  *                       lanes, where 0 * -inf = NaN, are selected to 1).
  *  SPEC_POWER_BINARY    integer s < 2^SHININESS_BITS known only at run time:
- *                       square-and-multiply over SHININESS_BITS bits (branch-free).
+ *                       square-and-multiply up to the work-item's highest set bit.
  *  SPEC_POWER_CONSTANT  every pixel's s is the integer constant SHININESS: squarings
  *                       the compiler unrolls completely.
  *  SPEC_POWER_TABLE     s is one of SHININESS_COUNT (<= 8) integer constants SHININESS_k:
@@ -74,6 +74,9 @@ inline realv integer_power(realv x, realv s)
     realv result = ONE;
     realv bits = s;
     for (int b = 0; b < SHININESS_BITS; ++b) {
+        /* (the lanes of a work-item mostly share a material: stop at its highest bit) */
+        if (!any(bits > ZERO))
+            break;
         realv high = floor(bits * (real)0.5);
         result = select(result, result * x, bits - 2 * high > ZERO);
         bits = high;

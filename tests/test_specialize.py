@@ -92,3 +92,25 @@ def test_naive_and_compensated_agree_for_few_lights(rng, precision):
     a = ml.shade(gb, lights, mats, precision=precision, compensated=False)
     b = ml.shade(gb, lights, mats, precision=precision)
     assert rel_rmse(a, b) <= (2e-6 if precision == "float32" else 1e-14)
+
+
+def test_binary_power_stops_at_each_work_items_highest_bit(rng):
+    """Materials in bands of whole work-items (16 pixels), shininess from 1 to 1000: the
+    square-and-multiply loop stops early where a work-item's exponents are small, and the
+    image is the general kernel's (float32 rounding)."""
+    shininess = [1.0, 2.0, 3.0, 5.0, 9.0, 17.0, 33.0, 700.0, 1000.0]
+    gb = random_gbuffer(rng, h=24, w=64, n_materials=len(shininess))
+    ids = gb.material_id.copy()
+    band = (np.arange(ids.size) // 16 % len(shininess)).reshape(ids.shape)
+    ids[ids >= 0] = band[ids >= 0]
+    gb = ml.GBuffer(gb.position, gb.normal, ids, eye=gb.eye)
+    mats = materials(rng, shininess)
+    lights = random_lights(rng, n=60, attenuation="inverse_square", directional=0.1)
+    cfg = kernel_config(gb, lights, mats, precision="float32", specular="blinn-phong")
+    assert (cfg.spec_power, cfg.shininess_bits) == ("binary", 10)
+    special = ml.shade(gb, lights, mats)
+    general = ml.shade(gb, lights, mats, specialize=False)
+    ref = ml.reference.shade(gb, lights, mats)
+    assert rel_rmse(special, general) <= 2e-6
+    assert max_rel_error(special, general) <= 1e-4
+    assert rel_rmse(special, ref) <= 1e-5
