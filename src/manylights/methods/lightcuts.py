@@ -177,29 +177,20 @@ def run(
         f"-DESTIMATE={layout.ESTIMATES[estimate]}",
     )
     args = {"eps": error_threshold, "max_cut": max_cut}
+    blocks = dict(
+        cut_block=int(cut_block),
+        options=options,
+        args=args,
+        max_cut=int(max_cut),
+        strata=int(strata),
+        tree_seed=tree_seed,
+        estimate=estimate,
+    )
     if cut_reuse == "refine" or block_threshold is not None:
-        img, unit_stats, fg, times = run_refined(
-            request,
-            cut_block=int(cut_block),
-            options=options,
-            args=args,
-            max_cut=int(max_cut),
-            strata=int(strata),
-            tree_seed=tree_seed,
-            block_threshold=refine_threshold(cut_reuse, error_threshold, block_threshold),
-            estimate=estimate,
-        )
+        threshold = refine_threshold(cut_reuse, error_threshold, block_threshold)
+        img, unit_stats, fg, times = run_refined(request, **blocks, block_threshold=threshold)
     elif cut_block > 1:
-        img, unit_stats, fg, times = run_blocks(
-            request,
-            cut_block=int(cut_block),
-            options=options,
-            args=args,
-            max_cut=int(max_cut),
-            strata=int(strata),
-            tree_seed=tree_seed,
-            estimate=estimate,
-        )
+        img, unit_stats, fg, times = run_blocks(request, **blocks)
     else:
         img, unit_stats, fg, times = run_tiles(
             request,

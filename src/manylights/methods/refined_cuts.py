@@ -38,16 +38,14 @@ import pyopencl as cl
 from ..device import layout
 from ..device.buffers import read_only
 from ..device.kernel_interface import SHADE_LIGHTCUTS, SHADE_REFINE_CUTS
-from ..progress import progress_bar
 from .pixel_lists import group_pixels
 from .protocol import ShadeRequest
-from .shared_cuts import CUT_BUFFER_BYTES, block_samples
+from .shared_cuts import CUT_BUFFER_BYTES, block_samples, nothing_to_light
 from .tree_driver import (
-    LAUNCH_TILES,
     LEAVES,
     LOCAL_SIZE,
     TREE,
-    sized_launches,
+    launch_tiles,
     tile_index,
     tile_side,
     tree_args,
@@ -194,10 +192,7 @@ def run_refined(
         request.background,
     )
     if not gbuffer.foreground.any():  # nothing to light: no tree, no kernels
-        cfg = request.kernel_config()
-        times = {"shade_s": 0.0, "kernel": cfg.describe(), "options": (*cfg.options(), *options)}
-        empty = np.zeros((0, layout.LIGHTCUTS_STATS), np.int32), np.zeros(0, np.int64)
-        return request.background_image(), *empty, times
+        return nothing_to_light(request, options)
     strata_opt = f"-DSTRATA={int(strata)}"
     cfg, tree, nodes, leaves, select, times = tree_program(
         request,
@@ -269,34 +264,11 @@ def run_refined(
     out_buf = cl.Buffer(dc.context, mf.WRITE_ONLY, 3 * stride * np.dtype(dt).itemsize)
     n_stats = layout.LIGHTCUTS_STATS
     st_buf = cl.Buffer(dc.context, mf.WRITE_ONLY, n_stats * n_tiles * 4)
-    long = n_tiles > 32 * LAUNCH_TILES
-    bar = progress_bar(request.progress, n_tiles, long=long, unit="tile", desc="lightcuts")
-    try:
-        for first, n_items, group in sized_launches(dc, n_tiles):
-            SHADE_REFINE_CUTS.launch(
-                dc.queue,
-                refine,
-                (n_items,),
-                (group,),
-                dtype=dt,
-                **bufs,
-                **args,
-                bg_r=background[0],
-                bg_g=background[1],
-                bg_b=background[2],
-                plane_stride=stride,
-                first_tile=first,
-                out=out_buf,
-                tile_stats=st_buf,
-                n_internal=tree.n_internal,
-            )
-            if bar is not None:
-                bar.update(n_items)
-        dc.queue.finish()
-    finally:
-        if bar is not None:
-            bar.close()
-        dc.queue.finish()
+    launch_tiles(
+        request, SHADE_REFINE_CUTS, refine, bufs, n_tiles=n_tiles, n_real=n_tiles,
+        stride=stride, out=out_buf, tile_stats=st_buf, desc="lightcuts", dtype=dt, **args,
+        n_internal=tree.n_internal,
+    )  # fmt: skip
     times["shade_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     out = np.empty((3, stride), dtype=dt)

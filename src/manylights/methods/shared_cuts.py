@@ -107,6 +107,15 @@ def virtual_lights(tree, lights, nodes, leaves, dt, estimate="representative") -
     return table
 
 
+def nothing_to_light(request: ShadeRequest, options: tuple[str, ...]):
+    """What the block-cut drivers return for an image with no foreground pixel: the
+    background, no blocks, and the build the kernels would have had."""
+    cfg = request.kernel_config()
+    times = {"shade_s": 0.0, "kernel": cfg.describe(), "options": (*cfg.options(), *options)}
+    empty = np.zeros((0, layout.LIGHTCUTS_STATS), np.int32), np.zeros(0, np.int64)
+    return request.background_image(), *empty, times
+
+
 def run_blocks(
     request: ShadeRequest,
     *,
@@ -126,10 +135,7 @@ def run_blocks(
         request.background,
     )
     if not gbuffer.foreground.any():  # nothing to light: no tree, no kernels
-        cfg = request.kernel_config()
-        times = {"shade_s": 0.0, "kernel": cfg.describe(), "options": (*cfg.options(), *options)}
-        empty = np.zeros((0, layout.LIGHTCUTS_STATS), np.int32), np.zeros(0, np.int64)
-        return request.background_image(), *empty, times
+        return nothing_to_light(request, options)
     cfg, tree, nodes, leaves, select, times = tree_program(
         request,
         kernel=SHADE_LIGHTCUTS,

@@ -144,6 +144,49 @@ def tree_args(dc, tree, lights, dtype, roots=None) -> dict:
     )
 
 
+def launch_tiles(
+    request: ShadeRequest,
+    iface: KernelInterface,
+    kernel,
+    bufs: dict,
+    *,
+    n_tiles: int,
+    n_real: int,
+    stride: int,
+    desc: str,
+    **arguments,
+) -> None:
+    """Run ``kernel`` (declared by ``iface``) over ``n_tiles`` tiles in sized launches
+    (:func:`sized_launches`), with a progress bar over the first ``n_real`` (the rest are
+    padding); ``bufs`` and ``arguments`` are its arguments by name, besides the background,
+    the plane stride and the launch's first tile."""
+    dc, background = request.device, request.background
+    long = n_real > 32 * LAUNCH_TILES
+    bar = progress_bar(request.progress, n_real, long=long, unit="tile", desc=desc)
+    try:
+        for first, n_items, group in sized_launches(dc, n_tiles):
+            iface.launch(
+                dc.queue,
+                kernel,
+                (n_items,),
+                (group,),
+                **bufs,
+                **arguments,
+                bg_r=background[0],
+                bg_g=background[1],
+                bg_b=background[2],
+                plane_stride=stride,
+                first_tile=first,
+            )
+            if bar is not None:
+                bar.update(max(0, min(first + n_items, n_real) - first))
+        dc.queue.finish()
+    finally:
+        if bar is not None:
+            bar.close()
+        dc.queue.finish()
+
+
 def run_tiles(
     request: ShadeRequest,
     *,
@@ -162,12 +205,7 @@ def run_tiles(
     per-tile stats, foreground lanes per tile, timings)``.
     """
     iface = kernel
-    dc, gbuffer, lights, background = (
-        request.device,
-        request.gbuffer,
-        request.lights,
-        request.background,
-    )
+    dc, gbuffer, lights = request.device, request.gbuffer, request.lights
     cfg, tree, nodes, leaves, kernel, times = tree_program(
         request,
         kernel=iface,
@@ -201,34 +239,11 @@ def run_tiles(
     st_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, n_stats * n_tiles * 4)
     bufs.update(tree_args(dc, tree, lights, dt))
     times["upload_s"] = time.perf_counter() - t0
-    long = n_real > 32 * LAUNCH_TILES
-    bar = progress_bar(request.progress, n_real, long=long, unit="tile", desc=desc)
     t0 = time.perf_counter()
-    try:
-        for first, n_items, group in sized_launches(dc, n_tiles):
-            iface.launch(
-                dc.queue,
-                kernel,
-                (n_items,),
-                (group,),
-                dtype=dt,
-                **bufs,
-                **args,
-                bg_r=background[0],
-                bg_g=background[1],
-                bg_b=background[2],
-                plane_stride=stride,
-                first_tile=first,
-                out=out_buf,
-                tile_stats=st_buf,
-            )
-            if bar is not None:
-                bar.update(max(0, min(first + n_items, n_real) - first))
-        dc.queue.finish()
-    finally:
-        if bar is not None:
-            bar.close()
-        dc.queue.finish()
+    launch_tiles(
+        request, iface, kernel, bufs, n_tiles=n_tiles, n_real=n_real, stride=stride,
+        out=out_buf, tile_stats=st_buf, desc=desc, dtype=dt, **args,
+    )  # fmt: skip
     times["shade_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     planes = np.empty((3, stride), dtype=dt)
