@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import time
 from pathlib import Path
 
@@ -32,11 +31,7 @@ import manylights as ml
 from manylights import metrics
 from manylights.bench import accuracy, families, scenes
 from manylights.pixels import select_pixels
-
-
-def cpu_seconds() -> float:
-    ru = resource.getrusage(resource.RUSAGE_SELF)
-    return ru.ru_utime + ru.ru_stime
+from stopping_rules import cpu_seconds, fresh  # (this folder)
 
 
 def parse_call(text: str) -> tuple[str, dict]:
@@ -52,17 +47,6 @@ def parse_call(text: str) -> tuple[str, dict]:
                 pass
         opts[k] = v
     return method, opts
-
-
-def fresh(lights: ml.Lights) -> ml.Lights:
-    return ml.Lights(
-        lights.position.copy(),
-        lights.color.copy(),
-        lights.intensity.copy(),
-        attenuation=lights.attenuation,
-        radius=None if lights.radius is None else lights.radius.copy(),
-        d_min=lights.d_min,
-    )
 
 
 def shade(scene, lights, method, opts):

@@ -49,6 +49,22 @@ def random_lights(rng, n=64, attenuation="none", directional=0.2):
     )
 
 
+def plane_scene(n=20, seed=0):
+    """A 6x8 plane facing the eye with one material, and ``n`` seeded point lights above
+    it: ``(gbuffer, materials, lp, col)``, ``lp`` homogeneous positions (w = 1), ``col``
+    their colours."""
+    rng = np.random.default_rng(seed)
+    h, w = 6, 8
+    pos = np.zeros((h, w, 3))
+    pos[..., 0], pos[..., 1] = np.meshgrid(np.linspace(-1, 1, w), np.linspace(-1, 1, h))
+    nrm = np.tile([0.0, 0.0, 1.0], (h, w, 1))
+    gb = ml.GBuffer(pos, nrm, np.zeros((h, w), np.int32), eye=(0, 0, 4))
+    mats = ml.Materials([[0] * 3], [[0.6] * 3], [[0.3] * 3], [8])
+    lp = np.c_[rng.uniform(-2, 2, (n, 2)), rng.uniform(0.5, 2, n), np.ones(n)]
+    col = rng.uniform(0.2, 1, (n, 3))
+    return gb, mats, lp, col
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

@@ -7,20 +7,7 @@ import numpy as np
 import pytest
 
 import manylights as ml
-
-
-def _scene(n=20, seed=0):
-    rng = np.random.default_rng(seed)
-    h, w = 6, 8
-    pos = np.zeros((h, w, 3))
-    pos[..., 0], pos[..., 1] = np.meshgrid(np.linspace(-1, 1, w), np.linspace(-1, 1, h))
-    nrm = np.tile([0.0, 0.0, 1.0], (h, w, 1))
-    gb = ml.GBuffer(pos, nrm, np.zeros((h, w), np.int32), eye=(0, 0, 4))
-    mats = ml.Materials([[0] * 3], [[0.6] * 3], [[0.3] * 3], [8])
-    lp = np.c_[rng.uniform(-2, 2, (n, 2)), rng.uniform(0.5, 2, n), np.ones(n)]
-    col = rng.uniform(0.2, 1, (n, 3))
-    return gb, mats, lp, col
-
+from conftest import plane_scene
 
 METHOD_OPTS = {"tiled": {"epsilon": 1e-3}, "clustered": {"epsilon": 1e-3}}
 
@@ -44,7 +31,7 @@ METHOD_OPTS = {"tiled": {"epsilon": 1e-3}, "clustered": {"epsilon": 1e-3}}
     ],
 )
 def test_option_values_named(method, options, match):
-    gb, mats, lp, col = _scene()
+    gb, mats, lp, col = plane_scene()
     lights = ml.Lights(lp, col, attenuation="inverse_square")
     opts = {**METHOD_OPTS.get(method, {}), **options}
     with pytest.raises((ValueError, TypeError), match=match):
@@ -62,7 +49,7 @@ def test_option_values_named(method, options, match):
     ],
 )
 def test_numpy_scalars_are_numbers(method, numpy_opts):
-    gb, mats, lp, col = _scene()
+    gb, mats, lp, col = plane_scene()
     lights = ml.Lights(lp, col, attenuation="inverse_square")
     plain = {k: v.item() for k, v in numpy_opts.items()}
     got = ml.shade(gb, lights, mats, method=method, **numpy_opts)
@@ -70,7 +57,7 @@ def test_numpy_scalars_are_numbers(method, numpy_opts):
 
 
 def test_stochastic_seed_uses_all_its_bits():
-    gb, mats, lp, col = _scene(n=200)
+    gb, mats, lp, col = plane_scene(n=200)
     lights = ml.Lights(lp, col, attenuation="inverse_square")
     run = {"method": "stochastic", "samples": 4}
     top = ml.shade(gb, lights, mats, seed=2**32 - 1, **run)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import manylights as ml
+from conftest import plane_scene
 
 P = np.zeros((2, 3, 3), np.float32)
 N = np.tile(np.float32([0, 0, 1]), (2, 3, 1))
@@ -151,21 +152,8 @@ def test_unknown_device():
 # ------------------------------------------------------- records own their data (#11)
 
 
-def _owned_scene(n=20, seed=0):
-    rng = np.random.default_rng(seed)
-    h, w = 6, 8
-    pos = np.zeros((h, w, 3))
-    pos[..., 0], pos[..., 1] = np.meshgrid(np.linspace(-1, 1, w), np.linspace(-1, 1, h))
-    nrm = np.tile([0.0, 0.0, 1.0], (h, w, 1))
-    gb = ml.GBuffer(pos, nrm, np.zeros((h, w), np.int32), eye=(0, 0, 4))
-    mats = ml.Materials([[0] * 3], [[0.6] * 3], [[0.3] * 3], [8])
-    lp = np.c_[rng.uniform(-2, 2, (n, 2)), rng.uniform(0.5, 2, n), np.ones(n)]
-    col = rng.uniform(0.2, 1, (n, 3))
-    return gb, mats, lp, col
-
-
 def test_lights_own_their_data_so_the_light_tree_is_not_stale():
-    gb, mats, lp, col = _owned_scene()
+    gb, mats, lp, col = plane_scene()
     base = lp.copy()
     lights = ml.Lights(base[:], col, attenuation="inverse_square")
     first = ml.shade(gb, lights, mats, method="lightcuts", precision="float64")
@@ -177,7 +165,7 @@ def test_lights_own_their_data_so_the_light_tree_is_not_stale():
 
 @pytest.mark.parametrize("attr", ["position", "color", "intensity"])
 def test_lights_arrays_read_only_and_not_reassignable(attr):
-    gb, mats, lp, col = _owned_scene()
+    gb, mats, lp, col = plane_scene()
     lights = ml.Lights(lp, col)
     with pytest.raises(ValueError, match="read-only"):
         getattr(lights, attr)[0] = 5
@@ -186,7 +174,7 @@ def test_lights_arrays_read_only_and_not_reassignable(attr):
 
 
 def test_gbuffer_and_materials_own_their_data():
-    gb, mats, lp, col = _owned_scene()
+    gb, mats, lp, col = plane_scene()
     pos = gb.position.copy()
     ids = np.zeros(gb.shape, np.int32)
     g2 = ml.GBuffer(pos, gb.normal.copy(), ids, eye=(0, 0, 4))
@@ -202,7 +190,7 @@ def test_gbuffer_and_materials_own_their_data():
 
 
 def test_tiny_directional_light_is_a_direction():
-    gb, mats, _, _ = _owned_scene()
+    gb, mats, _, _ = plane_scene()
     tiny = ml.Lights([[1e-200, 0, 1e-201, 0]], [[1, 1, 1]])
     unit = ml.Lights([[1, 0, 0.1, 0]], [[1, 1, 1]])
     np.testing.assert_allclose(ml.shade(gb, tiny, mats), ml.shade(gb, unit, mats), rtol=1e-6)
