@@ -7,6 +7,11 @@ STAMP  := $(VENV)/.manylights-installed
 LINT   := src tests $(wildcard benchmarks)
 APT_PACKAGES := pocl-opencl-icd ocl-icd-libopencl1 libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libglx-mesa0
 
+# The suite on two pytest-xdist workers, a test file per worker at a time (its module
+# fixtures built once): a cold PoCL kernel build keeps one core busy, so one process
+# leaves the other idle. `make test PYTEST_WORKERS=` runs it in one process.
+PYTEST_WORKERS ?= -n 2 --dist loadfile
+
 .PHONY: setup demo test lint format bench clean
 
 setup: $(STAMP)
@@ -29,7 +34,7 @@ demo: setup
 test: setup
 	$(VENV)/bin/ruff check $(LINT)
 	$(VENV)/bin/ruff format --check $(LINT)
-	$(VENV)/bin/pytest
+	$(VENV)/bin/pytest $(PYTEST_WORKERS)
 
 format: setup
 	$(VENV)/bin/ruff format $(LINT)

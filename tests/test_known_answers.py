@@ -20,6 +20,10 @@ from impls import IMPLS, RTOL, applicable
 
 WHITE = [1.0, 1.0, 1.0]
 CA, CD, CS = np.array([0.1, 0.2, 0.3]), np.array([0.5, 0.25, 0.125]), np.array([0.3, 0.4, 0.6])
+#: The shininess of every test whose property does not depend on it (N·H = 1, unlit or
+#: background pixels, the off-mirror lobes): one value, so the kernels specialized to a
+#: constant shininess are one PoCL build per attenuation and light kind, not one per test.
+S = 16.0
 
 
 def mats(*shininess):
@@ -59,7 +63,7 @@ def test_inverse_square_clamps_at_d_min_squared(impl):
         d_min=0.5,
     )
     radiance = np.array([1, 0.5, 0.25]) * 4.0 + np.array(WHITE) * 2.0 / 4.0
-    check(impl, gb, lights, mats(16.0), (CD + CS) * radiance)
+    check(impl, gb, lights, mats(S), (CD + CS) * radiance)
 
 
 @pytest.mark.parametrize("impl", applicable("windowed"))
@@ -78,7 +82,7 @@ def test_windowed_clamps_at_d_min_squared(impl):
     att_a = (1 - 0.25**4) ** 2 / 0.5**2
     att_b = (1 - 0.5**4) ** 2 / 2.0**2
     radiance = np.array([1, 0.5, 0.25]) * att_a + np.array(WHITE) * 2.0 * att_b
-    check(impl, gb, lights, mats(16.0), (CD + CS) * radiance)
+    check(impl, gb, lights, mats(S), (CD + CS) * radiance)
 
 
 @pytest.mark.parametrize("impl", applicable("inverse_square"))
@@ -87,7 +91,7 @@ def test_tiny_d_min_stays_finite_at_d_zero_neighbour(impl):
     exactly 1/d_min² = 1e6 per unit radiance."""
     gb = pixels([[0, 0, 0]], [0, 0, 1], eye=(0, 0, 1))
     lights = ml.Lights([[0, 0, 1e-4, 1]], [WHITE], attenuation="inverse_square", d_min=1e-3)
-    check(impl, gb, lights, mats(4.0), (CD + CS) * 1e6)
+    check(impl, gb, lights, mats(S), (CD + CS) * 1e6)
 
 
 # --- the specular lobe -------------------------------------------------------------------
@@ -150,7 +154,7 @@ def test_phong_off_the_mirror_direction(impl):
     c = l_dir[2]
     r_dot_v = (0.3 * c + 1.0 * c) / np.sqrt(0.3**2 + 0.4**2 + 1.0)
     assert 0.8 < r_dot_v < 0.85
-    check(impl, gb, lights, mats(16.0), 1.5 * (CD * c + CS * r_dot_v**16), specular="phong")
+    check(impl, gb, lights, mats(S), 1.5 * (CD * c + CS * r_dot_v**S), specular="phong")
 
 
 @pytest.mark.parametrize("impl", applicable("none"))
@@ -160,7 +164,7 @@ def test_blinn_phong_off_the_mirror_direction(impl):
     h = np.array([l_dir[0] + v[0], l_dir[1] + v[1], l_dir[2] + v[2]])
     n_dot_h = h[2] / np.sqrt(h[0] ** 2 + h[1] ** 2 + h[2] ** 2)
     c = l_dir[2]
-    check(impl, gb, lights, mats(16.0), 1.5 * (CD * c + CS * n_dot_h**16))
+    check(impl, gb, lights, mats(S), 1.5 * (CD * c + CS * n_dot_h**S))
 
 
 # --- unlit and background pixels, lights on the surface ------------------------------------
@@ -177,7 +181,7 @@ def test_zero_normal_gets_ambient_only(impl):
         radius=[5.0] * 3,
     )
     ambient = np.array([0.5, 1.0, 2.0])
-    check(impl, gb, lights, mats(8.0), [CA * ambient] * 2, ambient_light=ambient)
+    check(impl, gb, lights, mats(S), [CA * ambient] * 2, ambient_light=ambient)
 
 
 @pytest.mark.parametrize("attenuation", ["none", "inverse_square", "windowed"])
@@ -193,7 +197,7 @@ def test_light_at_the_shaded_point_adds_nothing(attenuation):
     ambient = np.array([1.0, 1.0, 1.0])
     expected = CA * ambient + (CD + CS) * att_b[attenuation]
     for name in applicable(attenuation):
-        check(name, gb, lights, mats(8.0), expected, ambient_light=ambient)
+        check(name, gb, lights, mats(S), expected, ambient_light=ambient)
 
 
 @pytest.mark.parametrize("impl", applicable("windowed"))
@@ -209,7 +213,7 @@ def test_background_pixels_get_the_background_exactly(impl):
         impl,
         gb,
         lights,
-        mats(8.0),
+        mats(S),
         [bg, (CD + CS) * (1 - 0.5**4) ** 2 / 4, bg],
         background=bg,
     )
@@ -227,4 +231,4 @@ def test_directional_light_is_normalized_and_not_attenuated(impl):
     h2 = np.array([v2[0], v2[1], v2[2] + 1.0])
     n_dot_h2 = h2[2] / np.linalg.norm(h2)
     rad = np.array([1, 2, 4])
-    check(impl, gb, lights, mats(8.0), [(CD + CS) * rad, (CD + CS * n_dot_h2**8) * rad])
+    check(impl, gb, lights, mats(S), [(CD + CS) * rad, (CD + CS * n_dot_h2**S) * rad])

@@ -179,7 +179,9 @@ def test_strategy_reaches_several_work_items_blocks_launches_and_tiles():
 def test_every_output_is_finite(layout, log_intensity, shininess):
     """Anywhere inside the float32 range (lights on pixels, grazing, s up to 1e4): finite.
 
-    Intensities up to 4e20 with ``d_min = 1e-6`` keep every true value below ~1e34.
+    Intensities up to 4e20 with ``d_min = 1e-6`` keep every true value below ~1e34. The
+    float32 kernel is the scene's specialized build; float64 (range to 1e308) runs the
+    general build, one build for all examples (each specialized one is a PoCL build cold).
     """
     gb, lights, mats, opts = build(layout, safe=False)
     lights = ml.Lights(
@@ -192,13 +194,20 @@ def test_every_output_is_finite(layout, log_intensity, shininess):
     )
     mats = ml.Materials(mats.ambient, mats.diffuse, mats.specular, np.full(len(mats), shininess))
     with patched(limits(layout)):
-        for precision in ("float32", "float64"):
-            assert np.all(np.isfinite(ml.shade(gb, lights, mats, precision=precision, **opts)))
+        for precision, specialize in (("float32", True), ("float64", False)):
+            out = ml.shade(gb, lights, mats, precision=precision, specialize=specialize, **opts)
+            assert np.all(np.isfinite(out))
 
 
-#: One material table for the method tests: each distinct table is another kernel build.
+#: One material table for the method tests, one shininess: the kernels are specialized to
+#: the shininess values the pixels show, and each subset of a table is another PoCL build
+#: (the power codes are tested on every method in test_methods_modes.py and
+#: test_known_answers.py; here it is the tiles, launches, lists and cuts).
 FIXED_MATERIALS = ml.Materials(
-    [[0.1, 0.2, 0.1]] * 3, [[0.6, 0.5, 0.4]] * 3, [[0.4, 0.5, 0.6]] * 3, [0.0, 8.0, 64.0]
+    [[0.1, 0.2, 0.1], [0.2, 0.1, 0.0], [0.0, 0.1, 0.2]],
+    [[0.6, 0.5, 0.4], [0.3, 0.7, 0.2], [0.5, 0.5, 0.9]],
+    [[0.4, 0.5, 0.6], [0.8, 0.2, 0.3], [0.1, 0.6, 0.4]],
+    [16.0, 16.0, 16.0],
 )
 
 #: Settings where each approximate method is exact (float32 rounding only).

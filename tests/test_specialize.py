@@ -37,8 +37,14 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("attenuation", ["none", "inverse_square", "windowed"])
-@pytest.mark.parametrize("case", CASES)
+ATTENUATIONS = ("none", "inverse_square", "windowed")
+#: Each case with one attenuation, in turn (every attenuation meets three cases): the
+#: attenuation and the power are separate terms of the kernel, and each pair is a PoCL build
+#: of its own (27 builds for every pair, ~0.5 s each cold).
+CASE_ATTENUATION = [(c, ATTENUATIONS[k % 3]) for k, c in enumerate(CASES)]
+
+
+@pytest.mark.parametrize(("case", "attenuation"), CASE_ATTENUATION)
 def test_specialized_equals_general(rng, case, attenuation):
     shininess, spec_scale, directional, power = CASES[case]
     gb = random_gbuffer(rng, n_materials=len(shininess))
