@@ -38,10 +38,14 @@ CASES = {
 
 
 ATTENUATIONS = ("none", "inverse_square", "windowed")
-#: Each case with one attenuation, in turn (every attenuation meets three cases): the
-#: attenuation and the power are separate terms of the kernel, and each pair is a PoCL build
-#: of its own (27 builds for every pair, ~0.5 s each cold).
-CASE_ATTENUATION = [(c, ATTENUATIONS[k % 3]) for k, c in enumerate(CASES)]
+#: By default each case with one attenuation, in turn (every attenuation meets three
+#: cases): the attenuation and the power are separate terms of the kernel, and each pair
+#: is a PoCL build of its own (~0.5 s cold). The other pairs run with ``-m slow``.
+CASE_ATTENUATION = [
+    pytest.param(c, a, marks=() if a == ATTENUATIONS[k % 3] else pytest.mark.slow)
+    for k, c in enumerate(CASES)
+    for a in ATTENUATIONS
+]
 
 
 @pytest.mark.parametrize(("case", "attenuation"), CASE_ATTENUATION)
