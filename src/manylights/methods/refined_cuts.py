@@ -38,17 +38,17 @@ import pyopencl as cl
 from ..device import layout
 from ..device.buffers import read_only
 from ..device.kernel_interface import SHADE_LIGHTCUTS, SHADE_REFINE_CUTS
-from .pixel_lists import group_pixels
 from .protocol import ShadeRequest
-from .shared_cuts import CUT_BUFFER_BYTES, block_samples, nothing_to_light
+from .shared_cuts import CUT_BUFFER_BYTES, launch_select, nothing_to_light, sample_blocks
 from .tree_driver import (
-    LEAVES,
     LOCAL_SIZE,
-    TREE,
     launch_tiles,
+    pixel_buffers,
+    read_tiles,
     tile_index,
     tile_side,
     tree_args,
+    tree_buffers,
     tree_program,
 )
 
@@ -123,11 +123,12 @@ def tiles_of_blocks(gbuffer, *, block_px: int, vec: int):
     return index[fg].reshape(-1), tile_block
 
 
-def select_block_cuts(request, select, lists, smp_bufs, *, block_threshold, max_cut):
-    """Run the select pass over every block; ``(members, cut_lists, block stats)``: the
-    blocks' cuts back to back (``write_member`` numbering) and each block's
-    ``(offset, count)`` in them."""
-    dc = request.device
+def select_block_cuts(request, select, lists, bufs, *, smp, vec, dtype, n_internal, **arguments):
+    """Run the select pass over every block (at its sample lanes ``smp``, with ``bufs`` and
+    ``arguments``: ``eps``, ``max_cut``); ``(members, cut_lists, block stats)``: the blocks'
+    cuts back to back (``write_member`` numbering) and each block's ``(offset, count)`` in
+    them."""
+    dc, max_cut = request.device, arguments["max_cut"]
     n_blocks = lists.n_pixels.size
     n_padded = -(-n_blocks // LOCAL_SIZE) * LOCAL_SIZE
     per_launch = max(1, CUT_BUFFER_BYTES // (4 * max_cut) // LOCAL_SIZE) * LOCAL_SIZE
@@ -135,32 +136,15 @@ def select_block_cuts(request, select, lists, smp_bufs, *, block_threshold, max_
     mf = cl.mem_flags
     cut_buf = cl.Buffer(dc.context, mf.READ_WRITE, 4 * max_cut * min(per_launch, n_padded))
     st_buf = cl.Buffer(dc.context, mf.READ_WRITE, n_stats * 4 * n_padded)
-    no_image = cl.Buffer(dc.context, mf.READ_WRITE, 3 * smp_bufs["vec_bytes"])
     stats = np.zeros((n_padded, n_stats), np.int32)
     parts = []
     for a in range(0, n_padded, per_launch):
         b = min(a + per_launch, n_padded)
-        SHADE_LIGHTCUTS.launch(
-            dc.queue,
-            select,
-            (b - a,),
-            (LOCAL_SIZE,),
-            dtype=smp_bufs["dtype"],
-            **smp_bufs["bufs"],
-            eps=block_threshold,
-            max_cut=max_cut,
-            bg_r=0,
-            bg_g=0,
-            bg_b=0,
-            plane_stride=smp_bufs["stride"],
-            first_tile=a,
-            out=no_image,  # (WRITE_CUT writes the cut instead)
-            tile_stats=st_buf,
-            cut_out=cut_buf,
-            cut_stride=max_cut,
-            n_internal=smp_bufs["n_internal"],
-        )
-        cl.enqueue_copy(dc.queue, stats[a:b], st_buf, src_offset=n_stats * 4 * a)
+        launch_select(
+            request, select, bufs, stats, first=a, last=b, smp=smp, vec=vec, dtype=dtype,
+            **arguments, tile_stats=st_buf, cut_out=cut_buf, cut_stride=max_cut,
+            n_internal=n_internal,
+        )  # fmt: skip
         cuts = np.empty((b - a, max_cut), np.int32)
         cl.enqueue_copy(dc.queue, cuts, cut_buf)
         count = stats[a:b, layout.LIGHTCUTS_STAT_MEMBERS]
@@ -185,12 +169,7 @@ def run_refined(
 ):
     """Shade with per-tile cuts refined from block cuts. Returns ``(image, per-tile stats,
     fg pixels per tile, times)``; ``times`` also has ``select_s``, ``block_cut_mean``."""
-    dc, gbuffer, lights, background = (
-        request.device,
-        request.gbuffer,
-        request.lights,
-        request.background,
-    )
+    dc, gbuffer, lights = request.device, request.gbuffer, request.lights
     if not gbuffer.foreground.any():  # nothing to light: no tree, no kernels
         return nothing_to_light(request, options)
     strata_opt = f"-DSTRATA={int(strata)}"
@@ -207,52 +186,30 @@ def run_refined(
     refine = SHADE_REFINE_CUTS.build(dc, (*cfg.options(), *options, strata_opt))
     times["build_s"] += time.perf_counter() - t0
     t0 = time.perf_counter()
-    block_px = cut_block * tile_side(vec)
-    lists = group_pixels(gbuffer, tile_size=block_px, slices=1, vec=vec)
+    block_px, lists, _, smp = sample_blocks(gbuffer, cut_block=cut_block, vec=vec, dtype=dt)
     n_blocks = lists.n_pixels.size
-    n_padded = -(-n_blocks // LOCAL_SIZE) * LOCAL_SIZE
-    samples = np.full(n_padded * vec, -1, np.int64)
-    samples[: n_blocks * vec] = block_samples(gbuffer, lists, block_px=block_px, vec=vec)
-    smp = layout.pack_pixel_selection(gbuffer, samples, dt)
     lanes, tile_block = tiles_of_blocks(gbuffer, block_px=block_px, vec=vec)
     pix = layout.pack_pixel_selection(gbuffer, lanes, dt)
-    planes = ("position", "normal", "material_id")
-    shared = dict(
-        materials=read_only(
-            dc, layout.pack_materials(request.materials, request.ambient_light, dt)
-        ),
-        nodes=read_only(dc, nodes, TREE, per_light=True),
-        leaves=read_only(dc, leaves, LEAVES, per_light=True),
-    )
+    shared = tree_buffers(request, nodes, leaves, dt)
     point_root = tree.roots_of((layout.LIGHT_KIND_POINT,))
     other_roots = [r for r in tree.roots if r not in set(point_root)]
-    select_bufs = {k: read_only(dc, getattr(smp, k)) for k in planes}
-    select_bufs.update(shared, **tree_args(dc, tree, lights, dt, roots=point_root))
+    select_bufs = {**pixel_buffers(dc, smp), **shared}
+    select_bufs.update(tree_args(dc, tree, lights, dt, roots=point_root))
     times["upload_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     if point_root:
-        # (room in each tile's cut for the other kinds' roots)
         members, cut_lists, block_stats = select_block_cuts(
-            request,
-            select,
-            lists,
-            dict(
-                bufs=select_bufs,
-                stride=smp.stride,
-                dtype=dt,
-                vec_bytes=vec * np.dtype(dt).itemsize,
-                n_internal=tree.n_internal,
-            ),
-            block_threshold=block_threshold,
-            max_cut=max(1, max_cut - len(other_roots)),
-        )
+            request, select, lists, select_bufs, smp=smp, vec=vec, dtype=dt,
+            n_internal=tree.n_internal, eps=block_threshold,
+            max_cut=max(1, max_cut - len(other_roots)),  # (room for the other kinds' roots)
+        )  # fmt: skip
     else:  # directional lights only: every tile starts at their roots
         members = np.zeros(0, np.int32)
         cut_lists = np.zeros((n_blocks, 2), np.int32)
         block_stats = np.zeros((n_blocks, layout.LIGHTCUTS_STATS), np.int32)
     times["select_s"] = time.perf_counter() - t0
-    bufs = {k: read_only(dc, getattr(pix, k)) for k in planes}
-    bufs.update(shared, **tree_args(dc, tree, lights, dt, roots=np.array(other_roots, np.int32)))
+    bufs = {**pixel_buffers(dc, pix), **shared}
+    bufs.update(tree_args(dc, tree, lights, dt, roots=np.array(other_roots, np.int32)))
     bufs.update(
         cut_in=read_only(dc, members),
         cut_lists=read_only(dc, cut_lists),
@@ -271,15 +228,9 @@ def run_refined(
     )  # fmt: skip
     times["shade_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    out = np.empty((3, stride), dtype=dt)
-    cl.enqueue_copy(dc.queue, out, out_buf)
-    tile_stats = np.empty((n_tiles, n_stats), np.int32)
-    cl.enqueue_copy(dc.queue, tile_stats, st_buf)
-    h, w = gbuffer.shape
-    img = np.empty((h * w, 3), dtype=dt)
-    img[:] = background.astype(dt)
-    valid = lanes >= 0
-    img[lanes[valid]] = out[:, valid].T
+    img, tile_stats = read_tiles(
+        request, out_buf, st_buf, lanes, n_tiles=n_tiles, n_stats=n_stats, dtype=dt
+    )
     times["download_s"] = time.perf_counter() - t0
     side = tile_side(vec)
     fg_per_tile = (pix.material_id.reshape(n_tiles, vec) >= 0).sum(axis=1)
@@ -296,4 +247,4 @@ def run_refined(
         ),
     )
     tile_stats[:, layout.LIGHTCUTS_STAT_MEMBERS] = 0  # (no virtual lights are summed)
-    return img.reshape(h, w, 3), tile_stats, fg_per_tile, times
+    return img, tile_stats, fg_per_tile, times

@@ -42,7 +42,14 @@ from ..progress import progress_bar
 from .brute import enqueue_shade
 from .pixel_lists import download_lists, group_pixels
 from .protocol import ShadeRequest
-from .tree_driver import LEAVES, LOCAL_SIZE, TREE, tile_side, tree_args, tree_program
+from .tree_driver import (
+    LOCAL_SIZE,
+    pixel_buffers,
+    tile_side,
+    tree_args,
+    tree_buffers,
+    tree_program,
+)
 
 #: Device memory for one launch's cut lists (blocks × max_cut × 2^strata int32).
 CUT_BUFFER_BYTES = 1 << 25
@@ -83,6 +90,49 @@ def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
     out = np.full(lists.n_pixels.size * vec, -1, np.int64)
     out[key[first]] = pix[order][first]
     return out
+
+
+def sample_blocks(gbuffer, *, cut_block: int, vec: int, dtype):
+    """``(block_px, lists, n_padded, smp)``: the blocks of ``cut_block × cut_block`` tiles
+    (:func:`group_pixels` lists, blocks with foreground pixels), their count padded up to
+    whole work-groups (the select launches: padding blocks have no lanes, so PoCL compiles
+    one work-group size), and every padded block's sample lanes (:func:`block_samples`)
+    packed."""
+    block_px = cut_block * tile_side(vec)
+    lists = group_pixels(gbuffer, tile_size=block_px, slices=1, vec=vec)
+    n_blocks = lists.n_pixels.size
+    n_padded = -(-n_blocks // LOCAL_SIZE) * LOCAL_SIZE
+    samples = np.full(n_padded * vec, -1, np.int64)
+    samples[: n_blocks * vec] = block_samples(gbuffer, lists, block_px=block_px, vec=vec)
+    return block_px, lists, n_padded, layout.pack_pixel_selection(gbuffer, samples, dtype)
+
+
+def launch_select(request, select, bufs, stats, *, first, last, smp, vec, dtype, **arguments):
+    """Run the select pass (``kernels/lightcuts.cl``, ``WRITE_CUT=1``) over padded blocks
+    ``first`` to ``last`` (whole work-groups) at their sample lanes ``smp`` (``vec`` each); their
+    LIGHTCUTS_STATS into ``stats[first:last]``. ``bufs`` and ``arguments``: the kernel's
+    other arguments by name (``tile_stats``, ``cut_out``, ``cut_stride``, ``eps``, ...)."""
+    dc = request.device
+    no_image = cl.Buffer(dc.context, cl.mem_flags.READ_WRITE, 3 * vec * np.dtype(dtype).itemsize)
+    SHADE_LIGHTCUTS.launch(
+        dc.queue,
+        select,
+        (last - first,),
+        (LOCAL_SIZE,),
+        dtype=dtype,
+        **bufs,
+        **arguments,
+        bg_r=0,
+        bg_g=0,
+        bg_b=0,
+        plane_stride=smp.stride,
+        first_tile=first,
+        out=no_image,  # (WRITE_CUT writes the cut instead)
+    )
+    n_stats = layout.LIGHTCUTS_STATS
+    cl.enqueue_copy(
+        dc.queue, stats[first:last], arguments["tile_stats"], src_offset=n_stats * 4 * first
+    )
 
 
 def virtual_lights(tree, lights, nodes, leaves, dt, estimate="representative") -> np.ndarray:
@@ -157,19 +207,13 @@ def run_blocks(
     )
     times["build_s"] += time.perf_counter() - t0
     t0 = time.perf_counter()
-    block_px = cut_block * tile_side(vec)
-    lists = group_pixels(gbuffer, tile_size=block_px, slices=1, vec=vec)
+    block_px, lists, n_padded, smp = sample_blocks(gbuffer, cut_block=cut_block, vec=vec, dtype=dt)
     n_blocks = lists.n_pixels.size
-    # select launches: whole work-groups only (padding blocks have no lanes), so PoCL
-    # compiles one work-group size
-    n_padded = -(-n_blocks // LOCAL_SIZE) * LOCAL_SIZE
     cut_stride = max_cut << strata
     per_launch = max(1, CUT_BUFFER_BYTES // (4 * cut_stride) // LOCAL_SIZE) * LOCAL_SIZE
-    samples = np.full(n_padded * vec, -1, np.int64)
-    samples[: n_blocks * vec] = block_samples(gbuffer, lists, block_px=block_px, vec=vec)
-    smp = layout.pack_pixel_selection(gbuffer, samples, dt)
     pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
-    mats = read_only(dc, layout.pack_materials(request.materials, request.ambient_light, dt))
+    select_bufs = {**pixel_buffers(dc, smp), **tree_buffers(request, nodes, leaves, dt)}
+    mats = select_bufs["materials"]
     table = read_only(
         dc,
         virtual_lights(tree, lights, nodes, leaves, dt, estimate),
@@ -182,14 +226,7 @@ def run_blocks(
         if kind != layout.LIGHT_KIND_POINT:
             leaves_k = tree.leaves_of(kind)
             ranges[kind] = tree.n_internal + leaves_k.start, leaves_k.stop - leaves_k.start
-    planes = ("position", "normal", "material_id")
-    select_bufs = {k: read_only(dc, getattr(smp, k)) for k in planes}
-    select_bufs.update(
-        materials=mats,
-        nodes=read_only(dc, nodes, TREE, per_light=True),
-        leaves=read_only(dc, leaves, LEAVES, per_light=True),
-    )
-    pix_bufs = [read_only(dc, getattr(pix, k)) for k in planes]
+    pix_bufs = list(pixel_buffers(dc, pix).values())
     wi_list = read_only(dc, lists.workitem_list)
     ranges_buf = read_only(dc, ranges)
     mf = cl.mem_flags
@@ -199,7 +236,6 @@ def run_blocks(
     st_buf = cl.Buffer(dc.context, mf.READ_WRITE, n_stats * 4 * n_padded)
     first_count = np.zeros((n_blocks, 2), np.int32)
     fc_buf = cl.Buffer(dc.context, mf.READ_ONLY, first_count.nbytes)
-    no_image = cl.Buffer(dc.context, mf.READ_WRITE, 3 * vec * np.dtype(dt).itemsize)
     # work-items of each block (group_pixels orders them block by block)
     wi_start = np.searchsorted(lists.workitem_list, np.arange(n_blocks + 1))
     times["upload_s"] = time.perf_counter() - t0
@@ -215,26 +251,11 @@ def run_blocks(
         for a, b in plan:
             t0 = time.perf_counter()
             if point_root:
-                SHADE_LIGHTCUTS.launch(
-                    dc.queue,
-                    select,
-                    (b - a,),
-                    (LOCAL_SIZE,),
-                    dtype=dt,
-                    **select_bufs,
-                    **args,
-                    bg_r=0,
-                    bg_g=0,
-                    bg_b=0,
-                    plane_stride=smp.stride,
-                    first_tile=a,
-                    out=no_image,  # (WRITE_CUT writes the cut instead)
-                    tile_stats=st_buf,
-                    cut_out=cut_buf,
-                    cut_stride=cut_stride,
-                    n_internal=tree.n_internal,
-                )
-                cl.enqueue_copy(dc.queue, stats[a:b], st_buf, src_offset=n_stats * 4 * a)
+                launch_select(
+                    request, select, select_bufs, stats, first=a, last=b, smp=smp, vec=vec,
+                    dtype=dt, **args, tile_stats=st_buf, cut_out=cut_buf,
+                    cut_stride=cut_stride, n_internal=tree.n_internal,
+                )  # fmt: skip
             t1 = time.perf_counter()
             b = min(b, n_blocks)
             first_count[a:b, 0] = (np.arange(a, b) - a) * cut_stride

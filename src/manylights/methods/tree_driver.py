@@ -144,6 +144,46 @@ def tree_args(dc, tree, lights, dtype, roots=None) -> dict:
     )
 
 
+#: The pixel planes the light-tree kernels read (a packed pixel selection's fields).
+PIXEL_PLANES = ("position", "normal", "material_id")
+
+
+def pixel_buffers(dc, pix) -> dict:
+    """The kernels' pixel-plane buffers by name, from a packed pixel selection ``pix``
+    (:func:`manylights.device.layout.pack_pixel_selection`)."""
+    return {k: read_only(dc, getattr(pix, k)) for k in PIXEL_PLANES}
+
+
+def tree_buffers(request: ShadeRequest, nodes, leaves, dtype) -> dict:
+    """The light-tree kernels' material, node and leaf buffers by name."""
+    dc = request.device
+    mats = layout.pack_materials(request.materials, request.ambient_light, dtype)
+    return dict(
+        materials=read_only(dc, mats),
+        nodes=read_only(dc, nodes, TREE, per_light=True),
+        leaves=read_only(dc, leaves, LEAVES, per_light=True),
+    )
+
+
+def read_tiles(
+    request: ShadeRequest, out_buf, st_buf, lanes: np.ndarray, *, n_tiles, n_stats, dtype
+):
+    """``(image, per-tile stats)`` read back from a tile kernel's outputs: ``out_buf``, three
+    planes over ``lanes`` (each lane's flat pixel index, ``-1``: padding), and ``st_buf``,
+    ``n_stats`` int32 for each of ``n_tiles`` tiles; pixels no lane covers are the
+    background."""
+    dc, (h, w) = request.device, request.gbuffer.shape
+    planes = np.empty((3, lanes.size), dtype=dtype)
+    cl.enqueue_copy(dc.queue, planes, out_buf)
+    tile_stats = np.empty((n_tiles, n_stats), np.int32)
+    cl.enqueue_copy(dc.queue, tile_stats, st_buf)
+    img = np.empty((h * w, 3), dtype=dtype)
+    img[:] = request.background.astype(dtype)
+    valid = lanes >= 0
+    img[lanes[valid]] = planes[:, valid].T
+    return img.reshape(h, w, 3), tile_stats
+
+
 def launch_tiles(
     request: ShadeRequest,
     iface: KernelInterface,
@@ -227,13 +267,7 @@ def run_tiles(
     index = np.r_[index, np.full(pad * cfg.vec, -1, index.dtype)]
     n_tiles = index.size // cfg.vec
     pix = layout.pack_pixel_selection(gbuffer, index, dt)
-    mats = layout.pack_materials(request.materials, request.ambient_light, dt)
-    bufs = {k: read_only(dc, getattr(pix, k)) for k in ("position", "normal", "material_id")}
-    bufs.update(
-        materials=read_only(dc, mats),
-        nodes=read_only(dc, nodes, TREE, per_light=True),
-        leaves=read_only(dc, leaves, LEAVES, per_light=True),
-    )
+    bufs = {**pixel_buffers(dc, pix), **tree_buffers(request, nodes, leaves, dt)}
     stride = index.size
     out_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, 3 * stride * np.dtype(dt).itemsize)
     st_buf = cl.Buffer(dc.context, cl.mem_flags.WRITE_ONLY, n_stats * n_tiles * 4)
@@ -246,14 +280,10 @@ def run_tiles(
     )  # fmt: skip
     times["shade_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    planes = np.empty((3, stride), dtype=dt)
-    cl.enqueue_copy(dc.queue, planes, out_buf)
-    tile_stats = np.empty((n_tiles, n_stats), np.int32)
-    cl.enqueue_copy(dc.queue, tile_stats, st_buf)
-    img = np.empty((h * w, 3), dtype=dt)
-    valid = index >= 0
-    img[index[valid]] = planes[:, valid].T
+    img, tile_stats = read_tiles(
+        request, out_buf, st_buf, index, n_tiles=n_tiles, n_stats=n_stats, dtype=dt
+    )
     times["download_s"] = time.perf_counter() - t0
     times.update(tile=(side, side))
     fg_per_tile = (pix.material_id.reshape(n_tiles, cfg.vec) >= 0).sum(axis=1)
-    return img.reshape(h, w, 3), tile_stats[:n_real], fg_per_tile[:n_real], times
+    return img, tile_stats[:n_real], fg_per_tile[:n_real], times

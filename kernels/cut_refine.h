@@ -1,0 +1,254 @@
+/* Refining a tile's cut: the one refinement loop of lightcuts.cl (per tile, and the block
+ * cuts of methods/shared_cuts.py) and refine_cuts.cl (per tile from a block's cut). A cut_t
+ * holds one tile's state; cut_start adds its starting members (roots, or a block's cut),
+ * refine_cut refines it until the stopping rule holds at every lane or it has max_cut
+ * nodes, cut_write_stats and cut_store write it out. The rules, keys and re-keying are
+ * stated in lightcuts.cl.
+ *
+ * Options (-D, defaults here): MAX_CUT (the queue's capacity: the max_cut option),
+ * CRITERION, STRATA (cutnodes.h), WRITE_CUT, WRITE_STRATA (lightcuts.cl). */
+#ifndef MANYLIGHTS_CUT_REFINE_H
+#define MANYLIGHTS_CUT_REFINE_H
+
+#ifndef MAX_CUT
+#define MAX_CUT 1000
+#endif
+#ifndef CRITERION
+#define CRITERION 0
+#endif
+#ifndef STRATA
+#define STRATA 0
+#endif
+#ifndef WRITE_CUT
+#define WRITE_CUT 0
+#endif
+#ifndef WRITE_STRATA
+#define WRITE_STRATA STRATA
+#endif
+
+#include "lighttree.h"
+#include "cut_queue.h"
+#include "cutnodes.h"
+#include "surface.h"
+
+/* Range guard: |E| is clamped at E_CLAMP in the sum rules (stricter, never looser, for
+ * pixels brighter than that). */
+#define E_CLAMP ((real)1e18f)
+/* The queue is re-keyed when a refining lane's estimate drifts by more than REKEY from the
+ * one its keys were computed with (lightcuts.cl, "Refinement order"). */
+#define REKEY ((real)1.25f)
+/* The rules that test a sum over the cut's inner nodes (CRITERION_HOEFFDING, _BOUND), and
+ * one inner node's term of it: (U - L)^2 or U - L from its val (lightcuts.cl). SUM_TERM
+ * stays a macro: the Kahan sums see it in one expression, as the kernels always had it. */
+#ifndef SUM_RULE
+#define SUM_RULE (CRITERION != CRITERION_WALTER)
+#endif
+#if CRITERION == CRITERION_BOUND
+#define SUM_TERM(v) (v)
+#else
+#define SUM_TERM(v) ((v) * (v))
+#endif
+
+/* One tile's cut while it is refined. */
+typedef struct {
+    totals_t t;     /* the lanes' running totals (exact leaves, estimated inner nodes) */
+    queue_t q;      /* the cut's inner nodes: tree reference, val; keyed for refinement */
+    realv s2, cs2;  /* sum of SUM_TERM(val) over the cut's inner nodes (Kahan) */
+    realv s2_fresh; /* its last recomputed value */
+    int cut;        /* nodes in the cut (LIGHTCUTS_STAT_CUT) */
+    int rekeys;     /* re-keyings of the queue (LIGHTCUTS_STAT_REKEYS) */
+    int unmet;      /* 1: refinement stopped at max_cut (LIGHTCUTS_STAT_UNMET) */
+#if WRITE_CUT
+    __global int *members; /* the final cut, as write_member numbers it */
+    int n_members, n_internal;
+#endif
+} cut_t;
+
+/* An empty cut (no node, zero totals). */
+ML_INLINE void cut_init(cut_t *c)
+{
+    totals_t *t = &c->t;
+    t->xr = t->xg = t->xb = t->cxr = t->cxg = t->cxb = ZERO;
+    t->er = t->eg = t->eb = t->cer = t->ceg = t->ceb = ZERO;
+    queue_init(&c->q);
+    c->s2 = c->cs2 = c->s2_fresh = ZERO;
+    c->cut = c->rekeys = c->unmet = 0;
+#if WRITE_CUT
+    c->n_members = 0;
+#endif
+}
+
+/* The sum rules' tolerance: eps' = eps / (1 + eps) (CRITERION_BOUND), eps' / 2
+ * (CRITERION_HOEFFDING: half the Hoeffding range). */
+ML_INLINE real sum_tol(const real eps)
+{
+#if CRITERION == CRITERION_BOUND
+    return eps / (1 + eps);
+#else
+    return eps / (1 + eps) * (real)0.5;
+#endif
+}
+
+/* The sum rules' limit at the clamped estimate ec = min(|E|, E_CLAMP): eps' |E|
+ * (CRITERION_BOUND), (eps' |E| / 2)^2 (CRITERION_HOEFFDING; ec * ec stays finite). */
+ML_INLINE realv sum_limit(const real tol, const realv ec)
+{
+#if CRITERION == CRITERION_BOUND
+    return tol * ec;
+#else
+    return (tol * tol) * (ec * ec);
+#endif
+}
+
+/* 1 on the active lanes whose sum exceeds the limit (they fail the rule), else 0. */
+ML_INLINE realv lanes_over(const realv sum, const realv limit, const realv active)
+{
+    return select(ZERO, ONE, (sum > limit) & (active != ZERO));
+}
+
+/* Recompute the running sum from the queued vals (it cancels as nodes leave the cut). */
+ML_INLINE void cut_resum(cut_t *c)
+{
+    c->s2 = c->cs2 = ZERO;
+    for (int i = 0; i < c->q.n_slots; ++i)
+        if (c->q.ref[i] >= 0)
+            KAHAN(c->s2, c->cs2, SUM_TERM(c->q.val[i]));
+    c->s2_fresh = c->s2 - c->cs2;
+}
+
+/* min and max over the keyed lanes (w > 0, w = 1 / |E_ref|) of |E| / |E_ref|: how far the
+ * estimates drifted since the queue was keyed. */
+ML_INLINE void key_drift(const realv e, const realv w, real *lo, real *hi)
+{
+    realv rel = e * w;
+    *lo = hmin(select((realv)(REAL_MAX), rel, w > ZERO));
+    *hi = hmax(select(ZERO, rel, w > ZERO));
+}
+
+/* Reference r leaves the refinement for good: with WRITE_CUT it is written to the cut. */
+ML_INLINE void cut_final(cut_t *c, __global const real *nodes, const int r)
+{
+#if WRITE_CUT
+    write_member(nodes, r, c->n_internal, WRITE_STRATA, c->members, &c->n_members);
+#endif
+}
+
+/* Add reference r to the cut (add_ref, at the active lanes): an inner node with val > 0 at
+ * some lane joins the queue, keyed max(val * w) (keyed = 0: key 0), anything else is
+ * final. reps, wds, wss: as add_ref. */
+ML_INLINE void cut_add(cut_t *c, const int r, __global const real *nodes,
+                       __global const real *leaves, const surface_t *p, const realv w,
+                       const int keyed, int *reps, realv *wds, realv *wss)
+{
+    realv v = select(ZERO, add_ref(r, TREE_ARGS, p, &c->t, reps, wds, wss), p->active != ZERO);
+    if (r >= 0 && any(v > ZERO)) {
+        queue_push(&c->q, r, v, keyed ? hmax(v * w) : 0);
+        KAHAN(c->s2, c->cs2, SUM_TERM(v));
+    } else {
+        cut_final(c, nodes, r);
+    }
+}
+
+/* A starting member r of the cut (a root, or a member of a block's cut): added unkeyed
+ * (refine_cut keys the queue first). */
+ML_INLINE void cut_start(cut_t *c, const int r, __global const real *nodes,
+                         __global const real *leaves, const surface_t *p)
+{
+    int rep[N_STRATA];
+    realv wd[N_STRATA], ws[N_STRATA];
+    cut_add(c, r, TREE_ARGS, p, ZERO, 0, rep, wd, ws);
+    c->cut++;
+}
+
+/* Refine the queued node in `slot`: its two children replace it (keys from w), and its
+ * estimate leaves the totals (remove_ref reuses the children's weights). */
+ML_INLINE void cut_split(cut_t *c, const int slot, __global const real *nodes,
+                         __global const real *leaves, const surface_t *p, const realv w)
+{
+    const int r = c->q.ref[slot];
+    KAHAN(c->s2, c->cs2, -SUM_TERM(c->q.val[slot]));
+    queue_pop(&c->q, slot);
+    int reps[2 * N_STRATA];
+    realv wds[2 * N_STRATA], wss[2 * N_STRATA];
+    for (int k = 0; k < 2; ++k)
+        cut_add(c, NODE_INT(nodes + r * NODE_STRIDE, NODE_CHILD_A + k), TREE_ARGS, p, w, 1,
+                reps + k * N_STRATA, wds + k * N_STRATA, wss + k * N_STRATA);
+    remove_ref(r, TREE_ARGS, p, &c->t, reps, wds, wss);
+    c->cut++;
+}
+
+/* Refine cut c (its starting members added by cut_start) while any lane fails its stopping
+ * rule (-D CRITERION), the node of the highest key first, or until it has max_cut nodes
+ * (c->unmet = 1). Rules, keys and re-keying: lightcuts.cl. */
+ML_INLINE void refine_cut(cut_t *c, __global const real *nodes, __global const real *leaves,
+                          const surface_t *p, const real eps, const int max_cut)
+{
+    const realv active = p->active;
+    const real tol = sum_tol(eps);
+    realv w = ZERO;        /* key weights: 1 / |E_ref| on refining lanes (first pass keys) */
+    realv refining = ZERO; /* lanes in w (all active ones for CRITERION_WALTER) */
+    int since_rekey = 0;
+    for (int first = 1; c->q.size > 0; first = 0) {
+        const realv e = norm_e(p->amb_r, p->amb_g, p->amb_b, &c->t);
+#if SUM_RULE
+        /* The running sum cancels: recompute it when it has fallen far below its last
+         * recomputed value, and before every stop. */
+        const realv limit = sum_limit(tol, min(e, (realv)(E_CLAMP)));
+        realv need = lanes_over(c->s2 - c->cs2, limit, active);
+        if (!any(need != ZERO) || any(c->s2 - c->cs2 < c->s2_fresh * (real)0x1p-10f)) {
+            cut_resum(c);
+            need = lanes_over(c->s2_fresh, limit, active);
+        }
+        if (!any(need != ZERO))
+            break;
+#else
+        const realv need = active;
+#endif
+        real lo, hi;
+        key_drift(e, w, &lo, &hi);
+        /* (re-keying costs the cut's size: at most once per size / 4 refinements) */
+        if (first || ((any(need != refining) || lo < 1 / REKEY || hi > REKEY) &&
+                      4 * since_rekey >= c->q.size)) {
+            since_rekey = 0;
+            refining = need;
+            w = select(ZERO, ONE / e, need != ZERO);
+            queue_rekey(&c->q, w);
+            lo = 1;
+            c->rekeys++;
+        }
+        const int slot = queue_peek(&c->q);
+#if CRITERION == CRITERION_WALTER
+        if (bucket_top(c->q.top) <= eps * lo)
+            break;
+#endif
+        if (c->cut >= max_cut) {
+            c->unmet = 1;
+            break;
+        }
+        cut_split(c, slot, TREE_ARGS, p, w);
+        since_rekey++;
+    }
+}
+
+/* The tile's LIGHTCUTS_STATS (layout.h) at st; `members`: LIGHTCUTS_STAT_MEMBERS. */
+ML_INLINE void cut_write_stats(__global int *st, const cut_t *c, const int members)
+{
+    st[LIGHTCUTS_STAT_CUT] = c->cut;
+    st[LIGHTCUTS_STAT_QUEUE] = c->q.size;
+    st[LIGHTCUTS_STAT_REKEYS] = c->rekeys;
+    st[LIGHTCUTS_STAT_UNMET] = c->unmet;
+    st[LIGHTCUTS_STAT_MEMBERS] = members;
+}
+
+/* Store the tile's lanes: ambient + exact + estimated (surface.h store_surface). */
+ML_INLINE void cut_store(const cut_t *c, const surface_t *p, __global real *out,
+                         const int base, const int plane_stride, const int *ids,
+                         const real bg_r, const real bg_g, const real bg_b)
+{
+    const totals_t *t = &c->t;
+    store_surface(out, base, plane_stride, ids, p->amb_r + ((t->xr - t->cxr) + (t->er - t->cer)),
+                  p->amb_g + ((t->xg - t->cxg) + (t->eg - t->ceg)),
+                  p->amb_b + ((t->xb - t->cxb) + (t->eb - t->ceb)), bg_r, bg_g, bg_b);
+}
+
+#endif
