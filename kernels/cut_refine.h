@@ -40,9 +40,7 @@
 /* The rules that test a sum over the cut's inner nodes (CRITERION_HOEFFDING, _BOUND), and
  * one inner node's term of it: (U - L)^2 or U - L from its val (lightcuts.cl). SUM_TERM
  * stays a macro: the Kahan sums see it in one expression, as the kernels always had it. */
-#ifndef SUM_RULE
 #define SUM_RULE (CRITERION != CRITERION_WALTER)
-#endif
 #if CRITERION == CRITERION_BOUND
 #define SUM_TERM(v) (v)
 #else

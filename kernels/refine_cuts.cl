@@ -24,8 +24,6 @@
  *
  * Options (-D): as lightcuts.cl (VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER, MAX_CUT,
  * CRITERION, STRATA). */
-/* (this kernel tested the sum for CRITERION_HOEFFDING only) */
-#define SUM_RULE (CRITERION == CRITERION_HOEFFDING)
 #include "cut_refine.h"
 
 /* Tree reference of a written cut member (inverse of write_member's numbering). */

@@ -116,6 +116,28 @@ def test_per_tile_block_at_the_target_reproduces_per_tile_lightcuts(
         assert rel_rmse(b, a) < 0.01
 
 
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_bound_rule_holds_at_every_pixel_and_stops(rng, precision):
+    """criterion="bound" refined from block cuts: the deterministic rule (Σ (U − L) <= ε'‖E‖,
+    so ‖E − T‖ <= ε‖T‖) at every pixel, float32 adding its rounding, and the refinement
+    stops there, far before the leaves (this kernel once tested only the Hoeffding sum, so
+    "bound" refined every tile to its leaves)."""
+    n, eps = 2000, 0.1
+    centres = np.c_[rng.uniform(-3, 3, (4, 2)), rng.uniform(2, 3, 4)]
+    xyz = centres[rng.integers(0, 4, n)] + rng.normal(0, 0.05, (n, 3))
+    lights = ml.Lights(np.c_[xyz, np.ones(n)], rng.uniform(0, 1, (n, 3)), np.full(n, 40 / n))
+    gb = random_gbuffer(rng, h=24, w=32)
+    truth = ml.shade(gb, lights, DIFFUSE, ambient_light=AMBIENT, precision="float64")
+    stats = {}
+    img = ml.shade(
+        gb, lights, DIFFUSE, ambient_light=AMBIENT, **REFINE, criterion="bound",
+        error_threshold=eps, cut_block=4, max_cut=4096, precision=precision, stats=stats,
+    )  # fmt: skip
+    assert stats["unmet_fraction"] == 0
+    assert per_pixel_rel_error(img, truth)[gb.foreground].max() <= eps * (1 + 1e-3)
+    assert stats["block_cut_mean"] <= stats["cut_mean"] < n / 2
+
+
 def test_directional_lights_refined_from_their_roots(rng):
     """Point lights from the block's cut, directional ones from their own tree's root: to
     the leaves, brute force (float32 rounding)."""
