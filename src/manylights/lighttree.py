@@ -5,7 +5,16 @@ lights by direction (their unit vectors, treated as points around the origin). B
 level by level, with array operations only (no Python loop over lights or nodes):
 
 1. Sort the lights stably by the 63-bit Morton code of their quantized positions
-   (:mod:`manylights.morton`).
+   (:mod:`manylights.morton`). Windowed lights whose radii span ``RADIUS_SPLIT_RATIO``
+   or more (largest / smallest, per kind) are first split into two *radius bands*,
+   below and at or above the geometric mean of the extremes (:func:`radius_band`), each
+   band in Morton order: the tree's top split separates them, so no node below it mixes
+   radii more than ``sqrt(max / min)``-fold. A node's window estimate uses one radius
+   (:mod:`manylights.lighttree_moments`), and is wrong wherever the window of some of
+   its lights closes at the pixel and others' does not: on the ``windowed`` family
+   (radii 100×, 1e6 lights, tuning seed 0, 480×256 mosaic) the bands took the default's
+   rel-RMSE from 1.5 % to 0.6 % (more bands, or the log radius as a fourth Morton
+   coordinate, were worse: every band is refined in space on its own).
 2. Pair neighbours ``(2j, 2j + 1)`` of each level into parents; an odd last node is
    carried up unchanged (it pairs with the last node of a later level). A parent's box is
    the union of its children's, its radiance the sum, and its *representative* light one
@@ -49,6 +58,36 @@ from .shading_inputs import normalize_or_zero
 
 #: Most levels below a cut node that its estimate may be stratified over.
 MAX_STRATA = 4
+#: Windowed radii spanning this ratio or more are split into two bands (module docstring).
+RADIUS_SPLIT_RATIO = 10.0
+
+
+def radius_band(radius: np.ndarray | None) -> np.ndarray | None:
+    """``(n,)`` bool, ``radius >= sqrt(min · max)``: the radius band of each light, or None
+    where there are no radii or they span less than :data:`RADIUS_SPLIT_RATIO`.
+
+    Examples
+    --------
+    >>> radius_band(np.array([1.0, 50.0, 3.0, 100.0])).tolist()
+    [False, True, False, True]
+    >>> radius_band(np.array([1.0, 2.0])) is None
+    True
+    """
+    if radius is None or radius.size == 0:
+        return None
+    r_min, r_max = float(radius.min()), float(radius.max())
+    if not r_max >= RADIUS_SPLIT_RATIO * r_min:
+        return None
+    return radius >= np.sqrt(r_min) * np.sqrt(r_max)
+
+
+def radius_bands(lights: Lights) -> int:
+    """Number of radius bands (1 or 2, :func:`radius_band`) of the point lights' tree."""
+    if lights.radius is None:
+        return 1
+    point = np.isin(lights.kind, POSITIONAL_KINDS)
+    radius = lights.radius if point.all() else lights.radius[point]
+    return 1 if radius_band(radius) is None else 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,7 +101,7 @@ class LightTree:
     Attributes
     ----------
     order : (n_lights,) int64
-        Light index of each leaf (tree order: Morton order within each kind).
+        Light index of each leaf (tree order: (radius band,) Morton order within each kind).
     lo, hi : (n_internal, 3) float64
         Node bounding boxes (point nodes: positions; directional nodes: unit directions).
     child : (n_internal, 2) int32
@@ -161,9 +200,9 @@ def _pair(a: _Level, b: _Level, store: dict, dst: slice, u: np.ndarray) -> None:
     store["child"][dst, 1] = b.ref
 
 
-def _build_kind(points, lights: Lights, idx, leaf0: int, node0: int, rng, store):
-    """Build one kind's tree over leaves ``leaf0 + k`` (``k`` in Morton order of
-    ``points``, the kind's lights ``idx``, or all lights when ``idx`` is None).
+def _build_kind(points, lights: Lights, idx, leaf0: int, node0: int, rng, store, positional):
+    """Build one kind's tree over leaves ``leaf0 + k`` (``k`` in (radius band, Morton)
+    order of ``points``, the kind's lights ``idx``, or all lights when ``idx`` is None).
 
     Internal nodes are written into ``store`` from index ``node0``, top-down (root
     first), level by level from the leaves up: the pairs ``(2j, 2j + 1)`` of a level in
@@ -171,7 +210,10 @@ def _build_kind(points, lights: Lights, idx, leaf0: int, node0: int, rng, store)
     node carried up (it pairs with the last node of a later level). Returns ``(order,
     sorted weights, root reference, number of internal nodes, levels)``.
     """
-    order = morton_sort(points)
+    radius = lights.radius if positional else None
+    if radius is not None and idx is not None:
+        radius = radius.take(idx)
+    order = morton_sort(points, radius_band(radius))
     n = order.size
     light = order if idx is None else idx.take(order)
     pts, rad = np.empty((3, n)), np.empty((3, n))  # the leaves in order, one row per axis
@@ -249,7 +291,7 @@ def build_tree(lights: Lights, seed: int = 0) -> LightTree:
             xyz = lights.position[:, :3] if idx is None else np.take(lights.position[:, :3], idx, 0)
             pts = xyz if k in POSITIONAL_KINDS else normalize_or_zero(xyz)
             order, w_leaf, root, count, levels = _build_kind(
-                pts, lights, idx, leaf0, node0, rng, store
+                pts, lights, idx, leaf0, node0, rng, store, k in POSITIONAL_KINDS
             )
             orders.append(order if idx is None else idx.take(order))
             nodes = slice(node0, node0 + count)

@@ -98,6 +98,13 @@ def morton_order(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return order, code.take(order)
 
 
-def morton_sort(points: np.ndarray) -> np.ndarray:
-    """The ``order`` of :func:`morton_order` alone (without gathering the codes)."""
-    return _stable_argsort(morton_codes(points))
+def morton_sort(points: np.ndarray, band: np.ndarray | None = None) -> np.ndarray:
+    """The ``order`` of :func:`morton_order` alone (without gathering the codes).
+
+    ``band`` (``(n,)`` bool, optional): a leading sort key, as bit 63 of the codes (which
+    use 63): the points of band 0 first, each band in Morton order (stably).
+    """
+    code = morton_codes(points)
+    if band is not None:
+        code |= np.asarray(band, np.uint64) << np.uint64(63)
+    return _stable_argsort(code)

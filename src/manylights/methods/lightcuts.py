@@ -171,6 +171,9 @@ def run(
             f"max_cut={max_cut} is less than {n_roots}, the number of light trees (point and "
             "directional lights have one each): use max_cut >= 2"
         )
+    # a tree split into radius bands (lighttree.radius_band) is refined in space once per
+    # band: max_cut counts per band (up to MAX_CUT in all)
+    max_cut = max(int(max_cut), min(int(max_cut) * lighttree.radius_bands(lights), MAX_CUT))
     options = (
         f"-DMAX_CUT={int(max_cut)}",
         f"-DCRITERION={CRITERIA[criterion]}",
