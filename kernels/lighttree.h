@@ -225,29 +225,6 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
     *l = att_lo * ul;
 }
 
-/* CRITERION_WALTER's val of a node of bounds u >= l at a lane (cutnodes.h add_ref): U, and
- * for windowed lights STRADDLE_WEIGHT * U where l = 0 < u. There the window of some of the
- * node's lights closes at the pixel while others' does not (or the node straddles the
- * pixel's horizon): the estimate's single radius (lighttree_moments.py) is then off by up
- * to U itself, and systematically so across pixels, where elsewhere its error is a small
- * fraction of U; such nodes are refined to eps / STRADDLE_WEIGHT. Measured on the windowed
- * family (radii 100x, 1e6 lights, tuning seeds 0-3, 480x256 mosaic, radius bands on):
- * rel-RMSE 0.45-0.89 % -> 0.42-0.66 % and >= 99.9 % of pixels within 2 % (seed 2: 98.9 %
- * without it), for cuts 1.1-1.2x as large. */
-#if ATTENUATION == ATTENUATION_WINDOWED
-#define STRADDLE_WEIGHT ((real)1.5f)
-ML_INLINE realv walter_val(const realv u, const realv l)
-{
-    return select(u, u * STRADDLE_WEIGHT, (l <= ZERO) & (u > ZERO));
-}
-#else
-ML_INLINE realv walter_val(const realv u, const realv l)
-{
-    (void)l;
-    return u;
-}
-#endif
-
 /* How an inner node is estimated (-D ESTIMATE, layout.h codes):
  *  ESTIMATE_REPRESENTATIVE: its representative leaf's radiance times the node's ratio
  *      I_node / I_rep, at the representative's position (random over the tree's seeded

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -28,7 +30,7 @@ def reference_morton(points: np.ndarray) -> list[int]:
 
 def reference_tree(lights: ml.Lights, seed: int) -> dict:
     """The tree of the module docstring, one Python object per node: per kind, lights in
-    (Morton code, index) order, neighbours (2j, 2j + 1) paired level by level with the
+    (radius band, Morton code, index) order, neighbours (2j, 2j + 1) paired level by level with the
     odd last node carried up, representatives drawn with ``rng.random(pairs)`` per level."""
     rng = np.random.default_rng(seed)
     inv_r = np.zeros(len(lights)) if lights.radius is None else 1.0 / lights.radius
@@ -42,7 +44,12 @@ def reference_tree(lights: ml.Lights, seed: int) -> dict:
         xyz = lights.position[idx, :3]
         pts = xyz if k in layout.POSITIONAL_KINDS else normalize_or_zero(xyz)
         code = reference_morton(pts)
-        sort = sorted(range(idx.size), key=lambda j: (code[j], j))
+        band = [0] * idx.size  # windowed radii spanning >= 10x: two bands, each in Morton order
+        if lights.radius is not None and k in layout.POSITIONAL_KINDS:
+            r = [float(v) for v in lights.radius[idx]]
+            if max(r) >= 10 * min(r):
+                band = [int(v >= math.sqrt(min(r)) * math.sqrt(max(r))) for v in r]
+        sort = sorted(range(idx.size), key=lambda j: (band[j], code[j], j))
         level = []
         for j in sort:
             leaf, r = len(order), rad[idx[j]]
@@ -86,7 +93,9 @@ def reference_tree(lights: ml.Lights, seed: int) -> dict:
     )
 
 
-def light_set(rng, n, *, directional=0.3, windowed=False, same_point=False, dark=0.0):
+def light_set(
+    rng, n, *, directional=0.3, windowed=False, same_point=False, dark=0.0, radius_ratio=4.0
+):
     xyz = rng.uniform(-5, 5, (n, 3))
     if same_point:
         xyz[:] = xyz[0]
@@ -98,7 +107,7 @@ def light_set(rng, n, *, directional=0.3, windowed=False, same_point=False, dark
         rng.uniform(0, 1, (n, 3)),
         intensity,
         attenuation="windowed" if windowed else "none",
-        radius=rng.uniform(0.5, 2, n) if windowed else None,
+        radius=0.5 * radius_ratio ** rng.uniform(0, 1, n) if windowed else None,
     )
 
 
@@ -115,6 +124,9 @@ CASES = [
     dict(n=129, dark=0.5),  # zero-intensity lights: nodes of weight 0 keep child a
     dict(n=257, directional=1.0),
     dict(n=300, windowed=True, directional=0.1),
+    dict(n=65, windowed=True, directional=0.0, radius_ratio=100.0),  # two radius bands
+    dict(n=300, windowed=True, directional=0.2, radius_ratio=100.0),
+    dict(n=40, windowed=True, directional=0.0, radius_ratio=10.5, same_point=True),
 ]
 
 
