@@ -11,10 +11,12 @@ level by level, with array operations only (no Python loop over lights or nodes)
    band in Morton order: the tree's top split separates them, so no node below it mixes
    radii more than ``sqrt(max / min)``-fold. A node's window estimate uses one radius
    (:mod:`manylights.lighttree_moments`), and is wrong wherever the window of some of
-   its lights closes at the pixel and others' does not: on the ``windowed`` family
-   (radii 100×, 1e6 lights, tuning seed 0, 480×256 mosaic) the bands took the default's
-   rel-RMSE from 1.5 % to 0.6 % (more bands, or the log radius as a fourth Morton
-   coordinate, were worse: every band is refined in space on its own).
+   its lights closes at the pixel and others' does not. On the ``windowed`` family
+   (radii 100×, 1e6 lights, tuning seeds 0–3, 480×256 mosaic, lightcuts default) the
+   two bands took rel-RMSE from 0.65–1.91 % to 0.45–1.31 % (to 0.42–0.89 % with
+   ``max_cut`` counted per band, as lightcuts does); 3, 4, 6 or 8 bands, or the log
+   radius as a fourth Morton coordinate, were worse (every band is refined in space on
+   its own, and cuts stopped at ``max_cut`` on up to 68 % of the pixels).
 2. Pair neighbours ``(2j, 2j + 1)`` of each level into parents; an odd last node is
    carried up unchanged (it pairs with the last node of a later level). A parent's box is
    the union of its children's, its radiance the sum, and its *representative* light one
