@@ -118,7 +118,8 @@ ML_INLINE void node_estimate(const int r, __global const real *nodes, __global c
 }
 
 /* Add the contribution of reference r to the totals and return its val: 0 for leaves
- * (exact), else (U - L) * strata spread (CRITERION_HOEFFDING), U (CRITERION_WALTER) or
+ * (exact), else (U - L) * strata spread (CRITERION_HOEFFDING), U (CRITERION_WALTER;
+ * lighttree.h walter_val) or
  * U - L (CRITERION_BOUND).
  * reps, wds, wss: N_STRATA entries, as node_estimate (a leaf: itself, then -1s). */
 ML_INLINE realv add_ref(const int r, __global const real *nodes,
@@ -148,7 +149,7 @@ ML_INLINE realv add_ref(const int r, __global const real *nodes,
 #elif CRITERION == CRITERION_BOUND
     return min(max(u - l, ZERO), (realv)(VAL_MAX));
 #else
-    return min(u, (realv)(VAL_MAX));
+    return min(walter_val(u, l), (realv)(VAL_MAX));
 #endif
 }
 

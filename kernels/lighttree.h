@@ -225,6 +225,29 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
     *l = att_lo * ul;
 }
 
+/* CRITERION_WALTER's val of a node of bounds u >= l at a lane (cutnodes.h add_ref): U, and
+ * STRADDLE_WEIGHT * U where l = 0 < u, i.e. where the node straddles the pixel's horizon
+ * (the cosine's lower bound is 0). There max(0, N.L) is convex over the node, so the one
+ * estimate at the centroid or representative is biased low, the same way at neighbouring
+ * pixels, and such nodes are refined to eps / STRADDLE_WEIGHT. Measured (tuning seeds 0-3,
+ * 1e6 lights, 480x256 mosaic): volume seed 2 from 97.9 % to 99.4 % of pixels within 2 %,
+ * cuts +2-4 % on the other families. Not for windowed lights: l = 0 there also where a
+ * window closes, which the radius bands (lighttree.py) already handle, and the weight cost
+ * them 1.44x on the full frame. */
+#if ATTENUATION == ATTENUATION_WINDOWED
+ML_INLINE realv walter_val(const realv u, const realv l)
+{
+    (void)l;
+    return u;
+}
+#else
+#define STRADDLE_WEIGHT ((real)1.5f)
+ML_INLINE realv walter_val(const realv u, const realv l)
+{
+    return select(u, u * STRADDLE_WEIGHT, (l <= ZERO) & (u > ZERO));
+}
+#endif
+
 /* How an inner node is estimated (-D ESTIMATE, layout.h codes):
  *  ESTIMATE_REPRESENTATIVE: its representative leaf's radiance times the node's ratio
  *      I_node / I_rep, at the representative's position (random over the tree's seeded

@@ -28,8 +28,10 @@ Stopping rules (``criterion``), per pixel, ``E`` its estimate (RGB norm, ambient
 ``ε`` = ``error_threshold``, ``ε' = ε / (1 + ε)``, sums over the cut's inner nodes:
 
 ``"walter"`` (default)
-    the paper's rule: every inner cut node has ``U <= ε · ‖E‖``. Guarantees nothing per
-    pixel (the sum of the nodes' errors is not bounded); its error is measured (table).
+    the paper's rule: every inner cut node has ``U <= ε · ‖E‖``, and ``1.5 · U <= ε · ‖E‖``
+    where the node straddles the pixel's horizon (``L = 0``; not for windowed lights:
+    ``kernels/lighttree.h`` ``walter_val``). Guarantees nothing per pixel (the sum of the
+    nodes' errors is not bounded); its error is measured (table).
 ``"bound"``
     ``Σ (U − L) <= ε' · ‖E‖``. **Deterministic**, per pixel, for either estimate:
     ``‖E − T‖₂ <= ‖E − T‖₁ <= Σ (U − L) <= ε'‖E‖``, hence ``‖E − T‖ <= ε‖T‖``, at every
