@@ -61,6 +61,24 @@ inline realv power_by_squaring(realv x, const int n)
     return result;
 }
 
+/* x^n for a run-time integer n >= 0 that every lane shares: square-and-multiply over n's
+ * bits with scalar branches (a work-item's n does not change over its light loop, so they
+ * predict well). The same products in the same order as power_by_squaring and the BINARY
+ * loop (result = 1, then times x^(2^b) for each set bit b, lowest first): bitwise the same
+ * result as either. */
+inline realv uniform_power(realv x, int n)
+{
+    realv result = ONE;
+    for (;;) {
+        if (n & 1)
+            result *= x;
+        n >>= 1;
+        if (n == 0)
+            return result;
+        x *= x;
+    }
+}
+
 #define POWER_CASE(k)                                                                      \
     result = select(result, power_by_squaring(x, SHININESS_##k), s == (realv)(SHININESS_##k));
 
@@ -70,7 +88,11 @@ inline realv integer_power(realv x, realv s)
 #if SPEC_POWER == SPEC_POWER_EXP2_LOG2
     return select(exp2(s * log2(x)), ONE, s == ZERO);
 #elif SPEC_POWER == SPEC_POWER_BINARY
-    /* s holds integers; bit b of s picks the factor x^(2^b). */
+    /* s holds integers. A work-item whose lanes share one s (one material: most of them)
+     * takes the scalar loop; the others, bit b of s picks the factor x^(2^b). */
+    const real s0 = s.s0;
+    if (all(s == (realv)(s0)))
+        return uniform_power(x, (int)s0);
     realv result = ONE;
     realv bits = s;
     for (int b = 0; b < SHININESS_BITS; ++b) {
