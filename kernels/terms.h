@@ -16,17 +16,22 @@ inline realv diffuse_lambert(realv n_dot_l) { return fmax(n_dot_l, ZERO); }
  *                       |s log2 x| * 2^-23 (log2(0) = -inf gives exp2(-inf) = 0; the s = 0
  *                       lanes, where 0 * -inf = NaN, are selected to 1).
  *  SPEC_POWER_BINARY    integer s < 2^SHININESS_BITS known only at run time:
- *                       square-and-multiply up to the work-item's highest set bit.
+ *                       square-and-multiply up to the work-item's highest set bit; a
+ *                       work-item whose lanes share one s takes uniform_power.
  *  SPEC_POWER_CONSTANT  every pixel's s is the integer constant SHININESS: squarings
  *                       the compiler unrolls completely.
  *  SPEC_POWER_TABLE     s is one of SHININESS_COUNT (<= 8) integer constants SHININESS_k:
- *                       each constant power by squarings, the lane's picked by s == c_k.
+ *                       each constant power by squarings, the lane's picked by s == c_k;
+ *                       a work-item whose lanes share one s takes uniform_power.
+ * Every integer path gives bitwise the same x^n (the same products in the same order).
  * With -D SHININESS_FRACTION (BINARY, CONSTANT, TABLE only) s = n + f may have a fractional
  * part f in [0, 1): x^s = x^n * x^f, x^n as above for the integer part n = floor(s) (the
  * constants are then those of n), x^f by fractional_power:
  *  SHININESS_FRACTION_NONE  (default) every s is an integer: no fractional code at all.
  *  SHININESS_FRACTION_HALF  every f is 0 or 1/2: x^f = sqrt(x) on the f = 1/2 lanes.
- *  SHININESS_FRACTION_ANY   x^f = exp2(f * log2 x) on the f > 0 lanes.
+ *  SHININESS_FRACTION_ANY   x^f = 2^(f log2 x) on the f > 0 lanes (float32: by
+ *                           power_fraction_poly; float64: the library's exp2, log2),
+ *                           a square root in a work-item whose every f is 1/2.
  * Either way a work-item whose lanes all have f = 0 skips it (a branch on s, which does
  * not change over a light loop): only pixels of materials with a fractional s pay. */
 #define SPEC_POWER_POW 0
@@ -108,6 +113,10 @@ inline realv integer_power(realv x, realv s)
 #elif SPEC_POWER == SPEC_POWER_CONSTANT
     return power_by_squaring(x, SHININESS);
 #elif SPEC_POWER == SPEC_POWER_TABLE
+    /* (one material's work-item: the scalar loop for its s alone, not every constant) */
+    const real s0 = s.s0;
+    if (all(s == (realv)(s0)))
+        return uniform_power(x, (int)s0);
     realv result = ZERO;
     POWER_CASE(0)
 #if SHININESS_COUNT > 1
@@ -137,6 +146,52 @@ inline realv integer_power(realv x, realv s)
 #endif
 }
 
+#if !REAL_DOUBLE
+/* 2^(f log2 x) for float32 x >= 0 and 0 <= f < 1 without the library's exp2 and log2
+ * (measured: those two took over half the shading time of the glossy family): x = m 2^e
+ * with m in [sqrt(1/2), sqrt(2)), log2 m = u P(u) at u = m - 1 (exact) by a degree-8
+ * polynomial (|error| <= 1.2 2^-24 in float32), y = f (e + log2 m), y = k + r with
+ * k = rint(y), 2^r by a degree-6 polynomial (relative error <= 1.7 2^-24 on
+ * [-1/2, 1/2]) and 2^k from its bits. With u = 2^-24, the relative error is about
+ * 1.4 |y| u (the rounding of e + log2 m and of y, times ln 2) + 4 u, within the
+ * (2 |y| + 8) u that tests/test_shininess_split.py allows for x^f (and for exp2/log2).
+ * Exact at x = 1 (u = 0, r = 0: 1); 0 below FLT_MIN (flushed, as log2 gives -inf there);
+ * k >= -126 since f < 1 and x >= FLT_MIN, so 2^k is a normal float. Coefficients: fits of
+ * log2(1 + u) / u and 2^r (tests/test_shininess_fast.py checks the result against float64). */
+#define IV ML_CAT(int, VEC)
+inline realv power_fraction_poly(realv x, realv f)
+{
+    const IV bits = ML_CAT(as_int, VEC)(x);
+    IV e = (bits >> 23) - 127;
+    realv m = ML_CAT(as_float, VEC)((bits & 0x007fffff) | 0x3f800000); /* [1, 2) */
+    const IV big = m > (realv)(1.41421356f);                              /* -1 where true */
+    m = select(m, m * 0.5f, big);
+    e -= big;
+    const realv u = m - 1;
+    realv p = (realv)(0.12122853845357895f);
+    p = p * u - 0.20310643315315247f;
+    p = p * u + 0.21547691524028778f;
+    p = p * u - 0.23949599266052246f;
+    p = p * u + 0.2879942059516907f;
+    p = p * u - 0.36068278551101685f;
+    p = p * u + 0.48090797662734985f;
+    p = p * u - 0.7213475704193115f;
+    p = p * u + 1.4426950216293335f;
+    const realv y = f * (ML_CAT(convert_float, VEC)(e) + u * p);
+    const realv k = rint(y), r = y - k;
+    realv q = (realv)(0.00015332507609855384f);
+    q = q * r + 0.0013394701527431607f;
+    q = q * r + 0.009618490934371948f;
+    q = q * r + 0.055503424257040024f;
+    q = q * r + 0.24022647738456726f;
+    q = q * r + 0.6931471824645996f;
+    q = q * r + 1.0f;
+    const realv scale = ML_CAT(as_float, VEC)((ML_CAT(convert_int, VEC)(k) + 127) << 23);
+    return select(q * scale, ZERO, x < (realv)(FLT_MIN));
+}
+#undef IV
+#endif
+
 /* x^f for x >= 0 and the fractional parts 0 <= f < 1 of a work-item's shininess
  * (SHININESS_FRACTION); 1 on f = 0 lanes, and everywhere when no lane has f > 0. */
 inline realv fractional_power(realv x, realv f)
@@ -149,8 +204,14 @@ inline realv fractional_power(realv x, realv f)
 #if SHININESS_FRACTION == SHININESS_FRACTION_HALF
     return select(ONE, sqrt(x), f > ZERO);
 #else
+    if (all(f == (realv)(0.5f)))
+        return sqrt(x); /* (a work-item of one material with a half: as FRACTION_HALF) */
+#if REAL_DOUBLE
     /* log2(0) = -inf: exp2(-inf) = 0 = 0^f for f > 0 */
     return select(ONE, exp2(f * log2(x)), f > ZERO);
+#else
+    return select(ONE, power_fraction_poly(x, f), f > ZERO);
+#endif
 #endif
 #endif
 }

@@ -16,9 +16,16 @@ Numeric choices kept in every float32 build (their error, measured against float
   lights, ``tests/test_summation.py``): rel-RMSE 4e-8 compensated, 1.2e-5 naive,
   against the float64 kernel.
 * Non-integer shininess ``s = n + f``: ``x^n`` by squarings (as for integer s) times
-  ``x^f`` (a square root for ``f = 1/2``, else ``exp2(f·log2 x)`` only in work-items with a
-  fractional lane). Error: up to about ``(n + 2|f·log2 x| + 8)·2^-24`` relative
-  (``tests/test_shininess_split.py``); ``n·2^-24`` is also what rounding x to float32 costs.
+  ``x^f`` (a square root for ``f = 1/2``, else ``2^(f·log2 x)`` by polynomial log2 and exp2,
+  only in work-items with a fractional lane). Error: up to about
+  ``(n + 2|f·log2 x| + 8)·2^-24`` relative (``tests/test_shininess_split.py``; the
+  polynomials' part ``(1.5|f·log2 x| + 5)·2^-24``, ``tests/test_shininess_fast.py``);
+  ``n·2^-24`` is also what rounding x to float32 costs. Measured (glossy family, seeds 0–1,
+  960×540 × 1e6 lights, lightcuts default): shading CPU 0.78–0.81× the library's exp2/log2.
+* Integer powers: a work-item whose 16 lanes share one exponent (one material) takes a
+  scalar square-and-multiply loop, bitwise equal to the vector paths
+  (``tests/test_shininess_fast.py``). Measured (materials family, seed 0, 960×540 × 1e6):
+  shading CPU 0.51× the "binary" loop's.
 * Positions split into float32 high + low parts (``POSITION_SPLIT``, brute force only,
   where :func:`needs_position_split`): ``p − x`` exact where p and x are close. Measured
   (families at seeds 0–1, 320×240 × 256 lights, against float64): rel-RMSE far 5.9e-6 /
