@@ -71,32 +71,24 @@ inline realv power_by_squaring(realv x, const int n)
  * predict well). The same products in the same order as power_by_squaring and the BINARY
  * loop (result = 1, then times x^(2^b) for each set bit b, lowest first): bitwise the same
  * result as either. */
-ML_INLINE realv uniform_power(realv x, int n)
+inline realv uniform_power(realv x, int n)
 {
     realv result = ONE;
     for (;;) {
         if (n & 1)
             result *= x;
         n >>= 1;
-        if (n <= 0)
+        if (n == 0)
             return result;
         x *= x;
     }
 }
 
-/* floor(v) for 0 <= v < 2^31 by a round trip through int (truncation): PoCL 3.1 calls
- * floor lane by lane (measured: floor(s) made a float16 power 4.8x slower). */
-#if REAL_DOUBLE
-#define WHOLE(v) ML_CAT(convert_double, VEC)(ML_CAT(convert_long, VEC)(v))
-#else
-#define WHOLE(v) ML_CAT(convert_float, VEC)(ML_CAT(convert_int, VEC)(v))
-#endif
-
 #define POWER_CASE(k)                                                                      \
     result = select(result, power_by_squaring(x, SHININESS_##k), s == (realv)(SHININESS_##k));
 
 /* x^s for x >= 0 by the SPEC_POWER code (for an integer s with SHININESS_FRACTION). */
-ML_INLINE realv integer_power(realv x, realv s)
+inline realv integer_power(realv x, realv s)
 {
 #if SPEC_POWER == SPEC_POWER_EXP2_LOG2
     return select(exp2(s * log2(x)), ONE, s == ZERO);
@@ -112,7 +104,7 @@ ML_INLINE realv integer_power(realv x, realv s)
         /* (the lanes of a work-item mostly share a material: stop at its highest bit) */
         if (!any(bits > ZERO))
             break;
-        realv high = WHOLE(bits * (real)0.5);
+        realv high = floor(bits * (real)0.5);
         result = select(result, result * x, bits - 2 * high > ZERO);
         bits = high;
         x = x * x;
@@ -167,7 +159,7 @@ ML_INLINE realv integer_power(realv x, realv s)
  * k >= -126 since f < 1 and x >= FLT_MIN, so 2^k is a normal float. Coefficients: fits of
  * log2(1 + u) / u and 2^r (tests/test_shininess_fast.py checks the result against float64). */
 #define IV ML_CAT(int, VEC)
-ML_INLINE realv power_fraction_poly(realv x, realv f)
+inline realv power_fraction_poly(realv x, realv f)
 {
     const IV bits = ML_CAT(as_int, VEC)(x);
     IV e = (bits >> 23) - 127;
@@ -185,11 +177,8 @@ ML_INLINE realv power_fraction_poly(realv x, realv f)
     p = p * u + 0.48090797662734985f;
     p = p * u - 0.7213475704193115f;
     p = p * u + 1.4426950216293335f;
-    /* (float)e as 1.5 2^23 + e minus 1.5 2^23, from the bits (|e| < 2^22) */
-    const realv e_real = ML_CAT(as_float, VEC)(e + 0x4b400000) - 0x1.8p23f;
-    const realv y = f * (e_real + u * p);
-    /* k = rint(y) by adding 1.5 2^23 (|y| < 2^22; PoCL 3.1's rint is slow): its low bits */
-    const realv shifted = y + 0x1.8p23f, k = shifted - 0x1.8p23f, r = y - k;
+    const realv y = f * (ML_CAT(convert_float, VEC)(e) + u * p);
+    const realv k = rint(y), r = y - k;
     realv q = (realv)(0.00015332507609855384f);
     q = q * r + 0.0013394701527431607f;
     q = q * r + 0.009618490934371948f;
@@ -197,8 +186,7 @@ ML_INLINE realv power_fraction_poly(realv x, realv f)
     q = q * r + 0.24022647738456726f;
     q = q * r + 0.6931471824645996f;
     q = q * r + 1.0f;
-    const IV k_int = ML_CAT(as_int, VEC)(shifted) - 0x4b400000;
-    const realv scale = ML_CAT(as_float, VEC)((k_int + 127) << 23);
+    const realv scale = ML_CAT(as_float, VEC)((ML_CAT(convert_int, VEC)(k) + 127) << 23);
     return select(q * scale, ZERO, x < (realv)(FLT_MIN));
 }
 #undef IV
@@ -206,7 +194,7 @@ ML_INLINE realv power_fraction_poly(realv x, realv f)
 
 /* x^f for x >= 0 and the fractional parts 0 <= f < 1 of a work-item's shininess
  * (SHININESS_FRACTION); 1 on f = 0 lanes, and everywhere when no lane has f > 0. */
-ML_INLINE realv fractional_power(realv x, realv f)
+inline realv fractional_power(realv x, realv f)
 {
 #if SHININESS_FRACTION == SHININESS_FRACTION_NONE
     return ONE;
@@ -228,13 +216,13 @@ ML_INLINE realv fractional_power(realv x, realv f)
 #endif
 }
 
-ML_INLINE realv spec_power(realv x, realv s)
+inline realv spec_power(realv x, realv s)
 {
     x = fmax(x, ZERO);
 #if SHININESS_FRACTION == SHININESS_FRACTION_NONE
     return integer_power(x, s);
 #else
-    const realv n = WHOLE(s); /* (s < 2^10 here) */
+    const realv n = floor(s);
     return integer_power(x, n) * fractional_power(x, s - n);
 #endif
 }
