@@ -118,8 +118,8 @@ def test_same_inputs_same_decision_in_fresh_caches(many_lights, fixed_calibratio
         stats = {}
         image = ml.shade(gb, lights, mats, method="auto", max_error=TARGET, stats=stats)
         assert not stats["auto"]["cached"]
-        runs.append((image, {k: v for k, v in stats["auto"].items()
-                             if k not in ("overhead_s", "tree_build_s")}))  # fmt: skip
+        timing = ("overhead_s", "overhead_cpu_s", "tree_build_s", "overhead_parts")
+        runs.append((image, {k: v for k, v in stats["auto"].items() if k not in timing}))
     (a, first), (b, second) = runs
     assert first == second
     assert sum("predicted_s" in c for c in first["candidates"]) >= 1

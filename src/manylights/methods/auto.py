@@ -8,26 +8,29 @@ How it chooses (:func:`choose`; the model is :mod:`.auto_cost`):
    is then predicted (foreground pixels × lights), never run. If it is under what a
    pilot would cost (the truth pixels and :data:`.auto_cost.PILOT_RUNS` candidates' runs),
    brute force is chosen and no pilot runs: small renders pay a lookup, not a pilot.
-2. Otherwise a *pilot*: about ``pilot_pixels`` pixels in full-resolution windows of
-   :data:`PILOT_WINDOW` pixels spread over the image (so tiles and shared-cut blocks keep
-   their size; :func:`manylights.pixels.window_mosaic`) and a seeded sample of
-   ``truth_pixels`` of its foreground pixels shaded by brute force (float64, or the
-   compensated float32 build when ``max_error >= 1e-3``: its error, ~1e-6, is far below).
+2. Otherwise a *pilot* (:mod:`.auto_pilot`): about ``pilot_pixels`` pixels in
+   full-resolution windows of :data:`.auto_pilot.PILOT_WINDOW` pixels spread over the
+   image (so tiles and shared-cut blocks keep their size;
+   :func:`manylights.pixels.window_mosaic`) and ``truth_pixels`` of its foreground
+   pixels, a systematic sample spread over every window, shaded by brute force (float64,
+   or the compensated float32 build when ``max_error >= 1e-3``: its error, ~1e-6, is far
+   below) in stages, the later ones only where a decision needs them.
 3. The candidates — each registered approximate method's ``"auto"`` presets
    (:class:`~.protocol.Preset`, those meant for the lights' attenuation; options marked
    relative are scaled by the pilot's RMS radiance) — are taken in the order of their
-   *prior* predicted time (work measures before the pilot: a cut at ``max_cut``, …; ties
-   by method name, then preset order). A candidate runs on the pilot (once) only if its
-   prior time plus the run's own cost is under the best predicted time found so far
+   *prior* predicted time (work measures before the pilot: a cut at ``max_cut``, …; ties by
+   method name, then preset order; a light list's prior, which samples influence radii, only
+   where its cull alone does not rule it out). A candidate runs on the pilot (once) only if
+   its prior time plus the run's own cost is under the best predicted time found so far
    (brute force's at first), the pilot's predicted cost stays within its budget
    (:data:`.auto_cost.OVERHEAD_SHARE` of that best, at least
-   :data:`.auto_cost.OVERHEAD_FLOOR_S`), and no cheaper setting of the same method erred
-   too much for this one to meet the target (:func:`.auto_cost.optimistic_error`). The
-   run gives its error (rel-RMSE over the truth pixels, with a bootstrap 95 % upper
-   bound) and its work measures (mean cut, list lengths, depth), from which its time is
-   predicted again. The best is the candidate with the
-   least predicted time whose upper bound is ≤ ``max_error``; brute force (float32
-   rounding only) is the fallback, so auto never fails the target for lack of a method.
+   :data:`.auto_cost.OVERHEAD_FLOOR_S`), and no cheaper setting of the same method erred too
+   much for this one to meet the target (:func:`.auto_cost.optimistic_error`). The run gives
+   its error (rel-RMSE over the truth pixels, with a 95 % upper bound from resampling the
+   pilot's windows) and its work measures (mean cut, list lengths, depth), from which its
+   time is predicted again. The best is the candidate with the least predicted time whose
+   upper bound is ≤ ``max_error``; brute force (float32 rounding only) is the fallback, so
+   auto never fails the target for lack of a method.
 
 Nothing a timer measures during the choice decides it: given the inputs and the
 calibration the choice is the same in every process (the calibration file makes it so on
@@ -41,15 +44,16 @@ the scene and brute force does too, auto raises brute force's refusal.
 from __future__ import annotations
 
 import copy
+import heapq
 import time
 from collections import OrderedDict
 
 import numpy as np
 
-from ..metrics import rel_rmse
-from ..pixels import foreground_index, select_pixels, window_mosaic
+from ..pixels import foreground_index
 from . import auto_cost as cost
-from .auto_signature import signature
+from .auto_pilot import judge, make_pilot
+from .auto_signature import fingerprint, signature, signature_later
 from .option_types import Integer, Real
 from .protocol import (
     REGISTRY,
@@ -62,11 +66,10 @@ from .protocol import (
     run_method,
 )
 
-#: Edge of the pilot's windows in pixels: a multiple of every screen tile and block the
-#: methods use by default (4x4 tiles, 16x16 shared-cut blocks), so they see full-size ones.
-PILOT_WINDOW = 16
 #: Pilot pixels whose positions estimate light-list lengths before the pilot.
 LIST_SAMPLE = 64
+#: The parts of auto's choice timed in ``overhead_parts`` (besides signature and other).
+PARTS = ("calibration", "pilot", "truth", "priors", "runs", "tree", "scoring")
 
 #: ``stats["auto"]``'s keys.
 AUTO_STATS = {
@@ -75,15 +78,25 @@ AUTO_STATS = {
     "predicted_s": "predicted seconds of the chosen render (float)",
     "overhead_s": "seconds auto spent before the render: calibration, pilot, truth, pilot "
     "runs (a cached decision: the signature only) (float)",
-    "tree_build_s": "of overhead_s, seconds building the light tree in the pilot, which the "
-    "render then reuses (float)",
+    "overhead_cpu_s": "process CPU seconds (all threads) of overhead_s (float): steadier than "
+    "wall time on a shared machine",
+    "tree_build_s": "of overhead_s, seconds building and packing the light tree in the "
+    "pilot, which the render then reuses (float; overhead_parts['tree'])",
+    "overhead_parts": "dict: overhead_s by part, seconds: signature (the cache key), "
+    "calibration, pilot (the mosaic and truth pixel choice), truth (brute-force truth "
+    "pixels), priors, runs (pilot runs less their tree), tree (tree build and pack, reused "
+    "by the render), scoring (errors and bounds), other",
     "pilot": "whether a pilot ran (bool)",
     "pilot_shape": "the pilot mosaic's (rows, columns) (None without a pilot)",
     "pilot_scale": "foreground pixels of the image per foreground pixel of the pilot (float)",
-    "truth_pixels": "pilot pixels shaded by brute force to measure errors (int)",
-    "candidates": "list of dicts in prior order: method, options, prior_s, prior_measures; "
-    "if run on the pilot also predicted_s, rel_rmse, rel_rmse_upper95 and measures (the "
-    "pilot's work measures); else skipped (why) or refused (the method's error)",
+    "truth_pixels": "pilot pixels shaded by brute force to measure errors (int; the first "
+    "stage only where every bound on it was decisive: auto_pilot.STAGES)",
+    "candidates": "list of dicts in the order considered (prior order): method, options, "
+    "prior_s, prior_measures ({'bound': True}: prior_s is a lower bound, the prior was "
+    "not needed); if run on the pilot also predicted_s, rel_rmse, rel_rmse_upper95 (95th "
+    "percentile over bootstrap resamples of the pilot's windows), truth_pixels and windows "
+    "(what the error was measured on) and measures (the pilot's work measures); else "
+    "skipped (why) or refused (the method's error)",
     "calibration": "dict: s_per_unit (seconds per brute-force pixel-light), device, build, "
     "px_lights, measured_at, clock, source ('measured', 'memory', 'disk' or 'given'), path "
     "(None with nothing to light)",
@@ -99,15 +112,6 @@ MEASURES = {
 }
 
 
-def _bootstrap_upper(err2: np.ndarray, ref2: np.ndarray, rng, n_boot: int = 200) -> float:
-    """95th percentile of rel-RMSE over bootstrap resamples of the truth pixels."""
-    k = err2.size
-    idx = rng.integers(0, k, (n_boot, k))
-    num, den = err2[idx].sum(axis=1), ref2[idx].sum(axis=1)
-    vals = np.sqrt(num / np.where(den > 0, den, 1.0))
-    return float(np.percentile(vals, 95))
-
-
 def candidates(attenuation: str) -> list[tuple[str, Preset]]:
     """``(method, preset)`` pairs auto may run on the pilot for lights of ``attenuation``:
     the approximate methods' ``"auto"`` presets by method name, in preset order."""
@@ -120,26 +124,40 @@ def candidates(attenuation: str) -> list[tuple[str, Preset]]:
 
 #: Recent decisions by input signature (:func:`.auto_signature.signature`).
 DECISIONS: OrderedDict[str, dict] = OrderedDict()
+#: The fingerprint of each kept decision's inputs (:func:`.auto_signature.fingerprint`).
+FINGERPRINTS: dict[str, str] = {}
 MAX_DECISIONS = 32
 
 
 def _run(request: ShadeRequest, *, max_error, pilot_pixels, truth_pixels, seed) -> Shaded:
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     settings = dict(
         max_error=max_error, pilot_pixels=pilot_pixels, truth_pixels=truth_pixels, seed=seed
     )
-    key = signature(request, **settings)
-    decision = DECISIONS.get(key)
+    # a fingerprint no kept decision has: none can match, the signature is not awaited
+    finger = fingerprint(request, **settings)
+    known = finger in FINGERPRINTS.values()
+    key = signature(request, **settings) if known else signature_later(request, **settings)
+    parts = {"signature": time.perf_counter() - t0}
+    decision = DECISIONS.get(key) if known else None
     cached = decision is not None
     pilot_result = None
     if cached:
         DECISIONS.move_to_end(key)
     else:
-        decision, pilot_result, tree_build_s = choose(request, **settings)
+        decision, pilot_result, chose = choose(request, **settings)
+        parts.update(chose)
+        t1 = time.perf_counter()
+        key = key if known else key.result()
+        parts["signature"] += time.perf_counter() - t1  # (what the choice did not hide)
         DECISIONS[key] = decision
         while len(DECISIONS) > MAX_DECISIONS:
             DECISIONS.popitem(last=False)
-    overhead = time.perf_counter() - t0
+        FINGERPRINTS[key] = finger
+        for gone in [k for k in FINGERPRINTS if k not in DECISIONS]:
+            del FINGERPRINTS[gone]
+    overhead, overhead_cpu = time.perf_counter() - t0, time.process_time() - c0
+    parts["other"] = max(overhead - sum(parts.values()), 0.0)
     choice = decision["chosen"]
     if pilot_result is not None:  # the pilot was the whole image: its run is the render
         image, stats = pilot_result
@@ -148,20 +166,25 @@ def _run(request: ShadeRequest, *, max_error, pilot_pixels, truth_pixels, seed) 
     stats["auto"] = {
         **copy.deepcopy(decision),  # (the cached decision stays as it was made)
         "overhead_s": overhead,
-        "tree_build_s": 0.0 if cached else tree_build_s,
+        "overhead_cpu_s": overhead_cpu,
+        "tree_build_s": parts.get("tree", 0.0),
+        "overhead_parts": parts,
         "cached": cached,
     }
     return Shaded(image, stats)
 
 
 def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=None):
-    """auto's decision for ``request``: ``(decision, result, tree_build_s)``, ``result``
-    the chosen candidate's ``Shaded`` pilot run when the pilot was the whole image (else
-    None), ``tree_build_s`` the seconds the pilot spent building the light tree. The
-    decision holds no timing: the same inputs and calibration give an equal one.
+    """auto's decision for ``request``: ``(decision, result, parts)``, ``result`` the
+    chosen candidate's ``Shaded`` pilot run when the pilot was the whole image (else
+    None), ``parts`` the seconds of each part of the choice (:data:`AUTO_STATS`'s
+    ``overhead_parts``). The decision holds no timing: the same inputs and calibration
+    give an equal one.
 
     ``calibration`` (a :class:`.auto_cost.Calibration`) replaces the measured one.
     """
+    clock = time.perf_counter
+    parts = dict.fromkeys(PARTS, 0.0)
     base = {"max_error": max_error, "truth_pixels": 0, "pilot": False}
     fg_pixels = int(request.gbuffer.foreground.sum())
     brute_opts = resolve_options(REGISTRY["brute"], {})
@@ -172,8 +195,10 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
             "no foreground pixels to light")  # fmt: skip
         return {**base, "chosen": chosen,
                 "predicted_s": 0.0, "pilot_shape": None, "pilot_scale": 1.0,
-                "candidates": [], "calibration": None}, None, 0.0  # fmt: skip
+                "candidates": [], "calibration": None}, None, parts  # fmt: skip
+    t0 = clock()
     cal = calibration if calibration is not None else cost.calibrate(request)
+    parts["calibration"] = clock() - t0
     s = cal.s_per_unit
     n = len(request.lights)
     brute_s = fg_pixels * n * s
@@ -188,90 +213,86 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
         why = (f"brute force predicted {brute_s:.3g} s, under a pilot's {pilot_s:.3g} s"
                if listed else "no approximate method takes these lights")  # fmt: skip
         return {**base, "chosen": {**best, "reason": why}, "predicted_s": brute_s,
-                "candidates": []}, None, 0.0  # fmt: skip
+                "candidates": []}, None, parts  # fmt: skip
 
-    pilot, scale = window_mosaic(request.gbuffer, int(pilot_pixels), PILOT_WINDOW)
-    rng = np.random.default_rng(seed)
-    fg = foreground_index(pilot)
-    if fg.size == 0:  # the pilot's windows missed every lit pixel: nothing to measure on
+    t0 = clock()
+    pilot = make_pilot(request, pilot_pixels=pilot_pixels, truth_pixels=truth_pixels,
+                       seed=seed, precision="float64" if f64_truth else "float32")  # fmt: skip
+    if pilot is None:  # the pilot's windows missed every lit pixel: nothing to measure on
         why = "the pilot's windows hold no foreground pixel to measure errors on"
         return {**base, "chosen": {**best, "reason": why}, "predicted_s": brute_s,
-                "candidates": []}, None, 0.0  # fmt: skip
-    pick = np.sort(rng.choice(fg, size=min(int(truth_pixels), fg.size), replace=False))
-    sample = select_pixels(pilot, pick)
-    exact = request.derive(gbuffer=sample, precision="float64" if f64_truth else "float32",
-                           progress=False)  # fmt: skip
-    truth = run_method(exact, "brute", {}).image[0].astype(np.float64)
-    level = float(np.sqrt(np.mean(np.sum(truth**2, axis=1))))
-    ref2 = np.sum(truth**2, axis=1)
-    on_pilot = request.derive(gbuffer=pilot, progress=False)
-    xyz_pick = np.sort(
-        np.random.default_rng(seed + 1).choice(fg, min(LIST_SAMPLE, fg.size), replace=False)
-    )
-    xyz = pilot.position.reshape(-1, 3)[xyz_pick].astype(np.float64)
+                "candidates": []}, None, parts  # fmt: skip
+    pilot.shade_truth(pilot.stage_end[0])  # (the level scales relative options)
+    level = pilot.level()
+    on_pilot, scale = pilot.request, pilot.scale
+    parts["pilot"] = clock() - t0 - pilot.truth_s
+    t0 = clock()
+    ctx = dict(request=request, on_pilot=on_pilot, level=level, seed=seed, pixels=fg_pixels,
+               scale=scale, s=s, radii={})  # fmt: skip
+    queue = _queue(listed, ctx)
+    parts["priors"] = clock() - t0
+
+    tried, tree_built, whole = [], False, {}
     tree_s = cost.tree_seconds(request)
-    radii: dict = {}  # influence radii by epsilon (light-list priors)
-
-    queue = []
-    for index, (name, preset) in enumerate(listed):
-        opts = dict(preset.options)
-        for k in preset.relative:
-            opts[k] = opts[k] * max(level, 1e-30)
-        full = resolve_options(REGISTRY[name], opts)
-        try:
-            prior = cost.prior_measures(name, full, on_pilot, sample_xyz=xyz, radii=radii)
-        except ValueError as exc:  # the method refuses these lights before any run
-            queue.append((np.inf, name, index, opts, full, None, str(exc)))
-            continue
-        units = cost.work_units(name, full, prior, request, pixels=fg_pixels, scale=scale)
-        queue.append((float(units * s), name, index, opts, full, prior, None))
-    queue.sort(key=lambda q: (q[0], q[1], q[2]))
-
-    tried, tree_built, tree_build_s, whole = [], False, 0.0, {}
-    whole_image = scale == 1.0 and pilot is request.gbuffer
     spent, run = truth_s, []  # predicted seconds of the pilot so far; (full options, error)
-    for prior_s, name, _, opts, full, prior, refusal in queue:
+    while queue:
+        prior_s, name, index, opts, full, prior, refusal = heapq.heappop(queue)
+        if prior is None:  # a lower bound: skipped on it, else its prior is computed
+            if prior_s >= best["predicted_s"]:
+                item = (prior_s, name, index, opts, full, {"bound": True}, None)
+            else:
+                t0 = clock()
+                item = _prior(name, opts, full, index, ctx)
+                parts["priors"] += clock() - t0
+            heapq.heappush(queue, item)
+            continue
         entry = {"method": name, "options": opts, "prior_s": prior_s, "prior_measures": prior}
         tried.append(entry)
         if refusal is not None:
             entry["refused"] = refusal
             continue
+        if prior.get("bound"):
+            entry["skipped"] = (f"its work at least {prior_s:.3g} s >= best predicted "
+                                f"{best['predicted_s']:.3g} s")  # fmt: skip
+            continue
         needs_tree = name in cost.TREE_METHODS and not tree_built
         total_prior = prior_s + (tree_s if needs_tree else 0.0)
         # a run on a pilot that is the whole image is the render, if chosen: its work is
         # not the pilot's (only a run that is not chosen is lost)
-        eval_s = cost.eval_seconds(request) + (0.0 if whole_image else prior_s / scale)
+        eval_s = cost.eval_seconds(request) + (0.0 if pilot.whole else prior_s / scale)
         skip = _skip_reason(name, full, total_prior, eval_s + (tree_s if needs_tree else 0.0),
                             spent, best["predicted_s"], run, max_error)  # fmt: skip
         if skip:
             entry["skipped"] = skip
             continue
         spent += eval_s
+        t0 = clock()
         try:
             img, stats = run_method(on_pilot, name, opts)
         except ValueError as exc:  # the method refuses this scene: say so, move on
             entry["refused"] = str(exc)
             continue
+        finally:
+            parts["runs"] += clock() - t0
         if name in cost.TREE_METHODS:
-            tree_build_s += float(stats.get("tree_build_s", 0.0))
+            tree = float(stats.get("tree_build_s", 0.0)) + float(stats.get("tree_pack_s", 0.0))
+            parts["tree"] += tree
+            parts["runs"] -= tree
             tree_built = True
         measured = {k: stats[k] for k in MEASURES.get(name, ()) if k in stats}
         units = cost.work_units(name, full, measured, request, pixels=fg_pixels, scale=scale)
-        got = img.reshape(-1, 3)[pick].astype(np.float64)
-        err2 = np.sum((got - truth) ** 2, axis=1)
-        entry.update(
-            predicted_s=float(units * s),
-            rel_rmse=rel_rmse(got, truth),
-            rel_rmse_upper95=_bootstrap_upper(err2, ref2, rng),
-            measures=measured,
-        )
+        t0, truth_before = clock(), pilot.truth_s
+        err = judge(pilot, img, max_error, seed)
+        parts["scoring"] += clock() - t0 - (pilot.truth_s - truth_before)
+        entry.update(predicted_s=float(units * s), **err, measures=measured)
         run.append((name, full, entry["rel_rmse"]))
-        if whole_image:
+        if pilot.whole:
             whole[len(tried) - 1] = Shaded(img, stats)
         if entry["rel_rmse_upper95"] <= max_error and entry["predicted_s"] < best["predicted_s"]:
             best = {k: entry[k] for k in ("method", "options", "predicted_s", "rel_rmse",
                                           "rel_rmse_upper95")}  # fmt: skip
             best["index"] = len(tried) - 1
+    parts["truth"] = pilot.truth_s
     run_index = best.pop("index", None)
     if best["method"] == "brute":
         reason = (f"no candidate met max_error={max_error:g} predicted under brute force's "
@@ -280,9 +301,52 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
         reason = (f"predicted {best['predicted_s']:.3g} s (brute force {brute_s:.3g} s), pilot "
                   f"error bound {best['rel_rmse_upper95']:.3g} <= {max_error:g}")  # fmt: skip
     decision = {**base, "chosen": {**best, "reason": reason}, "predicted_s": best["predicted_s"],
-                "pilot": True, "pilot_shape": pilot.shape, "pilot_scale": scale,
-                "truth_pixels": int(pick.size), "candidates": tried}  # fmt: skip
-    return decision, whole.get(run_index), tree_build_s
+                "pilot": True, "pilot_shape": on_pilot.gbuffer.shape, "pilot_scale": scale,
+                "truth_pixels": pilot.shaded, "candidates": tried}  # fmt: skip
+    return decision, whole.get(run_index), parts
+
+
+def _options(preset, level):
+    opts = dict(preset.options)
+    for k in preset.relative:
+        opts[k] = opts[k] * max(level, 1e-30)
+    return opts
+
+
+def _queue(listed, ctx) -> list:
+    """The candidates as a heap of ``(prior_s, name, index, opts, full, prior, refusal)``;
+    light-list methods enter with a lower bound (their cull; ``prior`` None): their prior,
+    which samples influence radii, is computed only if the bound does not rule them out."""
+    queue = []
+    for index, (name, preset) in enumerate(listed):
+        opts = _options(preset, ctx["level"])
+        full = resolve_options(REGISTRY[name], opts)
+        if name in cost.LIST_METHODS:
+            bound = cost.work_units(name, full, {"mean_lights_per_pixel": 0.0}, ctx["request"],
+                                    pixels=ctx["pixels"], scale=ctx["scale"])  # fmt: skip
+            queue.append((float(bound * ctx["s"]), name, index, opts, full, None, None))
+        else:
+            queue.append(_prior(name, opts, full, index, ctx))
+    heapq.heapify(queue)
+    return queue
+
+
+def _prior(name, opts, full, index, ctx):
+    """A candidate's heap item with its prior (or its refusal)."""
+    on_pilot = ctx["on_pilot"]
+    if name in cost.LIST_METHODS and "xyz" not in ctx:  # pixels estimate list lengths
+        fg = foreground_index(on_pilot.gbuffer)
+        rng = np.random.default_rng(ctx["seed"] + 1)
+        pick = np.sort(rng.choice(fg, min(LIST_SAMPLE, fg.size), replace=False))
+        ctx["xyz"] = on_pilot.gbuffer.position.reshape(-1, 3)[pick].astype(np.float64)
+    try:
+        prior = cost.prior_measures(name, full, on_pilot, sample_xyz=ctx.get("xyz"),
+                                    radii=ctx["radii"])  # fmt: skip
+    except ValueError as exc:  # the method refuses these lights before any run
+        return (np.inf, name, index, opts, full, {}, str(exc))
+    units = cost.work_units(name, full, prior, ctx["request"], pixels=ctx["pixels"],
+                            scale=ctx["scale"])  # fmt: skip
+    return (float(units * ctx["s"]), name, index, opts, full, prior, None)
 
 
 def _skip_reason(name, full, prior_s, eval_s, spent, best_s, run, max_error) -> str:
@@ -305,7 +369,7 @@ register(
     Method(
         "auto",
         _run,
-        {"max_error": 0.01, "pilot_pixels": 4096, "truth_pixels": 256, "seed": 0},
+        {"max_error": 0.01, "pilot_pixels": 16384, "truth_pixels": 256, "seed": 0},
         option_types={
             "max_error": Real(0, 1),
             "pilot_pixels": Integer(1),

@@ -86,6 +86,7 @@ CALIBRATION_LIGHTS = 8192
 #: Bumped when the calibration's meaning changes (old files are then measured again).
 CALIBRATION_VERSION = 3
 TREE_METHODS = ("lightcuts", "stochastic")
+LIST_METHODS = ("tiled", "clustered")
 
 
 @dataclass(frozen=True)
@@ -268,10 +269,10 @@ def work_units(method, options, measures, request, *, pixels: int, scale: float)
     from its work ``measures``; ``scale`` turns the pilot's list/tile counts into the
     image's."""
     lights = request.lights
-    n, n_point = len(lights), int(lights.is_point.sum())
     if method == "brute":
-        return float(pixels) * n
-    if method in ("tiled", "clustered"):
+        return float(pixels) * len(lights)
+    if method in LIST_METHODS:
+        n_point = int(lights.is_point.sum())
         tile = int(options["tile_size"])
         lists = measures.get("lists")
         lists = (

@@ -1,0 +1,214 @@
+"""auto's pilot against the whole image: its error estimate, its overhead and its choice.
+
+For every light count, family and (tuning) seed: rasterize at 1920x1080, shade a seeded
+sample of foreground pixels in float64 (the truth), warm the kernels up (auto and the
+lightcuts default on lights of another seed), then time the lightcuts default and auto on
+fresh lights (tree built inside each call). Every candidate auto ran on its pilot gets its
+error on the sample: the default's and the chosen one's from those calls, any other's
+from a render of its own. Rows are JSON lines (appended; a rerun skips done keys)::
+
+    python benchmarks/auto_pilot.py --out /tmp/auto_pilot --seeds 0,1 --lights 1e6
+    python benchmarks/auto_pilot.py --out /tmp/auto_pilot --report
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+import manylights as ml
+from manylights import metrics
+from manylights.bench import accuracy, families, scenes
+from manylights.pixels import select_pixels
+from stopping_rules import cpu_seconds, fresh  # (this folder)
+
+
+def shade(scene, lights, method, opts, pixels, ref):
+    st: dict = {}
+    c0, t0 = cpu_seconds(), time.perf_counter()
+    img = ml.shade(
+        scene.gbuffer,
+        lights,
+        scene.materials,
+        method=method,
+        stats=st,
+        progress=False,
+        **scene.shade_kwargs,
+        **opts,
+    )
+    wall, cpu = time.perf_counter() - t0, cpu_seconds() - c0
+    got = np.asarray(img, np.float64).reshape(-1, 3)[pixels]
+    per = metrics.per_pixel_rel_error(got, ref)
+    err = {"rel_rmse": metrics.rel_rmse(got, ref), "within_2pct": float(np.mean(per <= 0.02))}
+    return st, wall, cpu, err
+
+
+def one(fam, seed, n, sample) -> dict:
+    scene = scenes.make_scene(fam, (1920, 1080), seed)
+    lights = scenes.make_lights("family", n, scene, seed)
+    other = scenes.make_lights("family", n, scene, seed + 1000)
+    pixels = accuracy.sample_pixels(scene.foreground, sample, seed)
+    gb = select_pixels(scene.gbuffer, pixels)
+    ref = (
+        ml.shade(
+            gb, lights, scene.materials, precision="float64", progress=False, **scene.shade_kwargs
+        )
+        .reshape(-1, 3)
+        .astype(np.float64)
+    )
+    for method, opts in (("auto", {"max_error": 0.01}), ("lightcuts", {})):  # warm-up
+        ml.shade(
+            scene.gbuffer,
+            fresh(other),
+            scene.materials,
+            method=method,
+            progress=False,
+            **scene.shade_kwargs,
+            **opts,
+        )
+    st_l, wall_l, cpu_l, err_l = shade(scene, fresh(lights), "lightcuts", {}, pixels, ref)
+    st_a, wall_a, cpu_a, err_a = shade(
+        scene, fresh(lights), "auto", {"max_error": 0.01}, pixels, ref
+    )
+    a = st_a["auto"]
+    chosen = a["chosen"]
+    cands = []
+    for c in a["candidates"]:
+        if "rel_rmse" not in c:
+            continue
+        if c["method"] == chosen["method"] and c["options"] == chosen["options"]:
+            actual = err_a
+        elif c["method"] == "lightcuts" and not c["options"]:
+            actual = err_l
+        else:
+            actual = shade(scene, fresh(lights), c["method"], c["options"], pixels, ref)[3]
+        cands.append(
+            {
+                k: c.get(k)
+                for k in (
+                    "method",
+                    "options",
+                    "predicted_s",
+                    "rel_rmse",
+                    "rel_rmse_upper95",
+                    "truth_pixels",
+                    "windows",
+                )
+            }
+            | {"actual": actual}
+        )
+    return dict(
+        family=fam,
+        seed=seed,
+        n=n,
+        load=os.getloadavg()[0],
+        lightcuts={
+            "wall_s": wall_l,
+            "cpu_s": cpu_l,
+            **err_l,
+            "tree_s": st_l.get("tree_build_s", 0) + st_l.get("tree_pack_s", 0),
+        },
+        auto={
+            "wall_s": wall_a,
+            "cpu_s": cpu_a,
+            **err_a,
+            "overhead_s": a["overhead_s"],
+            "overhead_cpu_s": a.get("overhead_cpu_s"),
+            "render_build_s": st_a.get("build_s"),
+            "parts": a.get("overhead_parts"),
+            "tree_build_s": a.get("tree_build_s"),
+            "chosen": {"method": chosen["method"], "options": chosen["options"]},
+            "truth_pixels": a.get("truth_pixels"),
+            "pilot_shape": a.get("pilot_shape"),
+        },
+        candidates=cands,
+    )
+
+
+def run(args) -> None:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "auto_pilot.jsonl"
+    done = set()
+    if path.exists():
+        done = {json.loads(x)["key"] for x in path.read_text().splitlines() if x.strip()}
+    for n in args.lights:
+        for fam in args.families:
+            for seed in args.seeds:
+                key = f"{fam}/{seed}/{n}"
+                if key in done:
+                    continue
+                row = {"key": key, **one(fam, seed, n, args.sample)}
+                with path.open("a") as f:
+                    f.write(json.dumps(row, default=str) + "\n")
+                a, lc = row["auto"], row["lightcuts"]
+                print(
+                    f"{key}: lightcuts {lc['wall_s']:.2f} s {lc['rel_rmse']:.2%} | auto "
+                    f"{a['wall_s']:.2f} s {a['rel_rmse']:.2%} overhead {a['overhead_s']:.2f} "
+                    f"-> {a['chosen']} load {row['load']:.1f}",
+                    flush=True,
+                )
+
+
+def report(args) -> None:
+    rows = [json.loads(x) for x in (Path(args.out) / "auto_pilot.jsonl").read_text().splitlines()]
+    rows.sort(key=lambda r: (-r["n"], r["family"], r["seed"]))
+    print(
+        "| family | seed | lights | candidate | pilot rel-RMSE | pilot bound | truth px "
+        "(windows) | image rel-RMSE | within 2 % | meets 1 %? | auto accepted? |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        for c in r["candidates"]:
+            ok = c["rel_rmse_upper95"] <= 0.01
+            meets = c["actual"]["rel_rmse"] <= 0.01
+            print(
+                f"| {r['family']} | {r['seed']} | {r['n']:.0e} | {c['method']} "
+                f"{c['options'] or 'default'} | {c['rel_rmse']:.2%} | "
+                f"{c['rel_rmse_upper95']:.2%} | {c['truth_pixels']} ({c['windows']}) | "
+                f"{c['actual']['rel_rmse']:.2%} | {c['actual']['within_2pct']:.1%} | "
+                f"{'yes' if meets else 'no'} | {'yes' if ok else 'no'} |"
+            )
+    print()
+    parts = ("signature", "truth", "runs", "tree", "priors", "pilot", "scoring", "other")
+    print(
+        "| family | seed | lights | lightcuts s (cpu) | auto s (cpu) | overhead s | "
+        "overhead / render | " + " | ".join(parts) + " | auto chose | auto rel-RMSE |"
+    )
+    print("|---|---|---|---|---|---|---|" + "---|" * len(parts) + "---|---|")
+    for r in rows:
+        a, lc = r["auto"], r["lightcuts"]
+        p = a.get("parts") or {}
+        extra = a["overhead_s"] - p.get("tree", 0.0)
+        render = a["wall_s"] - a["overhead_s"] + p.get("tree", 0.0)
+        print(
+            f"| {r['family']} | {r['seed']} | {r['n']:.0e} | {lc['wall_s']:.2f} "
+            f"({lc['cpu_s']:.2f}) | {a['wall_s']:.2f} ({a['cpu_s']:.2f}) | {extra:.2f} | "
+            f"{extra / render:.0%} | "
+            + " | ".join(f"{p.get(k, 0):.2f}" for k in parts)
+            + f" | {a['chosen']['method']} {a['chosen']['options'] or 'default'} | "
+            f"{a['rel_rmse']:.2%} |"
+        )
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default="/tmp/auto_pilot")
+    p.add_argument("--families", type=lambda t: t.split(","), default=list(families.FAMILIES))
+    p.add_argument("--seeds", type=lambda t: [int(v) for v in t.split(",")], default=[0, 1])
+    p.add_argument(
+        "--lights", type=lambda t: [int(float(v)) for v in t.split(",")], default=[10**6]
+    )
+    p.add_argument("--sample", type=int, default=512)
+    p.add_argument("--report", action="store_true")
+    args = p.parse_args()
+    report(args) if args.report else run(args)
+
+
+if __name__ == "__main__":
+    main()

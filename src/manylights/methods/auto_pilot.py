@@ -1,0 +1,134 @@
+"""``method="auto"``'s pilot: a mosaic of full-resolution windows, truth pixels spread
+over all of its windows, and a rel-RMSE estimate with a bound that resamples windows.
+
+Why windows (:func:`manylights.pixels.window_mosaic`): tiles and shared-cut blocks keep
+their size. Why the truth pixels are a *systematic* sample of the mosaic's foreground in
+window order (every ``k``-th, from a seeded start, within a seeded order per window):
+each window gets its share of truth pixels in proportion to its foreground, so the
+estimate weighs the image's regions as the image does, and no few windows hold them all.
+Why the bound resamples *windows* (a cluster bootstrap), not pixels: pixels of one window
+share a cut, so their errors are correlated; resampling pixels as if independent narrowed
+the bound around whatever the few windows held (issue 12: a pilot bound of 1.09 % for an
+image at 0.64 %).
+
+Truth pixels are shaded in :data:`STAGES` (each a systematic sub-sample: the first is
+spread over the whole mosaic too): a candidate whose bound on the first stage is already
+at most :data:`DECISIVE` × ``max_error`` is accepted without the rest, which are shaded
+only when a decision needs them (then every candidate is judged on all of them).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..metrics import rel_rmse
+from ..pixels import foreground_index, select_pixels, window_mosaic
+from .protocol import ShadeRequest, run_method
+
+#: Edge of the pilot's windows in pixels: a multiple of every screen tile and block the
+#: methods use by default (4x4 tiles, 16x16 shared-cut blocks), so they see full-size ones.
+PILOT_WINDOW = 16
+#: Truth pixels are shaded in this many stages (the first decides the clear cases).
+STAGES = 2
+#: A bound on the first stage this far under max_error accepts without the rest.
+DECISIVE = 0.8
+#: Bootstrap resamples of the windows.
+N_BOOT = 400
+
+
+@dataclass
+class Pilot:
+    """The pilot mosaic and its truth pixels (shaded lazily, by stage)."""
+
+    request: ShadeRequest  # the pilot's request (the mosaic as its G-buffer)
+    scale: float  # image foreground pixels per pilot foreground pixel
+    whole: bool  # the mosaic is the whole image
+    pick: np.ndarray  # flat mosaic indices of the truth pixels, in stage order
+    window: np.ndarray  # the window of each truth pixel
+    stage_end: tuple[int, ...]  # cumulative truth pixels per stage
+    precision: str  # of the truth
+    truth: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    truth_s: float = 0.0  # seconds spent shading truth
+
+    @property
+    def shaded(self) -> int:
+        return self.truth.shape[0]
+
+    def shade_truth(self, upto: int) -> None:
+        """Shade truth pixels up to ``upto`` (a stage end) by brute force."""
+        if upto <= self.shaded:
+            return
+        t0 = time.perf_counter()
+        sample = select_pixels(self.request.gbuffer, self.pick[self.shaded : upto])
+        exact = self.request.derive(gbuffer=sample, precision=self.precision, progress=False)
+        got = run_method(exact, "brute", {}).image[0].astype(np.float64)
+        self.truth = np.concatenate([self.truth, got])
+        self.truth_s += time.perf_counter() - t0
+
+    def level(self) -> float:
+        """RMS radiance of the truth shaded so far."""
+        return float(np.sqrt(np.mean(np.sum(self.truth**2, axis=1))))
+
+
+def make_pilot(request, *, pilot_pixels, truth_pixels, seed, precision) -> Pilot | None:
+    """The pilot of ``request`` (None if its windows hold no foreground pixel)."""
+    mosaic, scale = window_mosaic(request.gbuffer, int(pilot_pixels), PILOT_WINDOW)
+    whole = mosaic is request.gbuffer
+    fg = foreground_index(mosaic)
+    if fg.size == 0:
+        return None
+    h, w = mosaic.shape
+    if whole:  # (not a mosaic: 16x16 cells of the image stand for its windows)
+        gx = -(-w // PILOT_WINDOW)
+    else:
+        gx = w // PILOT_WINDOW
+    rows, cols = np.divmod(fg, w)
+    win = (rows // PILOT_WINDOW) * gx + cols // PILOT_WINDOW
+    rng = np.random.default_rng(seed)
+    # window order, a seeded order within each window, then every k-th from a seeded start
+    order = np.lexsort((rng.random(fg.size), win))
+    k = min(int(truth_pixels), fg.size)
+    step = fg.size / k
+    take = order[(rng.random() * step + step * np.arange(k)).astype(np.int64)]
+    # stages: interleaved sub-samples (stage j takes every STAGES-th pick from j)
+    stage_of = np.arange(k) % STAGES
+    staged = np.concatenate([take[stage_of == j] for j in range(STAGES)])
+    ends = tuple(int(np.sum(stage_of <= j)) for j in range(STAGES))
+    on_pilot = request.derive(gbuffer=mosaic, progress=False)
+    return Pilot(on_pilot, scale, whole, fg[staged], win[staged], ends, precision)
+
+
+def pilot_error(pilot: Pilot, image: np.ndarray, seed: int) -> dict:
+    """rel-RMSE of a pilot run's ``image`` over the truth shaded so far, and the 95th
+    percentile of rel-RMSE over bootstrap resamples of the windows (``upper95``)."""
+    n = pilot.shaded
+    got = image.reshape(-1, 3)[pilot.pick[:n]].astype(np.float64)
+    truth = pilot.truth
+    err2 = np.sum((got - truth) ** 2, axis=1)
+    ref2 = np.sum(truth**2, axis=1)
+    _, inverse = np.unique(pilot.window[:n], return_inverse=True)
+    e_w = np.bincount(inverse, err2)
+    r_w = np.bincount(inverse, ref2)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, e_w.size, (N_BOOT, e_w.size))
+    num, den = e_w[idx].sum(axis=1), r_w[idx].sum(axis=1)
+    vals = np.sqrt(num / np.where(den > 0, den, 1.0))
+    return {
+        "rel_rmse": rel_rmse(got, truth),
+        "rel_rmse_upper95": float(np.percentile(vals, 95)),
+        "truth_pixels": int(n),
+        "windows": int(e_w.size),
+    }
+
+
+def judge(pilot: Pilot, image: np.ndarray, max_error: float, seed: int) -> dict:
+    """:func:`pilot_error` on the truth shaded so far, if its bound is decisive (at most
+    ``DECISIVE * max_error``), else on all stages (shading the rest)."""
+    err = pilot_error(pilot, image, seed)
+    if err["rel_rmse_upper95"] > DECISIVE * max_error and pilot.shaded < pilot.stage_end[-1]:
+        pilot.shade_truth(pilot.stage_end[-1])
+        err = pilot_error(pilot, image, seed)
+    return err
