@@ -1,11 +1,11 @@
 """auto's pilot against the whole image: its error estimate, its overhead and its choice.
 
 For every light count, family and (tuning) seed: rasterize at 1920x1080, shade a seeded
-sample of foreground pixels in float64 (the truth), warm the kernels up (auto and the
-lightcuts default on lights of another seed), then time the lightcuts default and auto on
-fresh lights (tree built inside each call). Every candidate auto ran on its pilot gets its
-error on the sample: the default's and the chosen one's from those calls, any other's
-from a render of its own. Rows are JSON lines (appended; a rerun skips done keys)::
+sample of foreground pixels in float64 (the truth), warm the kernels up on lights of
+another seed, then time auto (and, with ``--baseline``, the lightcuts default) on fresh
+lights (tree built inside each call). The lightcuts default and the candidate auto chose
+get their error on the sample where auto ran them on its pilot (from those calls, or a
+render of the default's own). Rows are JSON lines (appended; a rerun skips done keys)::
 
     python benchmarks/auto_pilot.py --out /tmp/auto_pilot --seeds 0,1 --lights 1e6
     python benchmarks/auto_pilot.py --out /tmp/auto_pilot --report
@@ -48,7 +48,7 @@ def shade(scene, lights, method, opts, pixels, ref):
     return st, wall, cpu, err
 
 
-def one(fam, seed, n, sample) -> dict:
+def one(fam, seed, n, sample, baseline) -> dict:
     scene = scenes.make_scene(fam, (1920, 1080), seed)
     lights = scenes.make_lights("family", n, scene, seed)
     other = scenes.make_lights("family", n, scene, seed + 1000)
@@ -61,7 +61,8 @@ def one(fam, seed, n, sample) -> dict:
         .reshape(-1, 3)
         .astype(np.float64)
     )
-    for method, opts in (("auto", {"max_error": 0.01}), ("lightcuts", {})):  # warm-up
+    calls = [("auto", {"max_error": 0.01})] + [("lightcuts", {})] * baseline
+    for method, opts in calls:  # warm-up
         ml.shade(
             scene.gbuffer,
             fresh(other),
@@ -71,7 +72,9 @@ def one(fam, seed, n, sample) -> dict:
             **scene.shade_kwargs,
             **opts,
         )
-    st_l, wall_l, cpu_l, err_l = shade(scene, fresh(lights), "lightcuts", {}, pixels, ref)
+    st_l, wall_l, cpu_l, err_l = {}, None, None, None
+    if baseline:
+        st_l, wall_l, cpu_l, err_l = shade(scene, fresh(lights), "lightcuts", {}, pixels, ref)
     st_a, wall_a, cpu_a, err_a = shade(
         scene, fresh(lights), "auto", {"max_error": 0.01}, pixels, ref
     )
@@ -83,10 +86,12 @@ def one(fam, seed, n, sample) -> dict:
             continue
         if c["method"] == chosen["method"] and c["options"] == chosen["options"]:
             actual = err_a
-        elif c["method"] == "lightcuts" and not c["options"]:
+        elif baseline and c["method"] == "lightcuts" and not c["options"]:
             actual = err_l
-        else:
+        elif c["method"] == "lightcuts" and not c["options"]:  # (others: not rendered)
             actual = shade(scene, fresh(lights), c["method"], c["options"], pixels, ref)[3]
+        else:
+            actual = None
         cands.append(
             {
                 k: c.get(k)
@@ -110,7 +115,7 @@ def one(fam, seed, n, sample) -> dict:
         lightcuts={
             "wall_s": wall_l,
             "cpu_s": cpu_l,
-            **err_l,
+            **(err_l or {}),
             "tree_s": st_l.get("tree_build_s", 0) + st_l.get("tree_pack_s", 0),
         },
         auto={
@@ -143,16 +148,19 @@ def run(args) -> None:
                 key = f"{fam}/{seed}/{n}"
                 if key in done:
                     continue
-                row = {"key": key, **one(fam, seed, n, args.sample)}
+                row = {"key": key, **one(fam, seed, n, args.sample, args.baseline)}
                 with path.open("a") as f:
                     f.write(json.dumps(row, default=str) + "\n")
-                a, lc = row["auto"], row["lightcuts"]
+                a = row["auto"]
                 print(
-                    f"{key}: lightcuts {lc['wall_s']:.2f} s {lc['rel_rmse']:.2%} | auto "
-                    f"{a['wall_s']:.2f} s {a['rel_rmse']:.2%} overhead {a['overhead_s']:.2f} "
-                    f"-> {a['chosen']} load {row['load']:.1f}",
+                    f"{key}: auto {a['wall_s']:.2f} s (cpu {a['cpu_s']:.2f}) {a['rel_rmse']:.2%} "
+                    f"overhead {a['overhead_s']:.2f} -> {a['chosen']} load {row['load']:.1f}",
                     flush=True,
                 )
+
+
+def _f(x, fmt) -> str:
+    return "—" if x is None else format(x, fmt)
 
 
 def report(args) -> None:
@@ -166,33 +174,41 @@ def report(args) -> None:
     for r in rows:
         for c in r["candidates"]:
             ok = c["rel_rmse_upper95"] <= 0.01
+            if c["actual"] is None:
+                continue
             meets = c["actual"]["rel_rmse"] <= 0.01
             print(
                 f"| {r['family']} | {r['seed']} | {r['n']:.0e} | {c['method']} "
                 f"{c['options'] or 'default'} | {c['rel_rmse']:.2%} | "
-                f"{c['rel_rmse_upper95']:.2%} | {c['truth_pixels']} ({c['windows']}) | "
+                f"{c['rel_rmse_upper95']:.2%} | {_f(c['truth_pixels'], 'd')} "
+                f"({_f(c['windows'], 'd')}) | "
                 f"{c['actual']['rel_rmse']:.2%} | {c['actual']['within_2pct']:.1%} | "
                 f"{'yes' if meets else 'no'} | {'yes' if ok else 'no'} |"
             )
     print()
     parts = ("signature", "truth", "runs", "tree", "priors", "pilot", "scoring", "other")
     print(
-        "| family | seed | lights | lightcuts s (cpu) | auto s (cpu) | overhead s | "
-        "overhead / render | " + " | ".join(parts) + " | auto chose | auto rel-RMSE |"
+        "| family | seed | lights | lightcuts s (cpu) | auto s (cpu) | auto − lightcuts cpu s "
+        "| overhead s less tree (cpu incl. tree) | overhead / render | "
+        + " | ".join(parts)
+        + " | auto chose | auto rel-RMSE | load |"
     )
-    print("|---|---|---|---|---|---|---|" + "---|" * len(parts) + "---|---|")
+    print("|---|---|---|---|---|---|---|---|" + "---|" * len(parts) + "---|---|---|")
     for r in rows:
         a, lc = r["auto"], r["lightcuts"]
         p = a.get("parts") or {}
-        extra = a["overhead_s"] - p.get("tree", 0.0)
-        render = a["wall_s"] - a["overhead_s"] + p.get("tree", 0.0)
+        tree = p.get("tree", a.get("tree_build_s") or 0.0)
+        extra = a["overhead_s"] - tree
+        render = a["wall_s"] - a["overhead_s"] + tree
+        diff = None if lc.get("cpu_s") is None else a["cpu_s"] - lc["cpu_s"]
         print(
-            f"| {r['family']} | {r['seed']} | {r['n']:.0e} | {lc['wall_s']:.2f} "
-            f"({lc['cpu_s']:.2f}) | {a['wall_s']:.2f} ({a['cpu_s']:.2f}) | {extra:.2f} | "
+            f"| {r['family']} | {r['seed']} | {r['n']:.0e} | {_f(lc.get('wall_s'), '.2f')} "
+            f"({_f(lc.get('cpu_s'), '.2f')}) | {a['wall_s']:.2f} ({a['cpu_s']:.2f}) | "
+            f"{_f(diff, '.2f')} | {extra:.2f} ({_f(a.get('overhead_cpu_s'), '.2f')}) | "
             f"{extra / render:.0%} | "
             + " | ".join(f"{p.get(k, 0):.2f}" for k in parts)
             + f" | {a['chosen']['method']} {a['chosen']['options'] or 'default'} | "
-            f"{a['rel_rmse']:.2%} |"
+            f"{a['rel_rmse']:.2%} | {r['load']:.1f} |"
         )
 
 
@@ -206,6 +222,7 @@ def main() -> None:
     )
     p.add_argument("--sample", type=int, default=512)
     p.add_argument("--report", action="store_true")
+    p.add_argument("--baseline", action="store_true", help="also time the lightcuts default")
     args = p.parse_args()
     report(args) if args.report else run(args)
 

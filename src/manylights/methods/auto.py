@@ -28,9 +28,10 @@ How it chooses (:func:`choose`; the model is :mod:`.auto_cost`):
    much for this one to meet the target (:func:`.auto_cost.optimistic_error`). The run gives
    its error (rel-RMSE over the truth pixels, with a 95 % upper bound from resampling the
    pilot's windows) and its work measures (mean cut, list lengths, depth), from which its
-   time is predicted again. The best is the candidate with the least predicted time whose
-   upper bound is ≤ ``max_error``; brute force (float32 rounding only) is the fallback, so
-   auto never fails the target for lack of a method.
+   time is predicted again (a light list that would outgrow its int32 offsets on the image
+   is refused: :func:`.auto_cost.list_entries`). The best is the candidate with the least
+   predicted time whose upper bound is ≤ ``max_error``; brute force (float32 rounding only)
+   is the fallback, so auto never fails the target for lack of a method.
 
 Nothing a timer measures during the choice decides it: given the inputs and the
 calibration the choice is the same in every process (the calibration file makes it so on
@@ -280,6 +281,13 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
             parts["runs"] -= tree
             tree_built = True
         measured = {k: stats[k] for k in MEASURES.get(name, ()) if k in stats}
+        if name in cost.LIST_METHODS:  # lists too long for the image: it would refuse it
+            entries = cost.list_entries(measured, request, scale=scale)
+            if entries >= cost.MAX_LIST_ENTRIES:
+                entry["refused"] = (f"its lists would hold ~{entries:.3g} entries on the image "
+                                    f"(> 2^31; {measured['mean_lights_per_pixel']:.3g} lights "
+                                    "per pixel on the pilot)")  # fmt: skip
+                continue
         units = cost.work_units(name, full, measured, request, pixels=fg_pixels, scale=scale)
         t0, truth_before = clock(), pilot.truth_s
         err = judge(pilot, img, max_error, seed)

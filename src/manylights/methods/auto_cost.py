@@ -327,6 +327,19 @@ def optimistic_error(method, options, other, other_options, error) -> float | No
     return float(error) * min((a / b) ** power, 1.0) / (SIBLING_LEEWAY if other != method else 1)
 
 
+#: Entries a light list method's lists may hold in all (its int32 offsets).
+MAX_LIST_ENTRIES = 2**31
+
+
+def list_entries(measures: dict, request: ShadeRequest, *, scale: float) -> float:
+    """Light-list entries a list method would hold on the image, from its pilot run's
+    ``measures``: the mean point lights per pixel times the image's lists (a pixel's list
+    is its tile's, so the pixel-weighted mean stands for the lists')."""
+    lights = request.lights
+    per_list = measures["mean_lights_per_pixel"] - (len(lights) - int(lights.is_point.sum()))
+    return max(per_list, 0.0) * measures.get("lists", 0) * scale
+
+
 def eval_seconds(request: ShadeRequest) -> float:
     """Seconds a pilot run costs besides its share of the work."""
     return EVAL_FIXED_S + len(request.lights) * EVAL_S_PER_LIGHT
