@@ -86,6 +86,7 @@ CALIBRATION_LIGHTS = 8192
 #: Bumped when the calibration's meaning changes (old files are then measured again).
 CALIBRATION_VERSION = 3
 TREE_METHODS = ("lightcuts", "stochastic")
+LIST_METHODS = ("tiled", "clustered")
 
 
 @dataclass(frozen=True)
@@ -268,10 +269,10 @@ def work_units(method, options, measures, request, *, pixels: int, scale: float)
     from its work ``measures``; ``scale`` turns the pilot's list/tile counts into the
     image's."""
     lights = request.lights
-    n, n_point = len(lights), int(lights.is_point.sum())
     if method == "brute":
-        return float(pixels) * n
-    if method in ("tiled", "clustered"):
+        return float(pixels) * len(lights)
+    if method in LIST_METHODS:
+        n_point = int(lights.is_point.sum())
         tile = int(options["tile_size"])
         lists = measures.get("lists")
         lists = (
@@ -324,6 +325,19 @@ def optimistic_error(method, options, other, other_options, error) -> float | No
         return None
     # towards more accuracy the error falls by at most that; towards less, it does not fall
     return float(error) * min((a / b) ** power, 1.0) / (SIBLING_LEEWAY if other != method else 1)
+
+
+#: Entries a light list method's lists may hold in all (its int32 offsets).
+MAX_LIST_ENTRIES = 2**31
+
+
+def list_entries(measures: dict, request: ShadeRequest, *, scale: float) -> float:
+    """Light-list entries a list method would hold on the image, from its pilot run's
+    ``measures``: the mean point lights per pixel times the image's lists (a pixel's list
+    is its tile's, so the pixel-weighted mean stands for the lists')."""
+    lights = request.lights
+    per_list = measures["mean_lights_per_pixel"] - (len(lights) - int(lights.is_point.sum()))
+    return max(per_list, 0.0) * measures.get("lists", 0) * scale
 
 
 def eval_seconds(request: ShadeRequest) -> float:
