@@ -141,3 +141,27 @@ def test_list_bound_is_below_its_prior(method):
     prior = auto_cost.prior_measures(method, full, req, sample_xyz=xyz, radii={})
     units = auto_cost.work_units(method, full, prior, req, pixels=pixels, scale=1.0)
     assert 0 < bound <= units
+
+
+def test_tree_ahead_builds_the_defaults_records_that_lightcuts_then_reuses():
+    from manylights.lighttree_pack import get_packed
+    from manylights.methods import lightcuts
+
+    req = plane_request(h=64, w=64, n_lights=300, seed=3)
+    listed = auto.candidates(req.lights.attenuation)
+    assert any(name in auto_cost.TREE_METHODS for name, _ in listed)
+    # no tree method among the candidates: nothing is built
+    lists_only = [(name, p) for name, p in listed if name not in auto_cost.TREE_METHODS]
+    assert auto_pilot.tree_ahead(req, lists_only) is None
+    parts = {"tree": 0.0}
+    ahead = auto_pilot.tree_ahead(req, listed)
+    auto_pilot.await_tree(ahead, parts)
+    assert ahead.done() and ahead.exception() is None and parts["tree"] >= 0.0
+    d = lightcuts.DEFAULTS
+    _, _, times = get_packed(req.lights, req.gbuffer.eye, np.float32, seed=d["tree_seed"],
+                             strata=d["strata"], estimate=d["estimate"])  # fmt: skip
+    assert times["tree_cached"] and times["tree_build_s"] == 0.0
+    # the records are the ones lightcuts packs: its render finds them cached
+    _, stats = ml.shade(req.gbuffer, req.lights, req.materials, method="lightcuts",
+                        stats=(st := {}), progress=False), st  # fmt: skip
+    assert stats["tree_build_s"] == 0.0

@@ -77,3 +77,14 @@ def test_summary_picks_the_fastest_setting_within_1_percent():
     vpl_rows = [line for line in lines if line.startswith("| vpl | 1920x1080 | 1,000,000 |")]
     assert len(vpl_rows) == 2  # the summary and the light-tree cuts table
     assert "412 / 0.013 (9.0e-03)" in vpl_rows[1] and "- / - (2.0e-02)" in vpl_rows[1]
+
+
+def test_summary_takes_a_lightcuts_run_without_a_reference():
+    # a timed run whose reference did not fit the budget (or was cut off) has no accuracy
+    runs = [_run("clusters", 10**6, "lightcuts/float32/a", "lightcuts float32 a", total=4.0)]
+    runs[0]["accuracy"] = None
+    lines = summary.summary_lines({"runs": runs})
+    row = next(line for line in lines if line.startswith("| clusters | 1920x1080 | 1,000,000 |"))
+    assert "| none |" in row  # not within 1 %: its error is unknown
+    cuts = [line for line in lines if line.startswith("| clusters |")][1]
+    assert "(no reference)" in cuts

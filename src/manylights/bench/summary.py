@@ -95,7 +95,8 @@ def summary_lines(doc: dict) -> list[str]:
             if r["method"] == "lightcuts":
                 if r["status"] == "ok":
                     mean, unmet = _cut_cells(r)
-                    text = f"{mean} / {unmet} ({r['accuracy']['rel_rmse']:.1e})"
+                    err = (r.get("accuracy") or {}).get("rel_rmse")  # None: no reference fit
+                    text = f"{mean} / {unmet} ({'no reference' if err is None else f'{err:.1e}'})"
                 else:
                     text = "-"
                 key = r["label"].removeprefix("manylights lightcuts ")

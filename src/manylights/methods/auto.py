@@ -53,7 +53,7 @@ import numpy as np
 
 from ..pixels import foreground_index
 from . import auto_cost as cost
-from .auto_pilot import judge, make_pilot
+from .auto_pilot import await_tree, judge, make_pilot, tree_ahead
 from .auto_signature import fingerprint, signature, signature_later
 from .option_types import Integer, Real
 from .protocol import (
@@ -216,11 +216,13 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
         return {**base, "chosen": {**best, "reason": why}, "predicted_s": brute_s,
                 "candidates": []}, None, parts  # fmt: skip
 
+    ahead = tree_ahead(request, listed)  # awaited before a tree method runs, and at the end
     t0 = clock()
     pilot = make_pilot(request, pilot_pixels=pilot_pixels, truth_pixels=truth_pixels,
                        seed=seed, precision="float64" if f64_truth else "float32")  # fmt: skip
     if pilot is None:  # the pilot's windows missed every lit pixel: nothing to measure on
         why = "the pilot's windows hold no foreground pixel to measure errors on"
+        await_tree(ahead, parts)
         return {**base, "chosen": {**best, "reason": why}, "predicted_s": brute_s,
                 "candidates": []}, None, parts  # fmt: skip
     pilot.shade_truth(pilot.stage_end[0])  # (the level scales relative options)
@@ -267,6 +269,8 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
             entry["skipped"] = skip
             continue
         spent += eval_s
+        if name in cost.TREE_METHODS:
+            await_tree(ahead, parts)
         t0 = clock()
         try:
             img, stats = run_method(on_pilot, name, opts)
@@ -301,6 +305,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
                                           "rel_rmse_upper95")}  # fmt: skip
             best["index"] = len(tried) - 1
     parts["truth"] = pilot.truth_s
+    await_tree(ahead, parts)
     run_index = best.pop("index", None)
     if best["method"] == "brute":
         reason = (f"no candidate met max_error={max_error:g} predicted under brute force's "

@@ -20,12 +20,16 @@ only when a decision needs them (then every candidate is judged on all of them).
 from __future__ import annotations
 
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..lighttree_pack import get_packed
 from ..metrics import rel_rmse
 from ..pixels import foreground_index, select_pixels, window_mosaic
+from . import lightcuts
+from .auto_cost import TREE_METHODS
 from .protocol import ShadeRequest, run_method
 
 #: Edge of the pilot's windows in pixels: a multiple of every screen tile and block the
@@ -132,3 +136,39 @@ def judge(pilot: Pilot, image: np.ndarray, max_error: float, seed: int) -> dict:
         pilot.shade_truth(pilot.stage_end[-1])
         err = pilot_error(pilot, image, seed)
     return err
+
+
+#: The thread :func:`tree_ahead` builds light trees on.
+TREE_POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="manylights-auto-tree")
+
+
+def tree_ahead(request: ShadeRequest, listed) -> Future | None:
+    """Build the lightcuts default's tree and records on a second thread, while the pilot
+    shades its truth pixels, if a tree method is among ``listed`` (``(name, preset)``).
+
+    The build and pack (:func:`manylights.lighttree_pack.get_packed`, cached per light
+    set, so the pilot's lightcuts runs and the render find them) are single-threaded NumPy,
+    0.8-1.2 s at 1e6 lights; the truth's brute-force kernel (8 work-groups for 128 pixels)
+    and the mosaic leave a core to them. Await it (:func:`await_tree`) before anything else
+    uses the tree: a second build beside it would be wasted work.
+    """
+    if not any(name in TREE_METHODS for name, _ in listed):
+        return None
+    d = lightcuts.DEFAULTS
+    dtype = np.float64 if request.precision == "float64" else np.float32
+    eye = request.gbuffer.eye
+    opts = {"seed": d["tree_seed"], "strata": d["strata"], "estimate": d["estimate"]}
+    return TREE_POOL.submit(get_packed, request.lights, eye, dtype, **opts)
+
+
+def await_tree(ahead: Future | None, parts: dict) -> None:
+    """Wait for :func:`tree_ahead`'s build, the wait counted in ``parts["tree"]``. A build
+    that failed is left to the method that needs the tree, which raises its own error."""
+    if ahead is None:
+        return
+    t0 = time.perf_counter()
+    try:
+        ahead.result()
+    except Exception:  # (the run that needs the tree reports what is wrong with it)
+        pass
+    parts["tree"] += time.perf_counter() - t0
