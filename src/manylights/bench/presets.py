@@ -25,22 +25,33 @@ QUICK = {
 #: 1e5 and 1e6 lights for brute force, lightcuts, stochastic and auto (float32): one
 #: warm-up (which builds the light tree and the kernels: ``first_call_s``) and one timed
 #: call per setting, brute force predicted where over budget, the reference on a seeded
-#: sample of at most 1024 pixels within 8 s. About 5 min on 2 cores when the approximate
-#: methods take a few seconds per frame (their settings predicted over 20 s are skipped).
+#: sample of at most 1024 pixels within 12 s. About 5 min on 2 cores when the approximate
+#: methods take a few seconds per frame (their settings predicted over 30 s, on a
+#: mosaic of 16x16 windows, are skipped; auto always runs: it bounds its own cost).
 MANY = {
     "scenes": ("clusters", "vpl", "glossy"),
     "resolutions": ((1920, 1080),),
     "lights": (10**4, 10**5, 10**6),
     "methods": ("brute", "lightcuts", "stochastic", "auto"),
+    # lightcuts: its default and the earlier best shared-cut setting (the per-tile, bounded
+    # and Hoeffding ones cost 20-250 s a frame at 1e6 here, or stop at max_cut on 36-85 %
+    # of pixels at 1e4-1e5: a `--preset many` run of this session, issue 12's closing note)
+    "only": (
+        "brute/*",
+        "stochastic/*",
+        "auto/*",
+        "lightcuts/float32/error_threshold=0.03",
+        "lightcuts/float32/criterion=walter cut_block=4 *",
+    ),
     "precisions": ("float32",),
     "kernels": ("specialized",),
-    "budget_s": 20.0,
+    "budget_s": 30.0,
     "min_time_s": 0.0,
     "max_repeats": 1,
     "max_subset": 1024,
     "min_subset": 64,
     "full_reference_s": 0.0,
-    "reference_budget_s": 8.0,
+    "reference_budget_s": 12.0,  # 64 float64 pixels at 1e6 lights: ~10 s
     "peak_s": 0.15,
 }
 PRESETS = {"quick": QUICK, "many": MANY}

@@ -19,10 +19,13 @@ import numpy as np
 
 from .. import methods as registry
 from ..device.kernel_config import kernel_config, used_materials
-from ..pixels import select_pixels
+from ..pixels import select_pixels, window_mosaic
 from ..records import Lights
 from .scenes import BenchScene
 from .timing import flops_per_eval
+
+#: Edge of the pilot's windows (a multiple of every screen tile and shared-cut block).
+PILOT_WINDOW = 16
 
 
 def settings(method: str) -> list[dict]:
@@ -81,17 +84,22 @@ class Runner:
         self.call(dataclasses.replace(scene, gbuffer=tiny, mesh_scene=None), lights)
 
     def pilot_seconds(self, scene: BenchScene, lights: Lights, step: int) -> float:
-        """Predicted time of one call on ``scene``: the second of two calls on every
-        ``step``-th row and column, scaled by the foreground pixel count."""
+        """Predicted time of one call on ``scene``: the second of two calls on about
+        ``1/step²`` of its pixels in full-resolution 16x16 windows
+        (:func:`manylights.pixels.window_mosaic`: tiles and shared-cut blocks keep their
+        size, where every ``step``-th row and column made a 16x16 block span 16·step
+        pixels, and lightcuts' predictions came out 4-5x its time), scaled by the
+        foreground pixel count."""
+        import dataclasses
         import time
 
-        from .scenes import subsampled
-
-        small = subsampled(scene, step)
+        h, w = scene.gbuffer.shape
+        mosaic, scale = window_mosaic(scene.gbuffer, max(h * w // step**2, 1), PILOT_WINDOW)
+        small = dataclasses.replace(scene, gbuffer=mosaic, mesh_scene=None, camera=None)
         self.call(small, lights)
         t0 = time.perf_counter()
         self.call(small, lights)
-        return (time.perf_counter() - t0) * scene.foreground.size / max(small.foreground.size, 1)
+        return (time.perf_counter() - t0) * scale
 
     @property
     def exact(self) -> bool:

@@ -279,6 +279,8 @@ class Sweep:
         rate, source = self._rate(runner.key, scene.name, runner.nominal_rate(scene, lights))
         predicted = 2 * work / rate  # warm-up + one repeat
         how = f"{work:.3g} pixel-lights each at {rate / 1e6:,.3g} M/s, {source}"
+        if runner.method == "auto":  # auto bounds its own cost (methods/auto_cost.py):
+            predicted = 0.0  # on a pilot it would choose for the pilot (brute force, small)
         if predicted > cfg.budget_s and not runner.exact:
             # an approximation need not scale with the light count: time it on a pilot
             # (the coarsest pilot still runs when the prediction is far over: an
@@ -287,7 +289,7 @@ class Sweep:
             if step > 1:
                 try:
                     predicted = 2 * runner.pilot_seconds(scene, lights, step)
-                    how = f"pilot on every {step}th row and column, scaled to the frame"
+                    how = f"pilot on 1/{step * step} of the frame in 16x16 windows, scaled to it"
                 except Exception:  # noqa: BLE001 - the full call will report it
                     pass
         if predicted > cfg.budget_s:
