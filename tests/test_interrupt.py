@@ -4,8 +4,9 @@ A real SIGINT to a real process: ``manylights render`` of work that would take m
 (the demo at 640x360 with 2e6 lights: ~3e11 pixel-lights, ~4-5 min here) must stop and
 exit cleanly — status 130, "interrupted", no output file — within a generous bound. The
 bound is a liveness check (it stops at all, long before the work could finish), not a
-speed target. Without a progress bar all of a tile's launches are queued and Ctrl-C waits
-for them (issue 11 item 9): a slow, strict xfail until that is fixed. In-process
+speed target. Without a progress bar it stops too (issue 11 item 9: once a strict xfail,
+while all of a tile's launches were queued; it passes since the launch changes of issue
+12, and stays a slow test). In-process
 ``ml.shade`` without a bar (one launch in flight at a time) stops within about a second,
 and a second call in the same process still works.
 """
@@ -112,11 +113,6 @@ def test_ctrl_c_stops_render_during_kernel_launches(process, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 11 item 9: without a progress bar one blocking finish() waits for all "
-    "of a tile's queued launches before Ctrl-C is seen",
-)
 def test_ctrl_c_stops_render_without_a_progress_bar(process, tmp_path):
     out = tmp_path / "out"
     p = process([*BIG_RENDER, "--no-progress", "--out", str(out)])
@@ -157,7 +153,7 @@ mats = ml.Materials([[0] * 3], [[0.7] * 3], [[0.2] * 3], [10])
 lp = np.c_[rng.uniform(-2, 2, (n, 2)), rng.uniform(0.3, 2, n), np.ones(n)]
 lights = ml.Lights(lp, rng.uniform(0, 1, (n, 3)), attenuation="inverse_square")
 opts = {
-    "lightcuts": {"error_threshold": 1e-4, "max_cut": 4000},
+    "lightcuts": {"error_threshold": 1e-4, "max_cut": 4000, "cut_block": 1},  # per tile: long
     "stochastic": {"samples": 4096},
     "tiled": {"epsilon": 1e-9},
 }.get(method, {})
