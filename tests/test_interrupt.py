@@ -5,8 +5,8 @@ A real SIGINT to a real process: ``manylights render`` of work that would take m
 exit cleanly — status 130, "interrupted", no output file — within a generous bound. The
 bound is a liveness check (it stops at all, long before the work could finish), not a
 speed target. Without a progress bar it stops too (issue 11 item 9: once a strict xfail,
-while all of a tile's launches were queued; it passes since the launch changes of issue
-12, and stays a slow test). In-process
+while all of a tile's launches were queued; it passes at this stop, which change made it
+pass is not traced, and it stays a slow test). In-process
 ``ml.shade`` without a bar (one launch in flight at a time) stops within about a second,
 and a second call in the same process still works.
 """
