@@ -49,6 +49,20 @@ def random_lights(rng, n=64, attenuation="none", directional=0.2):
     )
 
 
+def assert_specialized_matches(gb, lights, mats):
+    """The scene-specialized kernel's image equals the general kernel's within float32
+    rounding (rel-RMSE <= 2e-6, per pixel <= 1e-4) and the float64 NumPy reference's
+    (rel-RMSE <= 1e-5)."""
+    from manylights.metrics import max_rel_error, rel_rmse
+
+    general = ml.shade(gb, lights, mats, specialize=False)
+    special = ml.shade(gb, lights, mats)
+    ref = ml.reference.shade(gb, lights, mats)
+    assert rel_rmse(special, general) <= 2e-6
+    assert max_rel_error(special, general) <= 1e-4
+    assert rel_rmse(special, ref) <= 1e-5
+
+
 def plane_scene(n=20, seed=0):
     """A 6x8 plane facing the eye with one material, and ``n`` seeded point lights above
     it: ``(gbuffer, materials, lp, col)``, ``lp`` homogeneous positions (w = 1), ``col``

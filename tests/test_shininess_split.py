@@ -14,7 +14,7 @@ import pyopencl as cl
 import pytest
 
 import manylights as ml
-from conftest import random_lights
+from conftest import assert_specialized_matches, random_lights
 from manylights.device.kernel_config import (
     FLOAT32_VEC,
     KernelConfig,
@@ -23,7 +23,7 @@ from manylights.device.kernel_config import (
     shininess_fraction,
 )
 from manylights.device.runtime import get_context, kernel_dir
-from manylights.metrics import max_rel_error, rel_rmse
+from manylights.metrics import rel_rmse
 
 POWER_KERNEL = """
 #include "real.h"
@@ -166,12 +166,7 @@ def test_split_power_images(rng, shininess, describe, attenuation):
     lights = random_lights(rng, n=60, attenuation=attenuation)
     cfg = kernel_config(gb, lights, mats, precision="float32", specular="blinn-phong")
     assert describe in cfg.describe()
-    special = ml.shade(gb, lights, mats)
-    general = ml.shade(gb, lights, mats, specialize=False)
-    ref = ml.reference.shade(gb, lights, mats)
-    assert rel_rmse(special, ref) <= 1e-5
-    assert rel_rmse(special, general) <= 2e-6
-    assert max_rel_error(special, general) <= 1e-4
+    assert_specialized_matches(gb, lights, mats)
 
 
 def test_mixed_work_items_keep_exp2_log2(rng):

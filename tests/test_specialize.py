@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import manylights as ml
-from conftest import random_gbuffer, random_lights
+from conftest import assert_specialized_matches, random_gbuffer, random_lights
 from manylights.device.kernel_config import kernel_config
-from manylights.metrics import max_rel_error, rel_rmse
+from manylights.metrics import rel_rmse
 
 
 def materials(rng, shininess, specular_scale=1.0):
@@ -59,12 +59,7 @@ def test_specialized_equals_general(rng, case, attenuation):
     assert ("directional" in cfg.light_kinds) == bool((~lights.is_point).any())
     assert ("point" in cfg.light_kinds) == bool(lights.is_point.any())
     assert (cfg.specular == "none") == (spec_scale == 0)
-    general = ml.shade(gb, lights, mats, specialize=False)
-    special = ml.shade(gb, lights, mats)
-    ref = ml.reference.shade(gb, lights, mats)
-    assert rel_rmse(special, general) <= 2e-6
-    assert max_rel_error(special, general) <= 1e-4
-    assert rel_rmse(special, ref) <= 1e-5
+    assert_specialized_matches(gb, lights, mats)
 
 
 @pytest.mark.parametrize("specular", ["phong", "none"])
@@ -118,9 +113,4 @@ def test_binary_power_stops_at_each_work_items_highest_bit(rng):
     lights = random_lights(rng, n=60, attenuation="inverse_square", directional=0.1)
     cfg = kernel_config(gb, lights, mats, precision="float32", specular="blinn-phong")
     assert (cfg.spec_power, cfg.shininess_bits) == ("binary", 10)
-    special = ml.shade(gb, lights, mats)
-    general = ml.shade(gb, lights, mats, specialize=False)
-    ref = ml.reference.shade(gb, lights, mats)
-    assert rel_rmse(special, general) <= 2e-6
-    assert max_rel_error(special, general) <= 1e-4
-    assert rel_rmse(special, ref) <= 1e-5
+    assert_specialized_matches(gb, lights, mats)
