@@ -13,35 +13,21 @@ render of the default's own). Rows are JSON lines (appended; a rerun skips done 
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
-import time
 from pathlib import Path
 
 import numpy as np
 
-import manylights as ml
+from heldout import scene_arguments, truth  # (this folder)
+from heldout import shade as timed_shade
 from manylights import metrics
-from manylights.bench import accuracy, families, scenes
-from manylights.pixels import select_pixels
-from stopping_rules import cpu_seconds, fresh  # (this folder)
+from manylights.bench import scenes
+from stopping_rules import fresh
 
 
 def shade(scene, lights, method, opts, pixels, ref):
-    st: dict = {}
-    c0, t0 = cpu_seconds(), time.perf_counter()
-    img = ml.shade(
-        scene.gbuffer,
-        lights,
-        scene.materials,
-        method=method,
-        stats=st,
-        progress=False,
-        **scene.shade_kwargs,
-        **opts,
-    )
-    wall, cpu = time.perf_counter() - t0, cpu_seconds() - c0
+    img, st, wall, cpu = timed_shade(scene, lights, method, opts)
     got = np.asarray(img, np.float64).reshape(-1, 3)[pixels]
     per = metrics.per_pixel_rel_error(got, ref)
     err = {"rel_rmse": metrics.rel_rmse(got, ref), "within_2pct": float(np.mean(per <= 0.02))}
@@ -52,26 +38,10 @@ def one(fam, seed, n, sample, baseline) -> dict:
     scene = scenes.make_scene(fam, (1920, 1080), seed)
     lights = scenes.make_lights("family", n, scene, seed)
     other = scenes.make_lights("family", n, scene, seed + 1000)
-    pixels = accuracy.sample_pixels(scene.foreground, sample, seed)
-    gb = select_pixels(scene.gbuffer, pixels)
-    ref = (
-        ml.shade(
-            gb, lights, scene.materials, precision="float64", progress=False, **scene.shade_kwargs
-        )
-        .reshape(-1, 3)
-        .astype(np.float64)
-    )
+    pixels, ref = truth(scene, lights, sample, seed)
     calls = [("auto", {"max_error": 0.01})] + [("lightcuts", {})] * baseline
     for method, opts in calls:  # warm-up
-        ml.shade(
-            scene.gbuffer,
-            fresh(other),
-            scene.materials,
-            method=method,
-            progress=False,
-            **scene.shade_kwargs,
-            **opts,
-        )
+        timed_shade(scene, fresh(other), method, opts)
     st_l, wall_l, cpu_l, err_l = {}, None, None, None
     if baseline:
         st_l, wall_l, cpu_l, err_l = shade(scene, fresh(lights), "lightcuts", {}, pixels, ref)
@@ -213,15 +183,7 @@ def report(args) -> None:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default="/tmp/auto_pilot")
-    p.add_argument("--families", type=lambda t: t.split(","), default=list(families.FAMILIES))
-    p.add_argument("--seeds", type=lambda t: [int(v) for v in t.split(",")], default=[0, 1])
-    p.add_argument(
-        "--lights", type=lambda t: [int(float(v)) for v in t.split(",")], default=[10**6]
-    )
-    p.add_argument("--sample", type=int, default=512)
-    p.add_argument("--report", action="store_true")
+    p = scene_arguments(__doc__.splitlines()[0], out="/tmp/auto_pilot", seeds=[0, 1])
     p.add_argument("--baseline", action="store_true", help="also time the lightcuts default")
     args = p.parse_args()
     report(args) if args.report else run(args)

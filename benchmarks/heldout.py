@@ -66,6 +66,31 @@ def shade(scene, lights, method, opts):
     return img, st, time.perf_counter() - t0, cpu_seconds() - c0
 
 
+def truth(scene, lights, sample: int, seed: int):
+    """``(pixels, ref)``: a seeded sample of ``scene``'s foreground (flat indices) and its
+    float64 radiance, ``(k, 3)``."""
+    pixels = accuracy.sample_pixels(scene.foreground, sample, seed)
+    gb = select_pixels(scene.gbuffer, pixels)
+    kw = scene.shade_kwargs
+    ref = ml.shade(gb, lights, scene.materials, precision="float64", progress=False, **kw)
+    return pixels, ref.reshape(-1, 3).astype(np.float64)
+
+
+def scene_arguments(description: str, *, out: str, seeds: list[int]) -> argparse.ArgumentParser:
+    """The family-scene sweep's options: ``--out``, ``--families``, ``--seeds``,
+    ``--lights``, ``--sample``, ``--report``."""
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--out", default=out)
+    p.add_argument("--families", type=lambda t: t.split(","), default=list(families.FAMILIES))
+    p.add_argument("--seeds", type=lambda t: [int(v) for v in t.split(",")], default=seeds)
+    p.add_argument(
+        "--lights", type=lambda t: [int(float(v)) for v in t.split(",")], default=[10**6]
+    )
+    p.add_argument("--sample", type=int, default=512)
+    p.add_argument("--report", action="store_true")
+    return p
+
+
 def summary(method: str, st: dict) -> dict:
     keep = (
         "cut_mean",
@@ -126,20 +151,7 @@ def run(args) -> None:
                 raster_s, raster_cpu = time.perf_counter() - t0, cpu_seconds() - c0
                 lights = scenes.make_lights("family", n, scene, seed)
                 other = scenes.make_lights("family", n, scene, seed + 1000)
-                pixels = accuracy.sample_pixels(scene.foreground, args.sample, seed)
-                gb = select_pixels(scene.gbuffer, pixels)
-                ref = (
-                    ml.shade(
-                        gb,
-                        lights,
-                        scene.materials,
-                        precision="float64",
-                        progress=False,
-                        **scene.shade_kwargs,
-                    )
-                    .reshape(-1, 3)
-                    .astype(np.float64)
-                )
+                pixels, ref = truth(scene, lights, args.sample, seed)
                 for key, text, (method, opts) in zip(keys, args.call, calls, strict=True):
                     if key in done:
                         continue
@@ -200,16 +212,8 @@ def report(args) -> None:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default="/tmp/heldout")
-    p.add_argument("--families", type=lambda t: t.split(","), default=list(families.FAMILIES))
-    p.add_argument("--seeds", type=lambda t: [int(v) for v in t.split(",")], default=[100, 101])
-    p.add_argument(
-        "--lights", type=lambda t: [int(float(v)) for v in t.split(",")], default=[10**6]
-    )
+    p = scene_arguments(__doc__.splitlines()[0], out="/tmp/heldout", seeds=[100, 101])
     p.add_argument("--call", action="append", default=None)
-    p.add_argument("--sample", type=int, default=512)
-    p.add_argument("--report", action="store_true")
     args = p.parse_args()
     args.call = args.call or ["auto:max_error=0.01"]
     report(args) if args.report else run(args)
