@@ -64,7 +64,7 @@ def test_walter_rule_error_against_float64(rng, materials):
 
 
 def test_lights_no_sample_pixel_sees_are_refined_at_every_pixel(rng):
-    """Windowed lights of radius 0.25 over a floor: many reach pixels of a block but none of
+    """Windowed lights of radius 0.12 over a floor: many reach pixels of a block but none of
     its 16 sample pixels. With a tiny threshold the rule refines every node that can reach
     a pixel to its leaves (a deterministic consequence: U > 0 there), so every pixel is
     brute force; summing the block's cut (cut_reuse="sum") misses those lights."""
@@ -73,7 +73,7 @@ def test_lights_no_sample_pixel_sees_are_refined_at_every_pixel(rng):
     xyz = np.c_[rng.uniform(0, 4.8, n), rng.uniform(0, 3.2, n), rng.uniform(0.05, 0.2, n)]
     lights = ml.Lights(
         np.c_[xyz, np.ones(n)], rng.uniform(0, 1, (n, 3)), rng.uniform(0.5, 1.5, n) / n,
-        attenuation="windowed", radius=np.full(n, 0.25),
+        attenuation="windowed", radius=np.full(n, 0.12),
     )  # fmt: skip
     mats = random_materials(rng)
     truth = ml.reference.shade(gb, lights, mats, ambient_light=AMBIENT)

@@ -8,8 +8,7 @@ import pytest
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
 from manylights import lighttree, lighttree_pack
-from manylights.methods.pixel_lists import group_pixels
-from manylights.methods.shared_cuts import block_samples, virtual_lights
+from manylights.methods.shared_cuts import virtual_lights
 from manylights.metrics import per_pixel_rel_error, rel_rmse
 from test_lightcuts import AMBIENT, DIFFUSE, GLOSSY, spread_lights
 
@@ -93,26 +92,6 @@ def test_virtual_lights_carry_each_nodes_intensity(rng):
     np.testing.assert_allclose(table[:n, rgb].sum(1), tree.radiance.sum(1), rtol=1e-12)
     xyz = slice(ml.device.layout.LIGHT_X, ml.device.layout.LIGHT_Z + 1)
     np.testing.assert_array_equal(table[:n, xyz], leaves[tree.rep][:, xyz])
-
-
-def test_block_samples_one_per_sub_area(rng):
-    gb = random_gbuffer(rng, h=37, w=53, background=0.4)
-    lists = group_pixels(gb, tile_size=16, slices=1, vec=16)
-    idx = block_samples(gb, lists, block_px=16, vec=16).reshape(-1, 16)
-    h, w = gb.shape
-    tiles_x = -(-w // 16)
-    fg = gb.material_id.reshape(-1) >= 0
-    for blk in range(idx.shape[0]):
-        first = lists.index[np.flatnonzero(lists.workitem_list == blk)[0] * 16]
-        by, bx = divmod((first // w) // 16 * tiles_x + (first % w) // 16, tiles_x)
-        for lane, p in enumerate(idx[blk]):
-            ly, lx = divmod(lane, 4)
-            y0, x0 = by * 16 + 4 * ly, bx * 16 + 4 * lx
-            area = [y * w + x for y in range(y0, min(y0 + 4, h)) for x in range(x0, min(x0 + 4, w))]
-            if p < 0:
-                assert not fg[area].any()  # no sample only where the sub-area is background
-            else:
-                assert p in area and fg[p]
 
 
 def test_directional_only_and_all_background(rng):

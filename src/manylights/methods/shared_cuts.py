@@ -6,8 +6,9 @@ block of ``cut_block × cut_block`` tiles shares one:
 
 1. *select* (``kernels/lightcuts.cl`` built with ``WRITE_CUT=1``): one work-item per block
    refines a cut exactly as per-tile lightcuts does, with the block's *sample pixels* as
-   its lanes (:func:`block_samples`: per lane, the foreground pixel nearest the centre of
-   one of the block's 4×4 (float64: 2×2) sub-areas), and writes the final cut as
+   its lanes (:func:`block_samples`: ``vec`` lit pixels spread over the block by
+   farthest-point sampling in pixel, world-position, normal and material features,
+   :mod:`manylights.methods.block_lanes`), and writes the final cut as
    *virtual lights*: each inner cut node's ``2**strata`` strata as their representatives
    with the stratum's radiance (leaves as themselves), as entries of the
    :func:`virtual_lights` table;
@@ -23,8 +24,10 @@ the sample pixels only, so the guarantee is a measured one, not a per-pixel one
 beyond their windows) is not refined, so it stands for every pixel of the block by its
 strata, unbiased but unrefined; a light near a pixel between samples may be left in a
 coarse node (on the demo scene the errors above 2 % sit where a light is within 0.1 of the
-surface). The select pass estimates nodes by their representatives alone
-(``SELECT_STRATA``), which only steers its stopping rule and order.
+surface). A surface only a sliver of the block shows gets a sample of its own (with one
+sample per 4×4 sub-area it had none, and such pixels were 30–250 % off, about 1 in 800 on
+the bench families at 1e5 lights: issue 12). The select pass estimates nodes by their
+representatives alone (``SELECT_STRATA``), which only steers its stopping rule and order.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from ..device import layout
 from ..device.buffers import output_planes, read_only
 from ..device.kernel_interface import SHADE_BRUTE, SHADE_LIGHTCUTS
 from ..progress import progress_bar
+from .block_lanes import farthest_samples
 from .brute import enqueue_shade
 from .pixel_lists import download_lists, group_pixels
 from .protocol import ShadeRequest
@@ -63,33 +67,13 @@ SHADE_DISTANCE_STEPS = 2
 
 
 def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
-    """``(n_lists * vec,)`` flat pixel index of each block's sample lanes (``-1``: none).
-
-    Lane ``k`` samples sub-area ``k`` (row-major ``side × side`` grid over the block): its
-    lit foreground pixel nearest the sub-area's centre (one with a zero normal only when
-    the sub-area has no other).
-    """
-    h, w = gbuffer.shape
-    side = tile_side(vec)
-    valid = lists.index >= 0
-    pix = lists.index[valid]
-    blk = np.repeat(lists.workitem_list, vec)[valid].astype(np.int64)
-    y, x = np.divmod(pix, w)
-    sub = block_px / side
-    ly, lx = (y % block_px) // sub, (x % block_px) // sub
-    lane = (ly * side + lx).astype(np.int64)
-    cy, cx = (ly + 0.5) * sub - 0.5, (lx + 0.5) * sub - 0.5
-    # squared distance to the centre in quarter pixels (centres are on half pixels)
-    score = (4 * ((y % block_px - cy) ** 2 + (x % block_px - cx) ** 2)).astype(np.int64)
-    unlit = ~np.any(gbuffer.normal.reshape(-1, 3)[pix] != 0, axis=1)
-    score += np.where(unlit, 16 * block_px**2, 0)
-    group = blk * vec + lane
-    order = np.argsort((group << 32) | score, kind="stable")  # (block, lane), nearest first
-    key = group[order]
-    first = np.r_[True, key[1:] != key[:-1]] if key.size else np.zeros(0, bool)
-    out = np.full(lists.n_pixels.size * vec, -1, np.int64)
-    out[key[first]] = pix[order][first]
-    return out
+    """``(n_lists * vec,)`` flat pixel index of each block's sample lanes (``-1``: none),
+    spread over the block by farthest-point sampling (:mod:`manylights.methods.block_lanes`)
+    so that a sliver of another surface gets a sample of its own."""
+    lanes = farthest_samples(gbuffer, block_px=block_px, vec=vec)
+    if lanes.shape[0] != lists.n_pixels.size:
+        raise ValueError(f"lists has {lists.n_pixels.size} blocks, the image {lanes.shape[0]}")
+    return lanes.reshape(-1)
 
 
 def sample_blocks(gbuffer, *, cut_block: int, vec: int, dtype):
