@@ -8,7 +8,7 @@ import pytest
 
 import manylights as ml
 from conftest import random_gbuffer
-from manylights.methods.block_lanes import farthest_samples
+from manylights.methods.block_lanes import grid_lanes, sample_lanes
 from manylights.methods.pixel_lists import group_pixels
 from manylights.methods.shared_cuts import block_samples
 from manylights.metrics import per_pixel_rel_error
@@ -23,7 +23,7 @@ def floor(h, w, *, eye=(0.0, -3.0, 2.0)):
 
 
 def lanes_of(gb, block_px=16, vec=16):
-    return farthest_samples(gb, block_px=block_px, vec=vec)
+    return sample_lanes(gb, block_px=block_px, vec=vec)
 
 
 @pytest.mark.parametrize(("block_px", "vec"), [(16, 16), (8, 4), (12, 16)])
@@ -68,16 +68,39 @@ def test_a_material_or_crease_sliver_gets_a_lane(what):
     assert (lanes[0] % 16 == 15).any()
 
 
-def test_a_smooth_block_is_covered_like_a_grid():
-    """On a flat block every pixel is within 3.7 pixels of a lane (measured 3.6; a lane
-    per 4x4 sub-area, nearest its centre: 2.9), and no lane is a neighbour of another."""
+@pytest.mark.parametrize(("block_px", "vec"), [(16, 16), (8, 4), (12, 16)])
+def test_a_smooth_block_keeps_the_grid(block_px, vec):
+    """A curved smooth block (a gentle bowl, its normals within 20° of each other, steps
+    within 3x of the median) keeps a sample per sub-area, nearest its centre."""
+    h = w = block_px
+    pos, nrm, ids = floor(h, w)
+    y, x = np.mgrid[0:h, 0:w] / (h - 1) - 0.5
+    pos[..., 2] = 0.02 * (x**2 + y**2)
+    nrm[..., 0], nrm[..., 1] = -0.08 * x, -0.08 * y
+    lanes = lanes_of(ml.GBuffer(pos, nrm, ids, eye=(0, -3, 2)), block_px, vec)[0]
+    np.testing.assert_array_equal(lanes, grid_lanes(block_px, vec))
+    ly, lx = np.divmod(lanes, w)
+    side = int(vec**0.5)
+    sub = block_px // side
+    np.testing.assert_array_equal(ly // sub * side + lx // sub, np.arange(vec))  # one each
+    centre = (np.arange(side) + 0.5) * sub - 0.5
+    assert np.abs(ly - np.repeat(centre, side)).max() <= 0.5
+
+
+def test_farthest_points_cover_a_block_nearly_like_a_grid():
+    """A flat block with a one-pixel material sliver (so it is sampled, not gridded): every
+    pixel is within 4.3 pixels of a lane (measured 4.0, the sliver taking lanes; the grid:
+    2.9), and no two lanes on the floor are neighbours."""
     pos, nrm, ids = floor(16, 16)
+    ids[:, 0] = 1
     lanes = lanes_of(ml.GBuffer(pos, nrm, ids, eye=(0, -3, 2)))[0]
     ly, lx = np.divmod(lanes, 16)
     y, x = np.mgrid[0:16, 0:16]
     d = np.hypot(y[..., None] - ly, x[..., None] - lx).min(axis=2)
-    assert d.max() <= 3.7
-    gap = np.hypot(ly[:, None] - ly, lx[:, None] - lx) + 99 * np.eye(16)
+    assert d.max() <= 4.3
+    on = lx > 0
+    ly, lx = ly[on], lx[on]
+    gap = np.hypot(ly[:, None] - ly, lx[:, None] - lx) + 99 * np.eye(on.sum())
     assert gap.min() >= 2
 
 

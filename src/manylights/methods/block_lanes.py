@@ -7,29 +7,44 @@ off, about 1 in 800 on the bench families at 1e5 lights) were all thin silhouett
 one or two pixels wide along a block edge, of a surface the block's other pixels do not
 show (a floor seen beside a sphere), which a sample per sub-area never lands on.
 
-So the samples are spread by *farthest-point sampling* in a feature space where a jump in
-the surface is far: pixel ``i`` of a block has features
+So a block whose pixels are not one smooth surface gets its samples by *farthest-point
+sampling* in a feature space where a jump in the surface is far: pixel ``i`` has features
 
     ``(u_i, v_i, x_i / f, c · n_i, c · m_i)``
 
 with ``(u, v)`` its pixel coordinates in the block, ``x`` its world position over the
 block's *footprint* ``f`` (the median world distance between horizontally adjacent
 foreground pixels of the block, so one step along a smooth surface is about one pixel),
-``n`` its normal and ``c`` = :data:`NORMAL_WEIGHT` × the block side (a 90° crease is as far
-as ``c · √2`` pixels). The first sample is the lit pixel nearest the block's centre; each next
-one is the lit pixel farthest from all chosen so far, until ``vec`` are chosen or every lit
-pixel is (then the remaining lanes are ``-1``). On a smooth block this spreads the samples
-over the block about as a grid would; a sliver of another surface is farther than any pixel
-of the block's own surface, so it gets a sample before the smooth part gets a second one
-nearby. Pixels with a zero normal (unlit) are a sample only when the block has no other.
+``n`` its unit normal, ``m`` its material id and ``c`` = :data:`NORMAL_WEIGHT` × the block
+side (a 90° crease is as far as ``c · √2`` pixels, another material at least ``c``). The
+first sample is the lit pixel nearest the block's centre; each next one is the lit pixel
+farthest from all chosen so far, until ``vec`` are chosen or every lit pixel is (then the
+remaining lanes are ``-1``). A sliver of another surface is farther than any pixel of the
+block's own surface, so it gets a sample before the smooth part gets a second one nearby.
+Pixels with a zero normal (unlit) are a sample only when the block has no other.
+
+A *smooth* block (:func:`smooth_blocks`: every pixel foreground and lit, one material, no
+neighbour step over :data:`SMOOTH_STEP` times its direction's median, no neighbouring
+normals over :data:`SMOOTH_ANGLE` apart: most blocks of an image) keeps a grid: per
+sub-area of a ``√vec × √vec`` grid, the pixel nearest its centre (every pixel within 2.9
+pixels of a sample at 16 lanes, where farthest-point sampling leaves 3.6), and costs no
+sampling (1080p, 5.5k blocks: 0.15 s for all blocks, 0.4 s with farthest-point sampling
+on every block).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-#: Weight of the normal in the features, as a fraction of the block's side in pixels.
+from .tree_driver import tile_side
+
+#: Weight of the normal (and the material) in the features, as a fraction of the block's
+#: side in pixels.
 NORMAL_WEIGHT = 0.5
+#: A smooth block's largest neighbour step, over the median step of its direction.
+SMOOTH_STEP = 3.0
+#: A smooth block's largest angle between neighbouring normals, in degrees.
+SMOOTH_ANGLE = 20.0
 
 
 def tiled(image: np.ndarray, block_px: int, fill) -> np.ndarray:
@@ -44,55 +59,102 @@ def tiled(image: np.ndarray, block_px: int, fill) -> np.ndarray:
     return pad.reshape(ty * tx, block_px * block_px, *rest)
 
 
-def block_features(gbuffer, *, block_px: int):
-    """``(grid, features)`` of the blocks with a foreground pixel, in row-major block order
-    (the order of :func:`~manylights.methods.pixel_lists.group_pixels` lists of one block
-    each): ``grid`` ``(n_blocks, block_px**2)`` flat pixel index of each block pixel
-    (row-major within the block, ``-1``: background or outside the image) and ``features``
-    ``(n_blocks, block_px**2, 9)`` float32 (module docstring; zeros where ``grid`` is
-    ``-1``), positions relative to the block's first foreground pixel so that float32
-    keeps the small differences that matter."""
+def block_arrays(gbuffer, *, block_px: int) -> dict:
+    """The blocks with a foreground pixel, in row-major block order (the order of
+    :func:`~manylights.methods.pixel_lists.group_pixels` lists of one block each), as
+    ``(n_blocks, block_px**2, ...)`` arrays (row-major within the block): ``grid`` (flat
+    pixel index, ``-1``: background or outside the image), ``rel`` (float32 position
+    relative to the block's first foreground pixel, so that float32 keeps the small
+    differences that matter), ``unit`` (unit normal, 0 where unlit), ``ids`` (material);
+    and per block ``footprint`` (module docstring) and ``steps`` (the largest horizontal
+    and vertical neighbour distance over the median of each, ``(n_blocks, 2)``)."""
     h, w = gbuffer.shape
-    ids = gbuffer.material_id.reshape(-1)
-    flat = np.where(ids >= 0, np.arange(h * w), -1).reshape(h, w)
+    ids = gbuffer.material_id
+    flat = np.where(ids >= 0, np.arange(h * w).reshape(h, w), -1)
     grid = tiled(flat, block_px, -1)
     keep = np.flatnonzero((grid >= 0).any(axis=1))
     grid = grid[keep]
     valid = grid >= 0
-    n_blocks, size = grid.shape
+    n_blocks = grid.shape[0]
     rel = gbuffer.position - np.asarray(gbuffer.eye, np.float64)
     rel = tiled(rel.astype(np.float32), block_px, 0)[keep]
     rel -= rel[np.arange(n_blocks), np.argmax(valid, axis=1)][:, None, :]
-    p = rel.reshape(n_blocks, block_px, block_px, 3)
-    both = valid.reshape(n_blocks, block_px, block_px)
-    both = (both[:, :, 1:] & both[:, :, :-1]).reshape(n_blocks, -1)
-    d = (p[:, :, 1:] - p[:, :, :-1]).reshape(n_blocks, -1, 3)
-    step = np.sqrt(np.einsum("bpk,bpk->bp", d, d))
-    step = np.sort(np.where(both, step, np.inf), axis=1)  # (the median of the finite ones)
-    n_steps = both.sum(axis=1)
-    footprint = step[np.arange(n_blocks), n_steps // 2]
-    # (no two neighbours, or neighbours that coincide: any positive scale will do)
-    footprint = np.where((n_steps > 0) & (footprint > 0), footprint, 1).astype(np.float32)
+    normal = tiled(gbuffer.normal.astype(np.float32), block_px, 0)[keep]
+    length2 = np.einsum("bpk,bpk->bp", normal, normal)
+    unit = normal / np.sqrt(np.maximum(length2, np.float32(1e-30)))[:, :, None]  # (0 stays 0)
+    side = (n_blocks, block_px, block_px)
+    p, ok = rel.reshape(*side, 3), valid.reshape(side)
+    ratio = []
+    for axis in (2, 1):  # horizontal neighbours, then vertical ones
+        a = [slice(None)] * 3
+        b = list(a)
+        a[axis], b[axis] = slice(1, None), slice(None, -1)
+        both = (ok[tuple(a)] & ok[tuple(b)]).reshape(n_blocks, -1)
+        d = (p[tuple(a)] - p[tuple(b)]).reshape(n_blocks, -1, 3)
+        step = np.sort(np.where(both, np.sqrt(np.einsum("bpk,bpk->bp", d, d)), np.inf), axis=1)
+        n = both.sum(axis=1)
+        median = step[np.arange(n_blocks), n // 2]
+        # (no two neighbours, or neighbours that coincide: any positive scale will do)
+        median = np.where((n > 0) & (median > 0), median, 1).astype(np.float32)
+        top = step[np.arange(n_blocks), np.maximum(n - 1, 0)]
+        ratio.append(np.where(n > 0, top / median, np.inf))
+        if axis == 2:
+            footprint = median
+    return {
+        "grid": grid,
+        "rel": rel,
+        "unit": unit,
+        "ids": tiled(ids, block_px, -1)[keep],
+        "footprint": footprint,
+        "steps": np.stack(ratio, axis=1),
+    }
+
+
+def smooth_blocks(arrays: dict) -> np.ndarray:
+    """Blocks a grid of samples covers (module docstring): every pixel foreground and lit,
+    one material, no neighbour step over :data:`SMOOTH_STEP` times the median step of its
+    direction, no two neighbouring normals over :data:`SMOOTH_ANGLE` degrees apart."""
+    grid, unit, ids = arrays["grid"], arrays["unit"], arrays["ids"]
+    n_blocks, size = grid.shape
+    block_px = int(round(size**0.5))
+    smooth = (grid >= 0).all(axis=1) & (ids == ids[:, :1]).all(axis=1)
+    smooth &= (arrays["steps"] <= SMOOTH_STEP).all(axis=1)
+    u = unit.reshape(n_blocks, block_px, block_px, 3)
+    cos = np.float32(np.cos(np.radians(SMOOTH_ANGLE)))
+    for a, b in ((u[:, :, 1:], u[:, :, :-1]), (u[:, 1:], u[:, :-1])):
+        smooth &= (np.einsum("bijk,bijk->bij", a, b) >= cos).reshape(n_blocks, -1).all(axis=1)
+    return smooth
+
+
+def grid_lanes(block_px: int, vec: int) -> np.ndarray:
+    """``(vec,)`` local index of a smooth block's lanes: per sub-area of a ``√vec × √vec``
+    grid over the block, the pixel nearest its centre (the upper left of a tie)."""
+    side = tile_side(vec)
+    sub = block_px / side
+    at = np.floor((np.arange(side) + 0.5) * sub - 0.5 + 1e-9).astype(np.int64)
+    return (at[:, None] * block_px + at[None, :]).reshape(-1)
+
+
+def block_features(arrays: dict, block_px: int) -> np.ndarray:
+    """``(n_blocks, block_px**2, 9)`` float32 features of each block pixel (module
+    docstring; zeros where ``grid`` is ``-1``)."""
+    grid = arrays["grid"]
+    n_blocks, size = grid.shape
     weight = np.float32(NORMAL_WEIGHT * block_px)
     feat = np.empty((n_blocks, size, 9), np.float32)
     local = np.arange(size)
     feat[:, :, 0] = local % block_px
     feat[:, :, 1] = local // block_px
-    np.divide(rel, footprint[:, None, None], out=feat[:, :, 2:5])
-    normal = tiled(gbuffer.normal.astype(np.float32), block_px, 0)[keep]
-    length2 = np.einsum("bpk,bpk->bp", normal, normal)
-    scale = weight / np.sqrt(np.maximum(length2, np.float32(1e-30)))  # (a zero normal stays 0)
-    np.multiply(normal, scale[:, :, None], out=feat[:, :, 5:8])
-    feat[:, :, 8] = weight * tiled(gbuffer.material_id, block_px, -1)[keep]
-    feat[~valid] = 0
-    return grid, feat
+    np.divide(arrays["rel"], arrays["footprint"][:, None, None], out=feat[:, :, 2:5])
+    np.multiply(arrays["unit"], weight, out=feat[:, :, 5:8])
+    feat[:, :, 8] = weight * arrays["ids"]
+    feat[grid < 0] = 0
+    return feat
 
 
-def farthest_samples(gbuffer, *, block_px: int, vec: int) -> np.ndarray:
-    """``(n_blocks, vec)`` flat pixel index of the sample lanes of each block with a
-    foreground pixel (row-major block order; ``-1``: none), by farthest-point sampling
-    (module docstring)."""
-    grid, feat = block_features(gbuffer, block_px=block_px)
+def farthest(grid: np.ndarray, feat: np.ndarray, vec: int, block_px: int) -> np.ndarray:
+    """``(n_blocks, vec)`` lanes by farthest-point sampling over ``feat`` (module
+    docstring; ``-1`` where every lit pixel is chosen)."""
     n_blocks = grid.shape[0]
     lanes = np.full((n_blocks, vec), -1, np.int64)
     if n_blocks == 0:
@@ -121,4 +183,18 @@ def farthest_samples(gbuffer, *, block_px: int, vec: int) -> np.ndarray:
         pick = np.argmax(score, axis=1)
         far = score[rows, pick] > 0
         lanes[:, lane] = np.where(far, grid[rows, pick], -1)
+    return lanes
+
+
+def sample_lanes(gbuffer, *, block_px: int, vec: int) -> np.ndarray:
+    """``(n_blocks, vec)`` flat pixel index of the sample lanes of each block with a
+    foreground pixel (row-major block order; ``-1``: none): a grid on smooth blocks,
+    farthest-point sampling on the others (module docstring)."""
+    arrays = block_arrays(gbuffer, block_px=block_px)
+    grid = arrays["grid"]
+    lanes = np.empty((grid.shape[0], vec), np.int64)
+    smooth = smooth_blocks(arrays)
+    lanes[smooth] = grid[smooth][:, grid_lanes(block_px, vec)]
+    rough = {k: v[~smooth] for k, v in arrays.items()}
+    lanes[~smooth] = farthest(rough["grid"], block_features(rough, block_px), vec, block_px)
     return lanes

@@ -6,9 +6,9 @@ block of ``cut_block × cut_block`` tiles shares one:
 
 1. *select* (``kernels/lightcuts.cl`` built with ``WRITE_CUT=1``): one work-item per block
    refines a cut exactly as per-tile lightcuts does, with the block's *sample pixels* as
-   its lanes (:func:`block_samples`: ``vec`` lit pixels spread over the block by
-   farthest-point sampling in pixel, world-position, normal and material features,
-   :mod:`manylights.methods.block_lanes`), and writes the final cut as
+   its lanes (:func:`block_samples`: ``vec`` lit pixels, on a grid over a smooth block,
+   spread by farthest-point sampling over any other, :mod:`manylights.methods.block_lanes`),
+   and writes the final cut as
    *virtual lights*: each inner cut node's ``2**strata`` strata as their representatives
    with the stratum's radiance (leaves as themselves), as entries of the
    :func:`virtual_lights` table;
@@ -42,7 +42,7 @@ from ..device import layout
 from ..device.buffers import output_planes, read_only
 from ..device.kernel_interface import SHADE_BRUTE, SHADE_LIGHTCUTS
 from ..progress import progress_bar
-from .block_lanes import farthest_samples
+from .block_lanes import sample_lanes
 from .brute import enqueue_shade
 from .pixel_lists import download_lists, group_pixels
 from .protocol import ShadeRequest
@@ -68,9 +68,10 @@ SHADE_DISTANCE_STEPS = 2
 
 def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
     """``(n_lists * vec,)`` flat pixel index of each block's sample lanes (``-1``: none),
-    spread over the block by farthest-point sampling (:mod:`manylights.methods.block_lanes`)
-    so that a sliver of another surface gets a sample of its own."""
-    lanes = farthest_samples(gbuffer, block_px=block_px, vec=vec)
+    a grid on smooth blocks, farthest-point sampling on the others
+    (:mod:`manylights.methods.block_lanes`), so that a sliver of another surface gets a
+    sample of its own."""
+    lanes = sample_lanes(gbuffer, block_px=block_px, vec=vec)
     if lanes.shape[0] != lists.n_pixels.size:
         raise ValueError(f"lists has {lists.n_pixels.size} blocks, the image {lanes.shape[0]}")
     return lanes.reshape(-1)
