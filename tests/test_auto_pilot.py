@@ -77,12 +77,39 @@ def test_window_bound_wide_when_one_window_holds_the_error():
     spread = np.full((n, 3), 1.02)
     one = np.ones((n, 3))
     one[:4] = 1 + 0.02 * np.sqrt(n / 4)  # the same squared error, in window 0
-    a = auto_pilot.pilot_error(pilot, spread, seed=0)
-    b = auto_pilot.pilot_error(pilot, one, seed=0)
+    a = auto_pilot.pilot_error(pilot, spread, seed=0, max_error=0.01)
+    b = auto_pilot.pilot_error(pilot, one, seed=0, max_error=0.01)
     assert a["rel_rmse"] == pytest.approx(0.02) and b["rel_rmse"] == pytest.approx(0.02)
     assert a["rel_rmse"] <= a["rel_rmse_upper95"] <= 1.02 * a["rel_rmse"]
     assert b["rel_rmse_upper95"] >= 1.5 * b["rel_rmse"]
     assert a["windows"] == b["windows"] == 64 and a["truth_pixels"] == n
+
+
+@pytest.mark.parametrize(("outliers", "ok"), [(0, True), (2, True), (3, False)])
+def test_a_tail_fails_a_low_rel_rmse(outliers, ok):
+    """256 truth pixels, max_error 1 %: 0.3 % everywhere but ``outliers`` pixels 5 % off
+    (rel-RMSE and its bound stay under 1 %): at most 2 (1 %) of them may be over 2 %."""
+    pilot = fake_pilot(64, 4)
+    image = np.full((256, 3), 1.003)
+    image[:: 256 // max(outliers, 1)][:outliers] = 1.05
+    err = auto_pilot.pilot_error(pilot, image, seed=0, max_error=0.01)
+    assert err["rel_rmse_upper95"] < 0.01 and err["tail_pixels"] == outliers
+    assert auto_pilot.meets(err, 0.01) is ok
+    assert not auto_pilot.meets({**err, "rel_rmse_upper95": 0.011}, 0.01)
+
+
+def test_a_tail_pixel_on_the_first_stage_shades_the_rest():
+    """An image exact but at one first-stage truth pixel (5 % off): its bound is decisive,
+    its tail is not, so the second stage is shaded before judging."""
+    req = plane_request(h=128, w=128, n_lights=30)
+    pilot = auto_pilot.make_pilot(req, pilot_pixels=16 * W * W, truth_pixels=64, seed=1,
+                                  precision="float64")  # fmt: skip
+    exact = ml.shade(pilot.request.gbuffer, req.lights, req.materials, precision="float64")
+    pilot.shade_truth(pilot.stage_end[0])
+    off = exact.reshape(-1, 3).copy()
+    off[pilot.pick[0]] *= 1.05
+    err = auto_pilot.judge(pilot, off.reshape(exact.shape), 0.01, seed=0)
+    assert pilot.shaded == 64 and err["tail_pixels"] == 1 and err["rel_rmse"] < 0.01
 
 
 def test_truth_in_stages_clear_cases_shade_the_first_only():

@@ -30,7 +30,9 @@ How it chooses (:func:`choose`; the model is :mod:`.auto_cost`):
    pilot's windows) and its work measures (mean cut, list lengths, depth), from which its
    time is predicted again (a light list that would outgrow its int32 offsets on the image
    is refused: :func:`.auto_cost.list_entries`). The best is the candidate with the least
-   predicted time whose upper bound is ≤ ``max_error``; brute force (float32 rounding only)
+   predicted time that meets ``max_error`` (:func:`.auto_pilot.meets`: its upper bound is
+   ≤ ``max_error`` and at most 1 % of its truth pixels are over 2 × ``max_error`` off,
+   the tail of issue 12's target); brute force (float32 rounding only)
    is the fallback, so auto never fails the target for lack of a method.
 
 Nothing a timer measures during the choice decides it: given the inputs and the
@@ -53,7 +55,7 @@ import numpy as np
 
 from ..pixels import foreground_index
 from . import auto_cost as cost
-from .auto_pilot import await_tree, judge, make_pilot, tree_ahead
+from .auto_pilot import TAIL_FACTOR, TAIL_SHARE, await_tree, judge, make_pilot, meets, tree_ahead
 from .auto_signature import fingerprint, signature, signature_later
 from .option_types import Integer, Real
 from .protocol import (
@@ -74,8 +76,9 @@ PARTS = ("calibration", "pilot", "truth", "priors", "runs", "tree", "scoring")
 
 #: ``stats["auto"]``'s keys.
 AUTO_STATS = {
-    "chosen": "dict: method, options, predicted_s, rel_rmse and rel_rmse_upper95 on the "
-    "pilot (None where not run: brute force is exact), reason (why it, in words)",
+    "chosen": "dict: method, options, predicted_s, rel_rmse, rel_rmse_upper95 and "
+    "tail_pixels on the pilot (None where not run: brute force is exact), reason (why it, "
+    "in words)",
     "predicted_s": "predicted seconds of the chosen render (float)",
     "overhead_s": "seconds auto spent before the render: calibration, pilot, truth, pilot "
     "runs (a cached decision: the signature only) (float)",
@@ -95,7 +98,8 @@ AUTO_STATS = {
     "candidates": "list of dicts in the order considered (prior order): method, options, "
     "prior_s, prior_measures ({'bound': True}: prior_s is a lower bound, the prior was "
     "not needed); if run on the pilot also predicted_s, rel_rmse, rel_rmse_upper95 (95th "
-    "percentile over bootstrap resamples of the pilot's windows), truth_pixels and windows "
+    "percentile over bootstrap resamples of the pilot's windows), tail_pixels (truth pixels "
+    "over auto_pilot.TAIL_FACTOR x max_error off), truth_pixels and windows "
     "(what the error was measured on) and measures (the pilot's work measures); else "
     "skipped (why) or refused (the method's error)",
     "calibration": "dict: s_per_unit (seconds per brute-force pixel-light), device, build, "
@@ -191,7 +195,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
     brute_opts = resolve_options(REGISTRY["brute"], {})
     if fg_pixels == 0 or len(request.lights) == 0:  # nothing to sum: brute force is exact
         chosen = {"method": "brute", "options": brute_opts, "predicted_s": 0.0,
-                  "rel_rmse": None, "rel_rmse_upper95": None}  # fmt: skip
+                  "rel_rmse": None, "rel_rmse_upper95": None, "tail_pixels": None}  # fmt: skip
         chosen["reason"] = "no lights: the ambient term only" if fg_pixels else (
             "no foreground pixels to light")  # fmt: skip
         return {**base, "chosen": chosen,
@@ -206,7 +210,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
     f64_truth = request.precision == "float64" or max_error < 1e-3
     truth_s = int(truth_pixels) * n * s * (cost.FLOAT64_UNITS if f64_truth else 1.0)
     best = {"method": "brute", "options": brute_opts, "predicted_s": brute_s,
-            "rel_rmse": None, "rel_rmse_upper95": None}  # fmt: skip
+            "rel_rmse": None, "rel_rmse_upper95": None, "tail_pixels": None}  # fmt: skip
     base.update(calibration=cal.report(), pilot_shape=None, pilot_scale=1.0)
     listed = candidates(request.lights.attenuation)
     pilot_s = truth_s + cost.PILOT_RUNS * cost.eval_seconds(request)
@@ -300,9 +304,9 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
         run.append((name, full, entry["rel_rmse"]))
         if pilot.whole:
             whole[len(tried) - 1] = Shaded(img, stats)
-        if entry["rel_rmse_upper95"] <= max_error and entry["predicted_s"] < best["predicted_s"]:
+        if meets(err, max_error) and entry["predicted_s"] < best["predicted_s"]:
             best = {k: entry[k] for k in ("method", "options", "predicted_s", "rel_rmse",
-                                          "rel_rmse_upper95")}  # fmt: skip
+                                          "rel_rmse_upper95", "tail_pixels")}  # fmt: skip
             best["index"] = len(tried) - 1
     parts["truth"] = pilot.truth_s
     await_tree(ahead, parts)
@@ -312,7 +316,10 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
                   f"{best['predicted_s']:.3g} s")  # fmt: skip
     else:
         reason = (f"predicted {best['predicted_s']:.3g} s (brute force {brute_s:.3g} s), pilot "
-                  f"error bound {best['rel_rmse_upper95']:.3g} <= {max_error:g}")  # fmt: skip
+                  f"error bound {best['rel_rmse_upper95']:.3g} <= {max_error:g}, "
+                  f"{best['tail_pixels']} of {pilot.shaded} truth pixels over "
+                  f"{TAIL_FACTOR * max_error:g} off "
+                  f"(at most {int(TAIL_SHARE * pilot.shaded)})")  # fmt: skip
     decision = {**base, "chosen": {**best, "reason": reason}, "predicted_s": best["predicted_s"],
                 "pilot": True, "pilot_shape": on_pilot.gbuffer.shape, "pilot_scale": scale,
                 "truth_pixels": pilot.shaded, "candidates": tried}  # fmt: skip

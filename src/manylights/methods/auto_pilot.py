@@ -11,6 +11,15 @@ share a cut, so their errors are correlated; resampling pixels as if independent
 the bound around whatever the few windows held (issue 12: a pilot bound of 1.09 % for an
 image at 0.64 %).
 
+A candidate *meets* ``max_error`` (:func:`meets`) when that bound is at most ``max_error``
+and at most :data:`TAIL_SHARE` of the truth pixels (rounded down) are more than
+:data:`TAIL_FACTOR` × ``max_error`` off (:func:`manylights.metrics.per_pixel_rel_error`):
+issue 12's target is both a rel-RMSE and a tail (≥ 99 % of pixels within 2 % for 1 %),
+and a setting can meet the first and not the second (the lightcuts default on a windowed
+scene: 1.07 % and 97.9 %; on a volume scene 0.38 % and 98.8 %). With 256 truth pixels
+that allows 2: a setting with 2 % of its pixels in the tail passes with probability
+about 0.24, one with 0.5 % fails with about 0.14.
+
 Truth pixels are shaded in :data:`STAGES` (each a systematic sub-sample: the first is
 spread over the whole mosaic too): a candidate whose bound on the first stage is already
 at most :data:`DECISIVE` × ``max_error`` is accepted without the rest, which are shaded
@@ -26,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..lighttree_pack import get_packed
-from ..metrics import rel_rmse
+from ..metrics import per_pixel_rel_error, rel_rmse
 from ..pixels import foreground_index, select_pixels, window_mosaic
 from . import lightcuts
 from .auto_cost import TREE_METHODS
@@ -41,6 +50,10 @@ STAGES = 2
 DECISIVE = 0.8
 #: Bootstrap resamples of the windows.
 N_BOOT = 400
+#: The tail: a truth pixel more than TAIL_FACTOR x max_error off counts against a candidate,
+#: which may have at most TAIL_SHARE of them (of the truth pixels shaded, rounded down).
+TAIL_FACTOR = 2.0
+TAIL_SHARE = 0.01
 
 
 @dataclass
@@ -105,9 +118,10 @@ def make_pilot(request, *, pilot_pixels, truth_pixels, seed, precision) -> Pilot
     return Pilot(on_pilot, scale, whole, fg[staged], win[staged], ends, precision)
 
 
-def pilot_error(pilot: Pilot, image: np.ndarray, seed: int) -> dict:
-    """rel-RMSE of a pilot run's ``image`` over the truth shaded so far, and the 95th
-    percentile of rel-RMSE over bootstrap resamples of the windows (``upper95``)."""
+def pilot_error(pilot: Pilot, image: np.ndarray, seed: int, *, max_error: float) -> dict:
+    """rel-RMSE of a pilot run's ``image`` over the truth shaded so far, the 95th
+    percentile of rel-RMSE over bootstrap resamples of the windows (``upper95``), and
+    ``tail_pixels``: how many truth pixels are more than TAIL_FACTOR x ``max_error`` off."""
     n = pilot.shaded
     got = image.reshape(-1, 3)[pilot.pick[:n]].astype(np.float64)
     truth = pilot.truth
@@ -123,18 +137,28 @@ def pilot_error(pilot: Pilot, image: np.ndarray, seed: int) -> dict:
     return {
         "rel_rmse": rel_rmse(got, truth),
         "rel_rmse_upper95": float(np.percentile(vals, 95)),
+        "tail_pixels": int(np.sum(per_pixel_rel_error(got, truth) > TAIL_FACTOR * max_error)),
         "truth_pixels": int(n),
         "windows": int(e_w.size),
     }
 
 
+def meets(err: dict, max_error: float) -> bool:
+    """Whether a :func:`pilot_error` meets ``max_error``: its bound, and its tail (at most
+    TAIL_SHARE of the truth pixels beyond TAIL_FACTOR x ``max_error``)."""
+    allowed = int(TAIL_SHARE * err["truth_pixels"])
+    return err["rel_rmse_upper95"] <= max_error and err["tail_pixels"] <= allowed
+
+
 def judge(pilot: Pilot, image: np.ndarray, max_error: float, seed: int) -> dict:
-    """:func:`pilot_error` on the truth shaded so far, if its bound is decisive (at most
-    ``DECISIVE * max_error``), else on all stages (shading the rest)."""
-    err = pilot_error(pilot, image, seed)
-    if err["rel_rmse_upper95"] > DECISIVE * max_error and pilot.shaded < pilot.stage_end[-1]:
+    """:func:`pilot_error` on the truth shaded so far, if it is decisive (its bound at most
+    ``DECISIVE * max_error``, no truth pixel in the tail), else on all stages (shading the
+    rest)."""
+    err = pilot_error(pilot, image, seed, max_error=max_error)
+    clear = err["rel_rmse_upper95"] <= DECISIVE * max_error and err["tail_pixels"] == 0
+    if not clear and pilot.shaded < pilot.stage_end[-1]:
         pilot.shade_truth(pilot.stage_end[-1])
-        err = pilot_error(pilot, image, seed)
+        err = pilot_error(pilot, image, seed, max_error=max_error)
     return err
 
 
