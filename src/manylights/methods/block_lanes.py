@@ -27,9 +27,10 @@ A *smooth* block (:func:`smooth_blocks`: every pixel foreground and lit, one mat
 neighbour step over :data:`SMOOTH_STEP` times its direction's median, no neighbouring
 normals over :data:`SMOOTH_ANGLE` apart: most blocks of an image) keeps a grid: per
 sub-area of a ``√vec × √vec`` grid, the pixel nearest its centre (every pixel within 2.9
-pixels of a sample at 16 lanes, where farthest-point sampling leaves 3.6), and costs no
-sampling (1080p, 5.5k blocks: 0.15 s for all blocks, 0.4 s with farthest-point sampling
-on every block).
+pixels of a sample at 16 lanes, where farthest-point sampling leaves 3.6) and costs only
+the test (on 1080p bench scenes 87–89 % of blocks are smooth; all lanes take 0.18–0.20 s,
+against 0.4 s with farthest-point sampling on every block and 0.15 s for the sub-area grid
+alone).
 """
 
 from __future__ import annotations
