@@ -231,7 +231,10 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
  * estimate at the centroid or representative is biased low, the same way at neighbouring
  * pixels, and such nodes are refined to eps / STRADDLE_WEIGHT. Measured (tuning seeds 0-3,
  * 1e6 lights, 480x256 mosaic): volume seed 2 from 97.9 % to 99.4 % of pixels within 2 %,
- * cuts +2-4 % on the other families. Not for windowed lights: l = 0 there also where a
+ * cuts +2-4 % on the other families, at weight 1.5. Weight 2.5 (1920x1080, 1e6 lights,
+ * 2048 sample pixels): volume seed 100, whose flat top of a box was 2.1-2.4 % low on its
+ * whole face, from 98.4 % to 99.9 % within 2 %, cuts +5 % (vpl seed 0), +2.5 % (glossy
+ * seed 1), +5 % (volume 100); weight 4 gained nothing more. Not for windowed lights: l = 0 there also where a
  * window closes, which the radius bands (lighttree.py) already handle, and the weight cost
  * them 1.44x on the full frame. */
 #if ATTENUATION == ATTENUATION_WINDOWED
@@ -241,7 +244,7 @@ ML_INLINE realv walter_val(const realv u, const realv l)
     return u;
 }
 #else
-#define STRADDLE_WEIGHT ((real)1.5f)
+#define STRADDLE_WEIGHT ((real)2.5f)
 ML_INLINE realv walter_val(const realv u, const realv l)
 {
     return select(u, u * STRADDLE_WEIGHT, (l <= ZERO) & (u > ZERO));

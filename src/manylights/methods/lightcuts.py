@@ -28,7 +28,7 @@ Stopping rules (``criterion``), per pixel, ``E`` its estimate (RGB norm, ambient
 ``ε`` = ``error_threshold``, ``ε' = ε / (1 + ε)``, sums over the cut's inner nodes:
 
 ``"walter"`` (default)
-    the paper's rule: every inner cut node has ``U <= ε · ‖E‖``, and ``1.5 · U <= ε · ‖E‖``
+    the paper's rule: every inner cut node has ``U <= ε · ‖E‖``, and ``2.5 · U <= ε · ‖E‖``
     where the node straddles the pixel's horizon (``L = 0``; not for windowed lights:
     ``kernels/lighttree.h`` ``walter_val``). Guarantees nothing per pixel (the sum of the
     nodes' errors is not bounded); its error is measured (table).
