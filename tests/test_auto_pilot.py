@@ -192,3 +192,23 @@ def test_tree_ahead_builds_the_defaults_records_that_lightcuts_then_reuses():
     _, stats = ml.shade(req.gbuffer, req.lights, req.materials, method="lightcuts",
                         stats=(st := {}), progress=False), st  # fmt: skip
     assert stats["tree_build_s"] == 0.0
+
+
+def test_brute_force_packs_a_light_set_once_per_eye_and_dtype(rng):
+    """auto's truth stages are brute-force calls with one light set: the second call reuses
+    the packed records (the same array), another eye or precision packs again, and the image
+    is the same as from fresh records."""
+    from manylights.methods import brute
+
+    gb, mats = random_gbuffer(rng, h=8, w=8), random_materials(rng)
+    lights = random_lights(rng, n=40, attenuation="inverse_square")
+    first = ml.shade(gb, lights, mats)
+    kept = brute.PACKED[lights][1].records
+    again = ml.shade(gb, lights, mats)
+    assert brute.PACKED[lights][1].records is kept
+    np.testing.assert_array_equal(first, again)
+    moved = ml.GBuffer(gb.position, gb.normal, gb.material_id, eye=(0.5, 0.1, 3.0))
+    ml.shade(moved, lights, mats)
+    assert brute.PACKED[lights][1].records is not kept
+    ml.shade(gb, lights, mats, precision="float64")
+    assert brute.PACKED[lights][0][1] == "float64"

@@ -15,6 +15,7 @@ too many for one buffer go up per launch, and each launch does about
 from __future__ import annotations
 
 import time
+import weakref
 
 import numpy as np
 
@@ -96,6 +97,22 @@ def enqueue_shade(
     )
 
 
+#: The last packed records of each light set (:func:`packed_lights`).
+PACKED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def packed_lights(lights, eye, dtype, *, split: bool) -> layout.PackedLights:
+    """:func:`~manylights.device.layout.pack_lights`, kept for the last ``(eye, dtype,
+    split)`` of each light set while it lives (auto's truth pixels come in stages, each a
+    brute-force call with the same lights: packing 1e6 lights took 0.3 s each time)."""
+    key = (tuple(np.asarray(eye, np.float64).tolist()), np.dtype(dtype).name, bool(split))
+    kept = PACKED.get(lights)
+    if kept is None or kept[0] != key:
+        kept = (key, layout.pack_lights(lights, eye, dtype, split=split))
+        PACKED[lights] = kept
+    return kept[1]
+
+
 def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded:
     """Shade every pixel with every light; see :mod:`manylights.methods.brute`."""
     dc, gbuffer, lights = request.device, request.gbuffer, request.lights
@@ -107,7 +124,7 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
     t0 = time.perf_counter()
     kernel = SHADE_BRUTE.build(dc, cfg.options())
     t_build = time.perf_counter() - t0
-    packed = layout.pack_lights(lights, gbuffer.eye, dt, split=split)
+    packed = packed_lights(lights, gbuffer.eye, dt, split=split)
     mats = layout.pack_materials(request.materials, request.ambient_light, dt)
     # Device buffers are bounded: lights too many for one buffer go up per launch, and
     # pixel tiles keep each (3, tile) plane within one buffer.
