@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import warnings
 import weakref
 
 import numpy as np
@@ -180,7 +181,10 @@ def test_node_bounds_hold(attenuation, specular):
     lights = random_lights(rng, n=120, attenuation=attenuation, directional=0.15)
     dc = get_context()
     cfg = kernel_config(gb, lights, mats, precision="float32", specular=specular, specialize=False)
-    prog = cl.Program(dc.context, PROBE).build(options=[*cfg.options(), "-I", kernel_dir()])
+    prog = cl.Program(dc.context, PROBE)
+    with warnings.catch_warnings():  # (e.g. PoCL's float16 ABI notes without AVX-512)
+        warnings.simplefilter("ignore", cl.CompilerWarning)
+        prog.build(options=[*cfg.options(), "-I", kernel_dir()])
     tree = lighttree.build_tree(lights)
     nodes, leaves = lighttree_pack.packed_nodes(tree, lights, gb.eye, np.float32)
     index = tile_index(*gb.shape, 4)

@@ -30,10 +30,9 @@ How it chooses (:func:`choose`; the model is :mod:`.auto_cost`):
    pilot's windows) and its work measures (mean cut, list lengths, depth), from which its
    time is predicted again (a light list that would outgrow its int32 offsets on the image
    is refused: :func:`.auto_cost.list_entries`). The best is the candidate with the least
-   predicted time that meets ``max_error`` (:func:`.auto_pilot.meets`: its upper bound is
-   ≤ ``max_error`` and at most 1 % of its truth pixels are over 2 × ``max_error`` off,
-   the tail of issue 12's target); brute force (float32 rounding only)
-   is the fallback, so auto never fails the target for lack of a method.
+   predicted time that meets ``max_error`` (:func:`.auto_pilot.meets`: its bound, and a
+   tail of at most 1 % of truth pixels over 2 × ``max_error`` off); brute force (float32
+   rounding only) is the fallback, so auto never fails the target for lack of a method.
 
 Nothing a timer measures during the choice decides it: given the inputs and the
 calibration the choice is the same in every process (the calibration file makes it so on
@@ -55,7 +54,7 @@ import numpy as np
 
 from ..pixels import foreground_index
 from . import auto_cost as cost
-from .auto_pilot import TAIL_FACTOR, TAIL_SHARE, await_tree, judge, make_pilot, meets, tree_ahead
+from .auto_pilot import await_tree, judge, make_pilot, meets, tree_ahead, verdict
 from .auto_signature import fingerprint, signature, signature_later
 from .option_types import Integer, Real
 from .protocol import (
@@ -76,9 +75,8 @@ PARTS = ("calibration", "pilot", "truth", "priors", "runs", "tree", "scoring")
 
 #: ``stats["auto"]``'s keys.
 AUTO_STATS = {
-    "chosen": "dict: method, options, predicted_s, rel_rmse, rel_rmse_upper95 and "
-    "tail_pixels on the pilot (None where not run: brute force is exact), reason (why it, "
-    "in words)",
+    "chosen": "dict: method, options, predicted_s, rel_rmse, rel_rmse_upper95, tail_pixels "
+    "on the pilot (None where not run: brute force is exact), reason (why it, in words)",
     "predicted_s": "predicted seconds of the chosen render (float)",
     "overhead_s": "seconds auto spent before the render: calibration, pilot, truth, pilot "
     "runs (a cached decision: the signature only) (float)",
@@ -98,10 +96,8 @@ AUTO_STATS = {
     "candidates": "list of dicts in the order considered (prior order): method, options, "
     "prior_s, prior_measures ({'bound': True}: prior_s is a lower bound, the prior was "
     "not needed); if run on the pilot also predicted_s, rel_rmse, rel_rmse_upper95 (95th "
-    "percentile over bootstrap resamples of the pilot's windows), tail_pixels (truth pixels "
-    "over auto_pilot.TAIL_FACTOR x max_error off), truth_pixels and windows "
-    "(what the error was measured on) and measures (the pilot's work measures); else "
-    "skipped (why) or refused (the method's error)",
+    "percentile over window resamples), tail_pixels (over TAIL_FACTOR x max_error off), "
+    "truth_pixels, windows and measures (its work); else skipped (why) or refused (why)",
     "calibration": "dict: s_per_unit (seconds per brute-force pixel-light), device, build, "
     "px_lights, measured_at, clock, source ('measured', 'memory', 'disk' or 'given'), path "
     "(None with nothing to light)",
@@ -315,11 +311,8 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
         reason = (f"no candidate met max_error={max_error:g} predicted under brute force's "
                   f"{best['predicted_s']:.3g} s")  # fmt: skip
     else:
-        reason = (f"predicted {best['predicted_s']:.3g} s (brute force {brute_s:.3g} s), pilot "
-                  f"error bound {best['rel_rmse_upper95']:.3g} <= {max_error:g}, "
-                  f"{best['tail_pixels']} of {pilot.shaded} truth pixels over "
-                  f"{TAIL_FACTOR * max_error:g} off "
-                  f"(at most {int(TAIL_SHARE * pilot.shaded)})")  # fmt: skip
+        reason = (f"predicted {best['predicted_s']:.3g} s (brute force {brute_s:.3g} s), "
+                  + verdict(best, max_error, pilot.shaded))  # fmt: skip
     decision = {**base, "chosen": {**best, "reason": reason}, "predicted_s": best["predicted_s"],
                 "pilot": True, "pilot_shape": on_pilot.gbuffer.shape, "pilot_scale": scale,
                 "truth_pixels": pilot.shaded, "candidates": tried}  # fmt: skip

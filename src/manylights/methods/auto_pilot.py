@@ -150,6 +150,14 @@ def meets(err: dict, max_error: float) -> bool:
     return err["rel_rmse_upper95"] <= max_error and err["tail_pixels"] <= allowed
 
 
+def verdict(err: dict, max_error: float, truth_pixels: int) -> str:
+    """:func:`meets`'s reasons in words, for an error measured on ``truth_pixels``."""
+    allowed = int(TAIL_SHARE * truth_pixels)
+    return (f"pilot error bound {err['rel_rmse_upper95']:.3g} <= {max_error:g}, "
+            f"{err['tail_pixels']} of {truth_pixels} truth pixels over "
+            f"{TAIL_FACTOR * max_error:g} off (at most {allowed})")  # fmt: skip
+
+
 def judge(pilot: Pilot, image: np.ndarray, max_error: float, seed: int) -> dict:
     """:func:`pilot_error` on the truth shaded so far, if it is decisive (its bound at most
     ``DECISIVE * max_error``, no truth pixel in the tail), else on all stages (shading the
