@@ -42,6 +42,21 @@ def sample_pixels(foreground: np.ndarray, k: int, seed: int) -> np.ndarray:
     return np.sort(rng.choice(foreground, k, replace=False))
 
 
+def lower_bound(fraction: float, n: int, z: float = 1.645) -> float:
+    """One-sided 95 % (``z = 1.645``) Wilson lower bound of a proportion seen as
+    ``fraction`` of ``n`` samples: e.g. all of 73 pixels within 2 % says only that at
+    least 96.4 % of the image is, all of 560 that at least 99.5 % is.
+
+    Raises ``ValueError`` unless ``0 <= fraction <= 1`` and ``n >= 1``.
+    """
+    if not 0.0 <= fraction <= 1.0 or n < 1:
+        raise ValueError(f"need 0 <= fraction <= 1 and n >= 1, got {fraction!r} and {n!r}")
+    z2 = z * z
+    centre = fraction + z2 / (2 * n)
+    spread = z * np.sqrt(fraction * (1 - fraction) / n + z2 / (4 * n * n))
+    return float(max((centre - spread) / (1 + z2 / n), 0.0))
+
+
 def tone_map(c: np.ndarray) -> np.ndarray:
     """``(c / (1 + c))^(1/2.2)`` for ``c >= 0`` (negative values clipped to 0)."""
     c = np.maximum(np.asarray(c, np.float64), 0.0)

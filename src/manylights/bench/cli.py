@@ -162,6 +162,18 @@ def _check(cfg) -> None:
         raise ValueError("--budget-s must be > 0 and --min-time-s >= 0")
 
 
+def _truth_text(cfg) -> str:
+    from .truth import CHECK_TOLERANCE
+
+    if cfg.reference == "numpy":
+        return "the float64 NumPy reference"
+    return (
+        "float64 brute force (the OpenCL kernel; the NumPy reference shades the first "
+        f"{cfg.reference_check} sampled pixels too, and the kernel is the truth only where "
+        f"they agree to {CHECK_TOLERANCE:g})"
+    )
+
+
 def _notes(sweep) -> list[str]:
     from .accuracy import BOOTSTRAP
     from .timing import FLOPS_BLINN_CONST32_POINT, FLOPS_DIFFUSE_POINT
@@ -172,7 +184,7 @@ def _notes(sweep) -> list[str]:
         "kernel launches with queue.finish(); peers: the whole call, including packing).",
         "total_s is the whole shading call (packing, upload, kernel, download) without the "
         "one-off build/JIT (first_call_s); rasterization is timed separately (scenes).",
-        "Accuracy is over foreground pixels against the float64 NumPy reference: the full "
+        f"Accuracy is over foreground pixels against {_truth_text(cfg)}: the full "
         f"image when affordable, else {cfg.min_subset}..{cfg.max_subset} seeded random "
         f"pixels (k = budget × reference rate / lights) with a 95 % percentile-bootstrap "
         f"interval ({BOOTSTRAP} resamples) of rel-RMSE.",
@@ -186,6 +198,13 @@ def _notes(sweep) -> list[str]:
         f"Settings predicted to exceed --budget-s {cfg.budget_s:g} s are skipped with the "
         "prediction as the reason; the machine may be shared, so timings are noisy.",
     ]
+    if cfg.warmup == "if_built":
+        notes.append(
+            "Warm-up only where needed: a setting's first call is its sample unless it "
+            "compiled a kernel or built a light tree (then a second call is timed); auto "
+            "runs first in each group and once: its time is a user's first call on the new "
+            "light set, the tree build and the choice included (kernels warm)."
+        )
     if os.environ.get("MESA_SHADER_CACHE_DISABLE", "").lower() not in ("", "false", "0"):
         notes.append("Mesa's shader cache was off: VTK's first frame includes the compile.")
     notes += [f"{x['name']} left out: {x['reason']}" for x in sweep.left_out]

@@ -22,12 +22,14 @@ QUICK = {
 }
 
 #: ``--preset many``: families 1, 3 and 5 (clusters, vpl, glossy) at 1920x1080 with 1e4,
-#: 1e5 and 1e6 lights for brute force, lightcuts, stochastic and auto (float32): one
-#: warm-up (which builds the light tree and the kernels: ``first_call_s``) and one timed
-#: call per setting, brute force predicted where over budget, the reference on a seeded
-#: sample of at most 1024 pixels within 12 s. About 5 min on 2 cores when the approximate
-#: methods take a few seconds per frame (their settings predicted over 30 s, on a
-#: mosaic of 16x16 windows, are skipped; auto always runs: it bounds its own cost).
+#: 1e5 and 1e6 lights for brute force, lightcuts, stochastic and auto (float32), within
+#: 5 min on 2 cores. auto runs first in each group, once: its call is a user's first call
+#: on a new light set (tree build and choice included). Every other setting is called
+#: once, and once more only when that call compiled a kernel or built a light tree
+#: (``warmup="if_built"``); brute force is predicted where over budget, other settings
+#: predicted over 30 s from two pilots (fixed + per-pixel cost) are skipped. The truth is
+#: float64 brute force on a seeded sample of up to 1024 pixels within 8 s (~500 at 1e6
+#: lights on the glossy family), checked against the NumPy reference at 8 of them.
 MANY = {
     "scenes": ("clusters", "vpl", "glossy"),
     "resolutions": ((1920, 1080),),
@@ -51,7 +53,10 @@ MANY = {
     "max_subset": 1024,
     "min_subset": 64,
     "full_reference_s": 0.0,
-    "reference_budget_s": 12.0,  # 64 float64 pixels at 1e6 lights: ~10 s
+    "reference": "float64-kernel",
+    "reference_check": 8,  # NumPy at 8 px of 1e6 lights: ~1.2 s
+    "reference_budget_s": 8.0,
+    "warmup": "if_built",
     "peak_s": 0.15,
 }
 PRESETS = {"quick": QUICK, "many": MANY}

@@ -22,7 +22,7 @@ from ..device.kernel_config import kernel_config, used_materials
 from ..pixels import select_pixels, window_mosaic
 from ..records import Lights
 from .scenes import BenchScene
-from .timing import flops_per_eval
+from .timing import fixed_plus_linear, flops_per_eval
 
 #: Edge of the pilot's windows (a multiple of every screen tile and shared-cut block).
 PILOT_WINDOW = 16
@@ -43,6 +43,7 @@ KERNELS: tuple[str, ...] = ("specialized", "general")
 #: what fits the budget; later predictions use the rate measured in this run.
 NOMINAL_RATES: dict[str, float] = {
     "reference": 7e6,
+    "float64-kernel": 7e7,  # the truth's float64 brute force at 1e6 lights (glossy: pow)
     "numba": 1.1e8,
     "c": 1.4e8,
     "c-constant": 1.9e9,
@@ -84,22 +85,38 @@ class Runner:
         self.call(dataclasses.replace(scene, gbuffer=tiny, mesh_scene=None), lights)
 
     def pilot_seconds(self, scene: BenchScene, lights: Lights, step: int) -> float:
-        """Predicted time of one call on ``scene``: the second of two calls on about
-        ``1/step²`` of its pixels in full-resolution 16x16 windows
-        (:func:`manylights.pixels.window_mosaic`: tiles and shared-cut blocks keep their
-        size, where every ``step``-th row and column made a 16x16 block span 16·step
-        pixels, and lightcuts' predictions came out 4-5x its time), scaled by the
-        foreground pixel count."""
+        """Predicted time of one call on ``scene`` from two pilots in full-resolution 16x16
+        windows (:func:`manylights.pixels.window_mosaic`: tiles and shared-cut blocks keep
+        their size, where every ``step``-th row and column made a 16x16 block span 16·step
+        pixels, and lightcuts' predictions came out 4-5x its time): about ``1/step²`` and
+        a quarter of that of its pixels, each timed warm (a first call on the smaller one
+        builds), and :func:`.timing.fixed_plus_linear` through them evaluated at the
+        foreground pixel count (one pilot scaled by the pixel ratio charged the per-call
+        fixed costs once per pilot-sized piece: lightcuts came out ~3× its time)."""
         import dataclasses
         import time
 
         h, w = scene.gbuffer.shape
-        mosaic, scale = window_mosaic(scene.gbuffer, max(h * w // step**2, 1), PILOT_WINDOW)
-        small = dataclasses.replace(scene, gbuffer=mosaic, mesh_scene=None, camera=None)
-        self.call(small, lights)
-        t0 = time.perf_counter()
-        self.call(small, lights)
-        return (time.perf_counter() - t0) * scale
+        big = max(h * w // step**2, 1)
+        points = []
+        for i, pixels in enumerate((max(big // 4, PILOT_WINDOW**2), big)):
+            mosaic, _ = window_mosaic(scene.gbuffer, pixels, PILOT_WINDOW)
+            small = dataclasses.replace(scene, gbuffer=mosaic, mesh_scene=None, camera=None)
+            if i == 0:
+                self.call(small, lights)  # builds the kernels and the light tree
+            for _ in range(2):  # again if it built a kernel (another mosaic's materials)
+                t0 = time.perf_counter()
+                _, parts = self.call(small, lights)
+                seconds = time.perf_counter() - t0
+                if not parts.get("programs_built"):
+                    break
+            points.append((int((mosaic.material_id >= 0).sum()), seconds))
+        (n1, t1), (n2, t2) = points
+        n_full = int(scene.foreground.size)
+        if n1 == n2 or min(n1, n2) == 0:  # one pilot (the frame is small): scale it
+            return t2 * n_full / max(n2, 1)
+        fixed, per_pixel = fixed_plus_linear(n1, t1, n2, t2)
+        return fixed + per_pixel * n_full
 
     @property
     def exact(self) -> bool:
@@ -146,6 +163,7 @@ class Runner:
 
 
 def _manylights_call(method: str, precision: str, specialize: bool, setting: dict):
+    from ..device.runtime import programs_built
     from ..shading import shade
 
     # (methods without a kernel build of their own refuse specialize=)
@@ -153,6 +171,7 @@ def _manylights_call(method: str, precision: str, specialize: bool, setting: dic
 
     def call(scene: BenchScene, lights: Lights):
         st: dict = {}
+        programs = programs_built()
         img = shade(
             scene.gbuffer,
             lights,
@@ -166,6 +185,7 @@ def _manylights_call(method: str, precision: str, specialize: bool, setting: dic
             **setting,
         )
         parts = {k: st[k] for k in ("kernel", "device", "build_s") if k in st}
+        parts["programs_built"] = programs_built() - programs  # kernels compiled in it
         # brute: kernel launches; light-list methods: list build (cull_s) + shading
         parts["kernel_s"] = st["shade_s"] + st.get("cull_s", 0.0)
         for k in ("upload_s", "download_s"):
@@ -200,6 +220,14 @@ METHOD_STATS = (
     "tree_pack_s",
     "select_s",
 )
+
+
+def built_something(parts: dict, *, tree_counts: bool = True) -> bool:
+    """Whether a call (its ``parts``) compiled a kernel (``programs_built``) or, if
+    ``tree_counts``, built a light tree (``method_stats["tree_build_s"] > 0``): then it
+    was a warm-up, not a sample."""
+    tree_s = (parts.get("method_stats") or {}).get("tree_build_s") or 0.0
+    return bool(parts.get("programs_built")) or (tree_counts and tree_s > 0)
 
 
 def _peer_parts(st: dict) -> dict:

@@ -3,6 +3,8 @@ the fastest manylights setting within 1 % rel-RMSE, brute force and auto beside 
 
 from __future__ import annotations
 
+from .accuracy import lower_bound
+
 
 def _g(v, fmt: str, none: str = "-") -> str:
     return none if v is None else format(v, fmt)
@@ -30,6 +32,14 @@ def _seconds(run: dict | None) -> str:
     return run["status"]
 
 
+def _bound(acc: dict) -> str:
+    """The 95 % lower bound of the fraction within 2 % and the pixels it was seen on."""
+    n = acc.get("pixels")
+    if not n:
+        return "-"
+    return f"{lower_bound(1 - acc['frac_above_2pct'], n):.2%} ({n:,})"
+
+
 def _cut_cells(run: dict) -> list[str]:
     st = run.get("method_stats") or {}
     return [_g(st.get("cut_mean"), ",.0f"), _g(st.get("unmet_fraction"), ".3f")]
@@ -50,13 +60,21 @@ def summary_lines(doc: dict) -> list[str]:
         "first call s",
         "rel-RMSE",
         "within 2 %",
+        "≥ (95 %, ref px)",
         "mean cut",
         "max_cut frac",
         "brute s",
         "auto s",
         "auto chose",
     ]
-    lines = ["## Summary", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines = ["## Summary", ""]
+    if (doc.get("config") or {}).get("warmup") == "if_built":
+        lines += [
+            "s/call: warm (kernels built, light tree cached); auto s: auto's first call on "
+            "the light set, run first in its group (tree build and choice included).",
+            "",
+        ]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     cuts: dict[str, dict[tuple, str]] = {}
     for (scene, w, h, placement, n), rows in _groups(doc["runs"]).items():
         ours = [r for r in rows if r["impl"] == "manylights"]
@@ -78,7 +96,7 @@ def summary_lines(doc: dict) -> list[str]:
         name = scene if placement == "family" else f"{scene} ({placement})"
         cells = [name, f"{w}x{h}", f"{n:,}"]
         if best is None:
-            cells += ["none", "-", "-", "-", "-", "-", "-"]
+            cells += ["none", "-", "-", "-", "-", "-", "-", "-"]
         else:
             acc = best["accuracy"]
             cells += [
@@ -87,6 +105,7 @@ def summary_lines(doc: dict) -> list[str]:
                 _g(best["timing"].get("first_call_s"), ",.2f"),
                 f"{acc['rel_rmse']:.2e}",
                 f"{1 - acc['frac_above_2pct']:.2%}",
+                _bound(acc),
                 *_cut_cells(best),
             ]
         cells += [_seconds(brute), _seconds(auto), chose_text or "-"]

@@ -20,13 +20,12 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .. import methods as registry
-from .. import reference
 from ..pixels import select_pixels
-from . import accuracy, timing, vtk_peer
+from . import accuracy, timing, truth, vtk_peer
 from . import scenes as _scenes
 from .groups import Group
 from .presets import MANY, PRESETS, QUICK  # noqa: F401 (the presets live there)
-from .runners import KERNELS, NOMINAL_RATES, PEERS, Runner, build_runners
+from .runners import KERNELS, NOMINAL_RATES, PEERS, Runner, build_runners, built_something
 
 #: The runner every ``speedup_vs_brute`` is relative to.
 BASE_KEY = "brute/float32/specialized"
@@ -38,6 +37,9 @@ BASE_KEY = "brute/float32/specialized"
 #: were skipped unmeasured; ``stochastic``, whose cost does not grow with the light count,
 #: was skipped in ``--quick`` from 1,000 lights on).
 MAX_PILOT_STEP = 64
+
+#: :attr:`BenchConfig.warmup` values.
+WARMUPS = ("always", "if_built")
 
 
 @dataclass
@@ -64,6 +66,13 @@ class BenchConfig:
     peak_s: float = 0.5
     vtk_resolutions: tuple[tuple[int, int], ...] | None = None  # None: every resolution
     reference_budget_s: float | None = None  # the reference's budget (None: budget_s)
+    #: ``"numpy"`` or ``"float64-kernel"`` (:mod:`.truth`): what shades a subset's truth
+    reference: str = "numpy"
+    reference_check: int = 8  # float64-kernel truth: pixels NumPy checks it at
+    #: ``"always"``: a warm-up call before the timed ones; ``"if_built"``: the first call
+    #: is a sample unless it compiled a kernel or built a light tree (auto's tree and
+    #: choice are part of its sample, and it runs first in a group: a user's first call)
+    warmup: str = "always"
     preset: str = "default"
 
     def to_json(self) -> dict:
@@ -89,9 +98,14 @@ class Sweep:
         checkpoint: Callable[[], None] | None = None,
     ) -> None:
         self.cfg = cfg
+        truth.check_engine(cfg.reference)
+        if cfg.warmup not in WARMUPS:
+            raise ValueError(f"warmup must be one of {WARMUPS}, not {cfg.warmup!r}")
         self.runners, self.left_out = build_runners(
             cfg.methods, cfg.precisions, cfg.kernels, cfg.only, cfg.max_settings
         )
+        if cfg.warmup == "if_built":  # auto first: it meets each light set's tree unbuilt
+            self.runners.sort(key=lambda r: r.method != "auto")
         self.runs: list[dict] = []
         self.scene_records: list[dict] = []
         self.notes: list[str] = []
@@ -151,12 +165,16 @@ class Sweep:
             f"{scene.name} {scene.gbuffer.shape[1]}x{scene.gbuffer.shape[0]} "
             f"{placement} {len(lights)} lights: reference"
         )
+        t0 = time.perf_counter()
         group = self._reference(scene, placement, lights)
+        self.runs[-1]["sweep_s"] = time.perf_counter() - t0  # (with the NumPy check)
         bar.update(1)
         start = len(self.runs)
         for runner in self.runners:
             bar.set_postfix_str(f"{scene.name} {len(lights)} lights: {runner.label}")
+            t0 = time.perf_counter()
             self.runs.append(self._run(group, runner))
+            self.runs[-1]["sweep_s"] = time.perf_counter() - t0  # pilots, calls, accuracy
             bar.update(1)
         if "vtk" in self.cfg.methods:
             self.runs.append(self._vtk(group))
@@ -182,11 +200,15 @@ class Sweep:
     def _reference(self, scene, placement, lights) -> Group:
         cfg, n = self.cfg, len(lights)
         fg = scene.foreground
-        rate, _ = self._rate("reference", scene.name, NOMINAL_RATES["reference"])
+        nominal = NOMINAL_RATES["reference" if cfg.reference == "numpy" else cfg.reference]
+        rate, _ = self._rate("reference", scene.name, nominal)
         budget = cfg.budget_s if cfg.reference_budget_s is None else cfg.reference_budget_s
         full = fg.size * n / rate <= min(budget, cfg.full_reference_s)
         k = fg.size if full else min(int(budget * rate / n), cfg.max_subset)
         label = "NumPy reference float64"
+        engine = cfg.reference
+        if engine != "numpy":
+            label = f"float64 brute force (checked against NumPy at {cfg.reference_check} px)"
         if k < cfg.min_subset:  # not even min_subset pixels fit: no ground truth here
             group = Group(scene, placement, lights, fg[:0], np.zeros((0, 3)), True)
             why = (
@@ -204,8 +226,7 @@ class Sweep:
         gb = scene.gbuffer if full else select_pixels(scene.gbuffer, pixels)
 
         def call():
-            img = reference.shade(gb, lights, scene.materials, **scene.shade_kwargs)
-            return img.reshape(-1, 3), {}
+            return truth.shade_rows(engine, gb, scene, lights), {}
 
         img, m = timing.measure(
             call,
@@ -214,13 +235,19 @@ class Sweep:
             max_repeats=cfg.max_repeats,
             warmup=False,
         )
-        truth = img[fg] if full else img
-        group = Group(scene, placement, lights, pixels, truth, not full)
+        rows = img[fg] if full else img
         t = m.summary()
         t.update(scope="full" if full else "subset", pixels_timed=int(pixels.size))
         evals = pixels.size * n / t["kernel_s"]["median"]
+        check = None
+        if engine != "numpy":
+            check = truth.checked(scene, lights, pixels, rows, cfg.reference_check)
+            if not check["ok"]:  # NumPy's pixels are then the only truth
+                pixels, rows = pixels[: check["pixels"]], check["numpy_rows"]
+            check = {k: v for k, v in check.items() if k != "numpy_rows"}
+        group = Group(scene, placement, lights, pixels, rows, not full)
         self.rates["reference", scene.name] = evals
-        truth_acc = accuracy.compare(truth, truth, subset=not full, seed=cfg.seed)
+        truth_acc = accuracy.compare(rows, rows, subset=not full, seed=cfg.seed)
         rec = group.record(
             "reference",
             "reference",
@@ -231,7 +258,13 @@ class Sweep:
             timing=t,
             pixel_lights_per_s=evals,
             accuracy={**truth_acc, "comparable": True, "note": "the ground truth itself"},
+            truth_check=check,
         )
+        if check is not None and not check["ok"]:
+            rec["reason"] = (
+                f"the float64 kernel differs from NumPy by {check['max_rel_diff']:.1e} "
+                f"(> {truth.CHECK_TOLERANCE:g}): truth is NumPy's {check['pixels']} px only"
+            )
         self._throughput(
             rec,
             Runner("reference", "reference", "brute", "float64", None, "", None),
@@ -277,7 +310,10 @@ class Sweep:
             return rec
         work = scene.foreground.size * len(lights)
         rate, source = self._rate(runner.key, scene.name, runner.nominal_rate(scene, lights))
-        predicted = 2 * work / rate  # warm-up + one repeat
+        # warm-up + one call; one call where a first call is a sample unless it builds
+        # and this setting has run on this scene (its kernels are built)
+        calls = 1 if cfg.warmup == "if_built" and source == "measured" else 2
+        predicted = calls * work / rate
         how = f"{work:.3g} pixel-lights each at {rate / 1e6:,.3g} M/s, {source}"
         if runner.method == "auto":  # auto bounds its own cost (methods/auto_cost.py):
             predicted = 0.0  # on a pilot it would choose for the pilot (brute force, small)
@@ -288,14 +324,18 @@ class Sweep:
             step = min(math.ceil(math.sqrt(4 * predicted / cfg.budget_s)), MAX_PILOT_STEP)
             if step > 1:
                 try:
-                    predicted = 2 * runner.pilot_seconds(scene, lights, step)
-                    how = f"pilot on 1/{step * step} of the frame in 16x16 windows, scaled to it"
+                    predicted = calls * runner.pilot_seconds(scene, lights, step)
+                    how = (
+                        f"pilots on 1/{step * step} and 1/{4 * step * step} of the frame in "
+                        "16x16 windows, fixed + per-pixel cost fitted"
+                    )
                 except Exception:  # noqa: BLE001 - the full call will report it
                     pass
         if predicted > cfg.budget_s:
-            rec["predicted_s"] = predicted / 2  # one call
+            rec["predicted_s"] = predicted / calls  # one call
             rec["reason"] = (
-                f"over budget: warm-up + one call predicted {predicted:,.3g} s ({how}) "
+                f"over budget: {'warm-up + ' * (calls == 2)}one call predicted "
+                f"{predicted:,.3g} s ({how}) "
                 f"> --budget-s {cfg.budget_s:g}"
             )
             return rec
@@ -306,11 +346,19 @@ class Sweep:
                 runner.prepare(scene, lights)
                 self.prepared.add(runner.key)
                 build_s = time.perf_counter() - t0 if runner.jit else None
+            warmup = True
+            if cfg.warmup == "if_built":
+                tree_counts = runner.method != "auto"
+
+                def warmup(parts, tree_counts=tree_counts):
+                    return built_something(parts, tree_counts=tree_counts)
+
             img, m = timing.measure(
                 lambda: runner.call(scene, lights),
                 min_time_s=cfg.min_time_s,
                 budget_s=cfg.budget_s,
                 max_repeats=cfg.max_repeats,
+                warmup=warmup,
             )
         except Exception as exc:  # noqa: BLE001 - record any failure, keep going
             rec.update(status="failed", reason=f"{type(exc).__name__}: {exc}")

@@ -149,7 +149,7 @@ def measure(
     min_time_s: float,
     budget_s: float,
     max_repeats: int = 20,
-    warmup: bool = True,
+    warmup: bool | Callable[[dict], bool] = True,
 ) -> tuple[np.ndarray, Measurement]:
     """Time ``fn``: one warm-up call, then repeats until ``min_time_s`` of repeats.
 
@@ -164,8 +164,11 @@ def measure(
         Stop repeating when the next repeat would end past this (from the first call's
         start); at least one repeat is made unless the warm-up alone took half the budget,
         in which case the warm-up is the only sample (said in ``note``).
-    warmup : bool
-        ``False``: the first call is a sample (nothing to compile, e.g. NumPy).
+    warmup : bool or callable
+        ``False``: the first call is a sample (nothing to compile, e.g. NumPy). A callable
+        is given the first call's ``parts`` and says whether that call was a warm-up (it
+        paid a one-off cost: a kernel build, a light-tree build); if not, the first call
+        is the first sample (said in ``note``).
 
     Returns
     -------
@@ -185,7 +188,13 @@ def measure(
             m.upload.append(parts["upload_s"])
             m.download.append(parts.get("download_s", 0.0))
 
-    if not warmup:
+    if callable(warmup):
+        if not warmup(parts):
+            add(first, parts)
+            m.note = "the first call is a sample (it built nothing)"
+    elif not isinstance(warmup, bool):
+        raise TypeError(f"warmup must be a bool or a callable, not {type(warmup).__name__}")
+    elif not warmup:
         add(first, parts)
     elif first >= 0.5 * budget_s:
         add(first, parts)
@@ -199,6 +208,41 @@ def measure(
         image, parts = fn()
         add(time.perf_counter() - t0, parts)
     return image, m
+
+
+def fixed_plus_linear(n1: float, t1: float, n2: float, t2: float) -> tuple[float, float]:
+    """``(fixed, per_unit)`` of ``t = fixed + per_unit · n`` through two timings.
+
+    A call's one-off work per call (launches, packing, uploading a light tree) does not
+    grow with the pixel count; scaling a pilot's whole time by the pixel ratio charged it
+    once per pilot-sized piece of the frame (lightcuts predicted ~3× its time). Noise is
+    resolved conservatively: a time that falls as ``n`` grows gives ``per_unit = 0`` and
+    the larger time as ``fixed``; a line that would cross zero below ``n1`` keeps its
+    slope with ``fixed = 0`` (above both points, never below).
+
+    Parameters
+    ----------
+    n1, n2 : float
+        Two different positive sizes (e.g. foreground pixels of two pilots).
+    t1, t2 : float
+        Their non-negative times in seconds.
+
+    Returns
+    -------
+    (float, float)
+        Both ≥ 0; ``fixed + per_unit * n`` predicts the time at ``n``.
+    """
+    n1, t1, n2, t2 = (float(v) for v in (n1, t1, n2, t2))
+    if not (n1 > 0 and n2 > 0 and math.isfinite(n1) and math.isfinite(n2)) or n1 == n2:
+        raise ValueError(f"need two different positive finite sizes, got {n1:g} and {n2:g}")
+    if not (t1 >= 0 and t2 >= 0 and math.isfinite(t1) and math.isfinite(t2)):
+        raise ValueError(f"times must be finite and >= 0, got {t1:g} and {t2:g}")
+    if n1 > n2:
+        n1, t1, n2, t2 = n2, t2, n1, t1
+    per_unit = (t2 - t1) / (n2 - n1)
+    if per_unit <= 0:
+        return max(t1, t2), 0.0
+    return max(t1 - per_unit * n1, 0.0), per_unit
 
 
 def fma_peak(seconds: float = 0.3) -> dict:

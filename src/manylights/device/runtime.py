@@ -190,6 +190,12 @@ def get_context(device=None) -> DeviceContext:
     return _contexts[key]
 
 
+def programs_built() -> int:
+    """Kernel programs built so far in this process, over every device context (a call
+    that raises it compiled a kernel; the benchmark then times another call)."""
+    return sum(len(ctx.programs) for ctx in _contexts.values())
+
+
 def info_lines() -> list[str]:
     """Human-readable platform/device listing, marking the default device."""
     lines = []
