@@ -130,8 +130,12 @@ def test_pilot_prediction_is_the_two_point_fit_at_the_frame(monkeypatch):
 
     monkeypatch.setattr(time, "perf_counter", lambda: now[0])
     runner = Runner("fake", "manylights", "lightcuts", "float32", True, "fake", call)
-    predicted = runner.pilot_seconds(scene, lights, 4)
-    assert predicted == pytest.approx(0.3 + 1e-5 * scene.foreground.size, rel=1e-9)
+    fit = runner.pilot(scene, lights, 4)
+    n1, n2 = fit["pixels"]
+    assert 0 < n1 < n2 < scene.foreground.size  # about 1/64 and 1/16 of the frame
+    assert fit["seconds"] == pytest.approx([0.3 + 1e-5 * n1, 0.3 + 1e-5 * n2], rel=1e-9)
+    assert fit["fixed_s"] == pytest.approx(0.3) and fit["per_pixel_s"] == pytest.approx(1e-5)
+    assert fit["predicted_s"] == pytest.approx(0.3 + 1e-5 * scene.foreground.size, rel=1e-9)
 
 
 def test_measure_takes_the_first_call_as_a_sample_unless_it_built():
@@ -220,3 +224,19 @@ def test_many_style_sweep_runs_auto_first_and_repeats_only_what_built():
         Sweep(BenchConfig(warmup="sometimes"), progress=False)
     with pytest.raises(ValueError, match="reference engine"):
         Sweep(BenchConfig(reference="float32"), progress=False)
+
+
+def test_a_float64_kernel_truth_that_fails_its_check_leaves_numpys_pixels(monkeypatch):
+    monkeypatch.setattr(truth, "CHECK_TOLERANCE", -1.0)  # every check fails
+    cfg = BenchConfig(
+        scenes=("vpl",), resolutions=((96, 54),), lights=(300,), methods=("lightcuts",),
+        precisions=("float32",), kernels=("specialized",), only=MANY["only"],
+        budget_s=30.0, min_time_s=0.0, max_repeats=1, max_subset=48, min_subset=8,
+        full_reference_s=0.0, peak_s=0.05, reference="float64-kernel", reference_check=5,
+    )  # fmt: skip
+    sweep = Sweep(cfg, progress=False)
+    sweep.run()
+    ref, run = sweep.runs
+    assert not ref["truth_check"]["ok"] and ref["accuracy"]["pixels"] == 5
+    assert run["status"] == "ok" and run["accuracy"]["pixels"] == 5
+    assert len(sweep.notes) == 1 and "the truth is NumPy's 5 px only" in sweep.notes[0]

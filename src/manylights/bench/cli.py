@@ -208,6 +208,7 @@ def _notes(sweep) -> list[str]:
     if os.environ.get("MESA_SHADER_CACHE_DISABLE", "").lower() not in ("", "false", "0"):
         notes.append("Mesa's shader cache was off: VTK's first frame includes the compile.")
     notes += [f"{x['name']} left out: {x['reason']}" for x in sweep.left_out]
+    notes += sweep.notes  # what the sweep found on the way (a truth that failed its check)
     if sweep.peak.get("note"):
         notes.append(f"FMA peak: {sweep.peak['note']}")
     return notes

@@ -35,15 +35,18 @@ MANY = {
     "resolutions": ((1920, 1080),),
     "lights": (10**4, 10**5, 10**6),
     "methods": ("brute", "lightcuts", "stochastic", "auto"),
-    # lightcuts: its default and the earlier best shared-cut setting (the per-tile, bounded
-    # and Hoeffding ones cost 20-250 s a frame at 1e6 here, or stop at max_cut on 36-85 %
-    # of pixels at 1e4-1e5: a `--preset many` run of this session, issue 12's closing note)
+    # lightcuts: its default. The earlier best shared-cut setting ("criterion=walter
+    # cut_block=4 error_threshold=0.02 estimate=representative") was slower than it in
+    # all 24 groups of three runs (2026-12-15 and -22) and 2-5x less accurate in all but
+    # two (there the default's rel-RMSE, 3-4 %, came from a few outlier pixels of a
+    # 770-pixel sample); it cost ~20 % of the preset. The per-tile, bounded and Hoeffding ones
+    # cost 20-250 s a frame at 1e6 here, or stop at max_cut on 36-85 % of pixels at
+    # 1e4-1e5 (issue 12's closing note).
     "only": (
         "brute/*",
         "stochastic/*",
         "auto/*",
         "lightcuts/float32/error_threshold=0.03",
-        "lightcuts/float32/criterion=walter cut_block=4 *",
     ),
     "precisions": ("float32",),
     "kernels": ("specialized",),

@@ -84,39 +84,48 @@ class Runner:
         tiny = select_pixels(scene.gbuffer, scene.foreground[:1])
         self.call(dataclasses.replace(scene, gbuffer=tiny, mesh_scene=None), lights)
 
-    def pilot_seconds(self, scene: BenchScene, lights: Lights, step: int) -> float:
+    def pilot(self, scene: BenchScene, lights: Lights, step: int) -> dict:
         """Predicted time of one call on ``scene`` from two pilots in full-resolution 16x16
         windows (:func:`manylights.pixels.window_mosaic`: tiles and shared-cut blocks keep
         their size, where every ``step``-th row and column made a 16x16 block span 16·step
         pixels, and lightcuts' predictions came out 4-5x its time): about ``1/step²`` and
-        a quarter of that of its pixels, each timed warm (a first call on the smaller one
-        builds), and :func:`.timing.fixed_plus_linear` through them evaluated at the
-        foreground pixel count (one pilot scaled by the pixel ratio charged the per-call
-        fixed costs once per pilot-sized piece: lightcuts came out ~3× its time)."""
+        a quarter of that of its pixels, each timed warm (called again when a call built
+        a kernel or a light tree, :func:`built_something`), and
+        :func:`.timing.fixed_plus_linear` through them evaluated at the foreground pixel
+        count (one pilot scaled by the pixel ratio charged the per-call
+        fixed costs once per pilot-sized piece: lightcuts came out ~3× its time).
+
+        Returns ``{"pixels": [n1, n2], "seconds": [t1, t2], "fixed_s", "per_pixel_s",
+        "predicted_s"}`` (foreground pixels and warm seconds of the two pilots).
+        """
         import dataclasses
         import time
 
         h, w = scene.gbuffer.shape
         big = max(h * w // step**2, 1)
         points = []
-        for i, pixels in enumerate((max(big // 4, PILOT_WINDOW**2), big)):
+        for pixels in (max(big // 4, PILOT_WINDOW**2), big):
             mosaic, _ = window_mosaic(scene.gbuffer, pixels, PILOT_WINDOW)
             small = dataclasses.replace(scene, gbuffer=mosaic, mesh_scene=None, camera=None)
-            if i == 0:
-                self.call(small, lights)  # builds the kernels and the light tree
-            for _ in range(2):  # again if it built a kernel (another mosaic's materials)
+            for _ in range(2):  # again if it built a kernel or the light tree
                 t0 = time.perf_counter()
                 _, parts = self.call(small, lights)
                 seconds = time.perf_counter() - t0
-                if not parts.get("programs_built"):
+                if not built_something(parts):
                     break
             points.append((int((mosaic.material_id >= 0).sum()), seconds))
         (n1, t1), (n2, t2) = points
-        n_full = int(scene.foreground.size)
         if n1 == n2 or min(n1, n2) == 0:  # one pilot (the frame is small): scale it
-            return t2 * n_full / max(n2, 1)
-        fixed, per_pixel = fixed_plus_linear(n1, t1, n2, t2)
-        return fixed + per_pixel * n_full
+            fixed, per_pixel = 0.0, t2 / max(n2, 1)
+        else:
+            fixed, per_pixel = fixed_plus_linear(n1, t1, n2, t2)
+        return {
+            "pixels": [n1, n2],
+            "seconds": [t1, t2],
+            "fixed_s": fixed,
+            "per_pixel_s": per_pixel,
+            "predicted_s": fixed + per_pixel * int(scene.foreground.size),
+        }
 
     @property
     def exact(self) -> bool:

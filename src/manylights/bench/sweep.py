@@ -261,9 +261,10 @@ class Sweep:
             truth_check=check,
         )
         if check is not None and not check["ok"]:
-            rec["reason"] = (
-                f"the float64 kernel differs from NumPy by {check['max_rel_diff']:.1e} "
-                f"(> {truth.CHECK_TOLERANCE:g}): truth is NumPy's {check['pixels']} px only"
+            self.notes.append(
+                f"{rec['id']}: the float64 kernel differs from NumPy by "
+                f"{check['max_rel_diff']:.1e} (> {truth.CHECK_TOLERANCE:g}): the truth is "
+                f"NumPy's {check['pixels']} px only"
             )
         self._throughput(
             rec,
@@ -324,7 +325,8 @@ class Sweep:
             step = min(math.ceil(math.sqrt(4 * predicted / cfg.budget_s)), MAX_PILOT_STEP)
             if step > 1:
                 try:
-                    predicted = calls * runner.pilot_seconds(scene, lights, step)
+                    rec["pilot"] = runner.pilot(scene, lights, step)
+                    predicted = calls * rec["pilot"]["predicted_s"]
                     how = (
                         f"pilots on 1/{step * step} and 1/{4 * step * step} of the frame in "
                         "16x16 windows, fixed + per-pixel cost fitted"
