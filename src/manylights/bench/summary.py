@@ -60,7 +60,7 @@ def summary_lines(doc: dict) -> list[str]:
         "first call s",
         "rel-RMSE",
         "within 2 %",
-        "≥ (95 %, ref px)",
+        "its 95 % lower bound (ref px)",
         "mean cut",
         "max_cut frac",
         "brute s",
@@ -71,7 +71,9 @@ def summary_lines(doc: dict) -> list[str]:
     if (doc.get("config") or {}).get("warmup") == "if_built":
         lines += [
             "s/call: warm (kernels built, light tree cached); auto s: auto's first call on "
-            "the light set, run first in its group (tree build and choice included).",
+            "the light set, run first in its group (tree build and choice included; where "
+            "that call compiled a kernel, at a scene's first light count, the second call, "
+            "its tree and choice then cached).",
             "",
         ]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
