@@ -207,6 +207,8 @@ def test_many_style_sweep_runs_auto_first_and_repeats_only_what_built():
 
         r.call = counted
     sweep.run()
+    methods = [r["method"] for r in sweep.runs if r["impl"] == "manylights"]
+    assert methods[2] == "auto" and methods[3] == "auto"  # last in the first group, then first
     refs = [r for r in sweep.runs if r["impl"] == "reference"]
     assert len(refs) == 2
     for ref in refs:

@@ -203,7 +203,8 @@ def _notes(sweep) -> list[str]:
             "Warm-up only where needed: a setting's first call is its sample unless it "
             "compiled a kernel or built a light tree (then a second call is timed); auto "
             "runs first in each group and once: its time is a user's first call on the new "
-            "light set, the tree build and the choice included (kernels warm)."
+            "light set, the tree build and the choice included (kernels warm: in a scene's "
+            "first group, where the tree costs milliseconds, it runs last)."
         )
     if os.environ.get("MESA_SHADER_CACHE_DISABLE", "").lower() not in ("", "false", "0"):
         notes.append("Mesa's shader cache was off: VTK's first frame includes the compile.")

@@ -24,7 +24,8 @@ QUICK = {
 #: ``--preset many``: families 1, 3 and 5 (clusters, vpl, glossy) at 1920x1080 with 1e4,
 #: 1e5 and 1e6 lights for brute force, lightcuts, stochastic and auto (float32), within
 #: 5 min on 2 cores. auto runs first in each group, once: its call is a user's first call
-#: on a new light set (tree build and choice included). Every other setting is called
+#: on a new light set (tree build and choice included; last in a scene's first group, so
+#: that the others compile its kernels). Every other setting is called
 #: once, and once more only when that call compiled a kernel or built a light tree
 #: (``warmup="if_built"``); brute force is predicted where over budget, other settings
 #: predicted over 30 s from two pilots (fixed + per-pixel cost) are skipped. The truth is

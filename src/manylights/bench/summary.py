@@ -71,9 +71,9 @@ def summary_lines(doc: dict) -> list[str]:
     if (doc.get("config") or {}).get("warmup") == "if_built":
         lines += [
             "s/call: warm (kernels built, light tree cached); auto s: auto's first call on "
-            "the light set, run first in its group (tree build and choice included; where "
-            "that call compiled a kernel, at a scene's first light count, the second call, "
-            "its tree and choice then cached).",
+            "the light set, run first in its group (tree build and choice included; last in "
+            "a scene's first group; where that call compiled a kernel, the second call, its "
+            "tree and choice then cached).",
             "",
         ]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]

@@ -71,7 +71,8 @@ class BenchConfig:
     reference_check: int = 8  # float64-kernel truth: pixels NumPy checks it at
     #: ``"always"``: a warm-up call before the timed ones; ``"if_built"``: the first call
     #: is a sample unless it compiled a kernel or built a light tree (auto's tree and
-    #: choice are part of its sample, and it runs first in a group: a user's first call)
+    #: choice are part of its sample, and it runs first in a group, a user's first call;
+    #: last in a scene's first group, where the others compile its kernels)
     warmup: str = "always"
     preset: str = "default"
 
@@ -170,7 +171,12 @@ class Sweep:
         self.runs[-1]["sweep_s"] = time.perf_counter() - t0  # (with the NumPy check)
         bar.update(1)
         start = len(self.runs)
-        for runner in self.runners:
+        runners = self.runners
+        if self.cfg.warmup == "if_built" and not any(
+            (r.key, scene.name) in self.rates for r in runners
+        ):  # a scene's first group: auto last, its kernels then built (a tree: a few ms)
+            runners = sorted(runners, key=lambda r: r.method == "auto")
+        for runner in runners:
             bar.set_postfix_str(f"{scene.name} {len(lights)} lights: {runner.label}")
             t0 = time.perf_counter()
             self.runs.append(self._run(group, runner))
