@@ -12,6 +12,7 @@ prediction as the recorded reason.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -211,8 +212,7 @@ class Sweep:
         budget = cfg.budget_s if cfg.reference_budget_s is None else cfg.reference_budget_s
         full = fg.size * n / rate <= min(budget, cfg.full_reference_s)
         k = fg.size if full else min(int(budget * rate / n), cfg.max_subset)
-        label = "NumPy reference float64"
-        engine = cfg.reference
+        engine, label = cfg.reference, "NumPy reference float64"
         if engine != "numpy":
             label = f"float64 brute force (checked against NumPy at {cfg.reference_check} px)"
         if k < cfg.min_subset:  # not even min_subset pixels fit: no ground truth here
@@ -246,11 +246,8 @@ class Sweep:
         t.update(scope="full" if full else "subset", pixels_timed=int(pixels.size))
         evals = pixels.size * n / t["kernel_s"]["median"]
         check = None
-        if engine != "numpy":
-            check = truth.checked(scene, lights, pixels, rows, cfg.reference_check)
-            if not check["ok"]:  # NumPy's pixels are then the only truth
-                pixels, rows = pixels[: check["pixels"]], check["numpy_rows"]
-            check = {k: v for k, v in check.items() if k != "numpy_rows"}
+        if engine != "numpy":  # (NumPy's pixels alone where the kernel fails its check)
+            pixels, rows, check = truth.verified(scene, lights, pixels, rows, cfg.reference_check)
         group = Group(scene, placement, lights, pixels, rows, not full)
         self.rates["reference", scene.name] = evals
         truth_acc = accuracy.compare(rows, rows, subset=not full, seed=cfg.seed)
@@ -267,11 +264,7 @@ class Sweep:
             truth_check=check,
         )
         if check is not None and not check["ok"]:
-            self.notes.append(
-                f"{rec['id']}: the float64 kernel differs from NumPy by "
-                f"{check['max_rel_diff']:.1e} (> {truth.CHECK_TOLERANCE:g}): the truth is "
-                f"NumPy's {check['pixels']} px only"
-            )
+            self.notes.append(f"{rec['id']}: {check['note']}")
         self._throughput(
             rec,
             Runner("reference", "reference", "brute", "float64", None, "", None),
@@ -355,12 +348,8 @@ class Sweep:
                 self.prepared.add(runner.key)
                 build_s = time.perf_counter() - t0 if runner.jit else None
             warmup = True
-            if cfg.warmup == "if_built":
-                tree_counts = runner.method != "auto"
-
-                def warmup(parts, tree_counts=tree_counts):
-                    return built_something(parts, tree_counts=tree_counts)
-
+            if cfg.warmup == "if_built":  # (auto's tree build is part of its sample)
+                warmup = functools.partial(built_something, tree_counts=runner.method != "auto")
             img, m = timing.measure(
                 lambda: runner.call(scene, lights),
                 min_time_s=cfg.min_time_s,

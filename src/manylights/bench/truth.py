@@ -79,3 +79,18 @@ def checked(scene, lights, pixels: np.ndarray, rows: np.ndarray, check_pixels: i
         "ok": bool(diff <= CHECK_TOLERANCE),
         "numpy_rows": ref,
     }
+
+
+def verified(scene, lights, pixels: np.ndarray, rows: np.ndarray, check_pixels: int):
+    """``(pixels, rows, check)``: the float64 kernel's truth as it is where it passes
+    :func:`checked`, else NumPy's values at the checked pixels only; ``check`` is the
+    record (:func:`checked`'s without ``numpy_rows``, and a ``note`` where it failed)."""
+    check = checked(scene, lights, pixels, rows, check_pixels)
+    numpy_rows = check.pop("numpy_rows")
+    if check["ok"]:
+        return pixels, rows, check
+    check["note"] = (
+        f"the float64 kernel differs from NumPy by {check['max_rel_diff']:.1e} "
+        f"(> {CHECK_TOLERANCE:g}): the truth is NumPy's {check['pixels']} px only"
+    )
+    return pixels[: check["pixels"]], numpy_rows, check
