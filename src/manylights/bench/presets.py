@@ -22,26 +22,32 @@ QUICK = {
 }
 
 #: ``--preset many``: families 1, 3 and 5 (clusters, vpl, glossy) at 1920x1080 with 1e4,
-#: 1e5 and 1e6 lights for brute force, lightcuts, stochastic and auto (float32): one
-#: warm-up (which builds the light tree and the kernels: ``first_call_s``) and one timed
-#: call per setting, brute force predicted where over budget, the reference on a seeded
-#: sample of at most 1024 pixels within 12 s. About 5 min on 2 cores when the approximate
-#: methods take a few seconds per frame (their settings predicted over 30 s, on a
-#: mosaic of 16x16 windows, are skipped; auto always runs: it bounds its own cost).
+#: 1e5 and 1e6 lights for brute force, lightcuts, stochastic and auto (float32), within
+#: 5 min on 2 cores. auto runs first in each group, once: its call is a user's first call
+#: on a new light set (tree build and choice included; last in a scene's first group, so
+#: that the others compile its kernels). Every other setting is called
+#: once, and once more only when that call compiled a kernel or built a light tree
+#: (``warmup="if_built"``); brute force is predicted where over budget, other settings
+#: predicted over 30 s from two pilots (fixed + per-pixel cost) are skipped. The truth is
+#: float64 brute force on a seeded sample of up to 1024 pixels within 8 s (~500 at 1e6
+#: lights on the glossy family), checked against the NumPy reference at 8 of them.
 MANY = {
     "scenes": ("clusters", "vpl", "glossy"),
     "resolutions": ((1920, 1080),),
     "lights": (10**4, 10**5, 10**6),
     "methods": ("brute", "lightcuts", "stochastic", "auto"),
-    # lightcuts: its default and the earlier best shared-cut setting (the per-tile, bounded
-    # and Hoeffding ones cost 20-250 s a frame at 1e6 here, or stop at max_cut on 36-85 %
-    # of pixels at 1e4-1e5: a `--preset many` run of this session, issue 12's closing note)
+    # lightcuts: its default. The earlier best shared-cut setting ("criterion=walter
+    # cut_block=4 error_threshold=0.02 estimate=representative") was slower than it in
+    # all 24 groups of three runs (2026-12-15 and -22) and 2-5x less accurate in all but
+    # two (there the default's rel-RMSE, 3-4 %, came from a few outlier pixels of a
+    # 770-pixel sample); it cost ~20 % of the preset. The per-tile, bounded and Hoeffding ones
+    # cost 20-250 s a frame at 1e6 here, or stop at max_cut on 36-85 % of pixels at
+    # 1e4-1e5 (issue 12's closing note).
     "only": (
         "brute/*",
         "stochastic/*",
         "auto/*",
         "lightcuts/float32/error_threshold=0.03",
-        "lightcuts/float32/criterion=walter cut_block=4 *",
     ),
     "precisions": ("float32",),
     "kernels": ("specialized",),
@@ -51,7 +57,10 @@ MANY = {
     "max_subset": 1024,
     "min_subset": 64,
     "full_reference_s": 0.0,
-    "reference_budget_s": 12.0,  # 64 float64 pixels at 1e6 lights: ~10 s
+    "reference": "float64-kernel",
+    "reference_check": 8,  # NumPy at 8 px of 1e6 lights: ~1.2 s
+    "reference_budget_s": 8.0,
+    "warmup": "if_built",
     "peak_s": 0.15,
 }
 PRESETS = {"quick": QUICK, "many": MANY}
