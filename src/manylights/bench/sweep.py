@@ -31,12 +31,10 @@ from .runners import KERNELS, NOMINAL_RATES, PEERS, Runner, build_runners, built
 #: The runner every ``speedup_vs_brute`` is relative to.
 BASE_KEY = "brute/float32/specialized"
 
-#: Coarsest pilot (every n-th row and column) that an approximate method is timed on
-#: when the light-count scaling of its measured rate predicts it over budget. The step is
-#: chosen so that a pilot scaling like brute force costs about budget / 4, and clamped to
-#: this (at 16, light trees at 1280x720 x 1e6 lights, predicted 5,900 s from the 1e5 rate,
-#: were skipped unmeasured; ``stochastic``, whose cost does not grow with the light count,
-#: was skipped in ``--quick`` from 1,000 lights on).
+#: Coarsest pilot (every n-th row and column) an approximate method is timed on when its
+#: rate's light-count scaling predicts it over budget: the step makes a brute-force-like
+#: pilot cost ~budget / 4, clamped to this (at 16, 1e6-light trees at 1280x720 went
+#: unmeasured on a 5,900 s prediction, stochastic from 1e3 lights on in ``--quick``).
 MAX_PILOT_STEP = 64
 
 #: :attr:`BenchConfig.warmup` values.
