@@ -24,7 +24,8 @@ of each measured time); on another kind of device their ratios to brute force ma
 which only moves the choice between candidates whose predictions are close.
 
 Before the pilot a method's work measure is a *prior* (:func:`prior_measures`): a
-shared cut stops at ``max_cut``, a sample descends ``log2(N / samples) − 1`` levels, a
+shared cut of ``min(max_cut, N, PRIOR_CUT · √N)`` nodes (:data:`PRIOR_CUT`), its virtual
+lights at most ``N``, a sample descends ``log2(N / samples) − 1`` levels, a
 light list holds the lights whose influence sphere holds a sampled pixel; after the pilot
 it is what the pilot measured (:func:`pilot_measures`).
 
@@ -227,14 +228,26 @@ def vec_of(request: ShadeRequest) -> int:
     return 4 if request.precision == "float64" else 16
 
 
+#: A shared cut's prior size is at most PRIOR_CUT * sqrt(N) nodes (and max_cut): 63, 200,
+#: 632, 1000 from 1e3 to 1e6 lights, under the mean cuts measured up to 1e4 lights (107-152
+#: and 185-335 on the bench families at 1080p, seeds 100-101: benchmarks/results/
+#: heldout_1080p.jsonl),
+#: about them at 1e5 (265-528) and above them at 1e6 (344-677), where the choice between
+#: tree settings is made on the pilot. A cut at max_cut (the prior before) made lightcuts
+#: look 4x brute force at 1e3 lights and 12 s at 1e4 (windowed; it ran in 3.3 s), so auto
+#: never tried it there and chose brute force or a light list, 1.7-2.4x slower.
+PRIOR_CUT = 2.0
+
+
 def prior_measures(method, options, request, *, sample_xyz=None, radii=None) -> dict:
     """A method's work measures before the pilot (see the module docstring); ``radii``
     keeps the lights' influence radii by ``epsilon`` between calls."""
     lights = request.lights
     n = len(lights)
     if method == "lightcuts":
-        cut = min(int(options["max_cut"]), n)
-        return {"cut_mean": cut, "virtual_lights_mean": cut * 2 ** int(options["strata"])}
+        cut = min(int(options["max_cut"]), n, int(PRIOR_CUT * math.sqrt(n)))
+        virtual = min(cut * 2 ** int(options["strata"]), n)
+        return {"cut_mean": cut, "virtual_lights_mean": virtual}
     if method == "stochastic":
         depth = max(1.0, math.log2(max(n, 1) / int(options["samples"])) - 1)
         return {"depth_mean": depth}
