@@ -19,19 +19,32 @@ from manylights.bench import accuracy, scenes
 from manylights.pixels import select_pixels
 
 
-def main(family: str, n: int, k: int, seed: int = 0) -> None:
+def family_sample(family: str, n: int, seed: int, k: int, sample_seed: int):
+    """``(scene, lights, pix, kw, ref)``: a bench family scene at 1920x1080 with ``n`` of
+    its lights (``seed``), ``k`` seeded foreground pixels (``sample_seed``), the shade
+    keywords and those pixels' float64 truth (``(k, 3)``)."""
     scene = scenes.make_scene(family, (1920, 1080), seed)
     lights = scenes.make_lights("family", n, scene, seed)
-    pix = accuracy.sample_pixels(scene.foreground, k, seed)
+    pix = accuracy.sample_pixels(scene.foreground, k, sample_seed)
     kw = dict(progress=False, **scene.shade_kwargs)
     gb = select_pixels(scene.gbuffer, pix)
     ref = ml.shade(gb, lights, scene.materials, precision="float64", **kw).reshape(-1, 3)
+    return scene, lights, pix, kw, ref
+
+
+def timed_lightcuts(scene, lights, pix, kw, **options):
+    """``(seconds, (k, 3) float64 image at pix)`` of one lightcuts call on ``scene``."""
+    t0 = time.perf_counter()
+    img = ml.shade(scene.gbuffer, lights, scene.materials, method="lightcuts", **kw, **options)
+    seconds = time.perf_counter() - t0
+    return seconds, img.reshape(-1, 3)[pix].astype(np.float64)
+
+
+def main(family: str, n: int, k: int, seed: int = 0) -> None:
+    scene, lights, pix, kw, ref = family_sample(family, n, seed, k, seed)
     ref_norm = np.linalg.norm(ref, axis=1)
     for opts in ({}, {"cut_reuse": "refine"}):
-        t0 = time.perf_counter()
-        img = ml.shade(scene.gbuffer, lights, scene.materials, method="lightcuts", **kw, **opts)
-        seconds = time.perf_counter() - t0
-        got = img.reshape(-1, 3)[pix]
+        seconds, got = timed_lightcuts(scene, lights, pix, kw, **opts)
         rel = np.linalg.norm(got - ref, axis=1) / np.maximum(ref_norm, 1e-30)
         rmse = np.sqrt(np.sum((got - ref) ** 2) / np.sum(ref**2))
         worst = np.argsort(rel)[-3:]

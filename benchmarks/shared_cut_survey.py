@@ -10,27 +10,16 @@ scene's material set); they are not the benchmark's.
 from __future__ import annotations
 
 import sys
-import time
 
 import numpy as np
 
-import manylights as ml
-from manylights.bench import accuracy, scenes
 from manylights.metrics import per_pixel_rel_error
-from manylights.pixels import select_pixels
+from shared_cut_outliers import family_sample, timed_lightcuts  # (this folder)
 
 
 def survey(family: str, n: int, seed: int, k: int) -> str:
-    scene = scenes.make_scene(family, (1920, 1080), seed)
-    lights = scenes.make_lights("family", n, scene, seed)
-    pix = accuracy.sample_pixels(scene.foreground, k, seed + 7)
-    kw = dict(progress=False, **scene.shade_kwargs)
-    sample = select_pixels(scene.gbuffer, pix)
-    ref = ml.shade(sample, lights, scene.materials, precision="float64", **kw).reshape(-1, 3)
-    t0 = time.perf_counter()
-    img = ml.shade(scene.gbuffer, lights, scene.materials, method="lightcuts", **kw)
-    seconds = time.perf_counter() - t0
-    got = img.reshape(-1, 3)[pix].astype(np.float64)
+    scene, lights, pix, kw, ref = family_sample(family, n, seed, k, seed + 7)
+    seconds, got = timed_lightcuts(scene, lights, pix, kw)
     rel = per_pixel_rel_error(got, ref)
     over = np.linalg.norm(got, axis=1) > np.linalg.norm(ref, axis=1)
     bad = rel > 0.1

@@ -234,9 +234,9 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
  * cuts +2-4 % on the other families, at weight 1.5. Weight 2.5 (1920x1080, 1e6 lights,
  * 2048 sample pixels): volume seed 100, whose flat top of a box was 2.1-2.4 % low on its
  * whole face, from 98.4 % to 99.9 % within 2 %, cuts +5 % (vpl seed 0), +2.5 % (glossy
- * seed 1), +5 % (volume 100); weight 4 gained nothing more. Not for windowed lights: l = 0 there also where a
- * window closes, which the radius bands (lighttree.py) already handle, and the weight cost
- * them 1.44x on the full frame. */
+ * seed 1), +5 % (volume 100); weight 4 gained nothing more. Not for windowed lights:
+ * l = 0 there also where a window closes, which the radius bands (lighttree.py) already
+ * handle, and the weight cost them 1.44x on the full frame. */
 #if ATTENUATION == ATTENUATION_WINDOWED
 ML_INLINE realv walter_val(const realv u, const realv l)
 {

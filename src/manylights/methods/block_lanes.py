@@ -85,30 +85,33 @@ def block_arrays(gbuffer, *, block_px: int) -> dict:
     unit = normal / np.sqrt(np.maximum(length2, np.float32(1e-30)))[:, :, None]  # (0 stays 0)
     side = (n_blocks, block_px, block_px)
     p, ok = rel.reshape(*side, 3), valid.reshape(side)
-    ratio = []
-    for axis in (2, 1):  # horizontal neighbours, then vertical ones
-        a = [slice(None)] * 3
-        b = list(a)
-        a[axis], b[axis] = slice(1, None), slice(None, -1)
-        both = (ok[tuple(a)] & ok[tuple(b)]).reshape(n_blocks, -1)
-        d = (p[tuple(a)] - p[tuple(b)]).reshape(n_blocks, -1, 3)
-        step = np.sort(np.where(both, np.sqrt(np.einsum("bpk,bpk->bp", d, d)), np.inf), axis=1)
-        n = both.sum(axis=1)
-        median = step[np.arange(n_blocks), n // 2]
-        # (no two neighbours, or neighbours that coincide: any positive scale will do)
-        median = np.where((n > 0) & (median > 0), median, 1).astype(np.float32)
-        top = step[np.arange(n_blocks), np.maximum(n - 1, 0)]
-        ratio.append(np.where(n > 0, top / median, np.inf))
-        if axis == 2:
-            footprint = median
+    footprint, across = neighbour_steps(p[:, :, 1:], p[:, :, :-1], ok[:, :, 1:] & ok[:, :, :-1])
+    _, down = neighbour_steps(p[:, 1:], p[:, :-1], ok[:, 1:] & ok[:, :-1])
     return {
         "grid": grid,
         "rel": rel,
         "unit": unit,
         "ids": tiled(ids, block_px, -1)[keep],
         "footprint": footprint,
-        "steps": np.stack(ratio, axis=1),
+        "steps": np.stack([across, down], axis=1),
     }
+
+
+def neighbour_steps(a: np.ndarray, b: np.ndarray, both: np.ndarray):
+    """``(median, ratio)`` per block of the distances between neighbouring positions ``a``
+    and ``b`` (``(n_blocks, ..., 3)``) where ``both`` are foreground: the median (1 where
+    there are none, or they coincide: any positive scale will do) and the largest over it
+    (inf where there are none)."""
+    n_blocks = a.shape[0]
+    both = both.reshape(n_blocks, -1)
+    d = (a - b).reshape(n_blocks, -1, 3)
+    step = np.sort(np.where(both, np.sqrt(np.einsum("bpk,bpk->bp", d, d)), np.inf), axis=1)
+    n = both.sum(axis=1)
+    rows = np.arange(n_blocks)
+    median = step[rows, n // 2]
+    median = np.where((n > 0) & (median > 0), median, 1).astype(np.float32)
+    top = step[rows, np.maximum(n - 1, 0)]
+    return median, np.where(n > 0, top / median, np.inf)
 
 
 def smooth_blocks(arrays: dict) -> np.ndarray:
