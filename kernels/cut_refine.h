@@ -6,7 +6,8 @@
  * stated in lightcuts.cl.
  *
  * Options (-D, defaults here): MAX_CUT (the queue's capacity: the max_cut option),
- * CRITERION, STRATA (cutnodes.h), WRITE_CUT, WRITE_STRATA (lightcuts.cl). */
+ * CRITERION, STRATA (cutnodes.h), WRITE_CUT, WRITE_STRATA (lightcuts.cl), WRITE_FINE (the
+ * strata_threshold option: write_levels; 0 writes every member WRITE_STRATA down). */
 #ifndef MANYLIGHTS_CUT_REFINE_H
 #define MANYLIGHTS_CUT_REFINE_H
 
@@ -24,6 +25,9 @@
 #endif
 #ifndef WRITE_STRATA
 #define WRITE_STRATA STRATA
+#endif
+#ifndef WRITE_FINE
+#define WRITE_FINE 0
 #endif
 
 #include "lighttree.h"
@@ -59,6 +63,7 @@ typedef struct {
 #if WRITE_CUT
     __global int *members; /* the final cut, as write_member numbers it */
     int n_members, n_internal;
+    real reach2; /* lanes_reach2 of the lanes */
 #endif
 } cut_t;
 
@@ -123,12 +128,66 @@ ML_INLINE void key_drift(const realv e, const realv w, real *lo, real *hi)
     *hi = hmax(select(ZERO, rel, w > ZERO));
 }
 
-/* Reference r leaves the refinement for good: with WRITE_CUT it is written to the cut. */
-ML_INLINE void cut_final(cut_t *c, __global const real *nodes, const int r)
+/* Levels a member is written down (shared cuts), `ratio` its max over lanes of
+ * val / (eps |E|): WRITE_STRATA at ratio >= WRITE_FINE, one fewer per halving below, down
+ * to WRITE_MIN_LEVELS (its two children), and WRITE_STRATA for any node in the near
+ * field (near: lane_near_field). Never the node alone: one centroid for a node no sample
+ * lane saw lit, or saw dim, left pixels between the samples 20-50 % off (160x120, 1e4
+ * lights, clusters and glossy seeds 3-5: up to 1 in 300 pixels; none at one level). */
+#define WRITE_MIN_LEVELS 1
+ML_INLINE int write_levels(const real ratio, const int near)
+{
+    int lv = WRITE_STRATA;
+    real lim = (real)WRITE_FINE;
+    while (!near && lv > WRITE_MIN_LEVELS && ratio < lim) {
+        lv--;
+        lim *= (real)0.5f;
+    }
+    return lv;
+}
+
+/* 1 if internal point node r's box is within `reach2` (squared) of an active lane: a
+ * pixel between the lanes may then be far nearer to it than any lane, and its small
+ * val at the lanes says nothing there. */
+ML_INLINE int lane_near_field(__global const real *nodes, const int r, const surface_t *p,
+                              const real reach2)
+{
+    __global const real *nd = nodes + r * NODE_STRIDE;
+    if (NODE_KIND_OF(nd) == LIGHT_KIND_DIRECTIONAL)
+        return 0;
+    const __global real *lo = nd + NODE_LO, *hi = nd + NODE_HI;
+    realv gx = max(max(lo[0] - p->x.x, p->x.x - hi[0]), ZERO);
+    realv gy = max(max(lo[1] - p->x.y, p->x.y - hi[1]), ZERO);
+    realv gz = max(max(lo[2] - p->x.z, p->x.z - hi[2]), ZERO);
+    realv d2 = select((realv)(REAL_MAX), gx * gx + gy * gy + gz * gz, p->active != ZERO);
+    return hmin(d2) < reach2;
+}
+
+/* Reference r leaves the refinement for good: with WRITE_CUT it is written to the cut,
+ * write_levels(ratio) levels down. */
+ML_INLINE void cut_final(cut_t *c, __global const real *nodes, const int r, const real ratio,
+                         const surface_t *p)
 {
 #if WRITE_CUT
-    write_member(nodes, r, c->n_internal, WRITE_STRATA, c->members, &c->n_members);
+    const int near = r >= 0 && WRITE_FINE > 0 && lane_near_field(nodes, r, p, c->reach2);
+    write_member(nodes, r, c->n_internal, write_levels(ratio, near), c->members,
+                 &c->n_members);
 #endif
+}
+
+/* The near field's reach (lane_near_field), squared: the diagonal of the active lanes'
+ * bounding box (the block's sample pixels in space). */
+ML_INLINE real lanes_reach2(const surface_t *p)
+{
+    const realv big = (realv)(REAL_MAX), on = p->active;
+    real e2 = 0;
+    const realv *axes[3] = {&p->x.x, &p->x.y, &p->x.z};
+    for (int k = 0; k < 3; ++k) {
+        const real a = hmax(select(-big, *axes[k], on != ZERO));
+        const real b = hmin(select(big, *axes[k], on != ZERO));
+        e2 += (a - b) * (a - b);
+    }
+    return e2;
 }
 
 /* Add reference r to the cut (add_ref, at the active lanes): an inner node with val > 0 at
@@ -143,7 +202,7 @@ ML_INLINE void cut_add(cut_t *c, const int r, __global const real *nodes,
         queue_push(&c->q, r, v, keyed ? hmax(v * w) : 0);
         KAHAN(c->s2, c->cs2, SUM_TERM(v));
     } else {
-        cut_final(c, nodes, r);
+        cut_final(c, nodes, r, 0, p);
     }
 }
 

@@ -73,6 +73,7 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
     /* (the members that are never refined are written as they come, the rest at the end) */
     c.members = cut_out + (long)get_global_id(0) * cut_stride;
     c.n_internal = n_internal;
+    c.reach2 = p.any_active ? lanes_reach2(&p) : 0;
 #endif
     if (p.any_active) {
         for (int i = 0; i < n_roots; ++i)
@@ -81,9 +82,11 @@ __kernel void shade_lightcuts(__global const real *restrict position, /* 3 plane
     }
     __global int *st = tile_stats + LIGHTCUTS_STATS * tile;
 #if WRITE_CUT
+    const realv e_final = norm_e(p.amb_r, p.amb_g, p.amb_b, &c.t);
     for (int i = 0; i < c.q.n_slots; ++i)
-        if (c.q.ref[i] >= 0)
-            cut_final(&c, nodes, c.q.ref[i]);
+        if (c.q.ref[i] >= 0) {
+            cut_final(&c, nodes, c.q.ref[i], hmax(c.q.val[i] / e_final) / eps, &p);
+        }
     cut_write_stats(st, &c, c.n_members);
 #else
     cut_write_stats(st, &c, 0);

@@ -186,7 +186,8 @@ def test_tree_ahead_builds_the_defaults_records_that_lightcuts_then_reuses():
     assert ahead.done() and ahead.exception() is None and parts["tree"] >= 0.0
     d = lightcuts.DEFAULTS
     _, _, times = get_packed(req.lights, req.gbuffer.eye, np.float32, seed=d["tree_seed"],
-                             strata=d["strata"], estimate=d["estimate"])  # fmt: skip
+                             strata=lightcuts.effective_strata(d, req.lights),
+                             estimate=d["estimate"])  # fmt: skip
     assert times["tree_cached"] and times["tree_build_s"] == 0.0
     # the records are the ones lightcuts packs: its render finds them cached
     _, stats = ml.shade(req.gbuffer, req.lights, req.materials, method="lightcuts",

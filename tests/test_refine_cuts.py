@@ -81,7 +81,7 @@ def test_lights_no_sample_pixel_sees_are_refined_at_every_pixel(rng):
     kw = dict(ambient_light=AMBIENT, method="lightcuts", error_threshold=1e-7, max_cut=1000)
     img = ml.shade(gb, lights, mats, **kw, cut_block=4, cut_reuse="refine", block_threshold=0.5)
     assert per_pixel_rel_error(img, truth)[fg].max() < 1e-4
-    summed = ml.shade(gb, lights, mats, **kw, cut_block=4)
+    summed = ml.shade(gb, lights, mats, **kw, cut_block=4, strata=2)
     assert per_pixel_rel_error(summed, truth)[fg].max() > 0.05  # (the scene tells them apart)
 
 

@@ -58,6 +58,7 @@ import pyopencl as cl
 from ..io.files import write_json
 from ..pixels import foreground_index, select_pixels
 from ..records import Lights
+from . import lightcuts
 from .light_lists import influence_radii
 from .protocol import ShadeRequest, run_method
 
@@ -239,6 +240,18 @@ def vec_of(request: ShadeRequest) -> int:
 PRIOR_CUT = 2.0
 
 
+def prior_virtual_per_member(options, lights) -> int:
+    """Virtual lights a shared cut writes per member, before the pilot: ``2**strata``, or
+    half that with a ``strata_threshold`` above 0 (the default), which writes most members
+    a level shallower (measured 2.3-2.4 at strata 2 and 4.0 at strata 3, windowed; 1080p,
+    1e6 lights, tuning seeds: ``shared_cuts.STRATA_THRESHOLD``)."""
+    strata = lightcuts.effective_strata(options, lights)
+    threshold = options.get("strata_threshold")
+    if threshold is None:
+        threshold = lightcuts.STRATA_THRESHOLD
+    return 2 ** max(strata - 1, 0) if threshold > 0 else 2**strata
+
+
 def prior_measures(method, options, request, *, sample_xyz=None, radii=None) -> dict:
     """A method's work measures before the pilot (see the module docstring); ``radii``
     keeps the lights' influence radii by ``epsilon`` between calls."""
@@ -246,7 +259,7 @@ def prior_measures(method, options, request, *, sample_xyz=None, radii=None) -> 
     n = len(lights)
     if method == "lightcuts":
         cut = min(int(options["max_cut"]), n, int(PRIOR_CUT * math.sqrt(n)))
-        virtual = min(cut * 2 ** int(options["strata"]), n)
+        virtual = min(cut * prior_virtual_per_member(options, lights), n)
         return {"cut_mean": cut, "virtual_lights_mean": virtual}
     if method == "stochastic":
         depth = max(1.0, math.log2(max(n, 1) / int(options["samples"])) - 1)
@@ -297,7 +310,8 @@ def work_units(method, options, measures, request, *, pixels: int, scale: float)
     if method == "lightcuts":
         cut = measures["cut_mean"]
         if int(options["cut_block"]) == 1:
-            return pixels * cut * (K_NODE + 2 ** int(options["strata"]))
+            strata = lightcuts.effective_strata(options, request.lights)
+            return pixels * cut * (K_NODE + 2**strata)
         blocks = measures.get("tiles")
         block_px = (int(options["cut_block"]) * math.isqrt(vec_of(request))) ** 2
         blocks = blocks * scale if blocks is not None else pixels / block_px

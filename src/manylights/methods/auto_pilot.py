@@ -189,7 +189,8 @@ def tree_ahead(request: ShadeRequest, listed) -> Future | None:
     d = lightcuts.DEFAULTS
     dtype = np.float64 if request.precision == "float64" else np.float32
     eye = request.gbuffer.eye
-    opts = {"seed": d["tree_seed"], "strata": d["strata"], "estimate": d["estimate"]}
+    strata = lightcuts.effective_strata(d, request.lights)
+    opts = {"seed": d["tree_seed"], "strata": strata, "estimate": d["estimate"]}
     return TREE_POOL.submit(get_packed, request.lights, eye, dtype, **opts)
 
 

@@ -109,11 +109,16 @@ same trees, bit for bit).
 
 Options: ``error_threshold`` (0.03), ``max_cut`` (1000, at most :data:`MAX_CUT`; per
 radius band, above),
-``criterion``, ``estimate``, ``strata`` (0–4, default 2), ``tree_seed``
+``criterion``, ``estimate``, ``strata`` (0–4; ``None``: 2, or 3 for windowed lights with
+shared cuts, :func:`effective_strata`), ``tree_seed``
 (representatives), ``cut_block`` (4; 1: a cut per tile; at most :data:`MAX_CUT_BLOCK`),
 ``cut_reuse`` (``"sum"``: with ``cut_block > 1`` sum the block's cut; ``"refine"``: refine
 each tile from it), ``block_threshold`` (``cut_reuse="refine"`` only; ``None``: the
-target ``error_threshold``).
+target ``error_threshold``), ``strata_threshold`` (``cut_block > 1`` with
+``cut_reuse="sum"``: a member of the block's cut whose val is below
+``strata_threshold · ε · ‖E‖`` at every sample pixel is written one level shallower than
+``strata`` per halving below; 0: every member ``strata`` levels down; ``None``: 0.5,
+:data:`manylights.methods.shared_cuts.STRATA_THRESHOLD`).
 ``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per cut, averaged over foreground
 pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles`` (tiles or blocks with foreground),
 ``tile``, ``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``, ``build_s``,
@@ -132,7 +137,7 @@ from ..device.kernel_interface import SHADE_LIGHTCUTS
 from .option_types import Choice, Integer, Real
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 from .refined_cuts import CUT_REUSE, REFINE_STATS, refine_threshold, run_refined
-from .shared_cuts import run_blocks
+from .shared_cuts import STRATA_THRESHOLD, run_blocks
 from .tree_driver import TREE_STATS, run_tiles
 
 #: Largest max_cut: the cut lives in the work-item's private memory (about 80 bytes per node,
@@ -147,18 +152,34 @@ DEFAULTS = {
     "error_threshold": 0.03,
     "max_cut": 1000,
     "criterion": "walter",
-    "strata": 2,
+    "strata": None,
     "tree_seed": 0,
     "cut_block": 4,
     "estimate": "centroid",
     "cut_reuse": "sum",
     "block_threshold": None,
+    "strata_threshold": None,
 }
 #: The previous defaults: per-tile cuts, random representatives, the Hoeffding rule (its
 #: probable per-pixel bound); the presets that meant them name them.
 PER_TILE_HOEFFDING = {"criterion": "hoeffding", "estimate": "representative", "cut_block": 1}
 OLD = {"estimate": "representative"}
 OLD_PER_TILE = {"estimate": "representative", "cut_block": 1}
+
+
+def effective_strata(options: dict, lights) -> int:
+    """The ``strata`` a lightcuts call with ``options`` (all of them, defaults included)
+    uses on ``lights``: the option, or by default 2, and 3 for windowed lights with shared
+    cuts (``cut_block > 1``, ``cut_reuse="sum"``): a windowed node's estimate takes one
+    light's window radius, and deeper strata average more of them. Measured
+    (benchmarks/strata_threshold.py, 1920x1080, 1e6 lights, windowed seed 201, 1024
+    sample pixels): strata 2 (``strata_threshold`` 0) 0.88 % rel-RMSE, 98.5 % within 2 %,
+    3020 virtual lights per pixel; strata 3 with the default ``strata_threshold`` 0.68 %,
+    100 %, 3647 (1.2x the time)."""
+    if options["strata"] is not None:
+        return int(options["strata"])
+    shared = int(options["cut_block"]) > 1 and options["cut_reuse"] == "sum"
+    return 3 if shared and lights.attenuation == "windowed" else 2
 
 
 def run(
@@ -173,15 +194,25 @@ def run(
     cut_reuse,
     block_threshold,
     estimate,
+    strata_threshold,
 ) -> Shaded:
     """Shade with Lightcuts; see :mod:`manylights.methods.lightcuts`."""
     # option types and ranges: checked by the registry (option_types below)
     lights = request.lights
+    strata = effective_strata(
+        {"strata": strata, "cut_block": cut_block, "cut_reuse": cut_reuse}, lights
+    )
     n_roots = np.unique(lights.kind).size  # one tree per light kind
     if max_cut < n_roots and (cut_block == 1 or cut_reuse == "refine"):
         raise ValueError(
             f"max_cut={max_cut} is less than {n_roots}, the number of light trees (point and "
             "directional lights have one each): use max_cut >= 2"
+        )
+    if strata_threshold is not None and (cut_block == 1 or cut_reuse == "refine"):
+        raise ValueError(
+            f"strata_threshold={strata_threshold!r} applies to shared cuts only (cut_block > 1 "
+            f"with cut_reuse='sum'; got cut_block={cut_block}, cut_reuse={cut_reuse!r}): "
+            "leave strata_threshold=None"
         )
     # a tree split into radius bands (lighttree.radius_band) is refined in space once per
     # band: max_cut counts per band (up to MAX_CUT in all)
@@ -205,7 +236,12 @@ def run(
         threshold = refine_threshold(cut_reuse, error_threshold, block_threshold)
         img, unit_stats, fg, times = run_refined(request, **blocks, block_threshold=threshold)
     elif cut_block > 1:
-        img, unit_stats, fg, times = run_blocks(request, **blocks)
+        if strata_threshold is None:
+            strata_threshold = STRATA_THRESHOLD
+        img, unit_stats, fg, times = run_blocks(
+            request, **blocks, strata_threshold=strata_threshold
+        )
+        times["strata_threshold"] = float(strata_threshold)
     else:
         img, unit_stats, fg, times = run_tiles(
             request,
@@ -274,6 +310,8 @@ EXTRA_STATS = {
     "(rows, columns)",
     "select_s": "(cut_block > 1 or cut_reuse='refine') seconds of the cut-selection pass "
     "(part of shade_s)",
+    "strata_threshold": "(cut_block > 1, cut_reuse='sum') the strata_threshold used "
+    "(the option, or its default for the lights)",
     **REFINE_STATS,
 }
 
@@ -286,12 +324,13 @@ register(
             "error_threshold": Real(0, 1),
             "max_cut": Integer(1, MAX_CUT),
             "criterion": Choice(tuple(CRITERIA)),
-            "strata": Integer(0, lighttree.MAX_STRATA),
+            "strata": Integer(0, lighttree.MAX_STRATA, optional=True),
             "tree_seed": Integer(0),
             "cut_block": Integer(1, MAX_CUT_BLOCK),
             "cut_reuse": Choice(CUT_REUSE),
             "block_threshold": Real(0, 1, optional=True),
             "estimate": Choice(tuple(layout.ESTIMATES)),
+            "strata_threshold": Real(0, optional=True, lo_included=True),
         },
         summary="Lightcuts: per-tile cuts of a light tree, error bound < threshold × estimate",
         error_option="error_threshold",

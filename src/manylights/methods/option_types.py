@@ -31,19 +31,24 @@ def _is_real(value) -> bool:
 
 @dataclass(frozen=True)
 class Integer:
-    """An integer in ``[lo, hi]`` (``hi=None``: no upper limit)."""
+    """An integer in ``[lo, hi]`` (``hi=None``: no upper limit); ``optional``: ``None`` is
+    allowed too."""
 
     lo: int
     hi: int | None = None
+    optional: bool = False
 
     def describe(self) -> str:
-        return (
+        what = (
             f"an integer >= {self.lo}"
             if self.hi is None
             else f"an integer in [{self.lo}, {self.hi}]"
         )
+        return what + (" or None" if self.optional else "")
 
-    def check(self, name: str, value) -> int:
+    def check(self, name: str, value) -> int | None:
+        if value is None and self.optional:
+            return None
         ok = _is_integer(value) and value >= self.lo and (self.hi is None or value <= self.hi)
         if not ok:
             raise OptionValueError(f"{name} must be {self.describe()}, got {value!r}")
@@ -53,17 +58,20 @@ class Integer:
 @dataclass(frozen=True)
 class Real:
     """A finite real number in the open interval ``(lo, hi)`` (``hi=None``: no upper
-    limit); ``optional``: ``None`` is allowed too."""
+    limit; ``lo_included``: ``lo`` itself too); ``optional``: ``None`` is allowed too."""
 
     lo: float
     hi: float | None = None
     optional: bool = False
+    lo_included: bool = False
 
     def describe(self) -> str:
+        above = ">=" if self.lo_included else ">"
+        left = "[" if self.lo_included else "("
         what = (
-            f"a finite number > {self.lo:g}"
+            f"a finite number {above} {self.lo:g}"
             if self.hi is None
-            else f"a number in ({self.lo:g}, {self.hi:g})"
+            else f"a number in {left}{self.lo:g}, {self.hi:g})"
         )
         return what + (" or None" if self.optional else "")
 
@@ -73,7 +81,7 @@ class Real:
         ok = (
             _is_real(value)
             and math.isfinite(float(value))
-            and float(value) > self.lo
+            and (float(value) > self.lo or (self.lo_included and float(value) == self.lo))
             and (self.hi is None or float(value) < self.hi)
         )
         if not ok:

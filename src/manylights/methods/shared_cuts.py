@@ -9,9 +9,14 @@ block of ``cut_block × cut_block`` tiles shares one:
    its lanes (:func:`block_samples`: ``vec`` lit pixels, on a grid over a smooth block,
    spread by farthest-point sampling over any other, :mod:`manylights.methods.block_lanes`),
    and writes the final cut as
-   *virtual lights*: each inner cut node's ``2**strata`` strata as their representatives
-   with the stratum's radiance (leaves as themselves), as entries of the
-   :func:`virtual_lights` table;
+   *virtual lights*: each inner cut node's strata as their representatives with the
+   stratum's radiance (leaves as themselves), as entries of the :func:`virtual_lights`
+   table: ``2**strata`` of them, or fewer for a node whose bound is small at every sample
+   pixel and which lies outside the lanes' near field (``strata_threshold`` ``t``: a
+   node of val below ``t · ε · ‖E‖`` at every lane, whose box is farther from every lane
+   than the diagonal of the lanes' bounding box, is written one level shallower per
+   halving below, down to its two children; ``kernels/cut_refine.h`` ``write_levels``;
+   :data:`STRATA_THRESHOLD`);
 2. *shade*: the brute-force kernel (``LIGHT_LIST=1``, every specialization) sums the
    block's virtual lights at every pixel of the block; lights of the other kinds
    (directional) are summed exactly, from the same table (the select pass uses the
@@ -64,6 +69,18 @@ SELECT_STRATA = 0
 #: Newton steps of 1/d in the shade pass (real.h DISTANCE_STEPS): 2 leave relative errors
 #: < 1e-5 per virtual light, far below the estimate's own; the pass ran ~10 % faster.
 SHADE_DISTANCE_STEPS = 2
+#: The default ``strata_threshold`` (``None`` in the options), measured with
+#: benchmarks/strata_threshold.py (1920x1080, 1e6 lights, tuning seed 0, 1024 sample
+#: pixels against float64, lightcuts defaults otherwise): 0.5 wrote 0.74-0.75x the virtual
+#: lights per pixel of 0 (vpl, glossy, clusters, volume), for rel-RMSE 0.27-0.37 % ->
+#: 0.30-0.44 %, every scene 100 % within 2 %; the shade pass's time follows the count
+#: (0.9 ns per pixel and virtual light here, whatever the setting). Without the near-field
+#: guard it wrote 0.6x, but at 160x120 (blocks far larger in space) vpl went from 2.0 %
+#: to 4.2 % rel-RMSE (pixels up to 82 % off between the samples); with it, 160x120 keeps
+#: its errors (clusters/glossy/vpl/volume seeds 3-5: rel-RMSE within +0.0004, no new pixel
+#: over 5 %) at 0.9x the virtual lights. Down to one level, never none: without that
+#: floor, 20-50 % outliers even with the guard's far nodes (1 in 300 pixels at 160x120).
+STRATA_THRESHOLD = 0.5
 
 
 def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
@@ -161,8 +178,10 @@ def run_blocks(
     strata: int,
     tree_seed: int,
     estimate: str = "representative",
+    strata_threshold: float = 0.0,
 ):
-    """Shade with block-shared cuts. Returns ``(image, per-block stats, fg pixels, times)``."""
+    """Shade with block-shared cuts. Returns ``(image, per-block stats, fg pixels, times)``;
+    ``strata_threshold``: the module docstring (0: every member ``strata`` levels down)."""
     dc, gbuffer, lights, background = (
         request.device,
         request.gbuffer,
@@ -179,6 +198,7 @@ def run_blocks(
             f"-DSTRATA={SELECT_STRATA}",
             f"-DWRITE_STRATA={int(strata)}",
             "-DWRITE_CUT=1",
+            f"-DWRITE_FINE={float(strata_threshold)!r}f",
         ),
         tree_seed=tree_seed,
         strata=strata,
