@@ -44,7 +44,7 @@
  *
  * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER (+ its constants),
  * MAX_CUT (queue capacity: the max_cut option), CRITERION, STRATA, ESTIMATE (lighttree.h),
- * WRITE_CUT. */
+ * WRITE_CUT, WRITE_STRATA, WRITE_FINE (cut_refine.h). */
 #include "cut_refine.h"
 
 __kernel void shade_lightcuts(__global const real *restrict position, /* 3 planes */

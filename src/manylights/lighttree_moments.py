@@ -110,38 +110,47 @@ def node_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
     """The :class:`NodeCentroids` of ``tree`` over ``lights`` (see the module docstring)."""
     n = tree.n_internal
     order = tree.order
-    pos = np.asarray(lights.position[:, :3], np.float64)[order]
-    rgb = np.asarray(lights.radiance, np.float64)[order]
+    # (np.take: 1.6x as fast as fancy indexing for these row gathers)
+    pos = np.take(np.asarray(lights.position, np.float64), order, axis=0)[:, :3]
+    rgb = np.take(np.asarray(lights.radiance, np.float64), order, axis=0)
     leaf_w = rgb.sum(axis=1)
     leaf_ir = (
         np.zeros(order.size) if lights.radius is None else 1.0 / np.asarray(lights.radius)[order]
     )
     leaf_kind = np.asarray(lights.kind)[order]
     directional = leaf_kind == LIGHT_KIND_DIRECTIONAL
-    leaf_pos = np.where(directional[:, None], normalize_or_zero(pos), pos)
-    # one table per quantity: internal nodes first, then the leaves (reference r: row r,
-    # leaf l: row n + l), so each level is two gathers per quantity
-    w = np.r_[np.zeros(n), leaf_w]
-    wp = np.r_[np.zeros((n, 3)), leaf_w[:, None] * leaf_pos]  # Σ w_i p_i
+    leaf_pos = pos.copy()
+    if directional.any():  # (normalizing every row cost 0.1 s at 1e6 point lights)
+        leaf_pos[directional] = normalize_or_zero(pos[directional])
+    # one table, a row per quantity (w, then Σ w_i p_i): internal nodes first, then the
+    # leaves (reference r: column r, leaf l: column n + l), so each level is two gathers
+    # along contiguous rows (row gathers of (k, 3) arrays took 3x as long)
+    table = np.zeros((4, n + order.size))
+    table[0, n:] = leaf_w
+    table[1:, n:] = (leaf_w[:, None] * leaf_pos).T
     any_directional = bool(np.any(directional))
-    pick = np.r_[np.zeros((n, 3)), leaf_pos]  # directional: the chosen light's direction
+    if any_directional:  # directional: the chosen light's direction
+        pick = np.zeros((n + order.size, 3))
+        pick[n:] = leaf_pos
     row = np.where(tree.child >= 0, tree.child, n - 1 - tree.child.astype(np.int64))
     for level in levels_bottom_up(tree):
         ra, rb = row[level, 0], row[level, 1]
-        w[level] = w[ra] + w[rb]
-        wp[level] = wp[ra] + wp[rb]
+        for quantity in table:  # (row by row: 4x faster than table[:, ra])
+            quantity[level] = quantity.take(ra) + quantity.take(rb)
         if any_directional:  # the child's pick nearer the node's mean direction
             pa, pb = pick[ra], pick[rb]
-            better_b = np.einsum("kj,kj->k", wp[level], pb - pa) > 0
+            better_b = np.einsum("jk,kj->k", table[1:, level], pb - pa) > 0
             pick[level] = np.where(better_b[:, None], pb, pa)
-    w, wp, pick = w[:n], wp[:n], pick[:n]
+    w, wp = table[0, :n], table[1:, :n].T
     lit = w > 0
     safe = np.where(lit, w, 1.0)
     centre = 0.5 * (tree.lo + tree.hi)
     position = np.where(lit[:, None], wp / safe[:, None], centre)
     # (rounding: keep it in the box, where the bounds hold)
     position = np.clip(position, tree.lo, tree.hi)
-    position = np.where((tree.node_kind == LIGHT_KIND_DIRECTIONAL)[:, None], pick, position)
+    if any_directional:
+        node_dir = (tree.node_kind == LIGHT_KIND_DIRECTIONAL)[:, None]
+        position = np.where(node_dir, pick[:n], position)
     # the window radius: the representative's (see the module docstring)
     inv_radius = np.clip(leaf_ir[tree.rep], tree.min_inv_radius, tree.max_inv_radius)
     return NodeCentroids(position, inv_radius, w)

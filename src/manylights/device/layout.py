@@ -191,8 +191,8 @@ def pack_pixel_selection(
     src = np.where(valid, index, 0)
     ids = np.where(valid, gbuffer.material_id.reshape(-1)[src], -1).astype(np.int32)
     fg = (ids >= 0)[:, None]
-    p = gbuffer.position.reshape(-1, 3)[src]
-    q = gbuffer.normal.reshape(-1, 3)[src]
+    p = np.take(gbuffer.position.reshape(-1, 3), src, axis=0)  # (take: faster than [src])
+    q = np.take(gbuffer.normal.reshape(-1, 3), src, axis=0)
     pos = np.zeros((6 if split else 3, stride), dtype=dtype)
     nrm = np.zeros((3, stride), dtype=dtype)
     relative = np.where(fg, p.astype(np.float64) - gbuffer.eye, 0.0).T
