@@ -99,6 +99,8 @@ def test_defaults_per_attenuation(rng, attenuation):
     st_tile = {}
     ml.shade(gb, lights, mats, method="lightcuts", cut_block=1, stats=st_tile)
     assert st_tile["strata"] == 2 and "strata_threshold" not in st_tile
+    _, st_hoeffding = shade(gb, lights, mats, criterion="hoeffding")
+    assert st_hoeffding["strata_threshold"] == 0.0
 
 
 def test_default_threshold_error_against_float64(rng):
@@ -118,6 +120,10 @@ def test_default_threshold_error_against_float64(rng):
         ({"strata_threshold": -0.5}, r"strata_threshold must be a finite number >= 0 or None"),
         ({"strata_threshold": np.nan}, r"strata_threshold must be a finite number >= 0"),
         ({"strata_threshold": 0.5, "cut_block": 1}, r"strata_threshold=0.5 applies to shared"),
+        (
+            {"strata_threshold": 0.5, "criterion": "hoeffding"},
+            r"strata_threshold=0.5 does not apply to criterion='hoeffding'",
+        ),
         (
             {"strata_threshold": 0.5, "cut_reuse": "refine"},
             r"strata_threshold=0.5 applies to shared cuts only .*cut_reuse='refine'",

@@ -90,6 +90,12 @@ Mean cut at 1e4 / 1e5 / 1e6 lights (seed 0, defaults): 228–335 / 320–474 / 3
 family (``benchmarks/stopping_rules.py grid --lights 10000,100000,1000000``): the cut grows
 by about 1.4× per decade of lights.
 
+Written levels (``benchmarks/strata_threshold.py``, 1920×1080, 1e6 lights): with the
+``strata`` and ``strata_threshold`` defaults (below) block-cut members small at every
+sample pixel and outside their near field get fewer levels: 0.74–0.75× the virtual lights
+for +0.03–0.07 points of rel-RMSE; windowed lights (strata 3) 1.2× them for 98.5 → 100 %
+within 2 % (seed 201).
+
 Refined block cuts (``cut_reuse="refine"``, :mod:`manylights.methods.refined_cuts`): the
 block's cut, selected at ``block_threshold`` (default ``error_threshold``), is the
 starting cut of every tile's own refinement, so the rule holds at every pixel as per
@@ -118,7 +124,8 @@ target ``error_threshold``), ``strata_threshold`` (``cut_block > 1`` with
 ``cut_reuse="sum"``: a member of the block's cut whose val is below
 ``strata_threshold · ε · ‖E‖`` at every sample pixel is written one level shallower than
 ``strata`` per halving below; 0: every member ``strata`` levels down; ``None``: 0.5,
-:data:`manylights.methods.shared_cuts.STRATA_THRESHOLD`).
+:data:`manylights.methods.shared_cuts.STRATA_THRESHOLD`, or 0 with
+``criterion="hoeffding"``, whose range assumes every level and which refuses any other).
 ``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per cut, averaged over foreground
 pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles`` (tiles or blocks with foreground),
 ``tile``, ``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``, ``build_s``,
@@ -214,6 +221,12 @@ def run(
             f"with cut_reuse='sum'; got cut_block={cut_block}, cut_reuse={cut_reuse!r}): "
             "leave strata_threshold=None"
         )
+    if strata_threshold and criterion == "hoeffding":
+        raise ValueError(
+            f"strata_threshold={strata_threshold!r} does not apply to criterion='hoeffding' "
+            "(its rule's range, the strata spread, assumes every member written `strata` "
+            "levels down): use strata_threshold=0 or None, or criterion='walter' or 'bound'"
+        )
     # a tree split into radius bands (lighttree.radius_band) is refined in space once per
     # band: max_cut counts per band (up to MAX_CUT in all)
     max_cut = max(int(max_cut), min(int(max_cut) * lighttree.radius_bands(lights), MAX_CUT))
@@ -236,8 +249,8 @@ def run(
         threshold = refine_threshold(cut_reuse, error_threshold, block_threshold)
         img, unit_stats, fg, times = run_refined(request, **blocks, block_threshold=threshold)
     elif cut_block > 1:
-        if strata_threshold is None:
-            strata_threshold = STRATA_THRESHOLD
+        if strata_threshold is None:  # (Hoeffding's range counts every member's strata)
+            strata_threshold = STRATA_THRESHOLD if criterion != "hoeffding" else 0.0
         img, unit_stats, fg, times = run_blocks(
             request, **blocks, strata_threshold=strata_threshold
         )
