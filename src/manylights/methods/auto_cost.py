@@ -58,7 +58,7 @@ import pyopencl as cl
 from ..io.files import write_json
 from ..pixels import foreground_index, select_pixels
 from ..records import Lights
-from . import lightcuts
+from . import shared_cuts
 from .light_lists import influence_radii
 from .protocol import ShadeRequest, run_method
 
@@ -245,10 +245,8 @@ def prior_virtual_per_member(options, lights) -> int:
     half that with a ``strata_threshold`` above 0 (the default), which writes most members
     a level shallower (measured 2.3-2.4 at strata 2 and 4.0 at strata 3, windowed; 1080p,
     1e6 lights, tuning seeds: ``shared_cuts.STRATA_THRESHOLD``)."""
-    strata = lightcuts.effective_strata(options, lights)
-    threshold = options.get("strata_threshold")
-    if threshold is None:
-        threshold = lightcuts.STRATA_THRESHOLD
+    strata = shared_cuts.effective_strata(options, lights)
+    threshold = shared_cuts.effective_strata_threshold(options)
     return 2 ** max(strata - 1, 0) if threshold > 0 else 2**strata
 
 
@@ -310,7 +308,7 @@ def work_units(method, options, measures, request, *, pixels: int, scale: float)
     if method == "lightcuts":
         cut = measures["cut_mean"]
         if int(options["cut_block"]) == 1:
-            strata = lightcuts.effective_strata(options, request.lights)
+            strata = shared_cuts.effective_strata(options, request.lights)
             return pixels * cut * (K_NODE + 2**strata)
         blocks = measures.get("tiles")
         block_px = (int(options["cut_block"]) * math.isqrt(vec_of(request))) ** 2

@@ -37,7 +37,7 @@ import numpy as np
 from ..lighttree_pack import get_packed
 from ..metrics import per_pixel_rel_error, rel_rmse
 from ..pixels import foreground_index, select_pixels, window_mosaic
-from . import lightcuts
+from . import lightcuts, shared_cuts
 from .auto_cost import TREE_METHODS
 from .protocol import ShadeRequest, run_method
 
@@ -189,7 +189,7 @@ def tree_ahead(request: ShadeRequest, listed) -> Future | None:
     d = lightcuts.DEFAULTS
     dtype = np.float64 if request.precision == "float64" else np.float32
     eye = request.gbuffer.eye
-    strata = lightcuts.effective_strata(d, request.lights)
+    strata = shared_cuts.effective_strata(d, request.lights)
     opts = {"seed": d["tree_seed"], "strata": strata, "estimate": d["estimate"]}
     return TREE_POOL.submit(get_packed, request.lights, eye, dtype, **opts)
 

@@ -116,7 +116,7 @@ same trees, bit for bit).
 Options: ``error_threshold`` (0.03), ``max_cut`` (1000, at most :data:`MAX_CUT`; per
 radius band, above),
 ``criterion``, ``estimate``, ``strata`` (0–4; ``None``: 2, or 3 for windowed lights with
-shared cuts, :func:`effective_strata`), ``tree_seed``
+shared cuts, :func:`~manylights.methods.shared_cuts.effective_strata`), ``tree_seed``
 (representatives), ``cut_block`` (4; 1: a cut per tile; at most :data:`MAX_CUT_BLOCK`),
 ``cut_reuse`` (``"sum"``: with ``cut_block > 1`` sum the block's cut; ``"refine"``: refine
 each tile from it), ``block_threshold`` (``cut_reuse="refine"`` only; ``None``: the
@@ -144,7 +144,7 @@ from ..device.kernel_interface import SHADE_LIGHTCUTS
 from .option_types import Choice, Integer, Real
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 from .refined_cuts import CUT_REUSE, REFINE_STATS, refine_threshold, run_refined
-from .shared_cuts import STRATA_THRESHOLD, run_blocks
+from .shared_cuts import effective_strata, effective_strata_threshold, run_blocks
 from .tree_driver import TREE_STATS, run_tiles
 
 #: Largest max_cut: the cut lives in the work-item's private memory (about 80 bytes per node,
@@ -172,21 +172,6 @@ DEFAULTS = {
 PER_TILE_HOEFFDING = {"criterion": "hoeffding", "estimate": "representative", "cut_block": 1}
 OLD = {"estimate": "representative"}
 OLD_PER_TILE = {"estimate": "representative", "cut_block": 1}
-
-
-def effective_strata(options: dict, lights) -> int:
-    """The ``strata`` a lightcuts call with ``options`` (all of them, defaults included)
-    uses on ``lights``: the option, or by default 2, and 3 for windowed lights with shared
-    cuts (``cut_block > 1``, ``cut_reuse="sum"``): a windowed node's estimate takes one
-    light's window radius, and deeper strata average more of them. Measured
-    (benchmarks/strata_threshold.py, 1920x1080, 1e6 lights, windowed seed 201, 1024
-    sample pixels): strata 2 (``strata_threshold`` 0) 0.88 % rel-RMSE, 98.5 % within 2 %,
-    3020 virtual lights per pixel; strata 3 with the default ``strata_threshold`` 0.68 %,
-    100 %, 3647 (1.2x the time)."""
-    if options["strata"] is not None:
-        return int(options["strata"])
-    shared = int(options["cut_block"]) > 1 and options["cut_reuse"] == "sum"
-    return 3 if shared and lights.attenuation == "windowed" else 2
 
 
 def run(
@@ -249,12 +234,13 @@ def run(
         threshold = refine_threshold(cut_reuse, error_threshold, block_threshold)
         img, unit_stats, fg, times = run_refined(request, **blocks, block_threshold=threshold)
     elif cut_block > 1:
-        if strata_threshold is None:  # (Hoeffding's range counts every member's strata)
-            strata_threshold = STRATA_THRESHOLD if criterion != "hoeffding" else 0.0
+        strata_threshold = effective_strata_threshold(
+            {"strata_threshold": strata_threshold, "criterion": criterion}
+        )
         img, unit_stats, fg, times = run_blocks(
             request, **blocks, strata_threshold=strata_threshold
         )
-        times["strata_threshold"] = float(strata_threshold)
+        times["strata_threshold"] = strata_threshold
     else:
         img, unit_stats, fg, times = run_tiles(
             request,

@@ -78,9 +78,33 @@ SHADE_DISTANCE_STEPS = 2
 #: guard it wrote 0.6x, but at 160x120 (blocks far larger in space) vpl went from 2.0 %
 #: to 4.2 % rel-RMSE (pixels up to 82 % off between the samples); with it, 160x120 keeps
 #: its errors (clusters/glossy/vpl/volume seeds 3-5: rel-RMSE within +0.0004, no new pixel
-#: over 5 %) at 0.9x the virtual lights. Down to one level, never none: without that
-#: floor, 20-50 % outliers even with the guard's far nodes (1 in 300 pixels at 160x120).
+#: over 5 %) at 0.9x the virtual lights. Down to one level, never none: before the guard,
+#: writing small nodes as themselves left 20-50 % outliers (1 in 300 pixels at 160x120).
 STRATA_THRESHOLD = 0.5
+
+
+def effective_strata(options: dict, lights) -> int:
+    """The ``strata`` a lightcuts call with ``options`` (all of them, defaults included)
+    uses on ``lights``: the option, or by default 2, and 3 for windowed lights with shared
+    cuts (``cut_block > 1``, ``cut_reuse="sum"``): a windowed node's estimate takes one
+    light's window radius, and deeper strata average more of them. Measured
+    (benchmarks/strata_threshold.py, 1920x1080, 1e6 lights, windowed seed 201, 1024
+    sample pixels): strata 2 (``strata_threshold`` 0) 0.88 % rel-RMSE, 98.5 % within 2 %,
+    3020 virtual lights per pixel; strata 3 with the default ``strata_threshold`` 0.68 %,
+    100 %, 3647 (windowed seed 300: 1.22x the time)."""
+    if options["strata"] is not None:
+        return int(options["strata"])
+    shared = int(options["cut_block"]) > 1 and options["cut_reuse"] == "sum"
+    return 3 if shared and lights.attenuation == "windowed" else 2
+
+
+def effective_strata_threshold(options: dict) -> float:
+    """The ``strata_threshold`` a shared-cut call with ``options`` (all of them) uses: the
+    option, or by default :data:`STRATA_THRESHOLD`, and 0 with ``criterion="hoeffding"``
+    (its range counts every member's strata)."""
+    if options["strata_threshold"] is not None:
+        return float(options["strata_threshold"])
+    return STRATA_THRESHOLD if options["criterion"] != "hoeffding" else 0.0
 
 
 def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
