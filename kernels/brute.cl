@@ -3,7 +3,8 @@
  *
  * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER, SHININESS_FRACTION
  * (codes in layout.h and terms.h), SUM_COMPENSATED, LIGHT_KINDS_USED (lights.h), LIGHT_LIST,
- * DISTANCE_STEPS, POSITION_SPLIT (surface.h: 6 position planes, split light records).
+ * DISTANCE_STEPS, POSITION_SPLIT (surface.h: 6 position planes, split light records),
+ * LIGHT_SPREAD (lights.h: point records with a covariance, shaded by spread_weights).
  *
  * Lights are one array of LIGHT_STRIDE records sorted by kind; one launch sums lights
  * [first, first + count) of each kind k, with (first, count) = light_ranges[2k], [2k + 1],
@@ -73,18 +74,29 @@ ML_INLINE void sum_lights(const int kind, __global const real *lights, const int
                           const surface_t *p, sums_t *t)
 {
     const int listed = LIGHT_LIST && kind == LIST_KIND;
+#if LIGHT_SPREAD
+    const normal_quad_t q = normal_quad(p);
+#endif
     for (int b0 = first; b0 < first + count; b0 += SUM_BLOCK) {
         const int b1 = min(b0 + SUM_BLOCK, first + count);
         realv dr = ZERO, dg = ZERO, db = ZERO, sr = ZERO, sg = ZERO, sb = ZERO;
         for (int i = b0; i < b1; ++i) {
             __global const real *rec = lights + (listed ? light_index[i] : i) * LIGHT_RECORD_STRIDE;
-            const light_sample_t s = record_sample(kind, rec, p, DISTANCE_STEPS);
-            const realv wd = diffuse_weight(&s);
+            realv wd, ws;
+#if LIGHT_SPREAD
+            if (kind == LIGHT_KIND_POINT) {
+                spread_weights(rec, p, &q, DISTANCE_STEPS, &wd, &ws);
+            } else
+#endif
+            {
+                const light_sample_t s = record_sample(kind, rec, p, DISTANCE_STEPS);
+                wd = diffuse_weight(&s);
+                ws = specular_weight(&s, p);
+            }
             dr += wd * rec[LIGHT_R];
             dg += wd * rec[LIGHT_G];
             db += wd * rec[LIGHT_B];
 #if SPECULAR != SPECULAR_NONE
-            const realv ws = specular_weight(&s, p);
             sr += ws * rec[LIGHT_R];
             sg += ws * rec[LIGHT_G];
             sb += ws * rec[LIGHT_B];

@@ -32,6 +32,24 @@
 #define LIGHT_X_LO 8
 #define LIGHT_Y_LO 9
 #define LIGHT_Z_LO 10
+/* Spread records (-D LIGHT_SPREAD=1: the shared-cut shade pass, methods/shared_cuts.py):
+ * LIGHT_SPREAD_STRIDE long, the first LIGHT_STRIDE as above, then, for the lights a point
+ * record stands for (a light-tree node's, lighttree_spread.py; 0 for one light): the
+ * intensity-weighted covariance of their positions, their box's centre relative to the
+ * record's position, and the box's half extents. */
+#define LIGHT_SPREAD_STRIDE 20
+#define LIGHT_COV_XX 8
+#define LIGHT_COV_YY 9
+#define LIGHT_COV_ZZ 10
+#define LIGHT_COV_XY 11
+#define LIGHT_COV_XZ 12
+#define LIGHT_COV_YZ 13
+#define LIGHT_BOX_DX 14
+#define LIGHT_BOX_DY 15
+#define LIGHT_BOX_DZ 16
+#define LIGHT_BOX_HX 17
+#define LIGHT_BOX_HY 18
+#define LIGHT_BOX_HZ 19
 
 /* One material record: `real` values, MATERIAL_STRIDE per material.
  * AMBIENT_* hold Ca*A (the ambient term, premultiplied on the host). */

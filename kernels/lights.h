@@ -27,9 +27,21 @@ typedef struct {
     realv n_dot_l, att;
 } light_sample_t;
 
-/* Light records: LIGHT_STRIDE reals, LIGHT_SPLIT_STRIDE with the low parts (layout.h). */
-#if POSITION_SPLIT
+/* -D LIGHT_SPREAD=1 (the shared-cut shade pass, methods/shared_cuts.py): point-light
+ * records carry their cluster's position covariance (layout.h LIGHT_COV_*), shaded by
+ * spread_weights. */
+#ifndef LIGHT_SPREAD
+#define LIGHT_SPREAD 0
+#endif
+
+/* Light records: LIGHT_STRIDE reals, LIGHT_SPLIT_STRIDE with the low parts, or
+ * LIGHT_SPREAD_STRIDE with the covariance (layout.h). */
+#if POSITION_SPLIT && LIGHT_SPREAD
+#error "POSITION_SPLIT and LIGHT_SPREAD records are exclusive"
+#elif POSITION_SPLIT
 #define LIGHT_RECORD_STRIDE LIGHT_SPLIT_STRIDE
+#elif LIGHT_SPREAD
+#define LIGHT_RECORD_STRIDE LIGHT_SPREAD_STRIDE
 #else
 #define LIGHT_RECORD_STRIDE LIGHT_STRIDE
 #endif
@@ -131,6 +143,75 @@ ML_INLINE realv specular_weight(const light_sample_t *s, const surface_t *p)
     return ZERO;
 #else
     return s->att * specular(p->n, s->l, p->v, s->n_dot_l, p->s);
+#endif
+}
+
+
+/* 3 N^T C N = sum of q's coefficients times C's entries (LIGHT_COV_XX, YY, ZZ, XY, XZ, YZ),
+ * and |N| for the box's extent along N: a lane's normal as spread_weights needs it, once
+ * per work-item. */
+typedef struct {
+    realv xx, yy, zz, xy, xz, yz; /* the quadratic form */
+    realv ax, ay, az;             /* |N|, per axis */
+} normal_quad_t;
+
+ML_INLINE normal_quad_t normal_quad(const surface_t *p)
+{
+    normal_quad_t q;
+    q.xx = 3 * p->n.x * p->n.x;
+    q.yy = 3 * p->n.y * p->n.y;
+    q.zz = 3 * p->n.z * p->n.z;
+    q.xy = 6 * p->n.x * p->n.y;
+    q.xz = 6 * p->n.x * p->n.z;
+    q.yz = 6 * p->n.y * p->n.z;
+    q.ax = fabs(p->n.x);
+    q.ay = fabs(p->n.y);
+    q.az = fabs(p->n.z);
+    return q;
+}
+
+/* The weights (wd, ws) of a point-light record with a covariance C (LIGHT_SPREAD): the
+ * cluster of lights it stands for at its centroid c, with the horizon terms of terms.h
+ * for its spread a = sqrt(3 N^T C N) across the tangent plane:
+ *     wd = att * horizon_mean(N.t, a) / d,   ws = att * horizon_lit(N.t, a) * lobe,
+ * t = c - x, d = |t|, L = t / d. C = 0 (a single light) gives diffuse_weight and
+ * specular_weight's values. 1 / a: two Newton steps (one left the terms 1 % off near
+ * the horizon). */
+ML_INLINE void spread_weights(__global const real *rec, const surface_t *p,
+                              const normal_quad_t *q, const int steps, realv *wd, realv *ws)
+{
+    const v3 t = {rec[LIGHT_X] - p->x.x, rec[LIGHT_Y] - p->x.y, rec[LIGHT_Z] - p->x.z};
+    const realv d2 = dot3(t, t);
+    const realv inv_d = fast_rsqrt(d2, steps);
+    const realv m = dot3(p->n, t);
+    /* [m - a, m + a] within the box's extent along N, N.(b - x) +- e (b its centre):
+     * a <= e - |N.(b - c)|, so that a cluster wholly above (below) the plane is exact */
+    const realv e = q->ax * rec[LIGHT_BOX_HX] + q->ay * rec[LIGHT_BOX_HY] +
+                    q->az * rec[LIGHT_BOX_HZ];
+    const realv room = fmax(e - fabs(p->n.x * rec[LIGHT_BOX_DX] + p->n.y * rec[LIGHT_BOX_DY] +
+                                     p->n.z * rec[LIGHT_BOX_DZ]),
+                            ZERO);
+    const realv a2 = fmin(q->xx * rec[LIGHT_COV_XX] + q->yy * rec[LIGHT_COV_YY] +
+                              q->zz * rec[LIGHT_COV_ZZ] + q->xy * rec[LIGHT_COV_XY] +
+                              q->xz * rec[LIGHT_COV_XZ] + q->yz * rec[LIGHT_COV_YZ],
+                          room * room);
+    /* (floored at the smallest normal: 1 / a stays finite, and a = 0 where C = 0) */
+#if REAL_DOUBLE
+    const realv inv_a = fast_rsqrt(fmax(a2, (realv)(DBL_MIN)), 2);
+#else
+    const realv inv_a = fast_rsqrt(fmax(a2, (realv)(FLT_MIN)), 2);
+#endif
+    const realv a = fmax(a2, ZERO) * inv_a;
+    const realv u = horizon_lit(m, a, (real)0.5f * inv_a);
+    /* (a light at the shaded point adds nothing, as in point_light_at) */
+    const realv att =
+        select(ZERO, attenuation(d2, inv_d, rec[LIGHT_INV_RADIUS], p->d_min2), d2 > ZERO);
+    *wd = att * (horizon_mean(m, a, u) * inv_d);
+#if SPECULAR == SPECULAR_NONE
+    *ws = ZERO;
+#else
+    const v3 l = {t.x * inv_d, t.y * inv_d, t.z * inv_d};
+    *ws = att * u * specular_lobe(p->n, l, p->v, m * inv_d, p->s);
 #endif
 }
 

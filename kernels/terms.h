@@ -227,23 +227,52 @@ inline realv spec_power(realv x, realv s)
 #endif
 }
 
-/* Blinn-Phong: [N.L > 0] * max(0, N.H)^s, H = normalize(L + V); 0 where |L + V| = 0.
+/* The Blinn-Phong lobe max(0, N.H)^s, H = normalize(L + V); 0 where |L + V| = 0.
  * Guard: |L + V| = 0 has no H (fast_rsqrt(0) is huge), so the lobe is selected away there. */
-inline realv specular_blinn_phong(v3 n, v3 l, v3 v, realv n_dot_l, realv s)
+inline realv lobe_blinn_phong(v3 n, v3 l, v3 v, realv s)
 {
     v3 h = {l.x + v.x, l.y + v.y, l.z + v.z};
     realv h2 = dot3(h, h);
     realv n_dot_h = dot3(n, h) * fast_rsqrt(h2, EXACT_STEPS);
-    realv lobe = select(ZERO, spec_power(n_dot_h, s), h2 > ZERO);
-    return select(ZERO, lobe, n_dot_l > ZERO);
+    return select(ZERO, spec_power(n_dot_h, s), h2 > ZERO);
 }
 
-/* Phong: [N.L > 0] * max(0, R.V)^s with R = 2(N.L)N - L. */
-inline realv specular_phong(v3 n, v3 l, v3 v, realv n_dot_l, realv s)
+/* Blinn-Phong: [N.L > 0] * max(0, N.H)^s. */
+inline realv specular_blinn_phong(v3 n, v3 l, v3 v, realv n_dot_l, realv s)
+{
+    return select(ZERO, lobe_blinn_phong(n, l, v, s), n_dot_l > ZERO);
+}
+
+/* The Phong lobe max(0, R.V)^s with R = 2(N.L)N - L. */
+inline realv lobe_phong(v3 n, v3 l, v3 v, realv n_dot_l, realv s)
 {
     realv two_ndl = 2 * n_dot_l;
     v3 r = {two_ndl * n.x - l.x, two_ndl * n.y - l.y, two_ndl * n.z - l.z};
-    return select(ZERO, spec_power(dot3(r, v), s), n_dot_l > ZERO);
+    return spec_power(dot3(r, v), s);
+}
+
+/* Phong: [N.L > 0] * max(0, R.V)^s. */
+inline realv specular_phong(v3 n, v3 l, v3 v, realv n_dot_l, realv s)
+{
+    return select(ZERO, lobe_phong(n, l, v, n_dot_l, s), n_dot_l > ZERO);
+}
+
+/* Horizon terms of a light cluster whose offsets above the tangent plane, z = N.(p - x),
+ * spread as a uniform variable on [m - a, m + a] (m = N.(c - x) at its centroid c,
+ * a = sqrt(3 N^T C N) for its position covariance C: the same mean and variance):
+ *   horizon_lit(m, a)  = P(z > 0)     = u = clamp((m + a) / (2a), 0, 1),
+ *   horizon_mean(m, a) = E[max(0, z)] = a u^2 + max(0, m - a)
+ * (= (m + a)^2 / (4a) where |m| < a, max(0, m) elsewhere; for a Gaussian z both are
+ * within 0.04 a of these). The one centroid's [m > 0] and max(0, m) are their a = 0
+ * values: by Jensen's inequality it is biased low wherever the cluster straddles the
+ * horizon. half_inv_a = 1 / (2a), huge but finite at a = 0, where u is 0 or 1 (m = 0: 0). */
+inline realv horizon_lit(realv m, realv a, realv half_inv_a)
+{
+    return clamp((m + a) * half_inv_a, ZERO, ONE);
+}
+inline realv horizon_mean(realv m, realv a, realv u)
+{
+    return (a * u) * u + fmax(m - a, ZERO);
 }
 
 /* Inverse square: 1 / max(d^2, d_min^2), from inv_d = 1/d (already computed for L):
@@ -270,6 +299,18 @@ inline realv attenuation(realv d2, realv inv_d, real inv_radius, real d_min2)
     return attenuation_windowed(d2, inv_d, inv_radius, d_min2);
 #else
     return ONE;
+#endif
+}
+
+/* The specular lobe selected by -D SPECULAR, without its [N.L > 0] gate. */
+inline realv specular_lobe(v3 n, v3 l, v3 v, realv n_dot_l, realv s)
+{
+#if SPECULAR == SPECULAR_BLINN_PHONG
+    return lobe_blinn_phong(n, l, v, s);
+#elif SPECULAR == SPECULAR_PHONG
+    return lobe_phong(n, l, v, n_dot_l, s);
+#else
+    return ZERO;
 #endif
 }
 

@@ -92,6 +92,7 @@ class KernelConfig:
     compensated: bool = True
     light_list: bool = False  # per-work-item light lists (tiled / clustered culling)
     position_split: bool = False  # positions as high + low parts (brute force, float32)
+    light_spread: bool = False  # point records with a covariance (the shared-cut shade pass)
 
     @property
     def dtype(self):
@@ -126,6 +127,8 @@ class KernelConfig:
             opts.append(f"-DSHININESS_FRACTION={SHININESS_FRACTION_CODES[self.shininess_fraction]}")
         if self.position_split:
             opts.append("-DPOSITION_SPLIT=1")
+        if self.light_spread:
+            opts.append("-DLIGHT_SPREAD=1")
         if self.precision == "float32":
             opts.append("-cl-denorms-are-zero")
         return tuple(opts)

@@ -125,7 +125,11 @@ target ``error_threshold``), ``strata_threshold`` (``cut_block > 1`` with
 ``strata_threshold · ε · ‖E‖`` at every sample pixel is written one level shallower than
 ``strata`` per halving below; 0: every member ``strata`` levels down; ``None``: 0.5,
 :data:`manylights.methods.shared_cuts.STRATA_THRESHOLD`, or 0 with
-``criterion="hoeffding"``, whose range assumes every level and which refuses any other).
+``criterion="hoeffding"``, whose range assumes every level and which refuses any other),
+``horizon_spread`` (shared cuts of centroids: shade each virtual light with its node's
+spread across the pixel's tangent plane, :mod:`manylights.lighttree_spread`; ``None``: on
+with ``estimate="centroid"``,
+:func:`~manylights.methods.shared_cuts.effective_horizon_spread`).
 ``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per cut, averaged over foreground
 pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles`` (tiles or blocks with foreground),
 ``tile``, ``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``, ``build_s``,
@@ -141,10 +145,16 @@ import numpy as np
 from .. import lighttree
 from ..device import layout
 from ..device.kernel_interface import SHADE_LIGHTCUTS
-from .option_types import Choice, Integer, Real
+from .option_types import Choice, Flag, Integer, Real
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 from .refined_cuts import CUT_REUSE, REFINE_STATS, refine_threshold, run_refined
-from .shared_cuts import effective_strata, effective_strata_threshold, run_blocks
+from .shared_cuts import (
+    check_shared_options,
+    effective_horizon_spread,
+    effective_strata,
+    effective_strata_threshold,
+    run_blocks,
+)
 from .tree_driver import TREE_STATS, run_tiles
 
 #: Largest max_cut: the cut lives in the work-item's private memory (about 80 bytes per node,
@@ -166,6 +176,7 @@ DEFAULTS = {
     "cut_reuse": "sum",
     "block_threshold": None,
     "strata_threshold": None,
+    "horizon_spread": None,
 }
 #: The previous defaults: per-tile cuts, random representatives, the Hoeffding rule (its
 #: probable per-pixel bound); the presets that meant them name them.
@@ -187,6 +198,7 @@ def run(
     block_threshold,
     estimate,
     strata_threshold,
+    horizon_spread,
 ) -> Shaded:
     """Shade with Lightcuts; see :mod:`manylights.methods.lightcuts`."""
     # option types and ranges: checked by the registry (option_types below)
@@ -200,18 +212,15 @@ def run(
             f"max_cut={max_cut} is less than {n_roots}, the number of light trees (point and "
             "directional lights have one each): use max_cut >= 2"
         )
-    if strata_threshold is not None and (cut_block == 1 or cut_reuse == "refine"):
-        raise ValueError(
-            f"strata_threshold={strata_threshold!r} applies to shared cuts only (cut_block > 1 "
-            f"with cut_reuse='sum'; got cut_block={cut_block}, cut_reuse={cut_reuse!r}): "
-            "leave strata_threshold=None"
-        )
-    if strata_threshold and criterion == "hoeffding":
-        raise ValueError(
-            f"strata_threshold={strata_threshold!r} does not apply to criterion='hoeffding' "
-            "(its rule's range, the strata spread, assumes every member written `strata` "
-            "levels down): use strata_threshold=0 or None, or criterion='walter' or 'bound'"
-        )
+    shared = {
+        "cut_block": cut_block,
+        "cut_reuse": cut_reuse,
+        "criterion": criterion,
+        "estimate": estimate,
+        "strata_threshold": strata_threshold,
+        "horizon_spread": horizon_spread,
+    }
+    check_shared_options(shared)
     # a tree split into radius bands (lighttree.radius_band) is refined in space once per
     # band: max_cut counts per band (up to MAX_CUT in all)
     max_cut = max(int(max_cut), min(int(max_cut) * lighttree.radius_bands(lights), MAX_CUT))
@@ -234,13 +243,12 @@ def run(
         threshold = refine_threshold(cut_reuse, error_threshold, block_threshold)
         img, unit_stats, fg, times = run_refined(request, **blocks, block_threshold=threshold)
     elif cut_block > 1:
-        strata_threshold = effective_strata_threshold(
-            {"strata_threshold": strata_threshold, "criterion": criterion}
-        )
+        strata_threshold = effective_strata_threshold(shared)
+        spread = effective_horizon_spread(shared)
         img, unit_stats, fg, times = run_blocks(
-            request, **blocks, strata_threshold=strata_threshold
+            request, **blocks, strata_threshold=strata_threshold, horizon_spread=spread
         )
-        times["strata_threshold"] = strata_threshold
+        times.update(strata_threshold=strata_threshold, horizon_spread=spread)
     else:
         img, unit_stats, fg, times = run_tiles(
             request,
@@ -311,6 +319,8 @@ EXTRA_STATS = {
     "(part of shade_s)",
     "strata_threshold": "(cut_block > 1, cut_reuse='sum') the strata_threshold used "
     "(the option, or its default for the lights)",
+    "horizon_spread": "(cut_block > 1, cut_reuse='sum') whether virtual lights were "
+    "shaded with their nodes' spread (the option, or its default)",
     **REFINE_STATS,
 }
 
@@ -330,6 +340,7 @@ register(
             "block_threshold": Real(0, 1, optional=True),
             "estimate": Choice(tuple(layout.ESTIMATES)),
             "strata_threshold": Real(0, optional=True, lo_included=True),
+            "horizon_spread": Flag(optional=True),
         },
         summary="Lightcuts: per-tile cuts of a light tree, error bound < threshold × estimate",
         error_option="error_threshold",

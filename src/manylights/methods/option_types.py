@@ -91,14 +91,18 @@ class Real:
 
 @dataclass(frozen=True)
 class Flag:
-    """``True`` or ``False`` (``np.bool_`` too)."""
+    """``True`` or ``False`` (``np.bool_`` too); ``optional``: ``None`` is allowed too."""
+
+    optional: bool = False
 
     def describe(self) -> str:
-        return "True or False"
+        return "True or False" + (" or None" if self.optional else "")
 
-    def check(self, name: str, value) -> bool:
+    def check(self, name: str, value) -> bool | None:
+        if value is None and self.optional:
+            return None
         if not isinstance(value, (bool, np.bool_)):
-            raise OptionValueError(f"{name} must be True or False, got {value!r}")
+            raise OptionValueError(f"{name} must be {self.describe()}, got {value!r}")
         return bool(value)
 
 

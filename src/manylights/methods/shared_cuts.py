@@ -20,7 +20,13 @@ block of ``cut_block × cut_block`` tiles shares one:
 2. *shade*: the brute-force kernel (``LIGHT_LIST=1``, every specialization) sums the
    block's virtual lights at every pixel of the block; lights of the other kinds
    (directional) are summed exactly, from the same table (the select pass uses the
-   point-light tree only).
+   point-light tree only). With ``horizon_spread`` (the default for node centroids) the
+   table's records carry each node's position covariance and box
+   (:mod:`manylights.lighttree_spread`, ``LIGHT_SPREAD``), and a node that straddles a
+   pixel's tangent plane is shaded with the spread of its lights across it
+   (``kernels/lights.h`` ``spread_weights``) instead of as one light at its centroid,
+   which is biased low there (the whole flat top of a box a light cluster straddles came
+   out 2-3 % low).
 
 The image is the same estimator as per-tile lightcuts (representatives, unbiased over the
 tree's random choice), with the cut of the block. What is lost: the stopping rule holds at
@@ -46,6 +52,8 @@ import pyopencl as cl
 from ..device import layout
 from ..device.buffers import output_planes, read_only
 from ..device.kernel_interface import SHADE_BRUTE, SHADE_LIGHTCUTS
+from ..lighttree_moments import get_centroids
+from ..lighttree_spread import get_covariances
 from ..progress import progress_bar
 from .block_lanes import sample_lanes
 from .brute import enqueue_shade
@@ -107,6 +115,46 @@ def effective_strata_threshold(options: dict) -> float:
     return STRATA_THRESHOLD if options["criterion"] != "hoeffding" else 0.0
 
 
+def check_shared_options(options: dict) -> None:
+    """ValueError for a shared-cut option given where it does not apply: ``options`` holds
+    the call's ``cut_block``, ``cut_reuse``, ``criterion``, ``estimate``,
+    ``strata_threshold`` and ``horizon_spread``."""
+    shared = int(options["cut_block"]) > 1 and options["cut_reuse"] == "sum"
+    got = f"got cut_block={options['cut_block']}, cut_reuse={options['cut_reuse']!r}"
+    threshold = options["strata_threshold"]
+    if threshold is not None and not shared:
+        raise ValueError(
+            f"strata_threshold={threshold!r} applies to shared cuts only (cut_block > 1 with "
+            f"cut_reuse='sum'; {got}): leave strata_threshold=None"
+        )
+    if threshold and options["criterion"] == "hoeffding":
+        raise ValueError(
+            f"strata_threshold={threshold!r} does not apply to criterion='hoeffding' "
+            "(its rule's range, the strata spread, assumes every member written `strata` "
+            "levels down): use strata_threshold=0 or None, or criterion='walter' or 'bound'"
+        )
+    if options["horizon_spread"] and (not shared or options["estimate"] != "centroid"):
+        raise ValueError(
+            "horizon_spread=True applies to shared cuts of node centroids only (cut_block > 1, "
+            f"cut_reuse='sum', estimate='centroid'; {got}, estimate={options['estimate']!r}): "
+            "leave horizon_spread=None"
+        )
+
+
+def effective_horizon_spread(options: dict) -> bool:
+    """Whether a shared-cut call with ``options`` (all of them) shades its virtual lights
+    with their nodes' spread (:mod:`manylights.lighttree_spread`): the option, or by
+    default with ``estimate="centroid"``. Measured (1920x1080, 1e6 lights, 2048 sample
+    pixels against float64, lightcuts defaults otherwise): clusters, far and directional
+    seed 300 from 98.9 / 98.9 / 99.8 % of pixels within 2 % to 100 % (their bad pixels
+    were the box tops a cluster straddles), rel-RMSE 0.28 -> 0.23 %, 0.28 -> 0.22 %,
+    0.42 -> 0.30 %; every family's mean error less negative; about 1.2x the seconds per
+    virtual light of the shade pass (a 20-real record, the horizon terms)."""
+    if options["horizon_spread"] is not None:
+        return bool(options["horizon_spread"])
+    return options["estimate"] == "centroid"
+
+
 def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
     """``(n_lists * vec,)`` flat pixel index of each block's sample lanes (``-1``: none),
     a grid on smooth blocks, farthest-point sampling on the others
@@ -161,16 +209,29 @@ def launch_select(request, select, bufs, stats, *, first, last, smp, vec, dtype,
     )
 
 
-def virtual_lights(tree, lights, nodes, leaves, dt, estimate="representative") -> np.ndarray:
+def virtual_lights(
+    tree, lights, nodes, leaves, dt, estimate="representative", spread=False
+) -> np.ndarray:
     """Light records of every tree reference (``cutnodes.h`` ``write_member`` numbering).
 
     Row ``q < n_internal``: internal node ``q`` as its representative with the node's
     estimate ``radiance[rep] · I_node / I_rep`` (``estimate="centroid"``: at its centroid,
     ``NODE_CENTROID*``, with its summed radiance); row ``n_internal + l``: leaf ``l``.
+    ``spread`` (centroids only): ``LIGHT_SPREAD_STRIDE`` records with each node's position
+    covariance (:mod:`manylights.lighttree_spread`; 0 for leaves).
     """
-    table = np.empty((tree.n_internal + leaves.shape[0], layout.LIGHT_STRIDE), dt)
+    stride = layout.LIGHT_SPREAD_STRIDE if spread else layout.LIGHT_STRIDE
+    table = np.zeros((tree.n_internal + leaves.shape[0], stride), dt)
     inner = table[: tree.n_internal]
-    inner[:] = leaves[tree.rep]
+    inner[:, : layout.LIGHT_STRIDE] = leaves[tree.rep]
+    if spread:
+        cov = slice(layout.LIGHT_COV_XX, layout.LIGHT_COV_YZ + 1)
+        inner[:, cov] = get_covariances(tree, lights).astype(dt)
+        centre = 0.5 * (tree.lo + tree.hi)
+        box = slice(layout.LIGHT_BOX_DX, layout.LIGHT_BOX_DZ + 1)
+        inner[:, box] = centre - get_centroids(tree, lights).position
+        half = slice(layout.LIGHT_BOX_HX, layout.LIGHT_BOX_HZ + 1)
+        inner[:, half] = 0.5 * (tree.hi - tree.lo)
     rgb = slice(layout.LIGHT_R, layout.LIGHT_B + 1)
     if estimate == "centroid":
         xyz = slice(layout.LIGHT_X, layout.LIGHT_Z + 1)
@@ -179,7 +240,7 @@ def virtual_lights(tree, lights, nodes, leaves, dt, estimate="representative") -
         inner[:, rgb] = tree.radiance.astype(dt)
     else:
         inner[:, rgb] = tree.estimate_radiance(lights).astype(dt)
-    table[tree.n_internal :] = leaves
+    table[tree.n_internal :, : layout.LIGHT_STRIDE] = leaves
     return table
 
 
@@ -203,9 +264,11 @@ def run_blocks(
     tree_seed: int,
     estimate: str = "representative",
     strata_threshold: float = 0.0,
+    horizon_spread: bool = False,
 ):
     """Shade with block-shared cuts. Returns ``(image, per-block stats, fg pixels, times)``;
-    ``strata_threshold``: the module docstring (0: every member ``strata`` levels down)."""
+    ``strata_threshold``: the module docstring (0: every member ``strata`` levels down);
+    ``horizon_spread`` (centroids only): virtual lights with their nodes' spread."""
     dc, gbuffer, lights, background = (
         request.device,
         request.gbuffer,
@@ -230,7 +293,8 @@ def run_blocks(
     )
     dt, vec = cfg.dtype, cfg.vec
     t0 = time.perf_counter()
-    brute_cfg = dataclasses.replace(cfg, light_list=True)
+    spread = bool(horizon_spread)
+    brute_cfg = dataclasses.replace(cfg, light_list=True, light_spread=spread)
     shade = SHADE_BRUTE.build(
         dc, (*brute_cfg.options(), f"-DDISTANCE_STEPS={SHADE_DISTANCE_STEPS}")
     )
@@ -245,7 +309,7 @@ def run_blocks(
     mats = select_bufs["materials"]
     table = read_only(
         dc,
-        virtual_lights(tree, lights, nodes, leaves, dt, estimate),
+        virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread),
         "the virtual lights",
         per_light=True,
     )

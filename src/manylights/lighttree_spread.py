@@ -1,0 +1,94 @@
+"""Position covariances of light-tree nodes: how far a node's lights spread about its centroid.
+
+A node's centroid light (:mod:`manylights.lighttree_moments`) shades the node's summed
+radiance at the intensity-weighted centroid ``c``. Where the node straddles a shaded
+point's tangent plane, that one light is biased low: ``max(0, N·L)`` is convex, so by
+Jensen's inequality ``Σ w_i max(0, N·(p_i − x)) ≥ W max(0, N·(c − x))``, and the bias is
+the same at neighbouring pixels (the flat top of a box a light cluster straddles came out
+2–3 % low over its whole face). The shared-cut shade pass (``kernels/lights.h``
+``spread_weights``) corrects it to second order with the spread of the lights' offsets
+``N·(p_i − x)``: their intensity-weighted variance is ``Nᵀ C N`` for the node's
+covariance
+
+    C = Σ w_i (p_i − c)(p_i − c)ᵀ / W,
+
+six numbers per node (``xx, yy, zz, xy, xz, yz``, ``kernels/layout.h`` ``LIGHT_COV_*``).
+
+Computed bottom-up from the tree's structure (``child``, ``order``), as the raw moments
+``Σ w_i q_i q_iᵀ`` of positions ``q_i = p_i − o`` relative to the intensity-weighted
+mean ``o`` of all point lights (so that a scene 1e5 units from the origin loses no
+digits to ``|p|²``), then ``C = Σ w q qᵀ / W − (c − o)(c − o)ᵀ``, clipped at 0 on the
+diagonal (rounding). Directional nodes (and nodes of zero intensity) get 0.
+"""
+
+from __future__ import annotations
+
+import weakref
+
+import numpy as np
+
+from .device.layout import LIGHT_KIND_DIRECTIONAL
+from .lighttree import LightTree
+from .lighttree_moments import levels_bottom_up
+from .records import Lights
+
+#: The covariance entries, in ``LIGHT_COV_*`` order: pairs of axes.
+COV_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+
+
+def node_covariances(tree: LightTree, lights: Lights) -> np.ndarray:
+    """``(n_internal, 6)`` float64: each internal node's intensity-weighted position
+    covariance (module docstring), entries in :data:`COV_PAIRS` order.
+
+    Examples
+    --------
+    >>> import numpy as np, manylights as ml
+    >>> from manylights import lighttree
+    >>> lights = ml.Lights([[0, 0, 1, 1], [2, 0, 1, 1]], np.ones((2, 3)), [1.0, 1.0])
+    >>> tree = lighttree.build_tree(lights)
+    >>> node_covariances(tree, lights)[tree.roots[0]].round(12).tolist()  # x: ±1 about 1
+    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    """
+    n, order = tree.n_internal, tree.order
+    pos = np.take(np.asarray(lights.position, np.float64), order, axis=0)[:, :3]
+    w = np.take(np.asarray(lights.radiance, np.float64), order, axis=0).sum(axis=1)
+    w = np.where(np.asarray(lights.kind)[order] == LIGHT_KIND_DIRECTIONAL, 0.0, w)
+    total = w.sum()
+    origin = (w @ pos) / total if total > 0 else np.zeros(3)
+    q = pos - origin
+    # rows: w, w q (3), w q_a q_b (6); internal nodes first, then the leaves (as in
+    # lighttree_moments.node_centroids: each level is two gathers along contiguous rows)
+    leaf = np.empty((10, order.size))
+    leaf[0] = w
+    leaf[1:4] = (w[:, None] * q).T
+    for k, (a, b) in enumerate(COV_PAIRS):
+        leaf[4 + k] = w * q[:, a] * q[:, b]
+    table = np.zeros((10, n + order.size))
+    table[:, n:] = leaf
+    row = np.where(tree.child >= 0, tree.child, n - 1 - tree.child.astype(np.int64))
+    for level in levels_bottom_up(tree):
+        ra, rb = row[level, 0], row[level, 1]
+        for quantity in table:
+            quantity[level] = quantity.take(ra) + quantity.take(rb)
+    sums = table[:, :n]
+    weight = sums[0]
+    lit = weight > 0
+    safe = np.where(lit, weight, 1.0)
+    mean = sums[1:4] / safe
+    cov = np.empty((n, 6))
+    for k, (a, b) in enumerate(COV_PAIRS):
+        cov[:, k] = sums[4 + k] / safe - mean[a] * mean[b]
+    cov[:, :3] = np.maximum(cov[:, :3], 0.0)
+    cov[~lit] = 0.0
+    return cov
+
+
+def get_covariances(tree: LightTree, lights: Lights) -> np.ndarray:
+    """:func:`node_covariances`, cached per tree (weakly, as the tree itself)."""
+    got = _cache.get(tree)
+    if got is None:
+        got = _cache[tree] = node_covariances(tree, lights)
+    return got
+
+
+_cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
