@@ -36,8 +36,9 @@
  * LIGHT_SPREAD_STRIDE long, the first LIGHT_STRIDE as above, then, for the lights a point
  * record stands for (a light-tree node's, lighttree_spread.py; 0 for one light): the
  * intensity-weighted covariance of their positions, their box's centre relative to the
- * record's position, and the box's half extents. */
-#define LIGHT_SPREAD_STRIDE 20
+ * record's position, the box's half extents, and a bound on their spread across any plane
+ * (lights.h spread_weights: min(sqrt(3 trace C), |half extents|)). */
+#define LIGHT_SPREAD_STRIDE 21
 #define LIGHT_COV_XX 8
 #define LIGHT_COV_YY 9
 #define LIGHT_COV_ZZ 10
@@ -50,6 +51,7 @@
 #define LIGHT_BOX_HX 17
 #define LIGHT_BOX_HY 18
 #define LIGHT_BOX_HZ 19
+#define LIGHT_SPREAD_MAX 20
 
 /* One material record: `real` values, MATERIAL_STRIDE per material.
  * AMBIENT_* hold Ca*A (the ambient term, premultiplied on the host). */

@@ -170,22 +170,15 @@ ML_INLINE normal_quad_t normal_quad(const surface_t *p)
     return q;
 }
 
-/* The weights (wd, ws) of a point-light record with a covariance C (LIGHT_SPREAD): the
- * cluster of lights it stands for at its centroid c, with the horizon terms of terms.h
- * for its spread a = sqrt(3 N^T C N) across the tangent plane:
- *     wd = att * horizon_mean(N.t, a) / d,   ws = att * horizon_lit(N.t, a) * lobe,
- * t = c - x, d = |t|, L = t / d. C = 0 (a single light) gives diffuse_weight and
- * specular_weight's values. 1 / a: two Newton steps (one left the terms 1 % off near
- * the horizon). */
-ML_INLINE void spread_weights(__global const real *rec, const surface_t *p,
-                              const normal_quad_t *q, const int steps, realv *wd, realv *ws)
+/* The horizon terms of a spread record (LIGHT_SPREAD) at offsets m = N.(c - x) of its
+ * centroid c: u = horizon_lit(m, a), mean = horizon_mean(m, a) (terms.h) for its spread
+ * a = sqrt(3 N^T C N) across the tangent plane, C its covariance, with [m - a, m + a]
+ * kept within its box's extent along N, N.(b - x) +- e (b the box's centre):
+ * a <= e - |N.(b - c)|, so that a cluster wholly above (below) the plane is exact.
+ * 1 / a: two Newton steps (one left the terms 1 % off near the horizon). */
+ML_INLINE void spread_horizon(__global const real *rec, const surface_t *p,
+                              const normal_quad_t *q, const realv m, realv *u, realv *mean)
 {
-    const v3 t = {rec[LIGHT_X] - p->x.x, rec[LIGHT_Y] - p->x.y, rec[LIGHT_Z] - p->x.z};
-    const realv d2 = dot3(t, t);
-    const realv inv_d = fast_rsqrt(d2, steps);
-    const realv m = dot3(p->n, t);
-    /* [m - a, m + a] within the box's extent along N, N.(b - x) +- e (b its centre):
-     * a <= e - |N.(b - c)|, so that a cluster wholly above (below) the plane is exact */
     const realv e = q->ax * rec[LIGHT_BOX_HX] + q->ay * rec[LIGHT_BOX_HY] +
                     q->az * rec[LIGHT_BOX_HZ];
     const realv room = fmax(e - fabs(p->n.x * rec[LIGHT_BOX_DX] + p->n.y * rec[LIGHT_BOX_DY] +
@@ -202,11 +195,36 @@ ML_INLINE void spread_weights(__global const real *rec, const surface_t *p,
     const realv inv_a = fast_rsqrt(fmax(a2, (realv)(FLT_MIN)), 2);
 #endif
     const realv a = fmax(a2, ZERO) * inv_a;
-    const realv u = horizon_lit(m, a, (real)0.5f * inv_a);
+    *u = horizon_lit(m, a, (real)0.5f * inv_a);
+    *mean = horizon_mean(m, a, *u);
+}
+
+/* The weights (wd, ws) of a spread record (LIGHT_SPREAD): the cluster of lights it stands
+ * for at its centroid c, with the horizon terms of spread_horizon:
+ *     wd = att * mean / d,   ws = att * u * lobe,
+ * t = c - x, d = |t|, L = t / d, m = N.t. Its spread a never exceeds LIGHT_SPREAD_MAX
+ * (at any normal), and where |m| >= a the terms are the plain [m > 0] and max(0, m):
+ * a work-item whose lanes all have |m| >= LIGHT_SPREAD_MAX takes those (most records
+ * are far from every lane beside their size; single lights, LIGHT_SPREAD_MAX = 0,
+ * always), and so gets diffuse_weight and specular_weight's values. */
+ML_INLINE void spread_weights(__global const real *rec, const surface_t *p,
+                              const normal_quad_t *q, const int steps, realv *wd, realv *ws)
+{
+    const v3 t = {rec[LIGHT_X] - p->x.x, rec[LIGHT_Y] - p->x.y, rec[LIGHT_Z] - p->x.z};
+    const realv d2 = dot3(t, t);
+    const realv inv_d = fast_rsqrt(d2, steps);
+    const realv m = dot3(p->n, t);
+    realv u, mean;
+    if (any(fabs(m) < (realv)(rec[LIGHT_SPREAD_MAX]))) {
+        spread_horizon(rec, p, q, m, &u, &mean);
+    } else {
+        u = select(ZERO, ONE, m > ZERO);
+        mean = fmax(m, ZERO);
+    }
     /* (a light at the shaded point adds nothing, as in point_light_at) */
     const realv att =
         select(ZERO, attenuation(d2, inv_d, rec[LIGHT_INV_RADIUS], p->d_min2), d2 > ZERO);
-    *wd = att * (horizon_mean(m, a, u) * inv_d);
+    *wd = att * (mean * inv_d);
 #if SPECULAR == SPECULAR_NONE
     *ws = ZERO;
 #else

@@ -16,8 +16,8 @@ from manylights.device import layout
 from manylights.device.kernel_config import kernel_config
 from manylights.device.layout import pack_pixel_selection
 from manylights.device.runtime import get_context, kernel_dir
-from manylights.methods.shared_cuts import virtual_lights
 from manylights.methods.tree_driver import tile_index
+from manylights.methods.virtual_lights import virtual_lights
 from test_lighttree import mixed_lights, subtree_lights
 
 
@@ -144,6 +144,12 @@ def test_spread_weights_match_the_numpy_twin(attenuation, specular):
         g = g[:, lit].T.astype(np.float64)
         scale = np.abs(w).max(axis=0, keepdims=True) + 1e-12
         assert np.all(np.abs(g - w) <= 1e-4 * scale)
+    # LIGHT_SPREAD_MAX bounds the spread across any plane (the kernel's shortcut)
+    normals = rng.normal(size=(500, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    spread = spread_reference.spread_across(normals, table)
+    assert np.all(spread <= table[:, layout.LIGHT_SPREAD_MAX])
+    assert np.any(spread > 0.5 * table[:, layout.LIGHT_SPREAD_MAX])
     # the leaves (C = 0) are the plain point lights: the reference's diffuse sum
     order = tree.order
     leaf_lights = ml.Lights(

@@ -8,7 +8,7 @@ import pytest
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
 from manylights import lighttree, lighttree_pack
-from manylights.methods.shared_cuts import virtual_lights
+from manylights.methods.virtual_lights import virtual_lights
 from manylights.metrics import per_pixel_rel_error, rel_rmse
 from test_lightcuts import AMBIENT, DIFFUSE, GLOSSY, spread_lights
 

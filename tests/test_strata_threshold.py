@@ -84,7 +84,8 @@ def test_virtual_lights_fall_with_the_threshold(rng):
 
 @pytest.mark.parametrize("attenuation", ["inverse_square", "windowed"])
 def test_defaults_per_attenuation(rng, attenuation):
-    """strata 2, or 3 for windowed lights (shared cuts only); strata_threshold 0.5."""
+    """strata 2, or 3 for windowed lights (shared cuts only); strata_threshold 1.0 with
+    the horizon spread (the default for centroids), 0.5 without."""
     gb = random_gbuffer(rng, h=16, w=16)
     lights = spread_lights(rng, 2000)
     if attenuation == "windowed":
@@ -94,8 +95,10 @@ def test_defaults_per_attenuation(rng, attenuation):
         )  # fmt: skip
     mats = random_materials(rng)
     _, st = shade(gb, lights, mats)
-    assert st["strata_threshold"] == 0.5
+    assert st["strata_threshold"] == 1.0 and st["horizon_spread"] is True
     assert st["strata"] == (3 if attenuation == "windowed" else 2)
+    _, st_plain = shade(gb, lights, mats, horizon_spread=False)
+    assert st_plain["strata_threshold"] == 0.5
     st_tile = {}
     ml.shade(gb, lights, mats, method="lightcuts", cut_block=1, stats=st_tile)
     assert st_tile["strata"] == 2 and "strata_threshold" not in st_tile
@@ -104,11 +107,11 @@ def test_defaults_per_attenuation(rng, attenuation):
 
 
 def test_default_threshold_error_against_float64(rng):
-    """Measured, not guaranteed: glossy random scene, 20000 lights, the default (0.5)."""
+    """Measured, not guaranteed: glossy random scene, 20000 lights, the default (1.0)."""
     gb, lights = random_gbuffer(rng, h=32, w=48), spread_lights(rng, 20000)
     truth = ml.shade(gb, lights, GLOSSY, ambient_light=AMBIENT, precision="float64")
     img, st = shade(gb, lights, GLOSSY)
-    assert st["strata_threshold"] == 0.5
+    assert st["strata_threshold"] == 1.0
     err = per_pixel_rel_error(img, truth)[gb.foreground]
     assert np.mean(err <= 0.02) >= 0.99
     assert rel_rmse(img, truth) < 0.01

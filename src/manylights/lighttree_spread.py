@@ -17,8 +17,9 @@ six numbers per node (``xx, yy, zz, xy, xz, yz``, ``kernels/layout.h`` ``LIGHT_C
 Computed bottom-up from the tree's structure (``child``, ``order``), as the raw moments
 ``Σ w_i q_i q_iᵀ`` of positions ``q_i = p_i − o`` relative to the intensity-weighted
 mean ``o`` of all point lights (so that a scene 1e5 units from the origin loses no
-digits to ``|p|²``), then ``C = Σ w q qᵀ / W − (c − o)(c − o)ᵀ``, clipped at 0 on the
-diagonal (rounding). Directional nodes (and nodes of zero intensity) get 0.
+digits to ``|p|²``), then ``C = Σ w q qᵀ / W − (c − o)(c − o)ᵀ`` with the node's ``W``
+and centroid ``c`` from :func:`manylights.lighttree_moments.get_centroids`, clipped at 0
+on the diagonal (rounding). Directional nodes (and nodes of zero intensity) get 0.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 
 from .device.layout import LIGHT_KIND_DIRECTIONAL
 from .lighttree import LightTree
-from .lighttree_moments import levels_bottom_up
+from .lighttree_moments import get_centroids, levels_bottom_up
 from .records import Lights
 
 #: The covariance entries, in ``LIGHT_COV_*`` order: pairs of axes.
@@ -56,28 +57,24 @@ def node_covariances(tree: LightTree, lights: Lights) -> np.ndarray:
     total = w.sum()
     origin = (w @ pos) / total if total > 0 else np.zeros(3)
     q = pos - origin
-    # rows: w, w q (3), w q_a q_b (6); internal nodes first, then the leaves (as in
-    # lighttree_moments.node_centroids: each level is two gathers along contiguous rows)
-    leaf = np.empty((10, order.size))
-    leaf[0] = w
-    leaf[1:4] = (w[:, None] * q).T
+    # rows w q_a q_b (6): internal nodes first, then the leaves, as in
+    # lighttree_moments.node_centroids (each level is two gathers along contiguous rows);
+    # the weights and means are the centroids' (computed for the estimate anyway)
+    table = np.zeros((6, n + order.size))
     for k, (a, b) in enumerate(COV_PAIRS):
-        leaf[4 + k] = w * q[:, a] * q[:, b]
-    table = np.zeros((10, n + order.size))
-    table[:, n:] = leaf
+        np.multiply(w * q[:, a], q[:, b], out=table[k, n:])
     row = np.where(tree.child >= 0, tree.child, n - 1 - tree.child.astype(np.int64))
     for level in levels_bottom_up(tree):
         ra, rb = row[level, 0], row[level, 1]
         for quantity in table:
             quantity[level] = quantity.take(ra) + quantity.take(rb)
-    sums = table[:, :n]
-    weight = sums[0]
-    lit = weight > 0
-    safe = np.where(lit, weight, 1.0)
-    mean = sums[1:4] / safe
+    cen = get_centroids(tree, lights)
+    lit = (cen.weight > 0) & (tree.node_kind != LIGHT_KIND_DIRECTIONAL)
+    safe = np.where(lit, cen.weight, 1.0)
+    mean = (cen.position - origin).T
     cov = np.empty((n, 6))
     for k, (a, b) in enumerate(COV_PAIRS):
-        cov[:, k] = sums[4 + k] / safe - mean[a] * mean[b]
+        cov[:, k] = table[k, :n] / safe - mean[a] * mean[b]
     cov[:, :3] = np.maximum(cov[:, :3], 0.0)
     cov[~lit] = 0.0
     return cov

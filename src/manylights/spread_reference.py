@@ -45,6 +45,23 @@ def horizon_mean(m: np.ndarray, a: np.ndarray) -> np.ndarray:
     return a * u * u + np.maximum(m - a, 0.0)
 
 
+def spread_across(n: np.ndarray, records: np.ndarray) -> np.ndarray:
+    """``(pixels, records)``: the spread ``a`` of each spread record's lights across the
+    tangent planes of unit normals ``n`` ``(p, 3)``: ``sqrt(3 Nᵀ C N)``, at most the room
+    the record's box leaves about its centroid along ``N`` (``kernels/lights.h``
+    ``spread_horizon``)."""
+    rec = np.asarray(records, np.float64)
+    quad = np.zeros((n.shape[0], rec.shape[0]))
+    for k, (i, j) in enumerate(COV_PAIRS):
+        factor = 1.0 if i == j else 2.0
+        quad += factor * n[:, None, i] * n[:, None, j] * rec[None, :, layout.LIGHT_COV_XX + k]
+    box_offset = rec[None, :, layout.LIGHT_BOX_DX : layout.LIGHT_BOX_DZ + 1]
+    half = rec[None, :, layout.LIGHT_BOX_HX : layout.LIGHT_BOX_HZ + 1]
+    extent = dot3(np.abs(n)[:, None, :], half)
+    room = np.maximum(extent - np.abs(dot3(n[:, None, :], box_offset)), 0.0)
+    return np.minimum(np.sqrt(3.0 * np.maximum(quad, 0.0)), room)
+
+
 def spread_weights(x, n, v, s, records, *, attenuation, d_min, specular="blinn-phong"):
     """``(wd, ws)``, each ``(pixels, records)``: unit-radiance weights of virtual lights
     given as spread records ``(k, LIGHT_SPREAD_STRIDE)`` (``kernels/layout.h``: eye-relative
@@ -70,15 +87,7 @@ def spread_weights(x, n, v, s, records, *, attenuation, d_min, specular="blinn-p
     d = np.sqrt(np.where(has_dir, d2, 1.0))
     l_dir = t / d[..., None]
     m = dot3(n[:, None, :], t)
-    quad = np.zeros(d2.shape)
-    for k, (i, j) in enumerate(COV_PAIRS):
-        factor = 1.0 if i == j else 2.0
-        quad += factor * n[:, None, i] * n[:, None, j] * rec[None, :, layout.LIGHT_COV_XX + k]
-    box_offset = rec[None, :, layout.LIGHT_BOX_DX : layout.LIGHT_BOX_DZ + 1]
-    half = rec[None, :, layout.LIGHT_BOX_HX : layout.LIGHT_BOX_HZ + 1]
-    extent = dot3(np.abs(n)[:, None, :], half)
-    room = np.maximum(extent - np.abs(dot3(n[:, None, :], box_offset)), 0.0)
-    a = np.minimum(np.sqrt(3.0 * np.maximum(quad, 0.0)), room)
+    a = spread_across(n, rec)
     if attenuation == "none":
         att = attenuation_none(d2)
     elif attenuation == "inverse_square":

@@ -123,9 +123,10 @@ each tile from it), ``block_threshold`` (``cut_reuse="refine"`` only; ``None``: 
 target ``error_threshold``), ``strata_threshold`` (``cut_block > 1`` with
 ``cut_reuse="sum"``: a member of the block's cut whose val is below
 ``strata_threshold · ε · ‖E‖`` at every sample pixel is written one level shallower than
-``strata`` per halving below; 0: every member ``strata`` levels down; ``None``: 0.5,
-:data:`manylights.methods.shared_cuts.STRATA_THRESHOLD`, or 0 with
-``criterion="hoeffding"``, whose range assumes every level and which refuses any other),
+``strata`` per halving below; 0: every member ``strata`` levels down; ``None``: 1.0 with
+``horizon_spread``, else 0.5, or 0 with ``criterion="hoeffding"``, whose range assumes
+every level and which refuses any other;
+:func:`~manylights.methods.shared_cuts.effective_strata_threshold`),
 ``horizon_spread`` (shared cuts of centroids: shade each virtual light with its node's
 spread across the pixel's tangent plane, :mod:`manylights.lighttree_spread`; ``None``: on
 with ``estimate="centroid"``,

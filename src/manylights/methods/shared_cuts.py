@@ -52,8 +52,6 @@ import pyopencl as cl
 from ..device import layout
 from ..device.buffers import output_planes, read_only
 from ..device.kernel_interface import SHADE_BRUTE, SHADE_LIGHTCUTS
-from ..lighttree_moments import get_centroids
-from ..lighttree_spread import get_covariances
 from ..progress import progress_bar
 from .block_lanes import sample_lanes
 from .brute import enqueue_shade
@@ -67,6 +65,7 @@ from .tree_driver import (
     tree_buffers,
     tree_program,
 )
+from .virtual_lights import virtual_lights
 
 #: Device memory for one launch's cut lists (blocks × max_cut × 2^strata int32).
 CUT_BUFFER_BYTES = 1 << 25
@@ -89,6 +88,13 @@ SHADE_DISTANCE_STEPS = 2
 #: over 5 %) at 0.9x the virtual lights. Down to one level, never none: before the guard,
 #: writing small nodes as themselves left 20-50 % outliers (1 in 300 pixels at 160x120).
 STRATA_THRESHOLD = 0.5
+#: ... and with ``horizon_spread`` (the default), whose virtual lights are better
+#: estimates where they straddle a pixel's horizon: 1.0, measured (1920x1080, 1e6 lights,
+#: 2048 sample pixels against float64; tuning seeds 0/1 of clusters, vpl, volume,
+#: directional, materials, windowed, far, glossy; clusters/far/directional 300): 0.67-0.80x
+#: the virtual lights of 0.5 for rel-RMSE +0.01-0.13 points (0.25-0.40 %; windowed 0.56 ->
+#: 0.70 %), every scene 100 % within 2 % but windowed seed 0 (99.9 %).
+STRATA_THRESHOLD_SPREAD = 1.0
 
 
 def effective_strata(options: dict, lights) -> int:
@@ -108,11 +114,14 @@ def effective_strata(options: dict, lights) -> int:
 
 def effective_strata_threshold(options: dict) -> float:
     """The ``strata_threshold`` a shared-cut call with ``options`` (all of them) uses: the
-    option, or by default :data:`STRATA_THRESHOLD`, and 0 with ``criterion="hoeffding"``
-    (its range counts every member's strata)."""
+    option, or by default :data:`STRATA_THRESHOLD_SPREAD` with ``horizon_spread``, else
+    :data:`STRATA_THRESHOLD`, and 0 with ``criterion="hoeffding"`` (its range counts every
+    member's strata)."""
     if options["strata_threshold"] is not None:
         return float(options["strata_threshold"])
-    return STRATA_THRESHOLD if options["criterion"] != "hoeffding" else 0.0
+    if options["criterion"] == "hoeffding":
+        return 0.0
+    return STRATA_THRESHOLD_SPREAD if effective_horizon_spread(options) else STRATA_THRESHOLD
 
 
 def check_shared_options(options: dict) -> None:
@@ -148,8 +157,10 @@ def effective_horizon_spread(options: dict) -> bool:
     pixels against float64, lightcuts defaults otherwise): clusters, far and directional
     seed 300 from 98.9 / 98.9 / 99.8 % of pixels within 2 % to 100 % (their bad pixels
     were the box tops a cluster straddles), rel-RMSE 0.28 -> 0.23 %, 0.28 -> 0.22 %,
-    0.42 -> 0.30 %; every family's mean error less negative; about 1.2x the seconds per
-    virtual light of the shade pass (a 20-real record, the horizon terms)."""
+    0.42 -> 0.30 %; every family's mean error less negative; 1.12x the seconds per
+    virtual light of the shade pass (glossy seed 1: a 21-real record; the horizon terms
+    only in work-items where some lane's |N.(c - x)| is below the record's spread bound,
+    which saved 14 %)."""
     if options["horizon_spread"] is not None:
         return bool(options["horizon_spread"])
     return options["estimate"] == "centroid"
@@ -207,41 +218,6 @@ def launch_select(request, select, bufs, stats, *, first, last, smp, vec, dtype,
     cl.enqueue_copy(
         dc.queue, stats[first:last], arguments["tile_stats"], src_offset=n_stats * 4 * first
     )
-
-
-def virtual_lights(
-    tree, lights, nodes, leaves, dt, estimate="representative", spread=False
-) -> np.ndarray:
-    """Light records of every tree reference (``cutnodes.h`` ``write_member`` numbering).
-
-    Row ``q < n_internal``: internal node ``q`` as its representative with the node's
-    estimate ``radiance[rep] · I_node / I_rep`` (``estimate="centroid"``: at its centroid,
-    ``NODE_CENTROID*``, with its summed radiance); row ``n_internal + l``: leaf ``l``.
-    ``spread`` (centroids only): ``LIGHT_SPREAD_STRIDE`` records with each node's position
-    covariance (:mod:`manylights.lighttree_spread`; 0 for leaves).
-    """
-    stride = layout.LIGHT_SPREAD_STRIDE if spread else layout.LIGHT_STRIDE
-    table = np.zeros((tree.n_internal + leaves.shape[0], stride), dt)
-    inner = table[: tree.n_internal]
-    inner[:, : layout.LIGHT_STRIDE] = leaves[tree.rep]
-    if spread:
-        cov = slice(layout.LIGHT_COV_XX, layout.LIGHT_COV_YZ + 1)
-        inner[:, cov] = get_covariances(tree, lights).astype(dt)
-        centre = 0.5 * (tree.lo + tree.hi)
-        box = slice(layout.LIGHT_BOX_DX, layout.LIGHT_BOX_DZ + 1)
-        inner[:, box] = centre - get_centroids(tree, lights).position
-        half = slice(layout.LIGHT_BOX_HX, layout.LIGHT_BOX_HZ + 1)
-        inner[:, half] = 0.5 * (tree.hi - tree.lo)
-    rgb = slice(layout.LIGHT_R, layout.LIGHT_B + 1)
-    if estimate == "centroid":
-        xyz = slice(layout.LIGHT_X, layout.LIGHT_Z + 1)
-        inner[:, xyz] = nodes[:, layout.NODE_CENTROID : layout.NODE_CENTROID + 3]
-        inner[:, layout.LIGHT_INV_RADIUS] = nodes[:, layout.NODE_CENTROID_INV_RADIUS]
-        inner[:, rgb] = tree.radiance.astype(dt)
-    else:
-        inner[:, rgb] = tree.estimate_radiance(lights).astype(dt)
-    table[tree.n_internal :, : layout.LIGHT_STRIDE] = leaves
-    return table
 
 
 def nothing_to_light(request: ShadeRequest, options: tuple[str, ...]):
