@@ -39,6 +39,9 @@ def parse_call(text: str) -> tuple[str, dict]:
     opts = {}
     for item in filter(None, rest.split(",")):
         k, _, v = item.partition("=")
+        if v in ("True", "False", "None"):
+            opts[k] = {"True": True, "False": False, "None": None}[v]
+            continue
         for conv in (int, float):
             try:
                 v = conv(v)
@@ -105,6 +108,8 @@ def summary(method: str, st: dict) -> dict:
         "error_threshold",
         "cut_block",
         "strata",
+        "strata_threshold",
+        "horizon_spread",
     )
     out = {k: st[k] for k in keep if k in st and not isinstance(st[k], dict)}
     auto = st.get("auto")

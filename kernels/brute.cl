@@ -81,10 +81,14 @@ ML_INLINE void sum_lights(const int kind, __global const real *lights, const int
         const int b1 = min(b0 + SUM_BLOCK, first + count);
         realv dr = ZERO, dg = ZERO, db = ZERO, sr = ZERO, sg = ZERO, sb = ZERO;
         for (int i = b0; i < b1; ++i) {
-            __global const real *rec = lights + (listed ? light_index[i] : i) * LIGHT_RECORD_STRIDE;
+            int row = listed ? light_index[i] : i;
+            /* (LIGHT_SPREAD: a listed row < 0 is ~row, to be shaded with its spread) */
+            const int spread = LIGHT_SPREAD && row < 0;
+            row = spread ? ~row : row;
+            __global const real *rec = lights + row * LIGHT_RECORD_STRIDE;
             realv wd, ws;
 #if LIGHT_SPREAD
-            if (kind == LIGHT_KIND_POINT) {
+            if (kind == LIGHT_KIND_POINT && spread) {
                 spread_weights(rec, p, &q, DISTANCE_STEPS, &wd, &ws);
             } else
 #endif

@@ -163,15 +163,40 @@ ML_INLINE int lane_near_field(__global const real *nodes, const int r, const sur
     return hmin(d2) < reach2;
 }
 
+/* -D WRITE_SPREAD=1 (shared cuts with horizon_spread): members that may straddle a pixel's
+ * horizon (lane_straddle) are written flagged (write_member), so that the shade pass
+ * evaluates their spread only there. */
+#ifndef WRITE_SPREAD
+#define WRITE_SPREAD 0
+#endif
+
+/* 1 if internal point node r's box straddles an active lane's tangent plane,
+ * |N.(b - x)| < sum_i |N_i| h_i (b, h its centre and half extents). */
+ML_INLINE int lane_straddle(__global const real *nodes, const int r, const surface_t *p)
+{
+    __global const real *nd = nodes + r * NODE_STRIDE;
+    if (NODE_KIND_OF(nd) == LIGHT_KIND_DIRECTIONAL)
+        return 0;
+    const __global real *lo = nd + NODE_LO, *hi = nd + NODE_HI;
+    const v3 b = {(real)0.5f * (lo[0] + hi[0]) - p->x.x, (real)0.5f * (lo[1] + hi[1]) - p->x.y,
+                  (real)0.5f * (lo[2] + hi[2]) - p->x.z};
+    const realv e = (real)0.5f * (fabs(p->n.x) * (hi[0] - lo[0]) + fabs(p->n.y) * (hi[1] - lo[1]) +
+                                  fabs(p->n.z) * (hi[2] - lo[2]));
+    return any((fabs(dot3(p->n, b)) < e) & (p->active != ZERO));
+}
+
 /* Reference r leaves the refinement for good: with WRITE_CUT it is written to the cut,
- * write_levels(ratio) levels down. */
+ * write_levels(ratio) levels down; with WRITE_SPREAD flagged where it is near the lanes
+ * (lane_near_field: a pixel between them may see it straddle) or straddles one. */
 ML_INLINE void cut_final(cut_t *c, __global const real *nodes, const int r, const real ratio,
                          const surface_t *p)
 {
 #if WRITE_CUT
-    const int near = r >= 0 && WRITE_FINE > 0 && lane_near_field(nodes, r, p, c->reach2);
-    write_member(nodes, r, c->n_internal, write_levels(ratio, near), c->members,
-                 &c->n_members);
+    const int near = r >= 0 && (WRITE_FINE > 0 || WRITE_SPREAD) &&
+                     lane_near_field(nodes, r, p, c->reach2);
+    const int spread = WRITE_SPREAD && r >= 0 && (near || lane_straddle(nodes, r, p));
+    write_member(nodes, r, c->n_internal, write_levels(ratio, near && WRITE_FINE > 0), spread,
+                 c->members, &c->n_members);
 #endif
 }
 

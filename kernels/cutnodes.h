@@ -198,10 +198,12 @@ ML_INLINE void remove_ref(const int r, __global const real *nodes,
 
 /* Write cut member r as virtual lights (shared cuts, -D WRITE_CUT): its strata `levels`
  * levels down (as stratum(); 0: r itself) as indices into the virtual-light table of
- * methods/shared_cuts.py (internal node q: q, its representative with the node's estimate;
- * leaf l: n_internal + l). At most 2^levels of them. */
+ * methods/virtual_lights.py (internal node q: q, its representative with the node's
+ * estimate; leaf l: n_internal + l); `spread`: internal nodes as ~q (< 0), to be shaded
+ * with their spread (brute.cl, LIGHT_SPREAD). At most 2^levels of them. */
 ML_INLINE void write_member(__global const real *nodes, const int r, const int n_internal,
-                            const int levels, __global int *out, int *n_out)
+                            const int levels, const int spread, __global int *out,
+                            int *n_out)
 {
     for (int path = 0; path < (1 << levels); ++path) {
         int q = r, level = 0;
@@ -211,7 +213,7 @@ ML_INLINE void write_member(__global const real *nodes, const int r, const int n
         const int rest = levels - level; /* a leaf reached early: on one path only */
         if (rest > 0 && (path & ((1 << rest) - 1)) != 0)
             continue;
-        out[(*n_out)++] = q >= 0 ? q : n_internal - 1 - q;
+        out[(*n_out)++] = q >= 0 ? (spread ? ~q : q) : n_internal - 1 - q;
     }
 }
 

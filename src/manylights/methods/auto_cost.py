@@ -251,7 +251,7 @@ def prior_virtual_per_member(options, lights) -> int:
     a level shallower (measured 2.3-2.4 at strata 2 and 4.0 at strata 3, windowed; 1080p,
     1e6 lights, tuning seeds: ``shared_cuts.STRATA_THRESHOLD``)."""
     strata = shared_cuts.effective_strata(options, lights)
-    threshold = shared_cuts.effective_strata_threshold(options)
+    threshold = shared_cuts.effective_strata_threshold(options, lights)
     return 2 ** max(strata - 1, 0) if threshold > 0 else 2**strata
 
 

@@ -124,8 +124,8 @@ target ``error_threshold``), ``strata_threshold`` (``cut_block > 1`` with
 ``cut_reuse="sum"``: a member of the block's cut whose val is below
 ``strata_threshold · ε · ‖E‖`` at every sample pixel is written one level shallower than
 ``strata`` per halving below; 0: every member ``strata`` levels down; ``None``: 1.0 with
-``horizon_spread``, else 0.5, or 0 with ``criterion="hoeffding"``, whose range assumes
-every level and which refuses any other;
+``horizon_spread`` (not for windowed lights), else 0.5, or 0 with ``criterion="hoeffding"``,
+whose range assumes every level and which refuses any other;
 :func:`~manylights.methods.shared_cuts.effective_strata_threshold`),
 ``horizon_spread`` (shared cuts of centroids: shade each virtual light with its node's
 spread across the pixel's tangent plane, :mod:`manylights.lighttree_spread`; ``None``: on
@@ -244,7 +244,7 @@ def run(
         threshold = refine_threshold(cut_reuse, error_threshold, block_threshold)
         img, unit_stats, fg, times = run_refined(request, **blocks, block_threshold=threshold)
     elif cut_block > 1:
-        strata_threshold = effective_strata_threshold(shared)
+        strata_threshold = effective_strata_threshold(shared, lights)
         spread = effective_horizon_spread(shared)
         img, unit_stats, fg, times = run_blocks(
             request, **blocks, strata_threshold=strata_threshold, horizon_spread=spread

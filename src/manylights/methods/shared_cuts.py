@@ -92,8 +92,9 @@ STRATA_THRESHOLD = 0.5
 #: estimates where they straddle a pixel's horizon: 1.0, measured (1920x1080, 1e6 lights,
 #: 2048 sample pixels against float64; tuning seeds 0/1 of clusters, vpl, volume,
 #: directional, materials, windowed, far, glossy; clusters/far/directional 300): 0.67-0.80x
-#: the virtual lights of 0.5 for rel-RMSE +0.01-0.13 points (0.25-0.40 %; windowed 0.56 ->
-#: 0.70 %), every scene 100 % within 2 % but windowed seed 0 (99.9 %).
+#: the virtual lights of 0.5 for rel-RMSE +0.01-0.13 points (0.25-0.40 %), every scene
+#: 100 % within 2 %. Not for windowed lights: seed 0 went from 100 % to 99.9 % within 2 %
+#: (0.56 -> 0.70 %), held-out seed 401 to 98.9 % (0.92 %; 99.8 % at 0.5).
 STRATA_THRESHOLD_SPREAD = 1.0
 
 
@@ -112,16 +113,17 @@ def effective_strata(options: dict, lights) -> int:
     return 3 if shared and lights.attenuation == "windowed" else 2
 
 
-def effective_strata_threshold(options: dict) -> float:
-    """The ``strata_threshold`` a shared-cut call with ``options`` (all of them) uses: the
-    option, or by default :data:`STRATA_THRESHOLD_SPREAD` with ``horizon_spread``, else
-    :data:`STRATA_THRESHOLD`, and 0 with ``criterion="hoeffding"`` (its range counts every
-    member's strata)."""
+def effective_strata_threshold(options: dict, lights) -> float:
+    """The ``strata_threshold`` a shared-cut call with ``options`` (all of them) uses on
+    ``lights``: the option, or by default :data:`STRATA_THRESHOLD_SPREAD` with
+    ``horizon_spread`` but for windowed lights, else :data:`STRATA_THRESHOLD`, and 0 with
+    ``criterion="hoeffding"`` (its range counts every member's strata)."""
     if options["strata_threshold"] is not None:
         return float(options["strata_threshold"])
     if options["criterion"] == "hoeffding":
         return 0.0
-    return STRATA_THRESHOLD_SPREAD if effective_horizon_spread(options) else STRATA_THRESHOLD
+    coarse = effective_horizon_spread(options) and lights.attenuation != "windowed"
+    return STRATA_THRESHOLD_SPREAD if coarse else STRATA_THRESHOLD
 
 
 def check_shared_options(options: dict) -> None:
@@ -262,6 +264,7 @@ def run_blocks(
             f"-DWRITE_STRATA={int(strata)}",
             "-DWRITE_CUT=1",
             f"-DWRITE_FINE={float(strata_threshold)!r}f",
+            f"-DWRITE_SPREAD={int(bool(horizon_spread))}",
         ),
         tree_seed=tree_seed,
         strata=strata,
