@@ -17,7 +17,7 @@ from manylights.device.kernel_config import kernel_config
 from manylights.device.layout import pack_pixel_selection
 from manylights.device.runtime import get_context, kernel_dir
 from manylights.methods.tree_driver import tile_index
-from manylights.methods.virtual_lights import virtual_lights
+from manylights.methods.virtual_lights import get_virtual_lights, virtual_lights
 from test_lighttree import mixed_lights, subtree_lights
 
 
@@ -203,10 +203,17 @@ def test_spread_removes_the_straddling_bias(seed):
 
 
 def test_default_and_errors(rng):
-    """On by default for shared cuts of centroids; refused where it does not apply."""
+    """On by default for shared cuts of centroids (not of windowed lights); refused where
+    it does not apply."""
     gb, lights, mats = straddling_scene(rng, n=500)
     st = {}
     ml.shade(gb, lights, mats, method="lightcuts", stats=st)
+    assert st["horizon_spread"] is True
+    windowed = ml.Lights(lights.position, lights.color, lights.intensity, attenuation="windowed",
+                         radius=np.full(len(lights), 2.0))  # fmt: skip
+    ml.shade(gb, windowed, mats, method="lightcuts", stats=st)
+    assert st["horizon_spread"] is False  # (not by default for windowed lights)
+    ml.shade(gb, windowed, mats, method="lightcuts", horizon_spread=True, stats=st)
     assert st["horizon_spread"] is True
     ml.shade(gb, lights, mats, method="lightcuts", estimate="representative", stats=st)
     assert st["horizon_spread"] is False
@@ -215,3 +222,19 @@ def test_default_and_errors(rng):
             ml.shade(gb, lights, mats, method="lightcuts", horizon_spread=True, **bad)
     with pytest.raises(TypeError, match="horizon_spread must be True or False or None"):
         ml.shade(gb, lights, mats, method="lightcuts", horizon_spread="yes")
+
+
+def test_virtual_light_table_is_kept_per_tree(rng):
+    """The last table is reused for the same tree and packed records (auto's pilot and its
+    render), and rebuilt for another setting."""
+    gb, lights, _ = straddling_scene(rng, n=300)
+    tree = lighttree.build_tree(lights)
+    nodes, leaves = lighttree_pack.packed_nodes(
+        tree, lights, gb.eye, np.float32, estimate="centroid"
+    )
+    args = (tree, lights, nodes, leaves, np.float32, "centroid")
+    first = get_virtual_lights(*args, True)
+    assert get_virtual_lights(*args, True) is first
+    plain = get_virtual_lights(*args, False)
+    assert plain is not first and plain.shape[1] == layout.LIGHT_STRIDE
+    np.testing.assert_array_equal(plain, first[:, : layout.LIGHT_STRIDE])

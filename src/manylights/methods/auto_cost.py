@@ -319,7 +319,7 @@ def work_units(method, options, measures, request, *, pixels: int, scale: float)
         block_px = (int(options["cut_block"]) * math.isqrt(vec_of(request))) ** 2
         blocks = blocks * scale if blocks is not None else pixels / block_px
         select = blocks * vec_of(request) * cut * K_SELECT
-        spread = K_SPREAD if shared_cuts.effective_horizon_spread(options) else 1.0
+        spread = K_SPREAD if shared_cuts.effective_horizon_spread(options, lights) else 1.0
         return select + pixels * measures["virtual_lights_mean"] * K_LIST * spread
     if method == "stochastic":
         return pixels * int(options["samples"]) * max(measures["depth_mean"], 1.0) * K_STEP

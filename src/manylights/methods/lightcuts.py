@@ -129,7 +129,7 @@ whose range assumes every level and which refuses any other;
 :func:`~manylights.methods.shared_cuts.effective_strata_threshold`),
 ``horizon_spread`` (shared cuts of centroids: shade each virtual light with its node's
 spread across the pixel's tangent plane, :mod:`manylights.lighttree_spread`; ``None``: on
-with ``estimate="centroid"``,
+with ``estimate="centroid"``, not for windowed lights,
 :func:`~manylights.methods.shared_cuts.effective_horizon_spread`).
 ``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per cut, averaged over foreground
 pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles`` (tiles or blocks with foreground),
@@ -245,7 +245,7 @@ def run(
         img, unit_stats, fg, times = run_refined(request, **blocks, block_threshold=threshold)
     elif cut_block > 1:
         strata_threshold = effective_strata_threshold(shared, lights)
-        spread = effective_horizon_spread(shared)
+        spread = effective_horizon_spread(shared, lights)
         img, unit_stats, fg, times = run_blocks(
             request, **blocks, strata_threshold=strata_threshold, horizon_spread=spread
         )

@@ -26,7 +26,8 @@ block of ``cut_block × cut_block`` tiles shares one:
    pixel's tangent plane is shaded with the spread of its lights across it
    (``kernels/lights.h`` ``spread_weights``) instead of as one light at its centroid,
    which is biased low there (the whole flat top of a box a light cluster straddles came
-   out 2-3 % low).
+   out 2-3 % low); the select pass flags the members that may (``kernels/cut_refine.h``
+   ``lane_straddle``, ``WRITE_SPREAD``).
 
 The image is the same estimator as per-tile lightcuts (representatives, unbiased over the
 tree's random choice), with the cut of the block. What is lost: the stopping rule holds at
@@ -65,7 +66,7 @@ from .tree_driver import (
     tree_buffers,
     tree_program,
 )
-from .virtual_lights import virtual_lights
+from .virtual_lights import get_virtual_lights
 
 #: Device memory for one launch's cut lists (blocks × max_cut × 2^strata int32).
 CUT_BUFFER_BYTES = 1 << 25
@@ -122,7 +123,7 @@ def effective_strata_threshold(options: dict, lights) -> float:
         return float(options["strata_threshold"])
     if options["criterion"] == "hoeffding":
         return 0.0
-    coarse = effective_horizon_spread(options) and lights.attenuation != "windowed"
+    coarse = effective_horizon_spread(options, lights) and lights.attenuation != "windowed"
     return STRATA_THRESHOLD_SPREAD if coarse else STRATA_THRESHOLD
 
 
@@ -152,20 +153,24 @@ def check_shared_options(options: dict) -> None:
         )
 
 
-def effective_horizon_spread(options: dict) -> bool:
-    """Whether a shared-cut call with ``options`` (all of them) shades its virtual lights
-    with their nodes' spread (:mod:`manylights.lighttree_spread`): the option, or by
-    default with ``estimate="centroid"``. Measured (1920x1080, 1e6 lights, 2048 sample
+def effective_horizon_spread(options: dict, lights) -> bool:
+    """Whether a shared-cut call with ``options`` (all of them) shades the virtual lights of
+    ``lights`` with their nodes' spread (:mod:`manylights.lighttree_spread`): the option,
+    or by default with ``estimate="centroid"`` but for windowed lights (held-out windowed
+    seeds 400/401: rel-RMSE 0.51 -> 0.46 %, 0.78 -> 0.75 %, within 2 % 100 / 99.8 -> 100 %,
+    for 1.37x / 1.13x the seconds: most of their members are near the sample pixels, so
+    flagged). Measured (1920x1080, 1e6 lights, 2048 sample
     pixels against float64, lightcuts defaults otherwise): clusters, far and directional
     seed 300 from 98.9 / 98.9 / 99.8 % of pixels within 2 % to 100 % (their bad pixels
     were the box tops a cluster straddles), rel-RMSE 0.28 -> 0.23 %, 0.28 -> 0.22 %,
-    0.42 -> 0.30 %; every family's mean error less negative; 1.12x the seconds per
-    virtual light of the shade pass (glossy seed 1: a 21-real record; the horizon terms
-    only in work-items where some lane's |N.(c - x)| is below the record's spread bound,
-    which saved 14 %)."""
+    0.42 -> 0.30 %; every family's mean error less negative. The shade pass costs about
+    1.1x per virtual light (glossy seed 1, directional seed 401; a 21-real record, the
+    horizon terms only for members the select pass flags as straddling a sample pixel's
+    plane or near the samples, and there only in work-items where some lane's
+    |N.(c - x)| is below the record's spread bound)."""
     if options["horizon_spread"] is not None:
         return bool(options["horizon_spread"])
-    return options["estimate"] == "centroid"
+    return options["estimate"] == "centroid" and lights.attenuation != "windowed"
 
 
 def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
@@ -288,7 +293,7 @@ def run_blocks(
     mats = select_bufs["materials"]
     table = read_only(
         dc,
-        virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread),
+        get_virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread),
         "the virtual lights",
         per_light=True,
     )

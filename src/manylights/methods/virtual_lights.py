@@ -8,6 +8,8 @@ row ``q``, leaf ``l`` row ``n_internal + l``), and the shade pass
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from ..device import layout
@@ -53,3 +55,19 @@ def virtual_lights(
         inner[:, rgb] = tree.estimate_radiance(lights).astype(dt)
     table[tree.n_internal :, : layout.LIGHT_STRIDE] = leaves
     return table
+
+
+def get_virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread) -> np.ndarray:
+    """:func:`virtual_lights`, the last table kept per tree (weakly, as the tree itself) and
+    reused while the packed ``nodes`` and ``leaves`` are the same arrays: auto's pilot run
+    and the render it chooses build it once (1e6 lights with the spread: 0.4-0.6 s)."""
+    key = (np.dtype(dt).str, estimate, bool(spread))
+    got = _cache.get(tree)
+    if got is not None and got[0] == key and got[1] is nodes and got[2] is leaves:
+        return got[3]
+    table = virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread)
+    _cache[tree] = (key, nodes, leaves, table)
+    return table
+
+
+_cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
