@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..lighttree_pack import get_packed
+from ..lighttree_spread import get_covariances
 from ..metrics import per_pixel_rel_error, rel_rmse
 from ..pixels import foreground_index, select_pixels, window_mosaic
 from . import lightcuts, shared_cuts
@@ -179,9 +180,10 @@ def tree_ahead(request: ShadeRequest, listed) -> Future | None:
     shades its truth pixels, if a tree method is among ``listed`` (``(name, preset)``).
 
     The build and pack (:func:`manylights.lighttree_pack.get_packed`, cached per light
-    set, so the pilot's lightcuts runs and the render find them) are single-threaded NumPy,
-    0.8-1.2 s at 1e6 lights; the truth's brute-force kernel (8 work-groups for 128 pixels)
-    and the mosaic leave a core to them. Await it (:func:`await_tree`) before anything else
+    set, so the pilot's lightcuts runs and the render find them; with the default's
+    ``horizon_spread`` the node covariances too) are single-threaded NumPy, 0.8-1.2 s at
+    1e6 lights (the covariances alone 0.3-0.5 s more); the truth's brute-force kernel
+    (8 work-groups for 128 pixels) and the mosaic leave a core to them. Await it (:func:`await_tree`) before anything else
     uses the tree: a second build beside it would be wasted work.
     """
     if not any(name in TREE_METHODS for name, _ in listed):
@@ -191,7 +193,17 @@ def tree_ahead(request: ShadeRequest, listed) -> Future | None:
     eye = request.gbuffer.eye
     strata = shared_cuts.effective_strata(d, request.lights)
     opts = {"seed": d["tree_seed"], "strata": strata, "estimate": d["estimate"]}
-    return TREE_POOL.submit(get_packed, request.lights, eye, dtype, **opts)
+    spread = shared_cuts.effective_horizon_spread(d, request.lights)
+    return TREE_POOL.submit(_build_ahead, request.lights, eye, dtype, spread, opts)
+
+
+def _build_ahead(lights, eye, dtype, spread: bool, opts: dict):
+    """:func:`tree_ahead`'s work: the tree and records, and with ``spread`` the node
+    covariances its virtual lights need (0.3-0.5 s more at 1e6 lights, cached per tree)."""
+    tree, records, timings = get_packed(lights, eye, dtype, **opts)
+    if spread:
+        get_covariances(tree, lights)
+    return tree, records, timings
 
 
 def await_tree(ahead: Future | None, parts: dict) -> None:

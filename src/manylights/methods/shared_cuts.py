@@ -158,13 +158,13 @@ def effective_horizon_spread(options: dict, lights) -> bool:
     ``lights`` with their nodes' spread (:mod:`manylights.lighttree_spread`): the option,
     or by default with ``estimate="centroid"`` but for windowed lights (held-out windowed
     seeds 400/401: rel-RMSE 0.51 -> 0.46 %, 0.78 -> 0.75 %, within 2 % 100 / 99.8 -> 100 %,
-    for 1.37x / 1.13x the seconds: most of their members are near the sample pixels, so
-    flagged). Measured (1920x1080, 1e6 lights, 2048 sample
-    pixels against float64, lightcuts defaults otherwise): clusters, far and directional
-    seed 300 from 98.9 / 98.9 / 99.8 % of pixels within 2 % to 100 % (their bad pixels
-    were the box tops a cluster straddles), rel-RMSE 0.28 -> 0.23 %, 0.28 -> 0.22 %,
-    0.42 -> 0.30 %; every family's mean error less negative. The shade pass costs about
-    1.1x per virtual light (glossy seed 1, directional seed 401; a 21-real record, the
+    for 1.37x / 1.13x the seconds of the call; why they pay more than other families was
+    not measured). Measured (benchmarks/results/heldout_1080p_s8.md: 1920x1080, 1e6 lights,
+    2048 sample pixels against float64; clusters, far and directional seed 300, whose
+    box tops a light cluster straddles): at the same written levels (strata_threshold
+    1.0), within 2 % from 98.9 / 98.9 / 98.7 % to 100 %, rel-RMSE 0.35 -> 0.28 %,
+    0.32 -> 0.25 %, 0.52 -> 0.40 %, the worst pixel 4.3 / 3.8 / 3.2 % -> 1.9 / 1.8 /
+    1.7 %. The shade pass costs about 1.1x per virtual light (a 21-real record; the
     horizon terms only for members the select pass flags as straddling a sample pixel's
     plane or near the samples, and there only in work-items where some lane's
     |N.(c - x)| is below the record's spread bound)."""
