@@ -183,8 +183,9 @@ def tree_ahead(request: ShadeRequest, listed) -> Future | None:
     set, so the pilot's lightcuts runs and the render find them; with the default's
     ``horizon_spread`` the node covariances too) are single-threaded NumPy, 0.8-1.2 s at
     1e6 lights (the covariances alone 0.3-0.5 s more); the truth's brute-force kernel
-    (8 work-groups for 128 pixels) and the mosaic leave a core to them. Await it (:func:`await_tree`) before anything else
-    uses the tree: a second build beside it would be wasted work.
+    (8 work-groups for 128 pixels) and the mosaic leave a core to them. Await it
+    (:func:`await_tree`) before anything else uses the tree: a second build beside it would
+    be wasted work.
     """
     if not any(name in TREE_METHODS for name, _ in listed):
         return None
