@@ -98,7 +98,8 @@
 
 /* Per-tile statistics, ints. lightcuts.cl: LIGHTCUTS_STATS per tile (or block); with
  * WRITE_CUT the cut itself goes to cut_out as entries of the virtual-light table
- * (methods/shared_cuts.py): internal node q is entry q, leaf l entry n_internal + l. */
+ * (methods/virtual_lights.py): internal node q is entry q (~q: flagged for its spread,
+ * WRITE_SPREAD), leaf l entry n_internal + l. */
 #define LIGHTCUTS_STATS 5
 #define LIGHTCUTS_STAT_CUT 0     /* nodes the cut reached */
 #define LIGHTCUTS_STAT_QUEUE 1   /* inner nodes left in it */
