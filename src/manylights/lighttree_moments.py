@@ -106,6 +106,23 @@ def levels_bottom_up(tree: LightTree) -> list[np.ndarray]:
     return groups[::-1]
 
 
+def child_columns(tree: LightTree) -> np.ndarray:
+    """``(n_internal, 2)``: the column of each node's children in a table of internal nodes
+    first, then the leaves (reference ``r >= 0``: column ``r``; leaf ``l``: ``n + l``)."""
+    n = tree.n_internal
+    return np.where(tree.child >= 0, tree.child, n - 1 - tree.child.astype(np.int64))
+
+
+def sum_bottom_up(table: np.ndarray, columns: np.ndarray, levels: list[np.ndarray]) -> None:
+    """Fill each internal node's columns of ``table`` (rows of quantities, laid out as
+    :func:`child_columns` says, the leaves' columns given) with the sum of its children's,
+    deepest ``levels`` first (:func:`levels_bottom_up`)."""
+    for level in levels:
+        ra, rb = columns[level, 0], columns[level, 1]
+        for quantity in table:  # (row by row: 4x faster than table[:, ra])
+            quantity[level] = quantity.take(ra) + quantity.take(rb)
+
+
 def node_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
     """The :class:`NodeCentroids` of ``tree`` over ``lights`` (see the module docstring)."""
     n = tree.n_internal
@@ -132,13 +149,11 @@ def node_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
     if any_directional:  # directional: the chosen light's direction
         pick = np.zeros((n + order.size, 3))
         pick[n:] = leaf_pos
-    row = np.where(tree.child >= 0, tree.child, n - 1 - tree.child.astype(np.int64))
-    for level in levels_bottom_up(tree):
-        ra, rb = row[level, 0], row[level, 1]
-        for quantity in table:  # (row by row: 4x faster than table[:, ra])
-            quantity[level] = quantity.take(ra) + quantity.take(rb)
-        if any_directional:  # the child's pick nearer the node's mean direction
-            pa, pb = pick[ra], pick[rb]
+    columns, levels = child_columns(tree), levels_bottom_up(tree)
+    sum_bottom_up(table, columns, levels)
+    if any_directional:  # the child's pick nearer the node's mean direction
+        for level in levels:
+            pa, pb = pick[columns[level, 0]], pick[columns[level, 1]]
             better_b = np.einsum("jk,kj->k", table[1:, level], pb - pa) > 0
             pick[level] = np.where(better_b[:, None], pb, pa)
     w, wp = table[0, :n], table[1:, :n].T

@@ -30,7 +30,7 @@ import numpy as np
 
 from .device.layout import LIGHT_KIND_DIRECTIONAL
 from .lighttree import LightTree
-from .lighttree_moments import get_centroids, levels_bottom_up
+from .lighttree_moments import child_columns, get_centroids, levels_bottom_up, sum_bottom_up
 from .records import Lights
 
 #: The covariance entries, in ``LIGHT_COV_*`` order: pairs of axes.
@@ -63,11 +63,7 @@ def node_covariances(tree: LightTree, lights: Lights) -> np.ndarray:
     table = np.zeros((6, n + order.size))
     for k, (a, b) in enumerate(COV_PAIRS):
         np.multiply(w * q[:, a], q[:, b], out=table[k, n:])
-    row = np.where(tree.child >= 0, tree.child, n - 1 - tree.child.astype(np.int64))
-    for level in levels_bottom_up(tree):
-        ra, rb = row[level, 0], row[level, 1]
-        for quantity in table:
-            quantity[level] = quantity.take(ra) + quantity.take(rb)
+    sum_bottom_up(table, child_columns(tree), levels_bottom_up(tree))
     cen = get_centroids(tree, lights)
     lit = (cen.weight > 0) & (tree.node_kind != LIGHT_KIND_DIRECTIONAL)
     safe = np.where(lit, cen.weight, 1.0)
