@@ -145,6 +145,9 @@ def run(args) -> None:
     if path.exists():
         done = {json.loads(x)["key"] for x in path.read_text().splitlines() if x.strip()}
     calls = [parse_call(c) for c in args.call]
+    # (the first rasterization of a process starts the renderer: 1.5-2 s that a render
+    # after it does not pay, as the warm-up calls keep the kernels' builds out)
+    scenes.make_scene(args.families[0], (64, 36), 0)
     for n in args.lights:
         for fam in args.families:
             for seed in args.seeds:

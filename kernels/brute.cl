@@ -4,7 +4,8 @@
  * Options (-D): VEC, REAL_DOUBLE, ATTENUATION, SPECULAR, SPEC_POWER, SHININESS_FRACTION
  * (codes in layout.h and terms.h), SUM_COMPENSATED, LIGHT_KINDS_USED (lights.h), LIGHT_LIST,
  * DISTANCE_STEPS, POSITION_SPLIT (surface.h: 6 position planes, split light records),
- * LIGHT_SPREAD (lights.h: point records with a covariance, shaded by spread_weights).
+ * LIGHT_SPREAD (lights.h: listed point records shaded with their spread, spread_weights,
+ * take its fields from light_spread, row for row).
  *
  * Lights are one array of LIGHT_STRIDE records sorted by kind; one launch sums lights
  * [first, first + count) of each kind k, with (first, count) = light_ranges[2k], [2k + 1],
@@ -69,7 +70,8 @@ ML_INLINE void add_block(sums_t *t, const realv r, const realv g, const realv b)
  * through light_index for LIST_KIND in LIGHT_LIST builds. Per light, its weights
  * (lights.h) are accumulated per channel: the material colours Cd, Cs are constant over
  * lights, so they multiply the block sums once (sum I*wd and sum I*ws), not every light. */
-ML_INLINE void sum_lights(const int kind, __global const real *lights, const int first,
+ML_INLINE void sum_lights(const int kind, __global const real *lights,
+                          __global const real *light_spread, const int first,
                           const int count, __global const int *light_index,
                           const surface_t *p, sums_t *t)
 {
@@ -86,10 +88,13 @@ ML_INLINE void sum_lights(const int kind, __global const real *lights, const int
             const int spread = LIGHT_SPREAD && row < 0;
             row = spread ? ~row : row;
             __global const real *rec = lights + row * LIGHT_RECORD_STRIDE;
+            __global const real *ext = light_spread + row * SPREAD_ROW;
+            if (listed && !point_reaches(rec, ext, p, spread))
+                continue;
             realv wd, ws;
 #if LIGHT_SPREAD
             if (kind == LIGHT_KIND_POINT && spread) {
-                spread_weights(rec, p, &q, DISTANCE_STEPS, &wd, &ws);
+                spread_weights(rec, ext, p, &q, DISTANCE_STEPS, &wd, &ws);
             } else
 #endif
             {
@@ -114,6 +119,7 @@ ML_INLINE void sum_lights(const int kind, __global const real *lights, const int
 /* The lights of `kind` in this launch's range (light_ranges), or, for LIST_KIND in a
  * LIGHT_LIST build, in this work-item's list, into t. */
 ML_INLINE void sum_kind(const int kind, __global const real *lights,
+                        __global const real *light_spread,
                         __global const int *light_ranges, __global const int *light_index,
                         __global const int *list_offsets, __global const int *workitem_list,
                         const surface_t *p, sums_t *t)
@@ -126,7 +132,7 @@ ML_INLINE void sum_kind(const int kind, __global const real *lights,
         first = list_offsets[2 * list];
         count = list_offsets[2 * list + 1];
     }
-    sum_lights(kind, lights, first, count, light_index, p, t);
+    sum_lights(kind, lights, light_spread, first, count, light_index, p, t);
 }
 
 __kernel void shade_brute(__global const real *restrict position, /* 3 (6) planes, eye-relative */
@@ -141,7 +147,8 @@ __kernel void shade_brute(__global const real *restrict position, /* 3 (6) plane
                           __global real *restrict comp, /* 3 planes: Kahan compensation */
                           __global const int *restrict light_index,
                           __global const int *restrict list_offsets,
-                          __global const int *restrict workitem_list)
+                          __global const int *restrict workitem_list,
+                          __global const real *restrict light_spread) /* LIGHT_SPREAD */
 {
     const int base = (int)get_global_id(0) * VEC;
 
@@ -183,7 +190,8 @@ __kernel void shade_brute(__global const real *restrict position, /* 3 (6) plane
     }
 
 #define SUM_KIND(kind)                                                                     \
-    sum_kind(kind, lights, light_ranges, light_index, list_offsets, workitem_list, &p, &t);
+    sum_kind(kind, lights, light_spread, light_ranges, light_index, list_offsets, workitem_list, \
+             &p, &t);
     FOR_EACH_LIGHT_KIND(SUM_KIND)
 
     /* Background lanes keep the background colour (and zero compensation). */

@@ -34,17 +34,18 @@ typedef struct {
 #define LIGHT_SPREAD 0
 #endif
 
-/* Light records: LIGHT_STRIDE reals, LIGHT_SPLIT_STRIDE with the low parts, or
- * LIGHT_SPREAD_STRIDE with the covariance (layout.h). */
+/* Light records: LIGHT_STRIDE reals, or LIGHT_SPLIT_STRIDE with the low parts (layout.h);
+ * LIGHT_SPREAD builds read a spread record's other fields from a second array, SPREAD_ROW
+ * reals a row: field f of row `ext` is SPREAD_FIELD(ext, f). */
 #if POSITION_SPLIT && LIGHT_SPREAD
 #error "POSITION_SPLIT and LIGHT_SPREAD records are exclusive"
 #elif POSITION_SPLIT
 #define LIGHT_RECORD_STRIDE LIGHT_SPLIT_STRIDE
-#elif LIGHT_SPREAD
-#define LIGHT_RECORD_STRIDE LIGHT_SPREAD_STRIDE
 #else
 #define LIGHT_RECORD_STRIDE LIGHT_STRIDE
 #endif
+#define SPREAD_ROW (LIGHT_SPREAD_STRIDE - LIGHT_STRIDE)
+#define SPREAD_FIELD(ext, f) ((ext)[(f) - LIGHT_STRIDE])
 
 /* Point light at t = light - x from the lanes, with 1/radius inv_r; 1/d from fast_rsqrt
  * with `steps` Newton steps (real.h). A light exactly at the shaded point has no direction
@@ -127,6 +128,34 @@ ML_INLINE light_sample_t record_sample(const int kind, __global const real *rec,
                         p, steps);
 }
 
+/* Whether a listed point-light record can light any lane of the work-item: both of its
+ * weights are 0 at a lane that has it on or below its tangent plane (the [N.L > 0] gates;
+ * for a spread record, LIGHT_SPREAD, m = N.t <= -LIGHT_SPREAD_MAX: its whole spread
+ * below) or, for windowed lights, at or beyond its radius (d^2 / r^2 >= 1: the window
+ * is 0), and at a background lane (N = 0). A work-item none of whose lanes it reaches
+ * skips it: a block's cut holds many such members (what its sample pixels see nothing
+ * of, and the far half of a window's reach). */
+ML_INLINE int point_reaches(__global const real *rec, __global const real *ext,
+                            const surface_t *p, const int spread)
+{
+#if POSITION_SPLIT
+    const v3 t = split_difference(rec, p);
+#else
+    const v3 t = {rec[LIGHT_X] - p->x.x, rec[LIGHT_Y] - p->x.y, rec[LIGHT_Z] - p->x.z};
+#endif
+#if LIGHT_SPREAD
+    const real below = spread ? -SPREAD_FIELD(ext, LIGHT_SPREAD_MAX) : (real)0;
+#else
+    const real below = 0;
+#endif
+#if ATTENUATION == ATTENUATION_WINDOWED
+    const real inv_r = rec[LIGHT_INV_RADIUS];
+    return any((dot3(p->n, t) > (realv)(below)) & (dot3(t, t) * (inv_r * inv_r) < ONE));
+#else
+    return any(dot3(p->n, t) > (realv)(below));
+#endif
+}
+
 /* The kind code of a light record. */
 ML_INLINE int record_kind(__global const real *rec) { return (int)rec[LIGHT_KIND]; }
 
@@ -176,18 +205,18 @@ ML_INLINE normal_quad_t normal_quad(const surface_t *p)
  * kept within its box's extent along N, N.(b - x) +- e (b the box's centre):
  * a <= e - |N.(b - c)|, so that a cluster wholly above (below) the plane is exact.
  * 1 / a: two Newton steps (one left the terms 1 % off near the horizon). */
-ML_INLINE void spread_horizon(__global const real *rec, const surface_t *p,
+ML_INLINE void spread_horizon(__global const real *ext, const surface_t *p,
                               const normal_quad_t *q, const realv m, realv *u, realv *mean)
 {
-    const realv e = q->ax * rec[LIGHT_BOX_HX] + q->ay * rec[LIGHT_BOX_HY] +
-                    q->az * rec[LIGHT_BOX_HZ];
-    const realv room = fmax(e - fabs(p->n.x * rec[LIGHT_BOX_DX] + p->n.y * rec[LIGHT_BOX_DY] +
-                                     p->n.z * rec[LIGHT_BOX_DZ]),
-                            ZERO);
-    const realv a2 = fmin(q->xx * rec[LIGHT_COV_XX] + q->yy * rec[LIGHT_COV_YY] +
-                              q->zz * rec[LIGHT_COV_ZZ] + q->xy * rec[LIGHT_COV_XY] +
-                              q->xz * rec[LIGHT_COV_XZ] + q->yz * rec[LIGHT_COV_YZ],
-                          room * room);
+#define F(f) SPREAD_FIELD(ext, f)
+    const realv e = q->ax * F(LIGHT_BOX_HX) + q->ay * F(LIGHT_BOX_HY) + q->az * F(LIGHT_BOX_HZ);
+    const realv off = p->n.x * F(LIGHT_BOX_DX) + p->n.y * F(LIGHT_BOX_DY) + p->n.z * F(LIGHT_BOX_DZ);
+    const realv room = fmax(e - fabs(off), ZERO);
+    const realv quad = q->xx * F(LIGHT_COV_XX) + q->yy * F(LIGHT_COV_YY) +
+                       q->zz * F(LIGHT_COV_ZZ) + q->xy * F(LIGHT_COV_XY) +
+                       q->xz * F(LIGHT_COV_XZ) + q->yz * F(LIGHT_COV_YZ);
+#undef F
+    const realv a2 = fmin(quad, room * room);
     /* (floored at the smallest normal: 1 / a stays finite, and a = 0 where C = 0) */
 #if REAL_DOUBLE
     const realv inv_a = fast_rsqrt(fmax(a2, (realv)(DBL_MIN)), 2);
@@ -207,16 +236,17 @@ ML_INLINE void spread_horizon(__global const real *rec, const surface_t *p,
  * a work-item whose lanes all have |m| >= LIGHT_SPREAD_MAX takes those (most records
  * are far from every lane beside their size; single lights, LIGHT_SPREAD_MAX = 0,
  * always), and so gets diffuse_weight and specular_weight's values. */
-ML_INLINE void spread_weights(__global const real *rec, const surface_t *p,
-                              const normal_quad_t *q, const int steps, realv *wd, realv *ws)
+ML_INLINE void spread_weights(__global const real *rec, __global const real *ext,
+                              const surface_t *p, const normal_quad_t *q, const int steps,
+                              realv *wd, realv *ws)
 {
     const v3 t = {rec[LIGHT_X] - p->x.x, rec[LIGHT_Y] - p->x.y, rec[LIGHT_Z] - p->x.z};
     const realv d2 = dot3(t, t);
     const realv inv_d = fast_rsqrt(d2, steps);
     const realv m = dot3(p->n, t);
     realv u, mean;
-    if (any(fabs(m) < (realv)(rec[LIGHT_SPREAD_MAX]))) {
-        spread_horizon(rec, p, q, m, &u, &mean);
+    if (any(fabs(m) < (realv)(SPREAD_FIELD(ext, LIGHT_SPREAD_MAX)))) {
+        spread_horizon(ext, p, q, m, &u, &mean);
     } else {
         u = select(ZERO, ONE, m > ZERO);
         mean = fmax(m, ZERO);

@@ -70,7 +70,8 @@ PROBE = r"""
 #include "lights.h"
 __kernel void probe(__global const real *pos, __global const real *nrm, __global const int *mid,
                     __global const real *materials, __global const real *records,
-                    const real d_min2, const int n_records, const int stride,
+                    __global const real *spread, const real d_min2, const int n_records,
+                    const int stride,
                     __global real *wd_out, __global real *ws_out)
 {
     const int base = get_global_id(0) * VEC;
@@ -79,7 +80,8 @@ __kernel void probe(__global const real *pos, __global const real *nrm, __global
     const normal_quad_t q = normal_quad(&p);
     for (int r = 0; r < n_records; ++r) {
         realv wd, ws;
-        spread_weights(records + r * LIGHT_SPREAD_STRIDE, &p, &q, 3, &wd, &ws);
+        spread_weights(records + r * LIGHT_STRIDE, spread + r * SPREAD_ROW, &p, &q, 3, &wd,
+                       &ws);
         VSTORE(wd, 0, wd_out + r * stride + base);
         VSTORE(ws, 0, ws_out + r * stride + base);
     }
@@ -113,7 +115,8 @@ def test_spread_weights_match_the_numpy_twin(attenuation, specular):
     nodes, leaves = lighttree_pack.packed_nodes(
         tree, lights, gb.eye, np.float64, estimate="centroid"
     )
-    table = virtual_lights(tree, lights, nodes, leaves, np.float64, "centroid", spread=True)
+    vls = virtual_lights(tree, lights, nodes, leaves, np.float64, "centroid", spread=True)
+    table = vls.spread_records()
     index = tile_index(*gb.shape, 4)
     pix = pack_pixel_selection(gb, index, np.float32)
     mats_rec = layout.pack_materials(mats, np.zeros(3), np.float32)
@@ -124,7 +127,8 @@ def test_spread_weights_match_the_numpy_twin(attenuation, specular):
 
     k, stride = table.shape[0], index.size
     outs = [cl.Buffer(dc.context, mf.WRITE_ONLY, k * stride * 4) for _ in range(2)]
-    inputs = (pix.position, pix.normal, pix.material_id, mats_rec, table.astype(np.float32))
+    inputs = (pix.position, pix.normal, pix.material_id, mats_rec, *(
+        t.astype(np.float32) for t in vls))  # fmt: skip
     cl.Kernel(prog, "probe")(
         dc.queue, (stride // 16,), None, *[buf(np.ascontiguousarray(a)) for a in inputs],
         np.float32(lights.d_min**2), np.int32(k), np.int32(stride), *outs,
@@ -203,8 +207,8 @@ def test_spread_removes_the_straddling_bias(seed):
 
 
 def test_default_and_errors(rng):
-    """On by default for shared cuts of centroids (not of windowed lights); refused where
-    it does not apply."""
+    """On by default for shared cuts of centroids (windowed lights too); refused where it
+    does not apply."""
     gb, lights, mats = straddling_scene(rng, n=500)
     st = {}
     ml.shade(gb, lights, mats, method="lightcuts", stats=st)
@@ -212,9 +216,9 @@ def test_default_and_errors(rng):
     windowed = ml.Lights(lights.position, lights.color, lights.intensity, attenuation="windowed",
                          radius=np.full(len(lights), 2.0))  # fmt: skip
     ml.shade(gb, windowed, mats, method="lightcuts", stats=st)
-    assert st["horizon_spread"] is False  # (not by default for windowed lights)
-    ml.shade(gb, windowed, mats, method="lightcuts", horizon_spread=True, stats=st)
-    assert st["horizon_spread"] is True
+    assert st["horizon_spread"] is True and st["strata"] == 2
+    ml.shade(gb, windowed, mats, method="lightcuts", horizon_spread=False, stats=st)
+    assert st["horizon_spread"] is False and st["strata"] == 3
     ml.shade(gb, lights, mats, method="lightcuts", estimate="representative", stats=st)
     assert st["horizon_spread"] is False
     for bad in ({"cut_block": 1}, {"estimate": "representative"}, {"cut_reuse": "refine"}):
@@ -236,5 +240,11 @@ def test_virtual_light_table_is_kept_per_tree(rng):
     first = get_virtual_lights(*args, True)
     assert get_virtual_lights(*args, True) is first
     plain = get_virtual_lights(*args, False)
-    assert plain is not first and plain.shape[1] == layout.LIGHT_STRIDE
-    np.testing.assert_array_equal(plain, first[:, : layout.LIGHT_STRIDE])
+    assert plain is not first and plain.spread is None
+    assert first.spread.shape == (
+        len(first.records),
+        layout.LIGHT_SPREAD_STRIDE - layout.LIGHT_STRIDE,
+    )
+    np.testing.assert_array_equal(plain.records, first.records)
+    with pytest.raises(ValueError, match="built without the spread"):
+        plain.spread_records()

@@ -84,7 +84,7 @@ def test_virtual_lights_carry_each_nodes_intensity(rng):
     tree = lighttree.build_tree(lights, seed=3)
     eye = np.array([0.1, -0.2, 3.0])
     nodes, leaves = lighttree_pack.packed_nodes(tree, lights, eye, np.float64)
-    table = virtual_lights(tree, lights, nodes, leaves, np.float64)
+    table = virtual_lights(tree, lights, nodes, leaves, np.float64).records
     n = tree.n_internal
     assert table.shape == (n + len(lights), leaves.shape[1])
     np.testing.assert_array_equal(table[n:], leaves)

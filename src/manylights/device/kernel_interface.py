@@ -138,6 +138,7 @@ SHADE_BRUTE = KernelInterface(
         buffer("light_index", "int", only="LIGHT_LIST"),
         buffer("list_offsets", "int", only="LIGHT_LIST"),
         buffer("workitem_list", "int", only="LIGHT_LIST"),
+        buffer("light_spread", "real", only="LIGHT_SPREAD"),
     ),
 )
 

@@ -13,7 +13,7 @@ tiled / clustered shade         ``P · mean_lights_per_pixel · K_LIST``        
 tiled / clustered cull          ``lists · N · K_CULL``                          4
 lightcuts per tile              ``P · cut_mean · (K_NODE + 2**strata)``         17
 lightcuts shared cuts, select   ``blocks · VEC · cut_mean · K_SELECT``          18
-lightcuts shared cuts, shade    ``P · virtual_lights_mean · K_LIST`` (× 1.15    0.9
+lightcuts shared cuts, shade    ``P · virtual_lights_mean · K_LIST`` (× 1.2     0.9
                                 with ``horizon_spread``, :data:`K_SPREAD`)
 stochastic                      ``P · samples · depth_mean · K_STEP``           6
 light tree build (host, s)      ``N · TREE_S_PER_LIGHT`` (unless already built) 1.9e-6
@@ -65,9 +65,10 @@ from .protocol import ShadeRequest, run_method
 
 K_LIST, K_CULL, K_NODE, K_SELECT, K_STEP = 0.9, 4.0, 17.0, 18.0, 6.0
 #: A shared-cut virtual light shaded with its node's spread (``horizon_spread``) costs
-#: this many plain ones (measured: 1920x1080, 1e6 lights, glossy seed 1, the shade pass's
-#: seconds per virtual light, back to back: 1.12).
-K_SPREAD = 1.15
+#: this many plain ones (measured: 1920x1080, 1e6 lights, the shade pass's seconds per
+#: virtual light at the same written levels, back to back, best of 3: glossy seed 1 1.12,
+#: clusters seed 0 1.22, windowed seed 0 1.18-1.26).
+K_SPREAD = 1.2
 TREE_S_PER_LIGHT = 1.9e-6
 #: Seconds a candidate's pilot run costs besides its work: its kernels' builds (0.1–0.2 s
 #: from PoCL's cache, 0.5–1 s for a scene's new build), launches and packing (measured:

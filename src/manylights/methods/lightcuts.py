@@ -93,8 +93,9 @@ by about 1.4× per decade of lights.
 Written levels (``benchmarks/strata_threshold.py``, 1920×1080, 1e6 lights): with the
 ``strata`` and ``strata_threshold`` defaults (below) block-cut members small at every
 sample pixel and outside their near field get fewer levels: 0.74–0.75× the virtual lights
-for +0.03–0.07 points of rel-RMSE; windowed lights (strata 3) 1.2× them for 98.5 → 100 %
-within 2 % (seed 201).
+for +0.03–0.07 points of rel-RMSE; windowed lights without the horizon spread need
+strata 3 (1.2× the virtual lights for 98.5 → 100 % within 2 %, seed 201), with it 2
+(0.59× the virtual lights of strata 3, 99.76–99.95 % within 2 %, tuning seeds 0–3).
 
 Refined block cuts (``cut_reuse="refine"``, :mod:`manylights.methods.refined_cuts`): the
 block's cut, selected at ``block_threshold`` (default ``error_threshold``), is the
@@ -116,7 +117,8 @@ same trees, bit for bit).
 Options: ``error_threshold`` (0.03), ``max_cut`` (1000, at most :data:`MAX_CUT`; per
 radius band, above),
 ``criterion``, ``estimate``, ``strata`` (0–4; ``None``: 2, or 3 for windowed lights with
-shared cuts, :func:`~manylights.methods.shared_cuts.effective_strata`), ``tree_seed``
+shared cuts shaded without the spread,
+:func:`~manylights.methods.shared_cuts.effective_strata`), ``tree_seed``
 (representatives), ``cut_block`` (4; 1: a cut per tile; at most :data:`MAX_CUT_BLOCK`),
 ``cut_reuse`` (``"sum"``: with ``cut_block > 1`` sum the block's cut; ``"refine"``: refine
 each tile from it), ``block_threshold`` (``cut_reuse="refine"`` only; ``None``: the
@@ -129,7 +131,7 @@ whose range assumes every level and which refuses any other;
 :func:`~manylights.methods.shared_cuts.effective_strata_threshold`),
 ``horizon_spread`` (shared cuts of centroids: shade each virtual light with its node's
 spread across the pixel's tangent plane, :mod:`manylights.lighttree_spread`; ``None``: on
-with ``estimate="centroid"``, not for windowed lights,
+with ``estimate="centroid"``,
 :func:`~manylights.methods.shared_cuts.effective_horizon_spread`).
 ``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per cut, averaged over foreground
 pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles`` (tiles or blocks with foreground),
@@ -204,9 +206,6 @@ def run(
     """Shade with Lightcuts; see :mod:`manylights.methods.lightcuts`."""
     # option types and ranges: checked by the registry (option_types below)
     lights = request.lights
-    strata = effective_strata(
-        {"strata": strata, "cut_block": cut_block, "cut_reuse": cut_reuse}, lights
-    )
     n_roots = np.unique(lights.kind).size  # one tree per light kind
     if max_cut < n_roots and (cut_block == 1 or cut_reuse == "refine"):
         raise ValueError(
@@ -222,6 +221,7 @@ def run(
         "horizon_spread": horizon_spread,
     }
     check_shared_options(shared)
+    strata = effective_strata({**shared, "strata": strata}, lights)
     # a tree split into radius bands (lighttree.radius_band) is refined in space once per
     # band: max_cut counts per band (up to MAX_CUT in all)
     max_cut = max(int(max_cut), min(int(max_cut) * lighttree.radius_bands(lights), MAX_CUT))

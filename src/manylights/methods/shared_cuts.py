@@ -102,16 +102,20 @@ STRATA_THRESHOLD_SPREAD = 1.0
 def effective_strata(options: dict, lights) -> int:
     """The ``strata`` a lightcuts call with ``options`` (all of them, defaults included)
     uses on ``lights``: the option, or by default 2, and 3 for windowed lights with shared
-    cuts (``cut_block > 1``, ``cut_reuse="sum"``): a windowed node's estimate takes one
-    light's window radius, and deeper strata average more of them. Measured
-    (benchmarks/strata_threshold.py, 1920x1080, 1e6 lights, windowed seed 201, 1024
-    sample pixels): strata 2 (``strata_threshold`` 0) 0.88 % rel-RMSE, 98.5 % within 2 %,
-    3020 virtual lights per pixel; strata 3 with the default ``strata_threshold`` 0.68 %,
-    100 %, 3647 (windowed seed 300: 1.22x the time)."""
+    cuts (``cut_block > 1``, ``cut_reuse="sum"``) shaded without the horizon spread: a
+    windowed node's estimate takes one light's window radius, and deeper strata average
+    more of them. Measured (benchmarks/strata_threshold.py --families windowed --seeds
+    0,1,2,3 --sample 2048: 1920x1080, 1e6 lights, ``strata_threshold`` 0.5, sample
+    pixels against float64; the tuning seeds): strata 3 without the spread
+    100 % within 2 %, rel-RMSE 0.55-0.64 %, 3630-3958 virtual lights per pixel; strata 2
+    without it 99.2-99.9 %, 0.65-0.83 %; strata 2 with the spread 99.76-99.95 %,
+    0.59-0.74 %, 2143-2320 virtual lights (0.59x), its shade pass 0.75x the seconds."""
     if options["strata"] is not None:
         return int(options["strata"])
     shared = int(options["cut_block"]) > 1 and options["cut_reuse"] == "sum"
-    return 3 if shared and lights.attenuation == "windowed" else 2
+    if shared and lights.attenuation == "windowed":
+        return 2 if effective_horizon_spread(options, lights) else 3
+    return 2
 
 
 def effective_strata_threshold(options: dict, lights) -> float:
@@ -156,21 +160,21 @@ def check_shared_options(options: dict) -> None:
 def effective_horizon_spread(options: dict, lights) -> bool:
     """Whether a shared-cut call with ``options`` (all of them) shades the virtual lights of
     ``lights`` with their nodes' spread (:mod:`manylights.lighttree_spread`): the option,
-    or by default with ``estimate="centroid"`` but for windowed lights (held-out windowed
-    seeds 400/401: rel-RMSE 0.51 -> 0.46 %, 0.78 -> 0.75 %, within 2 % 100 / 99.8 -> 100 %,
-    for 1.37x / 1.13x the seconds of the call; why they pay more than other families was
-    not measured). Measured (benchmarks/results/heldout_1080p_s8.md: 1920x1080, 1e6 lights,
-    2048 sample pixels against float64; clusters, far and directional seed 300, whose
-    box tops a light cluster straddles): at the same written levels (strata_threshold
-    1.0), within 2 % from 98.9 / 98.9 / 98.7 % to 100 %, rel-RMSE 0.35 -> 0.28 %,
-    0.32 -> 0.25 %, 0.52 -> 0.40 %, the worst pixel 4.3 / 3.8 / 3.2 % -> 1.9 / 1.8 /
-    1.7 %. The shade pass costs about 1.1x per virtual light (a 21-real record; the
-    horizon terms only for members the select pass flags as straddling a sample pixel's
-    plane or near the samples, and there only in work-items where some lane's
-    |N.(c - x)| is below the record's spread bound)."""
+    or by default with ``estimate="centroid"``. Measured
+    (benchmarks/results/heldout_1080p_s8.md: 1920x1080, 1e6 lights, 2048 sample pixels
+    against float64; clusters, far and directional seed 300, whose box tops a light
+    cluster straddles): at the same written levels (strata_threshold 1.0), within 2 % from
+    98.9 / 98.9 / 98.7 % to 100 %, rel-RMSE 0.35 -> 0.28 %, 0.32 -> 0.25 %, 0.52 -> 0.40 %,
+    the worst pixel 4.3 / 3.8 / 3.2 % -> 1.9 / 1.8 / 1.7 %. For windowed lights it lets
+    the default strata be 2 instead of 3 (:func:`effective_strata`). The shade pass costs
+    1.2-1.3x per virtual light with it (the horizon terms only for members the select
+    pass flags as straddling a sample pixel's plane or near the samples, about 30 % of
+    them, and there only in work-items where some lane's |N.(c - x)| is below the
+    record's spread bound; the spread fields in an array of their own, read for those
+    rows only: with 21-real rows in one array it cost 1.45x on windowed lights)."""
     if options["horizon_spread"] is not None:
         return bool(options["horizon_spread"])
-    return options["estimate"] == "centroid" and lights.attenuation != "windowed"
+    return options["estimate"] == "centroid"
 
 
 def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
@@ -291,12 +295,13 @@ def run_blocks(
     pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
     select_bufs = {**pixel_buffers(dc, smp), **tree_buffers(request, nodes, leaves, dt)}
     mats = select_bufs["materials"]
-    table = read_only(
-        dc,
-        get_virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread),
-        "the virtual lights",
-        per_light=True,
-    )
+    vls = get_virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread)
+    table = read_only(dc, vls.records, "the virtual lights", per_light=True)
+    spread_table = {}
+    if spread:
+        spread_table["light_spread"] = read_only(
+            dc, vls.spread, "the virtual lights' spread", per_light=True
+        )
     # the shade pass: the blocks' cuts from the point tree, every other kind's leaves whole
     ranges = np.zeros((layout.LIGHT_KINDS, 2), np.int32)
     for kind in range(layout.LIGHT_KINDS):
@@ -357,6 +362,7 @@ def run_blocks(
                 light_index=cut_buf,
                 list_offsets=fc_buf,
                 workitem_list=wi_list,
+                **spread_table,
             )
             dc.queue.finish()
             times["select_s"] += t1 - t0
