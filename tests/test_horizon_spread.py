@@ -207,8 +207,8 @@ def test_spread_removes_the_straddling_bias(seed):
 
 
 def test_default_and_errors(rng):
-    """On by default for shared cuts of centroids (windowed lights too); refused where it
-    does not apply."""
+    """On by default for shared cuts of centroids (not of windowed lights: strata 3
+    without it); refused where it does not apply."""
     gb, lights, mats = straddling_scene(rng, n=500)
     st = {}
     ml.shade(gb, lights, mats, method="lightcuts", stats=st)
@@ -216,9 +216,9 @@ def test_default_and_errors(rng):
     windowed = ml.Lights(lights.position, lights.color, lights.intensity, attenuation="windowed",
                          radius=np.full(len(lights), 2.0))  # fmt: skip
     ml.shade(gb, windowed, mats, method="lightcuts", stats=st)
-    assert st["horizon_spread"] is True and st["strata"] == 2
-    ml.shade(gb, windowed, mats, method="lightcuts", horizon_spread=False, stats=st)
     assert st["horizon_spread"] is False and st["strata"] == 3
+    ml.shade(gb, windowed, mats, method="lightcuts", horizon_spread=True, stats=st)
+    assert st["horizon_spread"] is True and st["strata"] == 2
     ml.shade(gb, lights, mats, method="lightcuts", estimate="representative", stats=st)
     assert st["horizon_spread"] is False
     for bad in ({"cut_block": 1}, {"estimate": "representative"}, {"cut_reuse": "refine"}):

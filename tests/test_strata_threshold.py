@@ -84,9 +84,8 @@ def test_virtual_lights_fall_with_the_threshold(rng):
 
 @pytest.mark.parametrize("attenuation", ["inverse_square", "windowed"])
 def test_defaults_per_attenuation(rng, attenuation):
-    """strata 2, or 3 for windowed lights shaded without the horizon spread (shared cuts
-    only); the spread on for centroids; strata_threshold 1.0 with the spread but for
-    windowed lights, else 0.5."""
+    """strata 2, or 3 for windowed lights (shared cuts only); strata_threshold 1.0 with
+    the horizon spread (the default for centroids but for windowed lights), else 0.5."""
     gb = random_gbuffer(rng, h=16, w=16)
     lights = spread_lights(rng, 2000)
     if attenuation == "windowed":
@@ -97,10 +96,10 @@ def test_defaults_per_attenuation(rng, attenuation):
     mats = random_materials(rng)
     _, st = shade(gb, lights, mats)
     assert st["strata_threshold"] == (0.5 if attenuation == "windowed" else 1.0)
-    assert st["horizon_spread"] is True and st["strata"] == 2
+    assert st["horizon_spread"] is (attenuation != "windowed")
+    assert st["strata"] == (3 if attenuation == "windowed" else 2)
     _, st_plain = shade(gb, lights, mats, horizon_spread=False)
     assert st_plain["strata_threshold"] == 0.5
-    assert st_plain["strata"] == (3 if attenuation == "windowed" else 2)
     st_tile = {}
     ml.shade(gb, lights, mats, method="lightcuts", cut_block=1, stats=st_tile)
     assert st_tile["strata"] == 2 and "strata_threshold" not in st_tile

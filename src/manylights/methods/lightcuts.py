@@ -93,9 +93,9 @@ by about 1.4× per decade of lights.
 Written levels (``benchmarks/strata_threshold.py``, 1920×1080, 1e6 lights): with the
 ``strata`` and ``strata_threshold`` defaults (below) block-cut members small at every
 sample pixel and outside their near field get fewer levels: 0.74–0.75× the virtual lights
-for +0.03–0.07 points of rel-RMSE; windowed lights without the horizon spread need
-strata 3 (1.2× the virtual lights for 98.5 → 100 % within 2 %, seed 201), with it 2
-(0.59× the virtual lights of strata 3, 99.76–99.95 % within 2 %, tuning seeds 0–3).
+for +0.03–0.07 points of rel-RMSE; windowed lights (strata 3, no horizon spread) 1.2×
+them for 98.5 → 100 % within 2 % (seed 201); with the spread, strata 2 wrote 0.59× the
+virtual lights of that but reached only 99.2 % within 2 % on seed 500.
 
 Refined block cuts (``cut_reuse="refine"``, :mod:`manylights.methods.refined_cuts`): the
 block's cut, selected at ``block_threshold`` (default ``error_threshold``), is the
@@ -131,7 +131,7 @@ whose range assumes every level and which refuses any other;
 :func:`~manylights.methods.shared_cuts.effective_strata_threshold`),
 ``horizon_spread`` (shared cuts of centroids: shade each virtual light with its node's
 spread across the pixel's tangent plane, :mod:`manylights.lighttree_spread`; ``None``: on
-with ``estimate="centroid"``,
+with ``estimate="centroid"``, not for windowed lights,
 :func:`~manylights.methods.shared_cuts.effective_horizon_spread`).
 ``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per cut, averaged over foreground
 pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles`` (tiles or blocks with foreground),

@@ -102,14 +102,17 @@ STRATA_THRESHOLD_SPREAD = 1.0
 def effective_strata(options: dict, lights) -> int:
     """The ``strata`` a lightcuts call with ``options`` (all of them, defaults included)
     uses on ``lights``: the option, or by default 2, and 3 for windowed lights with shared
-    cuts (``cut_block > 1``, ``cut_reuse="sum"``) shaded without the horizon spread: a
-    windowed node's estimate takes one light's window radius, and deeper strata average
-    more of them. Measured (benchmarks/strata_threshold.py --families windowed --seeds
-    0,1,2,3 --sample 2048: 1920x1080, 1e6 lights, ``strata_threshold`` 0.5, sample
-    pixels against float64; the tuning seeds): strata 3 without the spread
-    100 % within 2 %, rel-RMSE 0.55-0.64 %, 3630-3958 virtual lights per pixel; strata 2
-    without it 99.2-99.9 %, 0.65-0.83 %; strata 2 with the spread 99.76-99.95 %,
-    0.59-0.74 %, 2143-2320 virtual lights (0.59x), its shade pass 0.75x the seconds."""
+    cuts (``cut_block > 1``, ``cut_reuse="sum"``) shaded without the horizon spread (their
+    default): a windowed node's estimate takes one light's window radius, and deeper
+    strata average more of them. Measured (benchmarks/strata_threshold.py --families
+    windowed --sample 2048: 1920x1080, 1e6 lights, ``strata_threshold`` 0.5, sample pixels
+    against float64): strata 3 without the spread 100 % within 2 %, rel-RMSE 0.55-0.64 %
+    on tuning seeds 0-3 (3630-3958 virtual lights per pixel), 99.95 % and 0.66 % on seed
+    500; strata 2 without it 99.2-99.9 %, 0.65-0.83 %, and 98.0 %, 0.87 % on seed 500;
+    strata 2 with the spread 99.76-99.95 %, 0.59-0.74 % (2143-2320 virtual lights, its
+    shade pass 0.71-0.75x the seconds) but 99.2 %, 0.78 % on seed 500 (98.7 % on
+    its 1024 pixels of benchmarks/results/heldout_1080p_s9.md, where it was a held-out
+    seed): too close to issue 12's 99 %."""
     if options["strata"] is not None:
         return int(options["strata"])
     shared = int(options["cut_block"]) > 1 and options["cut_reuse"] == "sum"
@@ -160,13 +163,14 @@ def check_shared_options(options: dict) -> None:
 def effective_horizon_spread(options: dict, lights) -> bool:
     """Whether a shared-cut call with ``options`` (all of them) shades the virtual lights of
     ``lights`` with their nodes' spread (:mod:`manylights.lighttree_spread`): the option,
-    or by default with ``estimate="centroid"``. Measured
+    or by default with ``estimate="centroid"`` but for windowed lights
+    (:func:`effective_strata`: with it they would need strata 2 to gain, and miss on a
+    held-out seed). Measured
     (benchmarks/results/heldout_1080p_s8.md: 1920x1080, 1e6 lights, 2048 sample pixels
     against float64; clusters, far and directional seed 300, whose box tops a light
     cluster straddles): at the same written levels (strata_threshold 1.0), within 2 % from
     98.9 / 98.9 / 98.7 % to 100 %, rel-RMSE 0.35 -> 0.28 %, 0.32 -> 0.25 %, 0.52 -> 0.40 %,
-    the worst pixel 4.3 / 3.8 / 3.2 % -> 1.9 / 1.8 / 1.7 %. For windowed lights it lets
-    the default strata be 2 instead of 3 (:func:`effective_strata`). The shade pass costs
+    the worst pixel 4.3 / 3.8 / 3.2 % -> 1.9 / 1.8 / 1.7 %. The shade pass costs
     1.2-1.3x per virtual light with it (the horizon terms only for members the select
     pass flags as straddling a sample pixel's plane or near the samples, about 30 % of
     them, and there only in work-items where some lane's |N.(c - x)| is below the
@@ -174,7 +178,7 @@ def effective_horizon_spread(options: dict, lights) -> bool:
     rows only: with 21-real rows in one array it cost 1.45x on windowed lights)."""
     if options["horizon_spread"] is not None:
         return bool(options["horizon_spread"])
-    return options["estimate"] == "centroid"
+    return options["estimate"] == "centroid" and lights.attenuation != "windowed"
 
 
 def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
