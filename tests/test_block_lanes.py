@@ -8,7 +8,13 @@ import pytest
 
 import manylights as ml
 from conftest import random_gbuffer
-from manylights.methods.block_lanes import grid_lanes, sample_lanes
+from manylights.methods.block_lanes import (
+    block_arrays,
+    grid_lanes,
+    position_quantum,
+    sample_lanes,
+    smooth_blocks,
+)
 from manylights.methods.pixel_lists import group_pixels
 from manylights.methods.shared_cuts import block_samples
 from manylights.metrics import per_pixel_rel_error
@@ -123,6 +129,34 @@ def test_far_from_the_origin_is_the_same_choice():
     shift = np.array([1e5, -1e5, 1e5])
     far = lanes_of(ml.GBuffer(pos + shift, nrm, ids, eye=shift + (0, -3, 2)))
     np.testing.assert_array_equal(near, far)
+
+
+def test_float32_rounding_far_away_is_not_an_edge():
+    """A float32 floor 1e5 units away whose pixels are one rounding step (0.0078) apart,
+    and 4 steps across one column (the jitter of positions interpolated in float32),
+    keeps the grid; without the floor at twice the rounding (position_quantum) that
+    column was a neighbour step 4x the median, an edge. A step of 0.2 is still one."""
+    ulp = float(np.spacing(np.float32(1e5)))
+    k = np.arange(32.0)
+    cols = k + 3 * (k >= 8)  # (one 4-step jump in every row)
+    x, y = np.meshgrid(1e5 + ulp * cols, 1e5 + ulp * k)
+    pos = np.stack([x, y, np.zeros_like(x)], axis=-1).astype(np.float32)
+    nrm = np.broadcast_to(np.float32([0, 0, 1]), pos.shape)
+    ids = np.zeros((32, 32), np.int32)
+    eye = (1e5, 1e5 - 3, 2.0)
+    gb = ml.GBuffer(pos, nrm, ids, eye=eye)
+    arrays = block_arrays(gb, block_px=16)
+    assert smooth_blocks(arrays).all()
+    local = grid_lanes(16, 16)  # (block 0 of a 32-pixel-wide image)
+    np.testing.assert_array_equal(lanes_of(gb)[0], local // 16 * 32 + local % 16)
+    quantum = position_quantum(gb, 16)
+    np.testing.assert_allclose(quantum, np.sqrt(3) * ulp, rtol=1e-6)
+    assert (arrays["steps"][0] > 3.5).sum() == 0 and 4 * ulp / quantum[0] > 2  # (floored)
+    stepped = pos.copy()
+    stepped[:, 8:, 2] += np.float32(0.2)
+    assert not smooth_blocks(block_arrays(ml.GBuffer(stepped, nrm, ids, eye=eye), block_px=16))[0]
+    near = ml.GBuffer(pos - np.float32([1e5, 1e5, 0]), nrm, ids, eye=(0, -3, 2))
+    assert position_quantum(near, 16).max() < 1e-5
 
 
 def test_sliver_pixels_shaded_with_shared_cuts():

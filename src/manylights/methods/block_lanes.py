@@ -14,7 +14,8 @@ sampling* in a feature space where a jump in the surface is far: pixel ``i`` has
 
 with ``(u, v)`` its pixel coordinates in the block, ``x`` its world position over the
 block's *footprint* ``f`` (the median world distance between horizontally adjacent
-foreground pixels of the block, so one step along a smooth surface is about one pixel),
+foreground pixels of the block, so one step along a smooth surface is about one pixel;
+at least twice the rounding of the G-buffer's positions there, below),
 ``n`` its unit normal, ``m`` its material id and ``c`` = :data:`NORMAL_WEIGHT` × the block
 side (a 90° crease is as far as ``c · √2`` pixels, another material at least ``c``). The
 first sample is the lit pixel nearest the block's centre; each next one is the lit pixel
@@ -68,7 +69,12 @@ def block_arrays(gbuffer, *, block_px: int) -> dict:
     relative to the block's first foreground pixel, so that float32 keeps the small
     differences that matter), ``unit`` (unit normal, 0 where unlit), ``ids`` (material);
     and per block ``footprint`` (module docstring) and ``steps`` (the largest horizontal
-    and vertical neighbour distance over the median of each, ``(n_blocks, 2)``)."""
+    and vertical neighbour distance over the median of each, ``(n_blocks, 2)``). Medians
+    are floored at twice the block's position quantum (:func:`position_quantum`): a
+    float32 G-buffer 1e5 units from the origin rounds positions to 0.0078, more than a
+    pixel's footprint at 1080p, and its steps of 0, 1 or 2 roundings are not edges (the
+    ``far`` family: 76 % of blocks smooth without the floor, against 89 % for the same
+    geometry at the origin)."""
     h, w = gbuffer.shape
     ids = gbuffer.material_id
     flat = np.where(ids >= 0, np.arange(h * w).reshape(h, w), -1)
@@ -85,8 +91,10 @@ def block_arrays(gbuffer, *, block_px: int) -> dict:
     unit = normal / np.sqrt(np.maximum(length2, np.float32(1e-30)))[:, :, None]  # (0 stays 0)
     side = (n_blocks, block_px, block_px)
     p, ok = rel.reshape(*side, 3), valid.reshape(side)
-    footprint, across = neighbour_steps(p[:, :, 1:], p[:, :, :-1], ok[:, :, 1:] & ok[:, :, :-1])
-    _, down = neighbour_steps(p[:, 1:], p[:, :-1], ok[:, 1:] & ok[:, :-1])
+    floor = 2 * position_quantum(gbuffer, block_px)[keep]
+    pairs = ((p[:, :, 1:], p[:, :, :-1], ok[:, :, 1:] & ok[:, :, :-1]),
+             (p[:, 1:], p[:, :-1], ok[:, 1:] & ok[:, :-1]))  # fmt: skip
+    (footprint, across), (_, down) = (neighbour_steps(*pair, floor) for pair in pairs)
     return {
         "grid": grid,
         "rel": rel,
@@ -97,11 +105,22 @@ def block_arrays(gbuffer, *, block_px: int) -> dict:
     }
 
 
-def neighbour_steps(a: np.ndarray, b: np.ndarray, both: np.ndarray):
+def position_quantum(gbuffer, block_px: int) -> np.ndarray:
+    """``(tiles,)`` float32, every row-major block of ``block_px`` pixels: the length of
+    one rounding step of the G-buffer's positions in each axis, ``√3 · spacing(max |x|)``
+    over the block's foreground pixels in the G-buffer's own precision (0 for a block
+    without any)."""
+    fg = gbuffer.material_id >= 0
+    largest = np.where(fg, np.abs(np.where(fg[..., None], gbuffer.position, 0)).max(axis=-1), 0)
+    largest = tiled(largest, block_px, 0).max(axis=1).astype(gbuffer.position.dtype)
+    return (np.sqrt(3) * np.spacing(largest)).astype(np.float32)
+
+
+def neighbour_steps(a: np.ndarray, b: np.ndarray, both: np.ndarray, floor=None):
     """``(median, ratio)`` per block of the distances between neighbouring positions ``a``
     and ``b`` (``(n_blocks, ..., 3)``) where ``both`` are foreground: the median (1 where
-    there are none, or they coincide: any positive scale will do) and the largest over it
-    (inf where there are none)."""
+    there are none, or they coincide: any positive scale will do; at least ``floor``
+    ``(n_blocks,)`` where given) and the largest over it (inf where there are none)."""
     n_blocks = a.shape[0]
     both = both.reshape(n_blocks, -1)
     d = (a - b).reshape(n_blocks, -1, 3)
@@ -110,6 +129,8 @@ def neighbour_steps(a: np.ndarray, b: np.ndarray, both: np.ndarray):
     rows = np.arange(n_blocks)
     median = step[rows, n // 2]
     median = np.where((n > 0) & (median > 0), median, 1).astype(np.float32)
+    if floor is not None:
+        median = np.maximum(median, floor)
     top = step[rows, np.maximum(n - 1, 0)]
     return median, np.where(n > 0, top / median, np.inf)
 
