@@ -104,15 +104,13 @@ def effective_strata(options: dict, lights) -> int:
     uses on ``lights``: the option, or by default 2, and 3 for windowed lights with shared
     cuts (``cut_block > 1``, ``cut_reuse="sum"``) shaded without the horizon spread (their
     default): a windowed node's estimate takes one light's window radius, and deeper
-    strata average more of them. Measured (benchmarks/strata_threshold.py --families
-    windowed --sample 2048: 1920x1080, 1e6 lights, ``strata_threshold`` 0.5, sample pixels
-    against float64): strata 3 without the spread 100 % within 2 %, rel-RMSE 0.55-0.64 %
-    on tuning seeds 0-3 (3630-3958 virtual lights per pixel), 99.95 % and 0.66 % on seed
-    500; strata 2 without it 99.2-99.9 %, 0.65-0.83 %, and 98.0 %, 0.87 % on seed 500;
-    strata 2 with the spread 99.76-99.95 %, 0.59-0.74 % (2143-2320 virtual lights, its
-    shade pass 0.71-0.75x the seconds) but 99.2 %, 0.78 % on seed 500 (98.7 % on
-    its 1024 pixels of benchmarks/results/heldout_1080p_s9.md, where it was a held-out
-    seed): too close to issue 12's 99 %."""
+    strata average more of them. Measured (benchmarks/results/windowed_strata_s9.md:
+    1920x1080, 1e6 lights, ``strata_threshold`` 0.5, 2048 sample pixels against float64):
+    strata 3 without the spread 99.95-100 % within 2 %, rel-RMSE 0.55-0.66 % (seeds 0-3
+    and 500; 3619-3958 virtual lights per pixel); strata 2 with the spread 99.17-99.95 %,
+    0.59-0.78 % (2127-2320 virtual lights, its shade pass 0.71-0.75x the seconds; 98.7 %
+    on the 1024 pixels of benchmarks/results/heldout_1080p_s9.md, where seed 500 was held
+    out): too close to issue 12's 99 %; strata 2 without it 97.95-99.9 %."""
     if options["strata"] is not None:
         return int(options["strata"])
     shared = int(options["cut_block"]) > 1 and options["cut_reuse"] == "sum"
