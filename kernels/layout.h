@@ -40,8 +40,8 @@
  * (lights.h spread_weights: min(sqrt(3 trace C), |half extents|)). The device holds them
  * as two arrays, row for row: the first LIGHT_STRIDE fields in the light records, the
  * other LIGHT_SPREAD_STRIDE - LIGHT_STRIDE (field f at f - LIGHT_STRIDE) in light_spread,
- * read only for the rows shaded with their spread (LIGHT_STRIDE records: 0.7x the time
- * of the shade pass on 2293 virtual lights a pixel, with 21-real rows in one array). */
+ * read only for the rows shaded with their spread (the shade pass took 0.82x the time of
+ * 21-real rows in one array: windowed seed 0, 2293 virtual lights a pixel). */
 #define LIGHT_SPREAD_STRIDE 21
 #define LIGHT_COV_XX 8
 #define LIGHT_COV_YY 9
