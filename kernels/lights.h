@@ -27,9 +27,9 @@ typedef struct {
     realv n_dot_l, att;
 } light_sample_t;
 
-/* -D LIGHT_SPREAD=1 (the shared-cut shade pass, methods/shared_cuts.py): point-light
- * records carry their cluster's position covariance (layout.h LIGHT_COV_*), shaded by
- * spread_weights. */
+/* -D LIGHT_SPREAD=1 (the shared-cut shade pass, methods/shared_cuts.py): flagged point-light
+ * records are shaded by spread_weights with their cluster's position covariance and box
+ * (layout.h LIGHT_COV_*, LIGHT_BOX_*), read from a second array (SPREAD_FIELD). */
 #ifndef LIGHT_SPREAD
 #define LIGHT_SPREAD 0
 #endif

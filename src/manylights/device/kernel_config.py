@@ -92,7 +92,7 @@ class KernelConfig:
     compensated: bool = True
     light_list: bool = False  # per-work-item light lists (tiled / clustered culling)
     position_split: bool = False  # positions as high + low parts (brute force, float32)
-    light_spread: bool = False  # point records with a covariance (the shared-cut shade pass)
+    light_spread: bool = False  # spread fields in light_spread (the shared-cut shade pass)
 
     @property
     def dtype(self):
