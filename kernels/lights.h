@@ -210,7 +210,8 @@ ML_INLINE void spread_horizon(__global const real *ext, const surface_t *p,
 {
 #define F(f) SPREAD_FIELD(ext, f)
     const realv e = q->ax * F(LIGHT_BOX_HX) + q->ay * F(LIGHT_BOX_HY) + q->az * F(LIGHT_BOX_HZ);
-    const realv off = p->n.x * F(LIGHT_BOX_DX) + p->n.y * F(LIGHT_BOX_DY) + p->n.z * F(LIGHT_BOX_DZ);
+    const realv off =
+        p->n.x * F(LIGHT_BOX_DX) + p->n.y * F(LIGHT_BOX_DY) + p->n.z * F(LIGHT_BOX_DZ);
     const realv room = fmax(e - fabs(off), ZERO);
     const realv quad = q->xx * F(LIGHT_COV_XX) + q->yy * F(LIGHT_COV_YY) +
                        q->zz * F(LIGHT_COV_ZZ) + q->xy * F(LIGHT_COV_XY) +
