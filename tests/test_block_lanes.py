@@ -16,7 +16,6 @@ from manylights.methods.block_lanes import (
     smooth_blocks,
 )
 from manylights.methods.pixel_lists import group_pixels
-from manylights.methods.shared_cuts import block_samples
 from manylights.metrics import per_pixel_rel_error
 
 
@@ -36,7 +35,7 @@ def lanes_of(gb, block_px=16, vec=16):
 def test_lanes_are_distinct_foreground_pixels_of_their_block(rng, block_px, vec):
     gb = random_gbuffer(rng, h=37, w=53, background=0.4)
     lists = group_pixels(gb, tile_size=block_px, slices=1, vec=vec)
-    lanes = block_samples(gb, lists, block_px=block_px, vec=vec).reshape(-1, vec)
+    lanes = lanes_of(gb, block_px=block_px, vec=vec)
     assert lanes.shape[0] == lists.n_pixels.size
     h, w = gb.shape
     ids = gb.material_id.reshape(-1)

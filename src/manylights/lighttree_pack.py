@@ -217,15 +217,19 @@ def get_packed(
     seed: int = 0,
     strata: int = 0,
     estimate: str = "representative",
+    on_tree=None,
 ) -> tuple:
     """``(tree, records, timings)``: the cached tree and its records for this eye, dtype,
-    strata and estimate (:func:`packed_nodes`).
+    strata and estimate (:func:`packed_nodes`); ``on_tree(tree)``, when given, is called
+    between the build and the pack (to start work on the tree elsewhere meanwhile).
 
     ``timings`` has ``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``.
     """
     t0 = time.perf_counter()
     tree, cached = get_tree(lights, seed)
     t1 = time.perf_counter()
+    if on_tree is not None:
+        on_tree(tree)
     key = (tuple(np.asarray(eye, np.float64).tolist()), np.dtype(dtype).name, strata, estimate)
     entries = _packed.setdefault(tree, OrderedDict())
     if key in entries:

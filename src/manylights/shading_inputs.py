@@ -38,10 +38,17 @@ def check_shade_args(
 def normalize_or_zero(v: np.ndarray) -> np.ndarray:
     """Rows of ``v`` scaled to unit length in float64; exactly-zero rows stay zero.
 
-    Rows are first divided by their largest component so that lengths like 1e-200
-    or 1e200 neither underflow nor overflow when squared.
+    Squared lengths between 1e-290 and 1e290 (every G-buffer normal in practice) are
+    used as they are: ``v / sqrt(v · v)``. Otherwise rows are first divided by their
+    largest component so that lengths like 1e-200 or 1e200 neither underflow nor
+    overflow when squared. Both give the same unit vectors to float64 rounding.
     """
     v = np.asarray(v, dtype=np.float64)
+    length2 = np.einsum("...k,...k->...", v, v)
+    small = ~(length2 >= 1e-290)  # (and NaN)
+    if length2.size and length2.max() <= 1e290 and not v[small].any():  # (small: all zero)
+        inverse = np.divide(1.0, np.sqrt(length2), out=np.zeros_like(length2), where=~small)
+        return v * inverse[..., None]
     scale = np.max(np.abs(v), axis=-1, keepdims=True)
     safe = np.where(scale > 0, scale, 1.0)
     u = v / safe

@@ -197,16 +197,18 @@ def pack_pixel_selection(
     valid = index >= 0
     src = np.where(valid, index, 0)
     ids = np.where(valid, gbuffer.material_id.reshape(-1)[src], -1).astype(np.int32)
-    fg = (ids >= 0)[:, None]
+    background = ids < 0
     p = np.take(gbuffer.position.reshape(-1, 3), src, axis=0)  # (take: faster than [src])
-    q = np.take(gbuffer.normal.reshape(-1, 3), src, axis=0)
+    q = np.take(gbuffer.normal.reshape(-1, 3), src, axis=0).astype(np.float64)
     pos = np.zeros((6 if split else 3, stride), dtype=dtype)
-    nrm = np.zeros((3, stride), dtype=dtype)
-    relative = np.where(fg, p.astype(np.float64) - gbuffer.eye, 0.0).T
+    relative = p.T.astype(np.float64)
+    relative -= np.asarray(gbuffer.eye, np.float64)[:, None]
+    relative[:, background] = 0.0
     pos[:3] = to_precision("gbuffer.position (relative to the eye)", relative, dtype)
     if split:
         pos[3:] = split_low(relative, pos[:3], dtype)
-    nrm[:] = np.where(fg, normalize_or_zero(np.where(fg, q, 0.0)), 0.0).T
+    q[background] = 0.0
+    nrm = np.ascontiguousarray(normalize_or_zero(q).T, dtype=dtype)
     return PackedPixels(pos, nrm, ids, start, stop)
 
 

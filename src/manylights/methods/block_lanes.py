@@ -83,8 +83,9 @@ def block_arrays(gbuffer, *, block_px: int) -> dict:
     grid = grid[keep]
     valid = grid >= 0
     n_blocks = grid.shape[0]
-    rel = gbuffer.position - np.asarray(gbuffer.eye, np.float64)
-    rel = tiled(rel.astype(np.float32), block_px, 0)[keep]
+    rel = np.where((ids >= 0)[..., None], gbuffer.position - np.asarray(gbuffer.eye), 0.0)
+    with np.errstate(over="ignore"):  # (beyond float32: the pack refuses it, naming it)
+        rel = tiled(rel.astype(np.float32), block_px, 0)[keep]
     rel -= rel[np.arange(n_blocks), np.argmax(valid, axis=1)][:, None, :]
     normal = tiled(gbuffer.normal.astype(np.float32), block_px, 0)[keep]
     length2 = np.einsum("bpk,bpk->bp", normal, normal)
@@ -110,8 +111,10 @@ def position_quantum(gbuffer, block_px: int) -> np.ndarray:
     one rounding step of the G-buffer's positions in each axis, ``√3 · spacing(max |x|)``
     over the block's foreground pixels in the G-buffer's own precision (0 for a block
     without any)."""
-    fg = gbuffer.material_id >= 0
-    largest = np.where(fg, np.abs(np.where(fg[..., None], gbuffer.position, 0)).max(axis=-1), 0)
+    x = gbuffer.position
+    # (elementwise over the three planes: a reduction over an axis of 3 is 15x slower)
+    largest = np.maximum(np.maximum(np.abs(x[..., 0]), np.abs(x[..., 1])), np.abs(x[..., 2]))
+    largest[gbuffer.material_id < 0] = 0
     largest = tiled(largest, block_px, 0).max(axis=1).astype(gbuffer.position.dtype)
     return (np.sqrt(3) * np.spacing(largest)).astype(np.float32)
 

@@ -152,6 +152,7 @@ from .option_types import Choice, Flag, Integer, Real
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 from .refined_cuts import CUT_REUSE, REFINE_STATS, refine_threshold, run_refined
 from .shared_cuts import (
+    SHARED_CUT_STATS,
     check_shared_options,
     effective_horizon_spread,
     effective_strata,
@@ -318,10 +319,7 @@ EXTRA_STATS = {
     "(rows, columns)",
     "select_s": "(cut_block > 1 or cut_reuse='refine') seconds of the cut-selection pass "
     "(part of shade_s)",
-    "strata_threshold": "(cut_block > 1, cut_reuse='sum') the strata_threshold used "
-    "(the option, or its default for the lights)",
-    "horizon_spread": "(cut_block > 1, cut_reuse='sum') whether virtual lights were "
-    "shaded with their nodes' spread (the option, or its default)",
+    **SHARED_CUT_STATS,
     **REFINE_STATS,
 }
 

@@ -31,15 +31,17 @@ def group_pixels(gbuffer, *, tile_size: int, slices: int, vec: int) -> PixelList
     rows, cols = np.divmod(fg, w)
     tiles_x = -(-w // tile_size)
     key = (rows // tile_size) * tiles_x + cols // tile_size
-    x = gbuffer.position.reshape(-1, 3)[fg].astype(np.float64) - gbuffer.eye
+    positions = gbuffer.position.reshape(-1, 3)
     if slices > 1 and fg.size:
+        x = positions[fg].astype(np.float64) - gbuffer.eye
         depth = np.maximum(np.linalg.norm(x, axis=1), 1e-30)
         lo, hi = depth.min(), depth.max()
         span = np.log(hi / lo) if hi > lo else 1.0
         sl = np.clip((slices * np.log(depth / lo) / span).astype(np.int64), 0, slices - 1)
         key = key * slices + sl
     order = np.argsort(key, kind="stable")
-    key, fg, x = key[order], fg[order], x[order]
+    key, fg = key[order], fg[order]
+    x = np.take(positions, fg, axis=0).astype(np.float64) - gbuffer.eye
     starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if fg.size else np.zeros(0, int)
     counts = np.diff(np.r_[starts, fg.size])
     padded = -(-counts // vec) * vec
@@ -53,11 +55,13 @@ def group_pixels(gbuffer, *, tile_size: int, slices: int, vec: int) -> PixelList
         hi = np.maximum.reduceat(x, starts, axis=0)
     else:
         lo = hi = np.zeros((0, 3))
-    # round outward so the float32 box still contains every float64 position
-    box = np.c_[
-        np.nextafter(lo.astype(np.float32), np.float32(-np.inf)),
-        np.nextafter(hi.astype(np.float32), np.float32(np.inf)),
-    ]
+    # round outward so the float32 box still contains every float64 position (beyond
+    # float32: inf here, and the pixels' pack refuses it, naming it)
+    with np.errstate(over="ignore"):
+        box = np.c_[
+            np.nextafter(lo.astype(np.float32), np.float32(-np.inf)),
+            np.nextafter(hi.astype(np.float32), np.float32(np.inf)),
+        ]
     return PixelLists(index, workitem_list, np.ascontiguousarray(box), counts)
 
 

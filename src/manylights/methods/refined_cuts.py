@@ -7,7 +7,7 @@ every tile for the same top of the tree. Here the block's cut is the *start*:
 
 1. *select* (``kernels/lightcuts.cl``, ``WRITE_CUT=1``, ``WRITE_STRATA=0``): one
    work-item per block of ``cut_block × cut_block`` tiles refines a cut at the block's
-   sample pixels (:func:`~manylights.methods.shared_cuts.block_samples`) to
+   sample pixels (:mod:`~manylights.methods.block_pixels`) to
    ``block_threshold`` (default: ``error_threshold``; a coarser one starts the tiles
    higher in the tree) and writes its members as tree references;
 2. *refine* (``kernels/refine_cuts.cl``): one work-item per tile starts from its block's
@@ -38,8 +38,9 @@ import pyopencl as cl
 from ..device import layout
 from ..device.buffers import read_only
 from ..device.kernel_interface import SHADE_LIGHTCUTS, SHADE_REFINE_CUTS
+from .block_pixels import sample_blocks
 from .protocol import ShadeRequest
-from .shared_cuts import CUT_BUFFER_BYTES, launch_select, nothing_to_light, sample_blocks
+from .shared_cuts import CUT_BUFFER_BYTES, launch_select, nothing_to_light
 from .tree_driver import (
     LOCAL_SIZE,
     launch_tiles,
@@ -186,7 +187,8 @@ def run_refined(
     refine = SHADE_REFINE_CUTS.build(dc, (*cfg.options(), *options, strata_opt))
     times["build_s"] += time.perf_counter() - t0
     t0 = time.perf_counter()
-    block_px, lists, _, smp = sample_blocks(gbuffer, cut_block=cut_block, vec=vec, dtype=dt)
+    blocks = sample_blocks(gbuffer, cut_block=cut_block, vec=vec, dtype=dt)
+    block_px, lists, smp = blocks.block_px, blocks.lists, blocks.samples
     n_blocks = lists.n_pixels.size
     lanes, tile_block = tiles_of_blocks(gbuffer, block_px=block_px, vec=vec)
     pix = layout.pack_pixel_selection(gbuffer, lanes, dt)

@@ -6,9 +6,9 @@ block of ``cut_block × cut_block`` tiles shares one:
 
 1. *select* (``kernels/lightcuts.cl`` built with ``WRITE_CUT=1``): one work-item per block
    refines a cut exactly as per-tile lightcuts does, with the block's *sample pixels* as
-   its lanes (:func:`block_samples`: ``vec`` lit pixels, on a grid over a smooth block,
-   spread by farthest-point sampling over any other, :mod:`manylights.methods.block_lanes`),
-   and writes the final cut as
+   its lanes (:mod:`~manylights.methods.block_pixels`: ``vec`` lit pixels, on a grid over
+   a smooth block, spread by farthest-point sampling over any other,
+   :mod:`manylights.methods.block_lanes`), and writes the final cut as
    *virtual lights*: each inner cut node's strata as their representatives with the
    stratum's radiance (leaves as themselves), as entries of the :func:`virtual_lights`
    table: ``2**strata`` of them, or fewer for a node whose bound is small at every sample
@@ -53,10 +53,12 @@ import pyopencl as cl
 from ..device import layout
 from ..device.buffers import output_planes, read_only
 from ..device.kernel_interface import SHADE_BRUTE, SHADE_LIGHTCUTS
+from ..lighttree_moments import get_centroids
+from ..lighttree_spread import get_covariances
 from ..progress import progress_bar
-from .block_lanes import sample_lanes
+from .block_pixels import BlockPixelsJob
 from .brute import enqueue_shade
-from .pixel_lists import download_lists, group_pixels
+from .pixel_lists import download_lists
 from .protocol import ShadeRequest
 from .tree_driver import (
     LOCAL_SIZE,
@@ -68,6 +70,16 @@ from .tree_driver import (
 )
 from .virtual_lights import get_virtual_lights
 
+#: ``stats`` of ``cut_block > 1, cut_reuse="sum"`` (part of the lightcuts method's ``extra_stats``).
+SHARED_CUT_STATS = {
+    "strata_threshold": "(cut_block > 1, cut_reuse='sum') the strata_threshold used "
+    "(the option, or its default for the lights)",
+    "horizon_spread": "(cut_block > 1, cut_reuse='sum') whether virtual lights were "
+    "shaded with their nodes' spread (the option, or its default)",
+    "pixels_s": "(cut_block > 1, cut_reuse='sum') seconds from starting the pixels' "
+    "preparation (block lanes, lists, packing: two host threads alongside the tree's "
+    "build) to having them",
+}
 #: Device memory for one launch's cut lists (blocks × max_cut × 2^strata int32).
 CUT_BUFFER_BYTES = 1 << 25
 #: Strata of the select pass's own estimates: they only steer its stopping rule, and one
@@ -179,32 +191,6 @@ def effective_horizon_spread(options: dict, lights) -> bool:
     return options["estimate"] == "centroid" and lights.attenuation != "windowed"
 
 
-def block_samples(gbuffer, lists, *, block_px: int, vec: int) -> np.ndarray:
-    """``(n_lists * vec,)`` flat pixel index of each block's sample lanes (``-1``: none),
-    a grid on smooth blocks, farthest-point sampling on the others
-    (:mod:`manylights.methods.block_lanes`), so that a sliver of another surface gets a
-    sample of its own."""
-    lanes = sample_lanes(gbuffer, block_px=block_px, vec=vec)
-    if lanes.shape[0] != lists.n_pixels.size:
-        raise ValueError(f"lists has {lists.n_pixels.size} blocks, the image {lanes.shape[0]}")
-    return lanes.reshape(-1)
-
-
-def sample_blocks(gbuffer, *, cut_block: int, vec: int, dtype):
-    """``(block_px, lists, n_padded, smp)``: the blocks of ``cut_block × cut_block`` tiles
-    (:func:`group_pixels` lists, blocks with foreground pixels), their count padded up to
-    whole work-groups (the select launches: padding blocks have no lanes, so PoCL compiles
-    one work-group size), and every padded block's sample lanes (:func:`block_samples`)
-    packed."""
-    block_px = cut_block * tile_side(vec)
-    lists = group_pixels(gbuffer, tile_size=block_px, slices=1, vec=vec)
-    n_blocks = lists.n_pixels.size
-    n_padded = -(-n_blocks // LOCAL_SIZE) * LOCAL_SIZE
-    samples = np.full(n_padded * vec, -1, np.int64)
-    samples[: n_blocks * vec] = block_samples(gbuffer, lists, block_px=block_px, vec=vec)
-    return block_px, lists, n_padded, layout.pack_pixel_selection(gbuffer, samples, dtype)
-
-
 def launch_select(request, select, bufs, stats, *, first, last, smp, vec, dtype, **arguments):
     """Run the select pass (``kernels/lightcuts.cl``, ``WRITE_CUT=1``) over padded blocks
     ``first`` to ``last`` (whole work-groups) at their sample lanes ``smp`` (``vec`` each); their
@@ -266,38 +252,50 @@ def run_blocks(
     )
     if not gbuffer.foreground.any():  # nothing to light: no tree, no kernels
         return nothing_to_light(request, options)
-    cfg, tree, nodes, leaves, select, times = tree_program(
-        request,
-        kernel=SHADE_LIGHTCUTS,
-        options=(
-            *options,
-            f"-DSTRATA={SELECT_STRATA}",
-            f"-DWRITE_STRATA={int(strata)}",
-            "-DWRITE_CUT=1",
-            f"-DWRITE_FINE={float(strata_threshold)!r}f",
-            f"-DWRITE_SPREAD={int(bool(horizon_spread))}",
-        ),
-        tree_seed=tree_seed,
-        strata=strata,
-        estimate=estimate,
-    )
+    cfg = request.kernel_config()
     dt, vec = cfg.dtype, cfg.vec
-    t0 = time.perf_counter()
+    t_pixels = time.perf_counter()  # (the pixels on two host threads, alongside the tree)
     spread = bool(horizon_spread)
-    brute_cfg = dataclasses.replace(cfg, light_list=True, light_spread=spread)
-    shade = SHADE_BRUTE.build(
-        dc, (*brute_cfg.options(), f"-DDISTANCE_STEPS={SHADE_DISTANCE_STEPS}")
-    )
-    times["build_s"] += time.perf_counter() - t0
-    t0 = time.perf_counter()
-    block_px, lists, n_padded, smp = sample_blocks(gbuffer, cut_block=cut_block, vec=vec, dtype=dt)
+    with BlockPixelsJob(gbuffer, cut_block=cut_block, vec=vec, dtype=dt) as job:
+
+        def on_tree(tree):  # the spread's covariances on a host thread while the tree packs
+            if spread:
+                get_centroids(tree, lights)  # (the pack's too: computed once, here)
+                job.submit(get_covariances, tree, lights)
+
+        cfg, tree, nodes, leaves, select, times = tree_program(
+            request,
+            kernel=SHADE_LIGHTCUTS,
+            options=(
+                *options,
+                f"-DSTRATA={SELECT_STRATA}",
+                f"-DWRITE_STRATA={int(strata)}",
+                "-DWRITE_CUT=1",
+                f"-DWRITE_FINE={float(strata_threshold)!r}f",
+                f"-DWRITE_SPREAD={int(bool(horizon_spread))}",
+            ),
+            tree_seed=tree_seed,
+            strata=strata,
+            estimate=estimate,
+            on_tree=on_tree,
+        )
+        t0 = time.perf_counter()
+        brute_cfg = dataclasses.replace(cfg, light_list=True, light_spread=spread)
+        shade = SHADE_BRUTE.build(
+            dc, (*brute_cfg.options(), f"-DDISTANCE_STEPS={SHADE_DISTANCE_STEPS}")
+        )
+        times["build_s"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        vls = get_virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread)
+        blocks = job.result()
+    times["pixels_s"] = time.perf_counter() - t_pixels
+    lists, smp, pix = blocks.lists, blocks.samples, blocks.pixels
+    block_px, n_padded = blocks.block_px, blocks.n_padded
     n_blocks = lists.n_pixels.size
     cut_stride = max_cut << strata
     per_launch = max(1, CUT_BUFFER_BYTES // (4 * cut_stride) // LOCAL_SIZE) * LOCAL_SIZE
-    pix = layout.pack_pixel_selection(gbuffer, lists.index, dt)
     select_bufs = {**pixel_buffers(dc, smp), **tree_buffers(request, nodes, leaves, dt)}
     mats = select_bufs["materials"]
-    vls = get_virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread)
     table = read_only(dc, vls.records, "the virtual lights", per_light=True)
     spread_table = {}
     if spread:

@@ -112,10 +112,11 @@ def tree_program(
     tree_seed: int,
     strata: int,
     estimate: str = "representative",
+    on_tree=None,
 ):
     """``(cfg, tree, nodes, leaves, kernel, times)``: the cached tree, its records (with
     ``estimate``'s fields: :func:`manylights.lighttree_pack.packed_nodes`), the kernel built
-    with the scene's options and ``options``."""
+    with the scene's options and ``options``; ``on_tree``: :func:`get_packed`'s."""
     cfg = request.kernel_config()
     tree, (nodes, leaves), times = get_packed(
         request.lights,
@@ -124,6 +125,7 @@ def tree_program(
         seed=tree_seed,
         strata=strata,
         estimate=estimate,
+        on_tree=on_tree,
     )
     t0 = time.perf_counter()
     opts = (*cfg.options(), *options)
