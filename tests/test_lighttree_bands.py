@@ -1,5 +1,6 @@
-"""Radius bands of the light tree (lighttree.radius_band): windowed radii spanning >= 10x are
-split in two at the top of the tree, so that no node below it mixes radii across the split."""
+"""Radius bands of the light tree (lighttree.band_edges): windowed radii spanning >= 10x are
+split into bands equal in log radius at the top of the tree (2 for 10x, 3 for 100x), so that
+no node below the splits mixes radii across a band edge."""
 
 from __future__ import annotations
 
@@ -30,33 +31,41 @@ def windowed_lights(rng, n, ratio, directional=0.0):
     )
 
 
-def test_radius_band_splits_at_the_geometric_mean():
-    r = np.array([1.0, 9.9, 10.0, 10.1, 100.0])
-    assert lighttree.radius_band(r).tolist() == [False, False, True, True, True]
+def test_radius_bands_are_equal_in_log_radius():
+    r = np.array([1.0, 4.6, 4.7, 21.5, 21.6, 100.0])  # 100x: edges 100^(1/3), 100^(2/3)
+    np.testing.assert_allclose(lighttree.band_edges(r), [100 ** (1 / 3), 100 ** (2 / 3)])
+    assert lighttree.radius_band(r).tolist() == [0, 0, 1, 1, 2, 2]
+    ten = np.array([1.0, 3.16, 3.17, 10.0])  # 10x: two, at the geometric mean
+    assert lighttree.radius_band(ten).tolist() == [0, 0, 1, 1]
+    assert lighttree.band_edges(np.array([1.0, 1e6])).size == lighttree.MAX_RADIUS_BANDS - 1
     assert lighttree.radius_band(np.array([1.0, 9.99])) is None  # under RADIUS_SPLIT_RATIO
     assert lighttree.radius_band(None) is None
 
 
-def test_morton_sort_with_a_band_is_band_then_morton(rng):
+@pytest.mark.parametrize("n_bands", [2, 3])
+def test_morton_sort_with_a_band_is_band_then_morton(rng, n_bands):
     pts = rng.uniform(-1, 1, (500, 3))
-    band = rng.uniform(size=500) < 0.3
-    order = morton.morton_sort(pts, band)
+    band = rng.integers(0, n_bands, 500)
+    order = morton.morton_sort(pts, band == 1 if n_bands == 2 else band)
     code = morton.morton_codes(pts)
     np.testing.assert_array_equal(order, np.lexsort((np.arange(500), code, band)))
+    with pytest.raises(ValueError, match="band must be non-negative"):
+        morton.morton_sort(pts, band - 1)
 
 
-@pytest.mark.parametrize("n", [64, 1000, 4097])
-def test_no_node_below_the_split_mixes_the_bands(rng, n):
-    """Each level has at most one node holding lights of both bands (the pairs are
-    consecutive in band order): every other node's radii lie in one band."""
-    lights = windowed_lights(rng, n, 100.0)
+@pytest.mark.parametrize(("n", "ratio"), [(64, 100.0), (1000, 100.0), (4097, 100.0), (999, 12.0)])
+def test_no_node_below_the_splits_mixes_the_bands(rng, n, ratio):
+    """Each level has at most one node per band edge holding lights of two bands (the
+    pairs are consecutive in band order): every other node's radii lie in one band."""
+    lights = windowed_lights(rng, n, ratio)
     tree = lighttree.build_tree(lights)
     band = lighttree.radius_band(lights.radius)
-    r_split = np.sqrt(lights.radius.min() * lights.radius.max())
-    below = 1.0 / tree.min_inv_radius < r_split  # largest radius of the node
-    above = 1.0 / tree.max_inv_radius >= r_split  # smallest radius
-    mixed = ~(below | above)
-    assert 1 <= mixed.sum() <= tree.depth
+    edges = lighttree.band_edges(lights.radius)
+    assert edges.size == (2 if ratio == 100.0 else 1)
+    largest = np.searchsorted(edges, 1.0 / tree.min_inv_radius, side="right")
+    smallest = np.searchsorted(edges, 1.0 / tree.max_inv_radius * (1 + 1e-12), side="right")
+    mixed = largest != smallest
+    assert 1 <= mixed.sum() <= edges.size * tree.depth
     assert np.all(band[tree.order] == np.sort(band))  # leaves: band 0 first
     # radii under 10x: no split, the plain Morton order
     plain = windowed_lights(np.random.default_rng(1), n, 9.0)
@@ -67,7 +76,7 @@ def test_no_node_below_the_split_mixes_the_bands(rng, n):
 def test_bands_only_for_point_lights(rng):
     """Directional lights' radii (unused) never split their tree, nor the point lights'."""
     lights = light_set(rng, 300, directional=0.5, windowed=True, radius_ratio=100.0)
-    assert lighttree.radius_bands(lights) == 2
+    assert lighttree.radius_bands(lights) == 3
     point = lights.kind == 0
     radius = lights.radius.copy()
     radius[point] = 1.0 + 3.0 * rng.uniform(size=point.sum())  # points within 4x, rest 100x
@@ -88,7 +97,7 @@ def test_centroid_mirror_on_a_banded_tree(rng, strata):
     mirror (lighttree_moments.centroid_lights) on a banded tree too (float64)."""
     gb = random_gbuffer(rng, h=8, w=12)
     mats = random_materials(rng)
-    lights = windowed_lights(rng, 400, 100.0)
+    lights = windowed_lights(rng, 400, 20.0)  # (two bands: the root's children)
     tree, _ = lighttree.get_tree(lights, 0)
     img = ml.shade(
         gb, lights, mats, method="lightcuts", precision="float64", max_cut=1,
@@ -108,6 +117,8 @@ def test_max_cut_counts_per_band(rng):
     mats = random_materials(rng)
     st = {}
     ml.shade(gb, windowed_lights(rng, 300, 100.0), mats, method="lightcuts", stats=st)
+    assert st["max_cut"] == 3000  # (3 bands)
+    ml.shade(gb, windowed_lights(rng, 300, 20.0), mats, method="lightcuts", stats=st)
     assert st["max_cut"] == 2000
     ml.shade(gb, windowed_lights(rng, 300, 5.0), mats, method="lightcuts", stats=st)
     assert st["max_cut"] == 1000

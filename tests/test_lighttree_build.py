@@ -44,11 +44,16 @@ def reference_tree(lights: ml.Lights, seed: int) -> dict:
         xyz = lights.position[idx, :3]
         pts = xyz if k in layout.POSITIONAL_KINDS else normalize_or_zero(xyz)
         code = reference_morton(pts)
-        band = [0] * idx.size  # windowed radii spanning >= 10x: two bands, each in Morton order
+        # windowed radii spanning >= 10x: bands equal in log radius, as many as keep each
+        # within 5x (2 to 4), each band in Morton order
+        band = [0] * idx.size
         if lights.radius is not None and k in layout.POSITIONAL_KINDS:
             r = [float(v) for v in lights.radius[idx]]
             if max(r) >= 10 * min(r):
-                band = [int(v >= math.sqrt(min(r)) * math.sqrt(max(r))) for v in r]
+                span = math.log(max(r) / min(r))
+                n_bands = min(4, max(2, math.ceil(span / math.log(5) - 1e-9)))
+                edges = [min(r) * math.exp(span * (j / n_bands)) for j in range(1, n_bands)]
+                band = [sum(v >= e for e in edges) for v in r]
         sort = sorted(range(idx.size), key=lambda j: (band[j], code[j], j))
         level = []
         for j in sort:
@@ -124,9 +129,10 @@ CASES = [
     dict(n=129, dark=0.5),  # zero-intensity lights: nodes of weight 0 keep child a
     dict(n=257, directional=1.0),
     dict(n=300, windowed=True, directional=0.1),
-    dict(n=65, windowed=True, directional=0.0, radius_ratio=100.0),  # two radius bands
+    dict(n=65, windowed=True, directional=0.0, radius_ratio=100.0),  # three radius bands
     dict(n=300, windowed=True, directional=0.2, radius_ratio=100.0),
     dict(n=40, windowed=True, directional=0.0, radius_ratio=10.5, same_point=True),
+    dict(n=90, windowed=True, directional=0.0, radius_ratio=1e5),  # four (the most)
 ]
 
 

@@ -6,17 +6,22 @@ level by level, with array operations only (no Python loop over lights or nodes)
 
 1. Sort the lights stably by the 63-bit Morton code of their quantized positions
    (:mod:`manylights.morton`). Windowed lights whose radii span ``RADIUS_SPLIT_RATIO``
-   or more (largest / smallest, per kind) are first split into two *radius bands*,
-   below and at or above the geometric mean of the extremes (:func:`radius_band`), each
-   band in Morton order: the tree's top split separates them, so no node below it mixes
-   radii more than ``sqrt(max / min)``-fold. A node's window estimate uses one radius
-   (:mod:`manylights.lighttree_moments`), and is wrong wherever the window of some of
-   its lights closes at the pixel and others' does not. On the ``windowed`` family
-   (radii 100×, 1e6 lights, tuning seeds 0–3, 480×256 mosaic, lightcuts default) the
-   two bands took rel-RMSE from 0.65–1.91 % to 0.45–1.31 % (to 0.42–0.89 % with
-   ``max_cut`` counted per band, as lightcuts does); 3, 4, 6 or 8 bands, or the log
-   radius as a fourth Morton coordinate, were worse (every band is refined in space on
-   its own, and cuts stopped at ``max_cut`` on up to 68 % of the pixels).
+   or more (largest / smallest, per kind) are first split into *radius bands* equal in
+   log radius, as many as keep each within ``BAND_RATIO`` (2 for a 10× span, 3 for 100×;
+   :func:`band_edges`), each band in Morton order: the tree's top splits separate them,
+   so no node below them mixes radii across a band edge. A node's window estimate uses
+   one radius, its representative's (:mod:`manylights.lighttree_moments`), and is wrong
+   wherever the window of some of its lights closes at the pixel and others' does not.
+   On the ``windowed`` family (radii 100×, 1e6 lights, tuning seeds 0–3, 480×256 mosaic,
+   per-tile cuts) two bands took rel-RMSE from 0.65–1.91 % to 0.45–1.31 % (to
+   0.42–0.89 % with ``max_cut`` counted per band, as lightcuts does); more bands were
+   worse there (cuts stopped at ``max_cut`` on up to 68 % of the pixels). With block-shared
+   cuts (1920×1080, 2048 pixels against float64, lightcuts default) three bands did
+   better than two on all 7 seeds tried: rel-RMSE 0.40–0.58 % against 0.46–1.09 %, every
+   seed 100 % within 2 % (two: 98.5 % on seed 601, whose representatives' radii at the
+   top of the tree shut windows over whole regions: bias −1.05 %, against −0.07 …
+   −0.66 % with tree seeds 1–4), for 9–12 % more virtual lights
+   (``benchmarks/results/heldout_1080p_s10.md``).
 2. Pair neighbours ``(2j, 2j + 1)`` of each level into parents; an odd last node is
    carried up unchanged (it pairs with the last node of a later level). A parent's box is
    the union of its children's, its radiance the sum, and its *representative* light one
@@ -60,19 +65,26 @@ from .shading_inputs import normalize_or_zero
 
 #: Most levels below a cut node that its estimate may be stratified over.
 MAX_STRATA = 4
-#: Windowed radii spanning this ratio or more are split into two bands (module docstring).
+#: Windowed radii spanning this ratio or more are split into radius bands (module docstring).
 RADIUS_SPLIT_RATIO = 10.0
+#: Radius bands are equal in log radius, as many as keep each within this ratio (at least
+#: 2 once split, at most :data:`MAX_RADIUS_BANDS`): radii spanning 10x get 2, 100x get 3.
+BAND_RATIO = 5.0
+MAX_RADIUS_BANDS = 4
 
 
-def radius_band(radius: np.ndarray | None) -> np.ndarray | None:
-    """``(n,)`` bool, ``radius >= sqrt(min · max)``: the radius band of each light, or None
-    where there are no radii or they span less than :data:`RADIUS_SPLIT_RATIO`.
+def band_edges(radius: np.ndarray | None) -> np.ndarray | None:
+    """``(K - 1,)`` increasing radii that split ``radius`` into ``K`` bands equal in log
+    radius (module docstring), or None where there are no radii or they span less than
+    :data:`RADIUS_SPLIT_RATIO` (one band).
 
     Examples
     --------
-    >>> radius_band(np.array([1.0, 50.0, 3.0, 100.0])).tolist()
-    [False, True, False, True]
-    >>> radius_band(np.array([1.0, 2.0])) is None
+    >>> band_edges(np.array([1.0, 100.0])).round(3).tolist()  # 100x: 3 bands
+    [4.642, 21.544]
+    >>> band_edges(np.array([2.0, 20.0])).round(4).tolist()  # 10x: 2, at the geometric mean
+    [6.3246]
+    >>> band_edges(np.array([1.0, 2.0])) is None
     True
     """
     if radius is None or radius.size == 0:
@@ -80,16 +92,36 @@ def radius_band(radius: np.ndarray | None) -> np.ndarray | None:
     r_min, r_max = float(radius.min()), float(radius.max())
     if not r_max >= RADIUS_SPLIT_RATIO * r_min:
         return None
-    return radius >= np.sqrt(r_min) * np.sqrt(r_max)
+    span = np.log(r_max / r_min)
+    k = int(min(MAX_RADIUS_BANDS, max(2, np.ceil(span / np.log(BAND_RATIO) - 1e-9))))
+    return r_min * np.exp(span * np.arange(1, k) / k)
+
+
+def radius_band(radius: np.ndarray | None) -> np.ndarray | None:
+    """``(n,)`` uint8: the radius band of each light (0: the smallest radii; a radius at an
+    edge of :func:`band_edges` is in the band above it), or None where there is one band.
+
+    Examples
+    --------
+    >>> radius_band(np.array([1.0, 50.0, 3.0, 100.0, 10.0])).tolist()
+    [0, 2, 0, 2, 1]
+    >>> radius_band(np.array([1.0, 2.0])) is None
+    True
+    """
+    edges = band_edges(radius)
+    if edges is None:
+        return None
+    return np.searchsorted(edges, radius, side="right").astype(np.uint8)
 
 
 def radius_bands(lights: Lights) -> int:
-    """Number of radius bands (1 or 2, :func:`radius_band`) of the point lights' tree."""
+    """Number of radius bands (:func:`band_edges`) of the point lights' tree."""
     if lights.radius is None:
         return 1
     point = np.isin(lights.kind, POSITIONAL_KINDS)
     radius = lights.radius if point.all() else lights.radius[point]
-    return 1 if radius_band(radius) is None else 2
+    edges = band_edges(radius)
+    return 1 if edges is None else edges.size + 1
 
 
 @dataclass(frozen=True, eq=False)

@@ -32,10 +32,10 @@ dominate the mean and shut the window). The centroid light takes the radius of t
 representative (chosen ∝ intensity when the tree is built): its window factor is then
 unbiased over that choice, ``E[W·win(d, r_rep)] = Σ w_i win(d, r_i)``, while the
 position keeps the centroid's second-order error; such estimates are random again. Where
-radii span 10× or more the tree is split into two radius bands at its top
-(:func:`manylights.lighttree.radius_band`), so that below the split no node mixes radii
-more than ``sqrt(max / min)``-fold and the representative's radius is close to its
-lights': with radii varying 100× the error was a bias shared by whole regions of the
+radii span 10× or more the tree is split into radius bands at its top
+(:func:`manylights.lighttree.band_edges`: 2 for 10×, 3 for 100×), so that below the
+splits no node mixes radii across a band edge and the representative's radius is close
+to its lights': with radii varying 100× the error was a bias shared by whole regions of the
 image (the same top nodes' radii, too small, shut the window for every pixel near them).
 
 Validity of the bounds: ``c`` is a convex combination of the node's lights, so it lies in

@@ -101,10 +101,15 @@ def morton_order(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def morton_sort(points: np.ndarray, band: np.ndarray | None = None) -> np.ndarray:
     """The ``order`` of :func:`morton_order` alone (without gathering the codes).
 
-    ``band`` (``(n,)`` bool, optional): a leading sort key, as bit 63 of the codes (which
-    use 63): the points of band 0 first, each band in Morton order (stably).
+    ``band`` (``(n,)`` non-negative integers or bool, optional): a leading sort key: the
+    points of band 0 first, then band 1, ..., each band in Morton order (stably).
     """
-    code = morton_codes(points)
-    if band is not None:
-        code |= np.asarray(band, np.uint64) << np.uint64(63)
-    return _stable_argsort(code)
+    order = _stable_argsort(morton_codes(points))
+    if band is None:
+        return order
+    band = np.asarray(band)
+    if band.size and band.min() < 0:
+        raise ValueError(f"band must be non-negative, got {band.min()}")
+    # (a stable sort of the Morton order by band: uint8 keys sort by radix, in one pass)
+    key = band.take(order).astype(np.uint8 if band.max(initial=0) < 256 else np.int64)
+    return order.take(np.argsort(key, kind="stable"))

@@ -105,10 +105,10 @@ tile. Measured (``cut_block=4``, walter 2 %, representative estimate, clusters/v
 at their error or lower (10 of 12 rows), 0.9–2× that of ``cut_reuse="sum"`` at about its
 error (fewer ``max_cut`` stops); so ``"sum"`` stays the default for ``cut_block > 1``.
 
-Windowed lights whose radii span 10× or more get a tree split into two radius bands
-(:func:`manylights.lighttree.radius_band`), and ``max_cut`` counts per band (a cut of up
-to ``2 · max_cut`` nodes, at most :data:`MAX_CUT`): each band is refined in space on its
-own. On the ``windowed`` family (1920×1080, 1e6 lights, tuning seeds 0–3,
+Windowed lights whose radii span 10× or more get a tree split into radius bands (2 for
+10×, 3 for 100×: :func:`manylights.lighttree.band_edges`), and ``max_cut`` counts per
+band (a cut of up to ``bands · max_cut`` nodes, at most :data:`MAX_CUT`): each band is
+refined in space on its own. On the ``windowed`` family (1920×1080, 1e6 lights, tuning seeds 0–3,
 ``benchmarks/heldout.py``) this took the default from 0.98–2.09 % rel-RMSE and 59–95 % of
 pixels within 2 % to 0.62–0.72 % and ≥ 99.8 %, for cuts 1.2–1.3× as large (589–636 →
 753–813 nodes) and 1.3× the CPU seconds of the call; other light sets are unchanged (the
