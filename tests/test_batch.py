@@ -1,6 +1,7 @@
 """manylights.batch on a real Dask LocalCluster (2 worker processes): bit-for-bit equal to the
-in-process run, a killed worker loses nothing, reruns render only what changed, a corrupt EXR
-fails its own tasks only, Ctrl-C leaves no partial file. One cluster for the whole module."""
+in-process run, a killed worker loses nothing (also when it held a scattered input's only
+copy: a one-worker cluster of its own), reruns render only what changed, a corrupt EXR fails
+its own tasks only, Ctrl-C leaves no partial file. One cluster for the rest of the module."""
 
 from __future__ import annotations
 
@@ -230,6 +231,39 @@ def test_killed_worker_loses_nothing(client, data, light_sets, reference):
     assert leftovers(out) == []
     client.wait_for_workers(2, timeout=60)  # the nanny restarted the killed worker
     assert pids[addr] not in client.run(os.getpid).values()
+
+
+def test_a_lost_scattered_input_is_scattered_again(data, light_sets, reference):
+    """One worker: it holds the only copy of the scattered light sets, so killing it loses
+    them and Dask cancels every task that needs them ("already forgotten"). The driver
+    scatters them again and resubmits those tasks: nothing fails, the images are the
+    in-process ones (a flaky failure of the two-worker test above when the killed worker
+    held a light set's only copy)."""
+    out = data / "lost_input"
+    with (
+        LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                     dashboard_address=":0", env=pocl_environment(1, None)) as cluster,
+        Client(cluster) as one,
+    ):  # fmt: skip
+        one.wait_for_workers(1)
+        result: dict = {}
+        sets = [light_sets["heavyA"], light_sets["heavyB"]]
+        runner_thread = threading.Thread(
+            target=lambda: result.update(summary=run(data, sets, out, client=one))
+        )
+        pid = next(iter(one.run(os.getpid).values()))
+        runner_thread.start()
+        deadline = time.monotonic() + 60
+        while executing_worker(one) is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        os.kill(pid, signal.SIGKILL)
+        runner_thread.join(timeout=180)
+        assert not runner_thread.is_alive()
+    summary = result["summary"]
+    assert not summary.failed, summary.failed
+    assert sorted(summary.done) == sorted(reference["heavy"]) and summary.retried
+    got = images(out)
+    assert all(np.array_equal(got[n], ref) for n, ref in reference["heavy"].items())
 
 
 def test_light_trees_are_built_once_per_worker_and_light_set(client, data, light_sets):

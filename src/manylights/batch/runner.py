@@ -5,7 +5,9 @@
 * ``client=distributed.Client``: the light sets and materials are scattered to every worker
   once (``broadcast=True``; past :data:`BROADCAST_MAX_WORKERS` workers, to one and fetched
   from peers once per worker); each task is submitted with ``retries=`` (Dask re-runs a task
-  that raised) and the scheduler re-runs a task whose worker died. Results are collected as
+  that raised) and the scheduler re-runs a task whose worker died; a task Dask cancels
+  because the dead worker held the only copy of a scattered input gets that input scattered
+  again and is resubmitted (up to ``retries`` times). Results are collected as
   they arrive (``as_completed``) and released at once, so a worker lost later never makes
   Dask recompute finished work. The tqdm bar counts finished tasks; Dask's dashboard
   (``client.dashboard_link``) shows the cluster's own live view.
@@ -169,34 +171,48 @@ def run_on_client(client, tasks: list[Task], shared: dict, summary: BatchSummary
     data = client.scatter([shared[n] for n in names], broadcast=broadcast)
     scattered = dict(zip(names, data, strict=True))
     by_key: dict[str, Task] = {}
+    resubmitted: dict[str, int] = {}
+    generation = dict.fromkeys(names, 0)  # (times each shared input was scattered again)
+    inputs_of: dict[str, dict[str, int]] = {}  # task name -> its inputs' generations
     futures = []
+
+    def submit(task: Task):
+        again = resubmitted.get(task.name, 0)
+        key = f"manylights-{task.name}-{task.key[:16]}" + (f"-again{again}" if again else "")
+        by_key[key] = task
+        inputs_of[task.name] = {n: generation[n] for n in (task.lights, task.materials) if n}
+        args = (task.spec, scattered.get(task.lights), scattered[task.materials])
+        future = client.submit(task.fn, *args, key=key, retries=retries, pure=True)
+        futures.append(future)
+        return future
+
     try:
         for task in tasks:
-            key = f"manylights-{task.name}-{task.key[:16]}"
-            by_key[key] = task
-            futures.append(
-                client.submit(
-                    task.fn,
-                    task.spec,
-                    scattered.get(task.lights),
-                    scattered[task.materials],
-                    key=key,
-                    retries=retries,
-                    pure=True,
-                )
-            )
+            submit(task)
         completed = as_completed(futures, with_results=True, raise_errors=False)
         for batch in completed.batches():
             attempts = _attempts_on_scheduler(client, [f.key for f, _ in batch], retries)
             for future, result in batch:
                 task = by_key[future.key]
                 n = attempts.get(future.key)
+                if future.status == "cancelled" and resubmitted.get(task.name, 0) < retries:
+                    # (not by us: a killed worker held the only copy of a scattered input,
+                    # and Dask forgets the tasks that need it; scatter it again, run again)
+                    stale = [i for i, g in inputs_of[task.name].items() if g == generation[i]]
+                    for name in stale:
+                        generation[name] += 1
+                    _scatter_again(client, scattered, shared, stale, generation, broadcast)
+                    resubmitted[task.name] = resubmitted.get(task.name, 0) + 1
+                    completed.add(submit(task))
+                    summary.retried.append(task.name)
+                    future.release()
+                    continue
                 if future.status == "finished":
                     _record(summary, task, result)
                 else:
                     error = f"{type(result).__name__}: {result}"
                     _fail(summary, Failure(task.name, task.spec["inputs"], error, n), bar)
-                if n is not None and n > 1:
+                if (n is not None and n > 1) and task.name not in summary.retried:
                     summary.retried.append(task.name)
                 future.release()
                 bar.update(1)
@@ -205,6 +221,16 @@ def run_on_client(client, tasks: list[Task], shared: dict, summary: BatchSummary
         raise
     finally:
         client.cancel(list(scattered.values()))
+
+
+def _scatter_again(client, scattered: dict, shared: dict, names, generation, broadcast) -> None:
+    """Scatter the shared inputs ``names`` again (those a cancelled task had: the scheduler
+    may not have marked them lost yet) under keys of their new ``generation``, replacing
+    their futures in ``scattered``."""
+    if names:
+        keys = {f"manylights-input-{generation[n]}-{n}": n for n in names}
+        again = client.scatter({k: shared[n] for k, n in keys.items()}, broadcast=broadcast)
+        scattered.update({n: again[k] for k, n in keys.items()})
 
 
 def run_tasks(
