@@ -47,11 +47,16 @@ class BlockPixels:
     pixels: layout.PackedPixels | None
 
 
+def whole_groups(n_blocks: int) -> int:
+    """``n_blocks`` rounded up to whole work-groups of ``LOCAL_SIZE``."""
+    return -(-n_blocks // LOCAL_SIZE) * LOCAL_SIZE
+
+
 def padded_samples(lanes: np.ndarray, vec: int) -> np.ndarray:
     """``(n_padded * vec,)`` flat pixel index of each block's sample lanes (``-1``: none),
     ``lanes`` ``(n_blocks, vec)`` (:func:`~manylights.methods.block_lanes.sample_lanes`)
     and padding blocks of none up to a whole number of work-groups."""
-    n_padded = -(-lanes.shape[0] // LOCAL_SIZE) * LOCAL_SIZE
+    n_padded = whole_groups(lanes.shape[0])
     samples = np.full(n_padded * vec, -1, np.int64)
     samples[: lanes.size] = lanes.reshape(-1)
     return samples
@@ -75,7 +80,7 @@ def assembled(block_px: int, lists: PixelLists, samples, pixels, vec: int) -> Bl
     """The :class:`BlockPixels` of the two halves, checked to describe the same blocks."""
     n_blocks = lists.n_pixels.size
     n_padded = samples.stride // vec
-    if n_padded != -(-n_blocks // LOCAL_SIZE) * LOCAL_SIZE:
+    if n_padded != whole_groups(n_blocks):
         raise ValueError(f"lists has {n_blocks} blocks, the sample lanes {n_padded} padded")
     return BlockPixels(block_px, lists, n_padded, samples, pixels)
 

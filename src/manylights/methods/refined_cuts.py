@@ -38,7 +38,7 @@ import pyopencl as cl
 from ..device import layout
 from ..device.buffers import read_only
 from ..device.kernel_interface import SHADE_LIGHTCUTS, SHADE_REFINE_CUTS
-from .block_pixels import sample_blocks
+from .block_pixels import sample_blocks, whole_groups
 from .protocol import ShadeRequest
 from .shared_cuts import CUT_BUFFER_BYTES, launch_select, nothing_to_light
 from .tree_driver import (
@@ -131,7 +131,7 @@ def select_block_cuts(request, select, lists, bufs, *, smp, vec, dtype, n_intern
     them."""
     dc, max_cut = request.device, arguments["max_cut"]
     n_blocks = lists.n_pixels.size
-    n_padded = -(-n_blocks // LOCAL_SIZE) * LOCAL_SIZE
+    n_padded = whole_groups(n_blocks)
     per_launch = max(1, CUT_BUFFER_BYTES // (4 * max_cut) // LOCAL_SIZE) * LOCAL_SIZE
     n_stats = layout.LIGHTCUTS_STATS
     mf = cl.mem_flags

@@ -256,12 +256,13 @@ def run_blocks(
     dt, vec = cfg.dtype, cfg.vec
     t_pixels = time.perf_counter()  # (the pixels on two host threads, alongside the tree)
     spread = bool(horizon_spread)
+    covariances = []  # (their future: the table waits for it rather than computing again)
     with BlockPixelsJob(gbuffer, cut_block=cut_block, vec=vec, dtype=dt) as job:
 
         def on_tree(tree):  # the spread's covariances on a host thread while the tree packs
             if spread:
                 get_centroids(tree, lights)  # (the pack's too: computed once, here)
-                job.submit(get_covariances, tree, lights)
+                covariances.append(job.submit(get_covariances, tree, lights))
 
         cfg, tree, nodes, leaves, select, times = tree_program(
             request,
@@ -278,6 +279,7 @@ def run_blocks(
             strata=strata,
             estimate=estimate,
             on_tree=on_tree,
+            cfg=cfg,
         )
         t0 = time.perf_counter()
         brute_cfg = dataclasses.replace(cfg, light_list=True, light_spread=spread)
@@ -286,6 +288,8 @@ def run_blocks(
         )
         times["build_s"] += time.perf_counter() - t0
         t0 = time.perf_counter()
+        for future in covariances:
+            future.result()
         vls = get_virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread)
         blocks = job.result()
     times["pixels_s"] = time.perf_counter() - t_pixels

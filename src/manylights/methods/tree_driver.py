@@ -113,11 +113,13 @@ def tree_program(
     strata: int,
     estimate: str = "representative",
     on_tree=None,
+    cfg=None,
 ):
     """``(cfg, tree, nodes, leaves, kernel, times)``: the cached tree, its records (with
     ``estimate``'s fields: :func:`manylights.lighttree_pack.packed_nodes`), the kernel built
-    with the scene's options and ``options``; ``on_tree``: :func:`get_packed`'s."""
-    cfg = request.kernel_config()
+    with the scene's options and ``options``; ``on_tree``: :func:`get_packed`'s; ``cfg``:
+    ``request.kernel_config()`` where the caller has it already."""
+    cfg = request.kernel_config() if cfg is None else cfg
     tree, (nodes, leaves), times = get_packed(
         request.lights,
         request.gbuffer.eye,
