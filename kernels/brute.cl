@@ -5,7 +5,8 @@
  * (codes in layout.h and terms.h), SUM_COMPENSATED, LIGHT_KINDS_USED (lights.h), LIGHT_LIST,
  * DISTANCE_STEPS, POSITION_SPLIT (surface.h: 6 position planes, split light records),
  * LIGHT_SPREAD (lights.h: listed point records shaded with their spread, spread_weights,
- * take its fields from light_spread, row for row).
+ * take its fields from light_spread, row for row), LIGHT_MIXTURE (lights.h: listed windowed
+ * records shaded with their window mixture, mixture_weights, from light_mixture's rows).
  *
  * Lights are one array of LIGHT_STRIDE records sorted by kind; one launch sums lights
  * [first, first + count) of each kind k, with (first, count) = light_ranges[2k], [2k + 1],
@@ -71,7 +72,8 @@ ML_INLINE void add_block(sums_t *t, const realv r, const realv g, const realv b)
  * (lights.h) are accumulated per channel: the material colours Cd, Cs are constant over
  * lights, so they multiply the block sums once (sum I*wd and sum I*ws), not every light. */
 ML_INLINE void sum_lights(const int kind, __global const real *lights,
-                          __global const real *light_spread, const int first,
+                          __global const real *light_spread,
+                          __global const real *light_mixture, const int first,
                           const int count, __global const int *light_index,
                           const surface_t *p, sums_t *t)
 {
@@ -89,9 +91,15 @@ ML_INLINE void sum_lights(const int kind, __global const real *lights,
             row = spread ? ~row : row;
             __global const real *rec = lights + row * LIGHT_RECORD_STRIDE;
             __global const real *ext = light_spread + row * SPREAD_ROW;
-            if (listed && !point_reaches(rec, ext, p, spread))
+            __global const real *mix = light_mixture + row * MIXTURE_STRIDE;
+            if (listed && !point_reaches(rec, ext, mix, p, spread))
                 continue;
             realv wd, ws;
+#if LIGHT_MIXTURE
+            if (listed) {
+                mixture_weights(rec, mix, p, DISTANCE_STEPS, &wd, &ws);
+            } else
+#endif
 #if LIGHT_SPREAD
             if (kind == LIGHT_KIND_POINT && spread) {
                 spread_weights(rec, ext, p, &q, DISTANCE_STEPS, &wd, &ws);
@@ -120,6 +128,7 @@ ML_INLINE void sum_lights(const int kind, __global const real *lights,
  * LIGHT_LIST build, in this work-item's list, into t. */
 ML_INLINE void sum_kind(const int kind, __global const real *lights,
                         __global const real *light_spread,
+                        __global const real *light_mixture,
                         __global const int *light_ranges, __global const int *light_index,
                         __global const int *list_offsets, __global const int *workitem_list,
                         const surface_t *p, sums_t *t)
@@ -132,7 +141,7 @@ ML_INLINE void sum_kind(const int kind, __global const real *lights,
         first = list_offsets[2 * list];
         count = list_offsets[2 * list + 1];
     }
-    sum_lights(kind, lights, light_spread, first, count, light_index, p, t);
+    sum_lights(kind, lights, light_spread, light_mixture, first, count, light_index, p, t);
 }
 
 __kernel void shade_brute(__global const real *restrict position, /* 3 (6) planes, eye-relative */
@@ -148,7 +157,8 @@ __kernel void shade_brute(__global const real *restrict position, /* 3 (6) plane
                           __global const int *restrict light_index,
                           __global const int *restrict list_offsets,
                           __global const int *restrict workitem_list,
-                          __global const real *restrict light_spread) /* LIGHT_SPREAD */
+                          __global const real *restrict light_spread, /* LIGHT_SPREAD */
+                          __global const real *restrict light_mixture) /* LIGHT_MIXTURE */
 {
     const int base = (int)get_global_id(0) * VEC;
 
@@ -190,8 +200,8 @@ __kernel void shade_brute(__global const real *restrict position, /* 3 (6) plane
     }
 
 #define SUM_KIND(kind)                                                                     \
-    sum_kind(kind, lights, light_spread, light_ranges, light_index, list_offsets, workitem_list, \
-             &p, &t);
+    sum_kind(kind, lights, light_spread, light_mixture, light_ranges, light_index, list_offsets, \
+             workitem_list, &p, &t);
     FOR_EACH_LIGHT_KIND(SUM_KIND)
 
     /* Background lanes keep the background colour (and zero compensation). */

@@ -56,6 +56,19 @@
 #define LIGHT_BOX_HY 18
 #define LIGHT_BOX_HZ 19
 #define LIGHT_SPREAD_MAX 20
+/* Window mixtures (-D LIGHT_MIXTURE=1: the shared-cut shade pass of windowed lights,
+ * methods/virtual_lights.py mixture_fields): MIXTURE_STRIDE reals per light record, row
+ * for row in an array of their own (light_mixture). A record standing for a light-tree
+ * node shades its window as (1 - f) W(d, r_a) + f W(d, r_b): r_a (the record's
+ * LIGHT_INV_RADIUS) and r_b the representatives' radii of its two children, f the second
+ * child's share of the node's intensity; each window with its second-order term over the
+ * node's spread, CURVATURE_* = 4 sigma^2 / r^2 (terms.h window_second_order). One light:
+ * f = 0, curvatures 0. */
+#define MIXTURE_STRIDE 4
+#define MIXTURE_INV_RADIUS_B 0
+#define MIXTURE_FRACTION_B 1
+#define MIXTURE_CURVATURE_A 2
+#define MIXTURE_CURVATURE_B 3
 
 /* One material record: `real` values, MATERIAL_STRIDE per material.
  * AMBIENT_* hold Ca*A (the ambient term, premultiplied on the host). */

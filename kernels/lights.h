@@ -34,6 +34,16 @@ typedef struct {
 #define LIGHT_SPREAD 0
 #endif
 
+/* -D LIGHT_MIXTURE=1 (the shared-cut shade pass of windowed lights): listed point-light
+ * records are shaded by mixture_weights, their windows a two-radius mixture with its
+ * second-order term, read from the rows of a second array (layout.h MIXTURE_*). */
+#ifndef LIGHT_MIXTURE
+#define LIGHT_MIXTURE 0
+#endif
+#if LIGHT_MIXTURE && (LIGHT_SPREAD || POSITION_SPLIT || ATTENUATION != ATTENUATION_WINDOWED)
+#error "LIGHT_MIXTURE is for windowed lights, without LIGHT_SPREAD or POSITION_SPLIT"
+#endif
+
 /* Light records: LIGHT_STRIDE reals, or LIGHT_SPLIT_STRIDE with the low parts (layout.h);
  * LIGHT_SPREAD builds read a spread record's other fields from a second array, SPREAD_ROW
  * reals a row: field f of row `ext` is SPREAD_FIELD(ext, f). */
@@ -132,11 +142,11 @@ ML_INLINE light_sample_t record_sample(const int kind, __global const real *rec,
  * weights are 0 at a lane that has it on or below its tangent plane (the [N.L > 0] gates;
  * for a spread record, LIGHT_SPREAD, m = N.t <= -LIGHT_SPREAD_MAX: its whole spread
  * below) or, for windowed lights, at or beyond its radius (d^2 / r^2 >= 1: the window
- * is 0), and at a background lane (N = 0). A work-item none of whose lanes it reaches
+ * is 0; LIGHT_MIXTURE: beyond both radii), and at a background lane (N = 0). A work-item none of whose lanes it reaches
  * skips it: a block's cut holds many such members (what its sample pixels see nothing
  * of, and the far half of a window's reach). */
 ML_INLINE int point_reaches(__global const real *rec, __global const real *ext,
-                            const surface_t *p, const int spread)
+                            __global const real *mix, const surface_t *p, const int spread)
 {
 #if POSITION_SPLIT
     const v3 t = split_difference(rec, p);
@@ -148,7 +158,11 @@ ML_INLINE int point_reaches(__global const real *rec, __global const real *ext,
 #else
     const real below = 0;
 #endif
-#if ATTENUATION == ATTENUATION_WINDOWED
+#if ATTENUATION == ATTENUATION_WINDOWED && LIGHT_MIXTURE
+    /* (a mixture reaches as far as its larger radius) */
+    const real inv_r = fmin(rec[LIGHT_INV_RADIUS], mix[MIXTURE_INV_RADIUS_B]);
+    return any((dot3(p->n, t) > (realv)(below)) & (dot3(t, t) * (inv_r * inv_r) < ONE));
+#elif ATTENUATION == ATTENUATION_WINDOWED
     const real inv_r = rec[LIGHT_INV_RADIUS];
     return any((dot3(p->n, t) > (realv)(below)) & (dot3(t, t) * (inv_r * inv_r) < ONE));
 #else
@@ -263,5 +277,33 @@ ML_INLINE void spread_weights(__global const real *rec, __global const real *ext
     *ws = att * u * specular_lobe(p->n, l, p->v, m * inv_d, p->s);
 #endif
 }
+
+#if LIGHT_MIXTURE
+/* The weights (wd, ws) of a windowed record with its mixture row `mix` (layout.h
+ * MIXTURE_*): the point light at the record's position whose window is
+ *     (1 - f) W2(d, r_a, kappa_a) + f W2(d, r_b, kappa_b),
+ * W2 = window_second_order (terms.h), in both weights. Over the tree's random choice of
+ * representatives this is the node's expected window at its centroid one level further
+ * down than the representative's alone (unbiased, less variance), to second order in
+ * the spread of the node's lights (spread_reference.py mixture_weights is its twin). */
+ML_INLINE void mixture_weights(__global const real *rec, __global const real *mix,
+                               const surface_t *p, const int steps, realv *wd, realv *ws)
+{
+    const v3 t = {rec[LIGHT_X] - p->x.x, rec[LIGHT_Y] - p->x.y, rec[LIGHT_Z] - p->x.z};
+    light_sample_t s;
+    const realv d2 = dot3(t, t);
+    const realv inv_d = fast_rsqrt(d2, steps);
+    s.l.x = t.x * inv_d;
+    s.l.y = t.y * inv_d;
+    s.l.z = t.z * inv_d;
+    s.n_dot_l = select(ZERO, dot3(p->n, s.l), d2 > ZERO);
+    const realv wa = window_second_order(d2, rec[LIGHT_INV_RADIUS], mix[MIXTURE_CURVATURE_A]);
+    const realv wb = window_second_order(d2, mix[MIXTURE_INV_RADIUS_B], mix[MIXTURE_CURVATURE_B]);
+    const realv window = wa + mix[MIXTURE_FRACTION_B] * (wb - wa);
+    s.att = window * attenuation_inverse_square(d2, inv_d, p->d_min2);
+    *wd = diffuse_weight(&s);
+    *ws = specular_weight(&s, p);
+}
+#endif
 
 #endif

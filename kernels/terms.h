@@ -282,12 +282,35 @@ inline realv attenuation_inverse_square(realv d2, realv inv_d, real d_min2)
     return select(inv_d * inv_d, (realv)(1 / d_min2), d2 < (realv)(d_min2));
 }
 
-/* Windowed (Karis 2013): clamp(1 - (d/r)^4, 0, 1)^2 / max(d^2, d_min^2). */
-inline realv attenuation_windowed(realv d2, realv inv_d, real inv_radius, real d_min2)
+/* The window of a windowed light (Karis 2013): clamp(1 - q^2, 0, 1)^2, q = d^2 / r^2. */
+inline realv window_factor(realv d2, real inv_radius)
 {
     realv ratio2 = d2 * (inv_radius * inv_radius);
     realv window = clamp(ONE - ratio2 * ratio2, ZERO, ONE);
-    return window * window * attenuation_inverse_square(d2, inv_d, d_min2);
+    return window * window;
+}
+
+/* Windowed (Karis 2013): clamp(1 - (d/r)^4, 0, 1)^2 / max(d^2, d_min^2). */
+inline realv attenuation_windowed(realv d2, realv inv_d, real inv_radius, real d_min2)
+{
+    return window_factor(d2, inv_radius) * attenuation_inverse_square(d2, inv_d, d_min2);
+}
+
+/* The window of lights spread about a point (offsets of intensity-weighted covariance C,
+ * sigma^2 = tr C / 3) to second order, for the diffuse weight W g, g = N.t / d^3:
+ *     E[W g] ~ W g + sigma^2 / 2 * laplacian(W g),
+ *     laplacian(W g) = g laplacian(W) + 2 grad(W).grad(g)   (g is harmonic)
+ *                    = 8 q (5 q^2 - 1) g / r^2              (q = d^2 / r^2 < 1),
+ * so the window to shade with is W + kappa q (5 q^2 - 1), kappa = curvature = 4 sigma^2 / r^2,
+ * inside the window and W (= 0) beyond it, never below 0 (spread_reference.py
+ * window_second_order; the isotropic part of C only). Centroid lights without it come
+ * out 0.2-0.5 % low: W is convex in position near its edge. */
+inline realv window_second_order(realv d2, real inv_radius, real curvature)
+{
+    realv q = d2 * (inv_radius * inv_radius);
+    realv window = clamp(ONE - q * q, ZERO, ONE);
+    realv term = select(ZERO, curvature * q * ((real)5 * q * q - ONE), q < ONE);
+    return fmax(window * window + term, ZERO);
 }
 
 /* The attenuation selected by -D ATTENUATION (directional lights never attenuate). */

@@ -128,7 +128,7 @@ def test_spread_weights_match_the_numpy_twin(attenuation, specular):
     k, stride = table.shape[0], index.size
     outs = [cl.Buffer(dc.context, mf.WRITE_ONLY, k * stride * 4) for _ in range(2)]
     inputs = (pix.position, pix.normal, pix.material_id, mats_rec, *(
-        t.astype(np.float32) for t in vls))  # fmt: skip
+        t.astype(np.float32) for t in (vls.records, vls.spread)))  # fmt: skip
     cl.Kernel(prog, "probe")(
         dc.queue, (stride // 16,), None, *[buf(np.ascontiguousarray(a)) for a in inputs],
         np.float32(lights.d_min**2), np.int32(k), np.int32(stride), *outs,
@@ -207,8 +207,8 @@ def test_spread_removes_the_straddling_bias(seed):
 
 
 def test_default_and_errors(rng):
-    """On by default for shared cuts of centroids (not of windowed lights: strata 3
-    without it); refused where it does not apply."""
+    """On by default for shared cuts of centroids (not of windowed lights: their window
+    mixtures instead); refused where it does not apply."""
     gb, lights, mats = straddling_scene(rng, n=500)
     st = {}
     ml.shade(gb, lights, mats, method="lightcuts", stats=st)
@@ -216,9 +216,9 @@ def test_default_and_errors(rng):
     windowed = ml.Lights(lights.position, lights.color, lights.intensity, attenuation="windowed",
                          radius=np.full(len(lights), 2.0))  # fmt: skip
     ml.shade(gb, windowed, mats, method="lightcuts", stats=st)
-    assert st["horizon_spread"] is False and st["strata"] == 3
+    assert st["horizon_spread"] is False and st["window_mixture"] is True
     ml.shade(gb, windowed, mats, method="lightcuts", horizon_spread=True, stats=st)
-    assert st["horizon_spread"] is True and st["strata"] == 2
+    assert st["horizon_spread"] is True and st["window_mixture"] is False
     ml.shade(gb, lights, mats, method="lightcuts", estimate="representative", stats=st)
     assert st["horizon_spread"] is False
     for bad in ({"cut_block": 1}, {"estimate": "representative"}, {"cut_reuse": "refine"}):

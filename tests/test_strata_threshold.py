@@ -84,8 +84,9 @@ def test_virtual_lights_fall_with_the_threshold(rng):
 
 @pytest.mark.parametrize("attenuation", ["inverse_square", "windowed"])
 def test_defaults_per_attenuation(rng, attenuation):
-    """strata 2, or 3 for windowed lights (shared cuts only); strata_threshold 1.0 with
-    the horizon spread (the default for centroids but for windowed lights), else 0.5."""
+    """strata 2 (windowed lights: with their window mixtures; shared cuts of representatives
+    3); strata_threshold 1.0 with the horizon spread (the default for centroids but for
+    windowed lights), else 0.5."""
     gb = random_gbuffer(rng, h=16, w=16)
     lights = spread_lights(rng, 2000)
     if attenuation == "windowed":
@@ -97,7 +98,11 @@ def test_defaults_per_attenuation(rng, attenuation):
     _, st = shade(gb, lights, mats)
     assert st["strata_threshold"] == (0.5 if attenuation == "windowed" else 1.0)
     assert st["horizon_spread"] is (attenuation != "windowed")
-    assert st["strata"] == (3 if attenuation == "windowed" else 2)
+    assert st["strata"] == 2
+    assert st["window_mixture"] is (attenuation == "windowed")
+    _, st_rep = shade(gb, lights, mats, estimate="representative")
+    assert st_rep["strata"] == (3 if attenuation == "windowed" else 2)
+    assert st_rep["window_mixture"] is False
     _, st_plain = shade(gb, lights, mats, horizon_spread=False)
     assert st_plain["strata_threshold"] == 0.5
     st_tile = {}

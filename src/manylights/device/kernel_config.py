@@ -93,6 +93,7 @@ class KernelConfig:
     light_list: bool = False  # per-work-item light lists (tiled / clustered culling)
     position_split: bool = False  # positions as high + low parts (brute force, float32)
     light_spread: bool = False  # spread fields in light_spread (the shared-cut shade pass)
+    light_mixture: bool = False  # windows as mixtures, from light_mixture (windowed, ditto)
 
     @property
     def dtype(self):
@@ -129,6 +130,8 @@ class KernelConfig:
             opts.append("-DPOSITION_SPLIT=1")
         if self.light_spread:
             opts.append("-DLIGHT_SPREAD=1")
+        if self.light_mixture:
+            opts.append("-DLIGHT_MIXTURE=1")
         if self.precision == "float32":
             opts.append("-cl-denorms-are-zero")
         return tuple(opts)

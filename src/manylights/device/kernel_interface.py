@@ -139,6 +139,7 @@ SHADE_BRUTE = KernelInterface(
         buffer("list_offsets", "int", only="LIGHT_LIST"),
         buffer("workitem_list", "int", only="LIGHT_LIST"),
         buffer("light_spread", "real", only="LIGHT_SPREAD"),
+        buffer("light_mixture", "real", only="LIGHT_MIXTURE"),
     ),
 )
 

@@ -27,7 +27,8 @@ block of ``cut_block × cut_block`` tiles shares one:
    (``kernels/lights.h`` ``spread_weights``) instead of as one light at its centroid,
    which is biased low there (the whole flat top of a box a light cluster straddles came
    out 2-3 % low); the select pass flags the members that may (``kernels/cut_refine.h``
-   ``lane_straddle``, ``WRITE_SPREAD``).
+   ``lane_straddle``, ``WRITE_SPREAD``). Windowed lights' nodes are shaded instead with
+   their windows' mixtures (:func:`window_mixture`, ``kernels/lights.h`` ``mixture_weights``).
 
 The image is the same estimator as per-tile lightcuts (representatives, unbiased over the
 tree's random choice), with the cut of the block. What is lost: the stopping rule holds at
@@ -70,12 +71,13 @@ from .tree_driver import (
 )
 from .virtual_lights import get_virtual_lights
 
-#: ``stats`` of ``cut_block > 1, cut_reuse="sum"`` (part of the lightcuts method's ``extra_stats``).
+#: ``stats`` of ``cut_block > 1, cut_reuse="sum"`` (in the lightcuts method's ``extra_stats``).
 SHARED_CUT_STATS = {
     "strata_threshold": "(cut_block > 1, cut_reuse='sum') the strata_threshold used "
     "(the option, or its default for the lights)",
     "horizon_spread": "(cut_block > 1, cut_reuse='sum') whether virtual lights were "
     "shaded with their nodes' spread (the option, or its default)",
+    "window_mixture": "(cut_block > 1, cut_reuse='sum') whether with their window mixtures",
     "pixels_s": "(cut_block > 1, cut_reuse='sum') seconds from starting the pixels' "
     "preparation (block lanes, lists, packing: two host threads alongside the tree's "
     "build) to having them",
@@ -113,22 +115,28 @@ STRATA_THRESHOLD_SPREAD = 1.0
 
 def effective_strata(options: dict, lights) -> int:
     """The ``strata`` a lightcuts call with ``options`` (all of them, defaults included)
-    uses on ``lights``: the option, or by default 2, and 3 for windowed lights with shared
-    cuts (``cut_block > 1``, ``cut_reuse="sum"``) shaded without the horizon spread (their
-    default): a windowed node's estimate takes one light's window radius, and deeper
-    strata average more of them. Measured (benchmarks/results/windowed_strata_s9.md:
-    1920x1080, 1e6 lights, ``strata_threshold`` 0.5, 2048 sample pixels against float64):
-    strata 3 without the spread 99.95-100 % within 2 %, rel-RMSE 0.55-0.66 % (seeds 0-3
-    and 500; 3619-3958 virtual lights per pixel); strata 2 with the spread 99.17-99.95 %,
-    0.59-0.78 % (2127-2320 virtual lights, its shade pass 0.71-0.75x the seconds; 98.7 %
-    on the 1024 pixels of benchmarks/results/heldout_1080p_s9.md, where seed 500 was held
-    out): too close to issue 12's 99 %; strata 2 without it 97.95-99.9 %."""
+    uses on ``lights``: the option, or by default 2, but 3 for windowed lights' shared
+    cuts (``cut_block > 1``, ``cut_reuse="sum"``) of representatives: one light's window
+    radius stands for a node, and deeper strata average more of them. Their centroids
+    (the default) take 2: with their window mixtures (:func:`window_mixture`) or the
+    spread; without, strata 2 was 97.95-99.9 % within 2 % (windowed_strata_s9.md)."""
     if options["strata"] is not None:
         return int(options["strata"])
     shared = int(options["cut_block"]) > 1 and options["cut_reuse"] == "sum"
     if shared and lights.attenuation == "windowed":
-        return 2 if effective_horizon_spread(options, lights) else 3
+        spread = effective_horizon_spread(options, lights)
+        return 2 if spread or window_mixture(lights, options["estimate"], spread) else 3
     return 2
+
+
+def window_mixture(lights, estimate: str, spread: bool) -> bool:
+    """Whether a shared-cut shade pass shades ``lights``' virtual lights with their window
+    mixtures (:func:`~manylights.methods.virtual_lights.mixture_fields`): windowed lights'
+    centroids without the horizon spread. Measured (1920x1080, 1e6 lights, strata 2, 2048
+    sample pixels against float64; tuning seeds 0, 601, 700): 100 / 100 / 99.95 % within
+    2 %, bias +0.06 … +0.11 % (without: 98.5 / 99.3 / 99.6 %, −0.4 … −0.6 %), at 1.17x the
+    seconds per virtual light. With strata 2, 0.70-0.74x the shade pass of strata 3."""
+    return lights.attenuation == "windowed" and estimate == "centroid" and not spread
 
 
 def effective_strata_threshold(options: dict, lights) -> float:
@@ -256,11 +264,12 @@ def run_blocks(
     dt, vec = cfg.dtype, cfg.vec
     t_pixels = time.perf_counter()  # (the pixels on two host threads, alongside the tree)
     spread = bool(horizon_spread)
+    mixture = window_mixture(lights, estimate, spread)
     covariances = []  # (their future: the table waits for it rather than computing again)
     with BlockPixelsJob(gbuffer, cut_block=cut_block, vec=vec, dtype=dt) as job:
 
-        def on_tree(tree):  # the spread's covariances on a host thread while the tree packs
-            if spread:
+        def on_tree(tree):  # the covariances (spread, mixture) on a host thread meanwhile
+            if spread or mixture:
                 get_centroids(tree, lights)  # (the pack's too: computed once, here)
                 covariances.append(job.submit(get_covariances, tree, lights))
 
@@ -282,7 +291,9 @@ def run_blocks(
             cfg=cfg,
         )
         t0 = time.perf_counter()
-        brute_cfg = dataclasses.replace(cfg, light_list=True, light_spread=spread)
+        brute_cfg = dataclasses.replace(
+            cfg, light_list=True, light_spread=spread, light_mixture=mixture
+        )
         shade = SHADE_BRUTE.build(
             dc, (*brute_cfg.options(), f"-DDISTANCE_STEPS={SHADE_DISTANCE_STEPS}")
         )
@@ -290,9 +301,9 @@ def run_blocks(
         t0 = time.perf_counter()
         for future in covariances:
             future.result()
-        vls = get_virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread)
+        vls = get_virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread, mixture)
         blocks = job.result()
-    times["pixels_s"] = time.perf_counter() - t_pixels
+    times.update(pixels_s=time.perf_counter() - t_pixels, window_mixture=mixture)
     lists, smp, pix = blocks.lists, blocks.samples, blocks.pixels
     block_px, n_padded = blocks.block_px, blocks.n_padded
     n_blocks = lists.n_pixels.size
@@ -301,11 +312,12 @@ def run_blocks(
     select_bufs = {**pixel_buffers(dc, smp), **tree_buffers(request, nodes, leaves, dt)}
     mats = select_bufs["materials"]
     table = read_only(dc, vls.records, "the virtual lights", per_light=True)
-    spread_table = {}
-    if spread:
-        spread_table["light_spread"] = read_only(
-            dc, vls.spread, "the virtual lights' spread", per_light=True
-        )
+    extra = {"light_spread": (vls.spread, "spread"), "light_mixture": (vls.mixture, "mixtures")}
+    spread_table = {  # (the rows' other fields: spread, window mixtures)
+        k: read_only(dc, a, f"the virtual lights' {what}", per_light=True)
+        for k, (a, what) in extra.items()
+        if a is not None
+    }
     # the shade pass: the blocks' cuts from the point tree, every other kind's leaves whole
     ranges = np.zeros((layout.LIGHT_KINDS, 2), np.int32)
     for kind in range(layout.LIGHT_KINDS):

@@ -22,10 +22,12 @@ class VirtualLights(NamedTuple):
     """The table as the shade pass reads it: ``records`` ``(rows, LIGHT_STRIDE)`` light
     records, and with the spread ``spread`` ``(rows, LIGHT_SPREAD_STRIDE - LIGHT_STRIDE)``:
     the spread records' other fields, row for row (field ``f`` in column
-    ``f - LIGHT_STRIDE``; ``kernels/layout.h``), else None."""
+    ``f - LIGHT_STRIDE``; ``kernels/layout.h``), else None; with the window mixture
+    ``mixture`` ``(rows, MIXTURE_STRIDE)`` (:func:`mixture_fields`), else None."""
 
     records: np.ndarray
     spread: np.ndarray | None
+    mixture: np.ndarray | None = None
 
     def spread_records(self) -> np.ndarray:
         """``(rows, LIGHT_SPREAD_STRIDE)``: whole spread records (the NumPy twin's,
@@ -36,7 +38,7 @@ class VirtualLights(NamedTuple):
 
 
 def virtual_lights(
-    tree, lights, nodes, leaves, dt, estimate="representative", spread=False
+    tree, lights, nodes, leaves, dt, estimate="representative", spread=False, mixture=False
 ) -> VirtualLights:
     """Light records of every tree reference (``cutnodes.h`` ``write_member`` numbering).
 
@@ -46,7 +48,15 @@ def virtual_lights(
     ``spread`` (centroids only): the spread fields of each row (:class:`VirtualLights`):
     the node's position covariance (:mod:`manylights.lighttree_spread`), its box relative
     to the centroid and a bound on its spread across any plane (all 0 for leaves).
+    ``mixture`` (windowed centroids only, not with ``spread``): each internal row's window
+    as the mixture of its children's representatives' (:func:`mixture_fields`), its
+    ``LIGHT_INV_RADIUS`` the first child's.
     """
+    if mixture and (spread or estimate != "centroid" or lights.attenuation != "windowed"):
+        raise ValueError(
+            "mixture=True is for windowed lights' centroids without the spread (got "
+            f"attenuation={lights.attenuation!r}, estimate={estimate!r}, spread={spread!r})"
+        )
     n_rows = tree.n_internal + leaves.shape[0]
     table = np.zeros((n_rows, layout.LIGHT_STRIDE), dt)
     inner = table[: tree.n_internal]
@@ -60,7 +70,51 @@ def virtual_lights(
     else:
         inner[:, rgb] = tree.estimate_radiance(lights).astype(dt)
     table[tree.n_internal :] = leaves
-    return VirtualLights(table, spread_fields(tree, lights, n_rows, dt) if spread else None)
+    mix = None
+    if mixture:
+        mix = mixture_fields(tree, lights, leaves[:, layout.LIGHT_INV_RADIUS], dt)
+        inner[:, layout.LIGHT_INV_RADIUS] = child_inv_radius(
+            tree, leaves[:, layout.LIGHT_INV_RADIUS], 0
+        )
+    return VirtualLights(table, spread_fields(tree, lights, n_rows, dt) if spread else None, mix)
+
+
+def child_inv_radius(tree, leaf_inv_radius, side: int) -> np.ndarray:
+    """``(n_internal,)``: ``1/r`` of each internal node's child ``side``'s representative
+    (a leaf child: its own), from the leaves' ``leaf_inv_radius`` (tree order)."""
+    ref = tree.child[:, side]
+    leaf = np.where(ref >= 0, tree.rep[np.maximum(ref, 0)], -1 - np.minimum(ref, -1))
+    return leaf_inv_radius[leaf]
+
+
+def mixture_fields(tree, lights, leaf_inv_radius, dt) -> np.ndarray:
+    """``(n_internal + leaves, MIXTURE_STRIDE)``: each row's window mixture
+    (``kernels/layout.h`` MIXTURE_*, ``kernels/lights.h`` ``mixture_weights``).
+
+    Internal node ``q`` with children ``a``, ``b``: its representative is ``a``'s with
+    probability ``w_a / w`` (the intensities the tree picks by), else ``b``'s, so its window
+    at its centroid, ``W(d, r_rep)``, has the expectation ``(1 − f) W(d, r_a) + f W(d, r_b)``
+    given the children's representatives, ``f = w_b / w``: the row holds ``1/r_b`` and
+    ``f`` (the record ``1/r_a``), and ``4 σ² / r²`` per radius for the second-order term
+    over the node's spread, ``σ² = tr C / 3`` (:mod:`manylights.lighttree_spread`). A leaf's
+    row: its own ``1/r``, ``f = 0``, no curvature."""
+    n = tree.n_internal
+    leaf_ir = np.asarray(leaf_inv_radius, np.float64)
+    out = np.zeros((n + leaf_ir.size, layout.MIXTURE_STRIDE), dt)
+    out[n:, layout.MIXTURE_INV_RADIUS_B] = leaf_ir
+    leaf_w = np.asarray(lights.radiance, np.float64)[tree.order].sum(axis=1)
+    node_w = tree.radiance.sum(axis=1)
+    ref = tree.child
+    w = np.where(ref >= 0, node_w[np.maximum(ref, 0)], leaf_w[-1 - np.minimum(ref, -1)])
+    total = w.sum(axis=1)
+    f = np.divide(w[:, 1], total, out=np.zeros(n), where=total > 0)
+    ir_a, ir_b = child_inv_radius(tree, leaf_ir, 0), child_inv_radius(tree, leaf_ir, 1)
+    sigma2 = get_covariances(tree, lights)[:, :3].sum(axis=1) / 3
+    out[:n, layout.MIXTURE_INV_RADIUS_B] = ir_b
+    out[:n, layout.MIXTURE_FRACTION_B] = f
+    out[:n, layout.MIXTURE_CURVATURE_A] = 4 * sigma2 * ir_a * ir_a
+    out[:n, layout.MIXTURE_CURVATURE_B] = 4 * sigma2 * ir_b * ir_b
+    return out
 
 
 def spread_fields(tree, lights, n_rows: int, dt) -> np.ndarray:
@@ -83,15 +137,17 @@ def spread_fields(tree, lights, n_rows: int, dt) -> np.ndarray:
     return out
 
 
-def get_virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread) -> VirtualLights:
+def get_virtual_lights(
+    tree, lights, nodes, leaves, dt, estimate, spread, mixture=False
+) -> VirtualLights:
     """:func:`virtual_lights`, the last table kept per tree (weakly, as the tree itself) and
     reused while the packed ``nodes`` and ``leaves`` are the same arrays: auto's pilot run
     and the render it chooses build it once (1e6 lights with the spread: 0.4-0.6 s)."""
-    key = (np.dtype(dt).str, estimate, bool(spread))
+    key = (np.dtype(dt).str, estimate, bool(spread), bool(mixture))
     got = _cache.get(tree)
     if got is not None and got[0] == key and got[1] is nodes and got[2] is leaves:
         return got[3]
-    table = virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread)
+    table = virtual_lights(tree, lights, nodes, leaves, dt, estimate, spread, mixture)
     _cache[tree] = (key, nodes, leaves, table)
     return table
 

@@ -1,0 +1,224 @@
+"""Windowed virtual lights' window mixtures (kernels/lights.h mixture_weights, its NumPy
+twin manylights.mixture_reference, methods/virtual_lights.py mixture_fields)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pyopencl as cl
+import pytest
+
+import manylights as ml
+from conftest import random_gbuffer, random_lights, random_materials
+from manylights import lighttree, lighttree_pack, mixture_reference
+from manylights.device import layout
+from manylights.device.kernel_config import kernel_config
+from manylights.device.layout import pack_pixel_selection
+from manylights.device.runtime import get_context, kernel_dir
+from manylights.lighttree_spread import get_covariances
+from manylights.methods.tree_driver import tile_index
+from manylights.methods.virtual_lights import virtual_lights
+
+
+def windowed_lights(rng, n=400):
+    """Windowed lights, half of them in a tight cluster, radii spanning 20x."""
+    some = random_lights(rng, n=n, attenuation="windowed", directional=0.0)
+    position = np.array(some.position)
+    position[: n // 2, :3] = rng.normal([0.3, -0.2, 1.2], 0.2, (n // 2, 3))
+    radius = np.exp(rng.uniform(np.log(0.3), np.log(6.0), n))
+    return ml.Lights(position, some.color, some.intensity, attenuation="windowed",
+                     radius=radius, d_min=0.05)  # fmt: skip
+
+
+@pytest.mark.parametrize("sigma", [0.02, 0.05])
+def test_second_order_window_is_the_spread_clusters_window(sigma):
+    """For an isotropic Gaussian cluster (radius 1, std sigma) at distances d = 0.3..0.95,
+    the diffuse weight of its lights' mean, E[W(|y|) N.y / |y|^3], is matched by the
+    centroid's weight with window_second_order to within 0.25x the error of the plain
+    window or 3e-4 of the weight (where the term changes sign, d^2 = r^2 / sqrt(5)), and
+    the worst error over the distances is below 0.15x the plain window's (-11 % and -42 %
+    at d = 0.95: 0.01 % and +4.7 % with the term)."""
+    rng = np.random.default_rng(3)
+    z = rng.normal(size=(400_000, 3))
+    z = np.concatenate([z, -z])  # (antithetic: the odd orders cancel exactly)
+    normal = np.array([0.0, 0.0, 1.0])
+    worst = np.zeros(2)
+    for d in np.linspace(0.3, 0.95, 8):
+        centre = d * np.array([0.6, 0.0, 0.8])
+        y = centre + sigma * z
+        dist2 = (y * y).sum(axis=1)
+        exact = np.mean(mixture_reference.window_factor(dist2, 1.0) * (y @ normal) / dist2**1.5)
+        g = centre @ normal / d**3
+        plain = mixture_reference.window_factor(np.array(d * d), 1.0) * g
+        second = mixture_reference.window_second_order(np.array(d * d), 1.0, 4 * sigma**2) * g
+        assert abs(second - exact) <= max(0.25 * abs(plain - exact), 3e-4 * exact)
+        worst = np.maximum(worst, np.abs([plain - exact, second - exact]) / exact)
+    assert worst[1] <= 0.15 * worst[0]
+
+
+def test_mixture_fields_follow_the_tree(rng):
+    """Each internal row: 1/r of its children's representatives (the record's the first
+    child's, the row's the second's), the second child's intensity share and 4 sigma^2/r^2
+    per radius; leaf rows a single light's (f = 0, no curvature)."""
+    lights = windowed_lights(rng)
+    eye = np.array([0.0, -4.0, 1.0])
+    tree = lighttree.build_tree(lights, seed=2)
+    nodes, leaves = lighttree_pack.packed_nodes(tree, lights, eye, np.float64, estimate="centroid")
+    vls = virtual_lights(tree, lights, nodes, leaves, np.float64, "centroid", mixture=True)
+    n = tree.n_internal
+    leaf_ir = 1.0 / lights.radius[tree.order]
+    leaf_w = lights.radiance[tree.order].sum(axis=1)
+
+    def rep_ir(ref):
+        return leaf_ir[tree.rep[ref]] if ref >= 0 else leaf_ir[-1 - ref]
+
+    def weight(ref):
+        return tree.radiance[ref].sum() if ref >= 0 else leaf_w[-1 - ref]
+
+    sigma2 = get_covariances(tree, lights)[:, :3].sum(axis=1) / 3
+    mix, rec = vls.mixture, vls.records
+    for q in range(n):
+        a, b = tree.child[q]
+        assert rec[q, layout.LIGHT_INV_RADIUS] == pytest.approx(rep_ir(a), rel=1e-12)
+        assert mix[q, layout.MIXTURE_INV_RADIUS_B] == pytest.approx(rep_ir(b), rel=1e-12)
+        f = weight(b) / (weight(a) + weight(b))
+        assert mix[q, layout.MIXTURE_FRACTION_B] == pytest.approx(f, rel=1e-12)
+        kappa = 4 * sigma2[q] * np.array([rep_ir(a), rep_ir(b)]) ** 2
+        got = mix[q, [layout.MIXTURE_CURVATURE_A, layout.MIXTURE_CURVATURE_B]]
+        np.testing.assert_allclose(got, kappa, rtol=1e-12)
+    np.testing.assert_allclose(mix[n:, layout.MIXTURE_INV_RADIUS_B], leaf_ir, rtol=1e-12)
+    assert not mix[n:, layout.MIXTURE_FRACTION_B :].any()
+    with pytest.raises(ValueError, match="mixture=True is for windowed lights' centroids"):
+        virtual_lights(tree, lights, nodes, leaves, np.float64, "centroid", True, True)
+
+
+def test_mixtures_are_unbiased_with_less_variance(rng):
+    """Over 48 tree seeds, a node's mixture window (no curvature) averages to its lights'
+    intensity-weighted window, sum_l w_l W(d, r_l) / w, as its representative's does (the
+    tree picks leaf l with probability w_l / w): within 4 standard errors; and its spread
+    over the seeds is smaller, at every distance, for the root and its children."""
+    lights = windowed_lights(rng, n=300)
+    d2 = np.array([0.25, 1.0, 4.0, 9.0, 16.0])
+    w_leaf = lights.radiance.sum(axis=1)
+    first = lighttree.build_tree(lights, seed=0)
+    probe = [first.roots[0], *[int(c) for c in first.child[first.roots[0]] if c >= 0]]
+
+    def leaves_of(tree, ref):
+        if ref < 0:
+            return [-1 - ref]
+        return [
+            *leaves_of(tree, int(tree.child[ref, 0])),
+            *leaves_of(tree, int(tree.child[ref, 1])),
+        ]
+
+    mixed, single = [], []
+    for seed in range(48):
+        tree = lighttree.build_tree(lights, seed=seed)
+        assert np.array_equal(tree.child, first.child)  # (the seed draws representatives only)
+        nodes, leaves = lighttree_pack.packed_nodes(tree, lights, np.zeros(3), np.float64,
+                                                    estimate="centroid")  # fmt: skip
+        vls = virtual_lights(tree, lights, nodes, leaves, np.float64, "centroid", mixture=True)
+        rec, mix = vls.records[probe], vls.mixture[probe]
+        wa = mixture_reference.window_factor(d2[:, None], rec[:, layout.LIGHT_INV_RADIUS])
+        wb = mixture_reference.window_factor(d2[:, None], mix[:, layout.MIXTURE_INV_RADIUS_B])
+        mixed.append(wa + mix[:, layout.MIXTURE_FRACTION_B] * (wb - wa))
+        rep_ir = 1.0 / lights.radius[tree.order[tree.rep[probe]]]
+        single.append(mixture_reference.window_factor(d2[:, None], rep_ir))
+    mixed, single = np.array(mixed), np.array(single)
+    for k, q in enumerate(probe):
+        light = first.order[leaves_of(first, q)]
+        w = w_leaf[light] / w_leaf[light].sum()
+        want = mixture_reference.window_factor(d2[:, None], 1.0 / lights.radius[light]) @ w
+        for got in (mixed[:, :, k], single[:, :, k]):
+            err = 4 * got.std(axis=0) / np.sqrt(got.shape[0]) + 1e-12
+            assert np.all(np.abs(got.mean(axis=0) - want) <= err)
+        assert np.all(mixed[:, :, k].std(axis=0) <= single[:, :, k].std(axis=0) + 1e-15)
+        assert np.any(mixed[:, :, k].std(axis=0) < 0.9 * single[:, :, k].std(axis=0))
+
+
+PROBE = r"""
+#include "lights.h"
+__kernel void probe(__global const real *pos, __global const real *nrm, __global const int *mid,
+                    __global const real *materials, __global const real *records,
+                    __global const real *mixture, const real d_min2, const int n_records,
+                    const int stride,
+                    __global real *wd_out, __global real *ws_out)
+{
+    const int base = get_global_id(0) * VEC;
+    int ids[VEC];
+    const surface_t p = load_surface(pos, nrm, mid, materials, stride, base, d_min2, ids);
+    for (int r = 0; r < n_records; ++r) {
+        realv wd, ws;
+        mixture_weights(records + r * LIGHT_STRIDE, mixture + r * MIXTURE_STRIDE, &p, 3, &wd,
+                        &ws);
+        VSTORE(wd, 0, wd_out + r * stride + base);
+        VSTORE(ws, 0, ws_out + r * stride + base);
+    }
+}
+"""
+
+
+@pytest.mark.parametrize("specular", ["blinn-phong", "phong", "none"])
+def test_mixture_weights_match_the_numpy_twin(rng, specular):
+    """The kernel's mixture_weights against mixture_reference.mixture_weights (float64) on
+    every virtual light of a tree at random pixels: within 1e-4 of the largest weight per
+    record (float32); some rows' curvature terms are large enough to matter."""
+    gb = random_gbuffer(rng, h=8, w=8)
+    mats = random_materials(rng)
+    lights = windowed_lights(rng, n=150)
+    dc = get_context()
+    cfg = kernel_config(gb, lights, mats, precision="float32", specular=specular, specialize=False)
+    prog = cl.Program(dc.context, PROBE)
+    with warnings.catch_warnings():  # (e.g. PoCL's float16 ABI notes without AVX-512)
+        warnings.simplefilter("ignore", cl.CompilerWarning)
+        prog.build(options=[*cfg.options(), "-DLIGHT_MIXTURE=1", "-I", kernel_dir()])
+    tree = lighttree.build_tree(lights)
+    nodes, leaves = lighttree_pack.packed_nodes(tree, lights, gb.eye, np.float64,
+                                                estimate="centroid")  # fmt: skip
+    vls = virtual_lights(tree, lights, nodes, leaves, np.float64, "centroid", mixture=True)
+    curvature = vls.mixture[:, layout.MIXTURE_CURVATURE_A]
+    assert curvature.max() > 0.05
+    index = tile_index(*gb.shape, 4)
+    pix = pack_pixel_selection(gb, index, np.float32)
+    mats_rec = layout.pack_materials(mats, np.zeros(3), np.float32)
+    mf = cl.mem_flags
+
+    def buf(a):
+        return cl.Buffer(dc.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
+
+    k, stride = vls.records.shape[0], index.size
+    outs = [cl.Buffer(dc.context, mf.WRITE_ONLY, k * stride * 4) for _ in range(2)]
+    inputs = (pix.position, pix.normal, pix.material_id, mats_rec,
+              vls.records.astype(np.float32), vls.mixture.astype(np.float32))  # fmt: skip
+    cl.Kernel(prog, "probe")(
+        dc.queue, (stride // 16,), None, *[buf(np.ascontiguousarray(a)) for a in inputs],
+        np.float32(lights.d_min**2), np.int32(k), np.int32(stride), *outs,
+    )  # fmt: skip
+    got = [np.empty((k, stride), np.float32) for _ in range(2)]
+    for host, dev in zip(got, outs, strict=True):
+        cl.enqueue_copy(dc.queue, host, dev)
+    lit = (index >= 0) & (pix.material_id >= 0)
+    x = np.c_[pix.position[0], pix.position[1], pix.position[2]][lit].astype(np.float64)
+    n = np.c_[pix.normal[0], pix.normal[1], pix.normal[2]][lit].astype(np.float64)
+    v = -x / np.linalg.norm(x, axis=1, keepdims=True)
+    s = mats.shininess[pix.material_id[lit]]
+    want = mixture_reference.mixture_weights(
+        x, n, v, s, vls.records, vls.mixture, d_min=lights.d_min, specular=specular
+    )
+    for g, w in zip(got, want, strict=True):
+        g = g[:, lit].T.astype(np.float64)
+        scale = np.abs(w).max(axis=0, keepdims=True) + 1e-12
+        assert np.all(np.abs(g - w) <= 1e-4 * scale)
+    # with f = 0 and no curvature a row is the plain windowed light of its record
+    plain = vls.mixture.copy()
+    plain[:, layout.MIXTURE_FRACTION_B :] = 0
+    wd, _ = mixture_reference.mixture_weights(x, n, v, s, vls.records, plain, d_min=0.05)
+    t = vls.records[None, :, :3] - x[:, None, :]
+    d2 = (t * t).sum(axis=2)
+    att = ml.reference.attenuation_windowed(d2, vls.records[None, :, layout.LIGHT_INV_RADIUS], 0.05)
+    np.testing.assert_allclose(wd, att * np.maximum((n[:, None, :] * t).sum(2), 0) / np.sqrt(d2),
+                               rtol=1e-12, atol=1e-300)  # fmt: skip
+    with pytest.raises(ValueError, match="specular must be 'blinn-phong', 'phong' or 'none'"):
+        mixture_reference.mixture_weights(x, n, v, s, vls.records, plain, d_min=0.05,
+                                          specular="ward")  # fmt: skip
