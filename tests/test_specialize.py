@@ -114,3 +114,23 @@ def test_binary_power_stops_at_each_work_items_highest_bit(rng):
     cfg = kernel_config(gb, lights, mats, precision="float32", specular="blinn-phong")
     assert (cfg.spec_power, cfg.shininess_bits) == ("binary", 10)
     assert_specialized_matches(gb, lights, mats)
+
+
+def test_small_launches_use_every_compute_unit(rng):
+    """A launch of fewer work-groups of GROUP than compute units runs in groups of one
+    (auto's truth pixels: 8-16 work-items); the pixels' values do not depend on it: the
+    same pixels shaded alone (groups of 1) and inside a larger image (groups of GROUP)
+    are bitwise equal."""
+    from manylights.methods.brute import GROUP, group_size
+    from manylights.pixels import select_pixels
+
+    assert group_size(1, 2) == 1 and group_size(GROUP, 2) == 1
+    assert group_size(GROUP + 1, 2) == GROUP and group_size(2 * GROUP, 2) == GROUP
+    assert group_size(3 * GROUP, 4) == 1 and group_size(4 * GROUP, 4) == GROUP
+    gb = random_gbuffer(rng, h=32, w=64, n_materials=3)
+    lights = random_lights(rng, n=300, attenuation="inverse_square", directional=0.1)
+    mats = materials(rng, [8.0, 40.0, 3.0])
+    whole = ml.shade(gb, lights, mats).reshape(-1, 3)
+    pick = np.flatnonzero(gb.material_id.reshape(-1) >= 0)[::7][:200]
+    alone = ml.shade(select_pixels(gb, pick), lights, mats).reshape(-1, 3)
+    np.testing.assert_array_equal(alone, whole[pick])

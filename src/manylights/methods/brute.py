@@ -35,11 +35,14 @@ from .protocol import Method, Preset, Shaded, ShadeRequest, register
 GROUP = 16
 
 
-def group_size(n_items: int) -> int:
+def group_size(n_items: int, compute_units: int) -> int:
     """Work-group size of a launch over ``n_items`` work-items (padded to a multiple of
-    it): :data:`GROUP`, or 1 for a single work-item (PoCL's one-item build is the cheapest,
-    measured 0.05-0.25 s less per kernel cold; many scenes of the tests are one pixel)."""
-    return 1 if n_items <= 1 else GROUP
+    it) on a device of ``compute_units``: :data:`GROUP`, or 1 for a single work-item
+    (PoCL's one-item build is the cheapest, measured 0.05-0.25 s less per kernel cold; many
+    scenes of the tests are one pixel) and for launches of fewer groups of GROUP than
+    compute units, which would leave some idle (auto's 256 truth pixels of a 1e6-light
+    scene, 16 work-items, ran on one of 2 cores: 0.78 s; 0.40 s in groups of 1)."""
+    return 1 if n_items <= 1 or -(-n_items // GROUP) < compute_units else GROUP
 
 
 def plan_launches(ranges: np.ndarray, n_pix: int, max_per_launch: int, launch_work: int):
@@ -146,7 +149,7 @@ def run(request: ShadeRequest, *, specialize: bool, compensated: bool) -> Shaded
     out = np.empty((n_total, 3), dtype=dt)
     tiles = [(s, min(s + tile_px, n_total)) for s in range(0, n_total, tile_px)]
     # planes padded to whole work-groups of background pixels, unless that outgrows a buffer
-    group = group_size(-(-n_total // cfg.vec))
+    group = group_size(-(-n_total // cfg.vec), dc.device.max_compute_units)
     pad_px = cfg.vec * group
     grouped = planes * dt().itemsize * (-(-tile_px // pad_px) * pad_px) <= limit
     pad_px, local_size = (pad_px, (group,)) if grouped else (cfg.vec, None)

@@ -87,7 +87,7 @@ def _cull(dc, lists: PixelLists, centres: np.ndarray, radii: np.ndarray):
     (boxes out of reach, after the real ones) are counted and filled too, and left out of
     the offsets returned."""
     n_lists = lists.box.shape[0]
-    group = group_size(n_lists)
+    group = group_size(n_lists, dc.device.max_compute_units)
     n_groups = max(1, -(-n_lists // group)) * group
     box = np.empty((n_groups, 6), np.float32)
     box[:n_lists] = lists.box
@@ -169,7 +169,7 @@ def _run(request: ShadeRequest, *, tile_size, epsilon, slices, specialize, compe
         split = cfg.position_split
         packed = layout.pack_lights(lights, gbuffer.eye, dt, split=split)
         mats = layout.pack_materials(request.materials, request.ambient_light, dt)
-        group = group_size(n_items)
+        group = group_size(n_items, dc.device.max_compute_units)
         groups = padded_to_groups(lists, cfg.vec, group)
         pix = layout.pack_pixel_selection(gbuffer, groups.index, dt, split=split)
         pixel_bufs = [read_only(dc, a) for a in (pix.position, pix.normal, pix.material_id)]
