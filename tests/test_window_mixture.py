@@ -18,7 +18,7 @@ from manylights.device.layout import pack_pixel_selection
 from manylights.device.runtime import get_context, kernel_dir
 from manylights.lighttree_spread import get_covariances
 from manylights.methods.tree_driver import tile_index
-from manylights.methods.virtual_lights import virtual_lights
+from manylights.methods.virtual_lights import MAX_CURVATURE, virtual_lights
 
 
 def windowed_lights(rng, n=400):
@@ -57,10 +57,33 @@ def test_second_order_window_is_the_spread_clusters_window(sigma):
     assert worst[1] <= 0.15 * worst[0]
 
 
+@pytest.mark.parametrize("sigma", [0.2, 0.3])
+def test_capped_curvature_keeps_large_clusters_no_worse(sigma):
+    """Past the expansion's reach (sigma >= 0.2 r) the uncapped term overshoots near the
+    window's edge (sigma 0.3, d = 0.9: +93 % against the plain window's -71 %); capped at
+    MAX_CURVATURE the error there (d = 0.8 ... 0.95 r) is below the plain window's."""
+    rng = np.random.default_rng(4)
+    z = rng.normal(size=(200_000, 3))
+    z = np.concatenate([z, -z])
+    for d in (0.8, 0.85, 0.9, 0.95):
+        centre = d * np.array([0.6, 0.0, 0.8])
+        y = centre + sigma * z
+        dist2 = (y * y).sum(axis=1)
+        exact = np.mean(
+            mixture_reference.window_factor(dist2, 1.0) * np.maximum(y[:, 2], 0) / dist2**1.5
+        )
+        plain = mixture_reference.window_factor(np.array(d * d), 1.0)
+        capped = mixture_reference.window_second_order(np.array(d * d), 1.0, MAX_CURVATURE)
+        g = centre[2] / d**3
+        assert abs(capped * g - exact) < abs(plain * g - exact)
+    assert 4 * sigma**2 > MAX_CURVATURE
+
+
 def test_mixture_fields_follow_the_tree(rng):
     """Each internal row: 1/r of its children's representatives (the record's the first
     child's, the row's the second's), the second child's intensity share and 4 sigma^2/r^2
-    per radius; leaf rows a single light's (f = 0, no curvature)."""
+    per radius, at most MAX_CURVATURE (reached by some); leaf rows a single light's (f = 0,
+    no curvature)."""
     lights = windowed_lights(rng)
     eye = np.array([0.0, -4.0, 1.0])
     tree = lighttree.build_tree(lights, seed=2)
@@ -84,9 +107,10 @@ def test_mixture_fields_follow_the_tree(rng):
         assert mix[q, layout.MIXTURE_INV_RADIUS_B] == pytest.approx(rep_ir(b), rel=1e-12)
         f = weight(b) / (weight(a) + weight(b))
         assert mix[q, layout.MIXTURE_FRACTION_B] == pytest.approx(f, rel=1e-12)
-        kappa = 4 * sigma2[q] * np.array([rep_ir(a), rep_ir(b)]) ** 2
+        kappa = np.minimum(4 * sigma2[q] * np.array([rep_ir(a), rep_ir(b)]) ** 2, MAX_CURVATURE)
         got = mix[q, [layout.MIXTURE_CURVATURE_A, layout.MIXTURE_CURVATURE_B]]
         np.testing.assert_allclose(got, kappa, rtol=1e-12)
+    assert mix[:n, layout.MIXTURE_CURVATURE_A].max() == MAX_CURVATURE
     np.testing.assert_allclose(mix[n:, layout.MIXTURE_INV_RADIUS_B], leaf_ir, rtol=1e-12)
     assert not mix[n:, layout.MIXTURE_FRACTION_B :].any()
     with pytest.raises(ValueError, match="mixture=True is for windowed lights' centroids"):

@@ -93,9 +93,9 @@ by about 1.4× per decade of lights.
 Written levels (``benchmarks/strata_threshold.py``, 1920×1080, 1e6 lights): with the
 ``strata`` and ``strata_threshold`` defaults (below) block-cut members small at every
 sample pixel and outside their near field get fewer levels: 0.74–0.75× the virtual lights
-for +0.03–0.07 points of rel-RMSE; windowed lights (strata 3, no horizon spread) 1.2×
-them for 98.5 → 100 % within 2 % (seed 201); with the spread, strata 2 wrote 0.59× the
-virtual lights of that but reached only 99.2 % within 2 % on seed 500.
+for +0.03–0.07 points of rel-RMSE. Windowed lights' virtual lights shade a mixture of
+two window radii with a second-order term over the node's spread (``kernels/lights.h``
+``mixture_weights``), which let them drop from strata 3 to 2 (0.61× the virtual lights).
 
 Refined block cuts (``cut_reuse="refine"``, :mod:`manylights.methods.refined_cuts`): the
 block's cut, selected at ``block_threshold`` (default ``error_threshold``), is the
@@ -116,9 +116,9 @@ same trees, bit for bit).
 
 Options: ``error_threshold`` (0.03), ``max_cut`` (1000, at most :data:`MAX_CUT`; per
 radius band, above),
-``criterion``, ``estimate``, ``strata`` (0–4; ``None``: 2, or 3 for windowed lights with
-shared cuts shaded without the spread,
-:func:`~manylights.methods.shared_cuts.effective_strata`), ``tree_seed``
+``criterion``, ``estimate``, ``strata`` (0–4; ``None``: 2, or 3 for windowed lights'
+shared cuts of representatives; their centroids' windows are mixtures,
+:func:`~manylights.methods.shared_cuts.window_mixture`), ``tree_seed``
 (representatives), ``cut_block`` (4; 1: a cut per tile; at most :data:`MAX_CUT_BLOCK`),
 ``cut_reuse`` (``"sum"``: with ``cut_block > 1`` sum the block's cut; ``"refine"``: refine
 each tile from it), ``block_threshold`` (``cut_reuse="refine"`` only; ``None``: the

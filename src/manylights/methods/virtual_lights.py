@@ -17,6 +17,12 @@ from ..device import layout
 from ..lighttree_moments import get_centroids
 from ..lighttree_spread import get_covariances
 
+#: Largest ``4σ²/r²`` of a window mixture's second-order term (σ = 0.16 r): the expansion
+#: holds for nodes small against the radius; past it the term overshoots near the window's
+#: edge (a Gaussian cluster of σ = 0.3 r at d = 0.9 r: +93 % with it, −71 % without, −25 %
+#: capped; tests/test_window_mixture.py). Nodes that big are mostly refined anyway.
+MAX_CURVATURE = 0.1
+
 
 class VirtualLights(NamedTuple):
     """The table as the shade pass reads it: ``records`` ``(rows, LIGHT_STRIDE)`` light
@@ -96,8 +102,8 @@ def mixture_fields(tree, lights, leaf_inv_radius, dt) -> np.ndarray:
     at its centroid, ``W(d, r_rep)``, has the expectation ``(1 − f) W(d, r_a) + f W(d, r_b)``
     given the children's representatives, ``f = w_b / w``: the row holds ``1/r_b`` and
     ``f`` (the record ``1/r_a``), and ``4 σ² / r²`` per radius for the second-order term
-    over the node's spread, ``σ² = tr C / 3`` (:mod:`manylights.lighttree_spread`). A leaf's
-    row: its own ``1/r``, ``f = 0``, no curvature."""
+    over the node's spread, ``σ² = tr C / 3`` (:mod:`manylights.lighttree_spread`), at most
+    :data:`MAX_CURVATURE`. A leaf's row: its own ``1/r``, ``f = 0``, no curvature."""
     n = tree.n_internal
     leaf_ir = np.asarray(leaf_inv_radius, np.float64)
     out = np.zeros((n + leaf_ir.size, layout.MIXTURE_STRIDE), dt)
@@ -112,8 +118,8 @@ def mixture_fields(tree, lights, leaf_inv_radius, dt) -> np.ndarray:
     sigma2 = get_covariances(tree, lights)[:, :3].sum(axis=1) / 3
     out[:n, layout.MIXTURE_INV_RADIUS_B] = ir_b
     out[:n, layout.MIXTURE_FRACTION_B] = f
-    out[:n, layout.MIXTURE_CURVATURE_A] = 4 * sigma2 * ir_a * ir_a
-    out[:n, layout.MIXTURE_CURVATURE_B] = 4 * sigma2 * ir_b * ir_b
+    out[:n, layout.MIXTURE_CURVATURE_A] = np.minimum(4 * sigma2 * ir_a * ir_a, MAX_CURVATURE)
+    out[:n, layout.MIXTURE_CURVATURE_B] = np.minimum(4 * sigma2 * ir_b * ir_b, MAX_CURVATURE)
     return out
 
 
