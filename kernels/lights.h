@@ -142,9 +142,9 @@ ML_INLINE light_sample_t record_sample(const int kind, __global const real *rec,
  * weights are 0 at a lane that has it on or below its tangent plane (the [N.L > 0] gates;
  * for a spread record, LIGHT_SPREAD, m = N.t <= -LIGHT_SPREAD_MAX: its whole spread
  * below) or, for windowed lights, at or beyond its radius (d^2 / r^2 >= 1: the window
- * is 0; LIGHT_MIXTURE: beyond both radii), and at a background lane (N = 0). A work-item none of whose lanes it reaches
- * skips it: a block's cut holds many such members (what its sample pixels see nothing
- * of, and the far half of a window's reach). */
+ * is 0; LIGHT_MIXTURE: beyond both radii), and at a background lane (N = 0). A
+ * work-item none of whose lanes it reaches skips it: a block's cut holds many such
+ * members (what its sample pixels see nothing of, and the far half of a window's reach). */
 ML_INLINE int point_reaches(__global const real *rec, __global const real *ext,
                             __global const real *mix, const surface_t *p, const int spread)
 {
@@ -285,7 +285,7 @@ ML_INLINE void spread_weights(__global const real *rec, __global const real *ext
  * W2 = window_second_order (terms.h), in both weights. Over the tree's random choice of
  * representatives this is the node's expected window at its centroid one level further
  * down than the representative's alone (unbiased, less variance), to second order in
- * the spread of the node's lights (spread_reference.py mixture_weights is its twin). */
+ * the spread of the node's lights (mixture_reference.py mixture_weights is its twin). */
 ML_INLINE void mixture_weights(__global const real *rec, __global const real *mix,
                                const surface_t *p, const int steps, realv *wd, realv *ws)
 {
