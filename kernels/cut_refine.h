@@ -130,11 +130,15 @@ ML_INLINE void key_drift(const realv e, const realv w, real *lo, real *hi)
 
 /* Levels a member is written down (shared cuts), `ratio` its max over lanes of
  * val / (eps |E|): WRITE_STRATA at ratio >= WRITE_FINE, one fewer per halving below, down
- * to WRITE_MIN_LEVELS (its two children), and WRITE_STRATA for any node in the near
- * field (near: lane_near_field). Never the node alone: one centroid for a node no sample
- * lane saw lit, or saw dim, left pixels between the samples 20-50 % off (160x120, 1e4
- * lights, clusters and glossy seeds 3-5: up to 1 in 300 pixels; none at one level). */
+ * to WRITE_MIN_LEVELS, and WRITE_STRATA for any node in the near field (near:
+ * lane_near_field). By default 1 (its two children), never the node alone: one centroid
+ * for a node no sample lane saw lit, or saw dim, left pixels between the samples 20-50 %
+ * off (160x120, 1e4 lights, clusters and glossy seeds 3-5: up to 1 in 300 pixels; none at
+ * one level). Windowed lights' window mixtures (-D WRITE_MIN_LEVELS=0,
+ * methods/shared_cuts.py) carry their children's radii and may go down to the node. */
+#ifndef WRITE_MIN_LEVELS
 #define WRITE_MIN_LEVELS 1
+#endif
 ML_INLINE int write_levels(const real ratio, const int near)
 {
     int lv = WRITE_STRATA;

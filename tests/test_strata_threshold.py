@@ -100,6 +100,8 @@ def test_defaults_per_attenuation(rng, attenuation):
     assert st["horizon_spread"] is (attenuation != "windowed")
     assert st["strata"] == 2
     assert st["window_mixture"] is (attenuation == "windowed")
+    levels = "-DWRITE_MIN_LEVELS=0" if attenuation == "windowed" else "-DWRITE_MIN_LEVELS=1"
+    assert levels in st["options"]
     _, st_rep = shade(gb, lights, mats, estimate="representative")
     assert st_rep["strata"] == (3 if attenuation == "windowed" else 2)
     assert st_rep["window_mixture"] is False
