@@ -60,17 +60,25 @@ typedef struct {
 /* Point light at t = light - x from the lanes, with 1/radius inv_r; 1/d from fast_rsqrt
  * with `steps` Newton steps (real.h). A light exactly at the shaded point has no direction
  * and adds nothing: its N.L is forced to 0, which zeroes both weights (select, not
- * multiply: the NaNs of 0 * inf stay out). */
+ * multiply: the NaNs of 0 * inf stay out). point_direction is its L and N.L, with d^2 and
+ * 1/d for the caller's attenuation (mixture_weights). */
+ML_INLINE light_sample_t point_direction(const v3 t, const surface_t *p, const int steps,
+                                         realv *d2, realv *inv_d)
+{
+    light_sample_t s;
+    *d2 = dot3(t, t);
+    *inv_d = fast_rsqrt(*d2, steps);
+    s.l.x = t.x * *inv_d;
+    s.l.y = t.y * *inv_d;
+    s.l.z = t.z * *inv_d;
+    s.n_dot_l = select(ZERO, dot3(p->n, s.l), *d2 > ZERO);
+    return s;
+}
 ML_INLINE light_sample_t point_light_at(const v3 t, const real inv_r, const surface_t *p,
                                         const int steps)
 {
-    light_sample_t s;
-    realv d2 = dot3(t, t);
-    realv inv_d = fast_rsqrt(d2, steps);
-    s.l.x = t.x * inv_d;
-    s.l.y = t.y * inv_d;
-    s.l.z = t.z * inv_d;
-    s.n_dot_l = select(ZERO, dot3(p->n, s.l), d2 > ZERO);
+    realv d2, inv_d;
+    light_sample_t s = point_direction(t, p, steps, &d2, &inv_d);
     s.att = attenuation(d2, inv_d, inv_r, p->d_min2);
     return s;
 }
@@ -290,13 +298,8 @@ ML_INLINE void mixture_weights(__global const real *rec, __global const real *mi
                                const surface_t *p, const int steps, realv *wd, realv *ws)
 {
     const v3 t = {rec[LIGHT_X] - p->x.x, rec[LIGHT_Y] - p->x.y, rec[LIGHT_Z] - p->x.z};
-    light_sample_t s;
-    const realv d2 = dot3(t, t);
-    const realv inv_d = fast_rsqrt(d2, steps);
-    s.l.x = t.x * inv_d;
-    s.l.y = t.y * inv_d;
-    s.l.z = t.z * inv_d;
-    s.n_dot_l = select(ZERO, dot3(p->n, s.l), d2 > ZERO);
+    realv d2, inv_d;
+    light_sample_t s = point_direction(t, p, steps, &d2, &inv_d);
     const realv wa = window_second_order(d2, rec[LIGHT_INV_RADIUS], mix[MIXTURE_CURVATURE_A]);
     const realv wb = window_second_order(d2, mix[MIXTURE_INV_RADIUS_B], mix[MIXTURE_CURVATURE_B]);
     const realv window = wa + mix[MIXTURE_FRACTION_B] * (wb - wa);
