@@ -3,22 +3,16 @@ twin manylights.mixture_reference, methods/virtual_lights.py mixture_fields)."""
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
-import pyopencl as cl
 import pytest
 
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
 from manylights import lighttree, lighttree_pack, mixture_reference
 from manylights.device import layout
-from manylights.device.kernel_config import kernel_config
-from manylights.device.layout import pack_pixel_selection
-from manylights.device.runtime import get_context, kernel_dir
 from manylights.lighttree_spread import get_covariances
-from manylights.methods.tree_driver import tile_index
 from manylights.methods.virtual_lights import MAX_CURVATURE, virtual_lights
+from weight_probe import probe_weights
 
 
 def windowed_lights(rng, n=400):
@@ -191,47 +185,19 @@ def test_mixture_weights_match_the_numpy_twin(rng, specular):
     gb = random_gbuffer(rng, h=8, w=8)
     mats = random_materials(rng)
     lights = windowed_lights(rng, n=150)
-    dc = get_context()
-    cfg = kernel_config(gb, lights, mats, precision="float32", specular=specular, specialize=False)
-    prog = cl.Program(dc.context, PROBE)
-    with warnings.catch_warnings():  # (e.g. PoCL's float16 ABI notes without AVX-512)
-        warnings.simplefilter("ignore", cl.CompilerWarning)
-        prog.build(options=[*cfg.options(), "-DLIGHT_MIXTURE=1", "-I", kernel_dir()])
     tree = lighttree.build_tree(lights)
     nodes, leaves = lighttree_pack.packed_nodes(tree, lights, gb.eye, np.float64,
                                                 estimate="centroid")  # fmt: skip
     vls = virtual_lights(tree, lights, nodes, leaves, np.float64, "centroid", mixture=True)
     curvature = vls.mixture[:, layout.MIXTURE_CURVATURE_A]
     assert curvature.max() > 0.05
-    index = tile_index(*gb.shape, 4)
-    pix = pack_pixel_selection(gb, index, np.float32)
-    mats_rec = layout.pack_materials(mats, np.zeros(3), np.float32)
-    mf = cl.mem_flags
-
-    def buf(a):
-        return cl.Buffer(dc.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
-
-    k, stride = vls.records.shape[0], index.size
-    outs = [cl.Buffer(dc.context, mf.WRITE_ONLY, k * stride * 4) for _ in range(2)]
-    inputs = (pix.position, pix.normal, pix.material_id, mats_rec,
-              vls.records.astype(np.float32), vls.mixture.astype(np.float32))  # fmt: skip
-    cl.Kernel(prog, "probe")(
-        dc.queue, (stride // 16,), None, *[buf(np.ascontiguousarray(a)) for a in inputs],
-        np.float32(lights.d_min**2), np.int32(k), np.int32(stride), *outs,
-    )  # fmt: skip
-    got = [np.empty((k, stride), np.float32) for _ in range(2)]
-    for host, dev in zip(got, outs, strict=True):
-        cl.enqueue_copy(dc.queue, host, dev)
-    lit = (index >= 0) & (pix.material_id >= 0)
-    x = np.c_[pix.position[0], pix.position[1], pix.position[2]][lit].astype(np.float64)
-    n = np.c_[pix.normal[0], pix.normal[1], pix.normal[2]][lit].astype(np.float64)
-    v = -x / np.linalg.norm(x, axis=1, keepdims=True)
-    s = mats.shininess[pix.material_id[lit]]
+    got = probe_weights(PROBE, "-DLIGHT_MIXTURE=1", gb, lights, mats, vls.records,
+                        vls.mixture, specular=specular)  # fmt: skip
+    x, n, v, s = got.x, got.n, got.v, got.s
     want = mixture_reference.mixture_weights(
         x, n, v, s, vls.records, vls.mixture, d_min=lights.d_min, specular=specular
     )
-    for g, w in zip(got, want, strict=True):
-        g = g[:, lit].T.astype(np.float64)
+    for g, w in zip((got.wd, got.ws), want, strict=True):
         scale = np.abs(w).max(axis=0, keepdims=True) + 1e-12
         assert np.all(np.abs(g - w) <= 1e-4 * scale)
     # with f = 0 and no curvature a row is the plain windowed light of its record
