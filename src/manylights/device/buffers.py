@@ -10,9 +10,18 @@ Every buffer made here is checked against the device's largest allocation
 ``ValueError`` naming the size, the limit and what to do, not pyopencl's
 ``INVALID_BUFFER_SIZE``. Brute force splits light sets and pixel tiles to fit, so only
 methods that need one buffer for something (a light tree, light lists) are refused.
+
+A light tree's records and virtual-light table are the same host arrays from call to call
+(cached per light set): :func:`kept_read_only` keeps their device copies too, so auto's
+pilot run and the render it chooses, or frames of one light set, upload them once (0.2 s at
+1e6 lights on PoCL here).
 """
 
 from __future__ import annotations
+
+import threading
+import weakref
+from collections import OrderedDict
 
 import numpy as np
 import pyopencl as cl
@@ -54,6 +63,46 @@ def read_only(
     a = np.ascontiguousarray(a if a.size else np.zeros(EMPTY_STAND_IN, a.dtype))
     check_size(dc, a.nbytes, what, per_light=per_light)
     return cl.Buffer(dc.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=a)
+
+
+#: Device copies kept by :func:`kept_read_only`: ``(id(context), id(array))`` to
+#: ``(weak reference to the array, buffer)``, least recently used first.
+KEPT: OrderedDict[tuple[int, int], tuple[weakref.ref, cl.Buffer]] = OrderedDict()
+#: Guards :data:`KEPT` (auto prepares its render's copies on a second thread).
+KEPT_LOCK = threading.RLock()
+#: Most of a device's global memory the kept copies may hold (the oldest go first).
+KEPT_SHARE = 0.25
+
+
+def kept_read_only(
+    dc, a: np.ndarray, what: str = "an input array", *, per_light: bool = False
+) -> cl.Buffer:
+    """:func:`read_only` of ``a``, the device copy kept for later calls with the same
+    array object while it lives. For arrays cached and never written again (a packed light
+    tree, its virtual-light table): ``a`` is made read-only here, so writing to it
+    afterwards raises rather than leaving a stale device copy. Kept copies hold at most
+    :data:`KEPT_SHARE` of the device's global memory."""
+    if not (a.size and a.flags.c_contiguous and a.flags.owndata):
+        return read_only(dc, a, what, per_light=per_light)  # (a temporary or a view)
+    key = (id(dc.context), id(a))
+    with KEPT_LOCK:
+        got = KEPT.get(key)
+        if got is not None and got[0]() is a:
+            KEPT.move_to_end(key)
+            return got[1]
+    buf = read_only(dc, a, what, per_light=per_light)
+    a.flags.writeable = False
+    with KEPT_LOCK:
+        KEPT[key] = (weakref.ref(a, lambda _ref, key=key: _forget(key)), buf)
+        limit = KEPT_SHARE * int(dc.device.global_mem_size)
+        while len(KEPT) > 1 and sum(b.size for _, b in KEPT.values()) > limit:
+            KEPT.popitem(last=False)
+    return buf
+
+
+def _forget(key) -> None:
+    with KEPT_LOCK:
+        KEPT.pop(key, None)
 
 
 def output_planes(dc, stride: int, dtype) -> tuple[cl.Buffer, cl.Buffer]:

@@ -4,10 +4,9 @@
 How it chooses (:func:`choose`; the model is :mod:`.auto_cost`):
 
 1. A *calibration* of this device and scene's brute-force kernel build (seconds per
-   pixel-light evaluation; measured once, kept in memory and on disk). Brute force's time
-   is then predicted (foreground pixels × lights), never run. If it is under what a
-   pilot would cost (the truth pixels and :data:`.auto_cost.PILOT_RUNS` candidates' runs),
-   brute force is chosen and no pilot runs: small renders pay a lookup, not a pilot.
+   pixel-light; measured once, kept in memory and on disk) predicts brute force's time
+   (foreground pixels × lights). If it is under what a pilot would cost (the truth pixels
+   and :data:`.auto_cost.PILOT_RUNS` candidates' runs), brute force is chosen, no pilot.
 2. Otherwise a *pilot* (:mod:`.auto_pilot`): about ``pilot_pixels`` pixels in
    full-resolution windows of :data:`.auto_pilot.PILOT_WINDOW` pixels spread over the
    image (so tiles and shared-cut blocks keep their size;
@@ -56,6 +55,7 @@ from ..pixels import foreground_index
 from . import auto_cost as cost
 from .auto_pilot import await_tree, judge, make_pilot, meets, tree_ahead, verdict
 from .auto_signature import fingerprint, signature, signature_later
+from .block_pixels import discard_ahead
 from .option_types import Integer, Real
 from .protocol import (
     REGISTRY,
@@ -78,16 +78,17 @@ AUTO_STATS = {
     "chosen": "dict: method, options, predicted_s, rel_rmse, rel_rmse_upper95, tail_pixels "
     "on the pilot (None where not run: brute force is exact), reason (why it, in words)",
     "predicted_s": "predicted seconds of the chosen render (float)",
-    "overhead_s": "seconds auto spent before the render: calibration, pilot, truth, pilot "
-    "runs (a cached decision: the signature only) (float)",
+    "overhead_s": "seconds before the render: calibration, pilot, truth, pilot runs (a "
+    "cached decision: the signature only) (float)",
     "overhead_cpu_s": "process CPU seconds (all threads) of overhead_s (float): steadier than "
     "wall time on a shared machine",
-    "tree_build_s": "of overhead_s, seconds building and packing the light tree in the "
-    "pilot, which the render then reuses (float; overhead_parts['tree'])",
+    "tree_build_s": "of overhead_s, seconds waiting for what the render then reuses: the "
+    "light tree, its virtual lights and their device copies (float; overhead_parts['tree'])",
     "overhead_parts": "dict: overhead_s by part, seconds: signature (the cache key), "
     "calibration, pilot (the mosaic and truth pixel choice), truth (brute-force truth "
-    "pixels), priors, runs (pilot runs less their tree), tree (tree build and pack, reused "
-    "by the render), scoring (errors and bounds), other",
+    "pixels), priors, runs (pilot runs less their tree), tree (the wait for the tree, its "
+    "virtual lights and device copies, prepared beside the truth, reused by the render), "
+    "scoring (errors and bounds), other",
     "pilot": "whether a pilot ran (bool)",
     "pilot_shape": "the pilot mosaic's (rows, columns) (None without a pilot)",
     "pilot_scale": "foreground pixels of the image per foreground pixel of the pilot (float)",
@@ -104,18 +105,11 @@ AUTO_STATS = {
     "max_error": "the max_error option (float)",
     "cached": "the decision came from this process's cache (bool)",
 }
-#: The work measures a pilot run reports, by method (:func:`.auto_cost.work_units`).
-MEASURES = {
-    "lightcuts": ("cut_mean", "virtual_lights_mean", "tiles"),
-    "stochastic": ("depth_mean", "tiles"),
-    "tiled": ("mean_lights_per_pixel", "lists"),
-    "clustered": ("mean_lights_per_pixel", "lists"),
-}
 
 
 def candidates(attenuation: str) -> list[tuple[str, Preset]]:
-    """``(method, preset)`` pairs auto may run on the pilot for lights of ``attenuation``:
-    the approximate methods' ``"auto"`` presets by method name, in preset order."""
+    """``(method, preset)``: the approximate methods' ``"auto"`` presets for lights of
+    ``attenuation``, by method name, in preset order."""
     ordered = sorted((m for m in REGISTRY.values() if m.name != "auto" and not m.exact),
                      key=lambda m: m.name)  # fmt: skip
     return [
@@ -130,7 +124,14 @@ FINGERPRINTS: dict[str, str] = {}
 MAX_DECISIONS = 32
 
 
-def _run(request: ShadeRequest, *, max_error, pilot_pixels, truth_pixels, seed) -> Shaded:
+def _run(request: ShadeRequest, **settings) -> Shaded:
+    try:
+        return _choose_and_render(request, **settings)
+    finally:  # blocks prepared for a render that did not take them (auto_pilot.tree_ahead)
+        discard_ahead(request.gbuffer)
+
+
+def _choose_and_render(request, *, max_error, pilot_pixels, truth_pixels, seed) -> Shaded:
     t0, c0 = time.perf_counter(), time.process_time()
     settings = dict(
         max_error=max_error, pilot_pixels=pilot_pixels, truth_pixels=truth_pixels, seed=seed
@@ -194,9 +195,8 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
                   "rel_rmse": None, "rel_rmse_upper95": None, "tail_pixels": None}  # fmt: skip
         chosen["reason"] = "no lights: the ambient term only" if fg_pixels else (
             "no foreground pixels to light")  # fmt: skip
-        return {**base, "chosen": chosen,
-                "predicted_s": 0.0, "pilot_shape": None, "pilot_scale": 1.0,
-                "candidates": [], "calibration": None}, None, parts  # fmt: skip
+        return {**base, "chosen": chosen, "predicted_s": 0.0, "pilot_shape": None,
+                "pilot_scale": 1.0, "candidates": [], "calibration": None}, None, parts  # fmt: skip
     t0 = clock()
     cal = calibration if calibration is not None else cost.calibrate(request)
     parts["calibration"] = clock() - t0
@@ -284,7 +284,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
             parts["tree"] += tree
             parts["runs"] -= tree
             tree_built = True
-        measured = {k: stats[k] for k in MEASURES.get(name, ()) if k in stats}
+        measured = {k: stats[k] for k in cost.MEASURES.get(name, ()) if k in stats}
         if name in cost.LIST_METHODS:  # lists too long for the image: it would refuse it
             entries = cost.list_entries(measured, request, scale=scale)
             if entries >= cost.MAX_LIST_ENTRIES:

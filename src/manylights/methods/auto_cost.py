@@ -95,6 +95,13 @@ CALIBRATION_LIGHTS = 8192
 CALIBRATION_VERSION = 3
 TREE_METHODS = ("lightcuts", "stochastic")
 LIST_METHODS = ("tiled", "clustered")
+#: The work measures a pilot run reports, by method (:func:`work_units` reads them).
+MEASURES = {
+    "lightcuts": ("cut_mean", "virtual_lights_mean", "tiles"),
+    "stochastic": ("depth_mean", "tiles"),
+    "tiled": ("mean_lights_per_pixel", "lists"),
+    "clustered": ("mean_lights_per_pixel", "lists"),
+}
 
 
 @dataclass(frozen=True)

@@ -34,13 +34,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..lighttree_moments import get_centroids
 from ..lighttree_pack import get_packed
 from ..lighttree_spread import get_covariances
 from ..metrics import per_pixel_rel_error, rel_rmse
 from ..pixels import foreground_index, select_pixels, window_mosaic
 from . import lightcuts, shared_cuts
 from .auto_cost import TREE_METHODS
+from .block_pixels import prepare_ahead
 from .protocol import ShadeRequest, run_method
+from .tree_driver import tree_buffers
+from .virtual_lights import get_virtual_lights, table_buffers
 
 #: Edge of the pilot's windows in pixels: a multiple of every screen tile and block the
 #: methods use by default (4x4 tiles, 16x16 shared-cut blocks), so they see full-size ones.
@@ -171,40 +175,56 @@ def judge(pilot: Pilot, image: np.ndarray, max_error: float, seed: int) -> dict:
     return err
 
 
-#: The thread :func:`tree_ahead` builds light trees on.
-TREE_POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="manylights-auto-tree")
+#: The threads :func:`tree_ahead` prepares the render on: the tree, and the blocks.
+TREE_POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="manylights-auto-tree")
 
 
 def tree_ahead(request: ShadeRequest, listed) -> Future | None:
-    """Build the lightcuts default's tree and records on a second thread, while the pilot
-    shades its truth pixels, if a tree method is among ``listed`` (``(name, preset)``).
+    """Prepare the lightcuts default's render on two host threads while the pilot shades
+    its truth pixels, if a tree method is among ``listed`` (``(name, preset)``):
 
-    The build and pack (:func:`manylights.lighttree_pack.get_packed`, cached per light
-    set, so the pilot's lightcuts runs and the render find them; with the default's
-    ``horizon_spread`` the node covariances too) are single-threaded NumPy, 0.8-1.2 s at
-    1e6 lights (the covariances alone 0.3-0.5 s more); the truth's brute-force kernel
-    (8 work-groups for 128 pixels) and the mosaic leave a core to them. Await it
-    (:func:`await_tree`) before anything else uses the tree: a second build beside it would
-    be wasted work.
+    - on one, the tree and records (:func:`manylights.lighttree_pack.get_packed`, cached per
+      light set, so the pilot's lightcuts runs and the render find them), the node
+      centroids and covariances where its virtual lights need them, the virtual-light
+      table (:func:`.virtual_lights.get_virtual_lights`, cached per tree) and the device
+      copies of all of these (kept per array: :func:`.virtual_lights.table_buffers`);
+      single-threaded NumPy, 0.8-1.2 s at 1e6 lights, the covariances 0.3-0.5 s more;
+    - on the other, the image's blocks, lanes and packed pixels
+      (:func:`.block_pixels.prepare_ahead`: 0.3-0.6 s at 1920x1080), which the render's
+      :class:`.block_pixels.BlockPixelsJob` takes. Without them, the render did these on the
+      critical path after the pilot, where a lightcuts call alone overlaps them with its
+      tree build.
+
+    The truth's brute-force kernel (8 work-groups for 128 pixels) and the mosaic leave
+    room for them on two cores. Await the tree (:func:`await_tree`) before anything else
+    uses it: a second build beside it would be wasted work. Returns the tree's future.
     """
     if not any(name in TREE_METHODS for name, _ in listed):
         return None
     d = lightcuts.DEFAULTS
-    dtype = np.float64 if request.precision == "float64" else np.float32
+    cfg = request.kernel_config()
+    if d["cut_block"] > 1 and request.gbuffer.foreground.any():
+        prepare_ahead(TREE_POOL, request.gbuffer, cut_block=d["cut_block"], vec=cfg.vec,
+                      dtype=cfg.dtype)  # fmt: skip
+    return TREE_POOL.submit(_build_ahead, request, cfg.dtype, d)
+
+
+def _build_ahead(request: ShadeRequest, dtype, d: dict):
+    """:func:`tree_ahead`'s tree work for the lightcuts defaults ``d``."""
+    lights = request.lights
+    strata = shared_cuts.effective_strata(d, lights)
     eye = request.gbuffer.eye
-    strata = shared_cuts.effective_strata(d, request.lights)
-    opts = {"seed": d["tree_seed"], "strata": strata, "estimate": d["estimate"]}
-    spread = shared_cuts.effective_horizon_spread(d, request.lights)
-    return TREE_POOL.submit(_build_ahead, request.lights, eye, dtype, spread, opts)
-
-
-def _build_ahead(lights, eye, dtype, spread: bool, opts: dict):
-    """:func:`tree_ahead`'s work: the tree and records, and with ``spread`` the node
-    covariances its virtual lights need (0.3-0.5 s more at 1e6 lights, cached per tree)."""
-    tree, records, timings = get_packed(lights, eye, dtype, **opts)
-    if spread:
+    tree, (nodes, leaves), _ = get_packed(
+        lights, eye, dtype, seed=d["tree_seed"], strata=strata, estimate=d["estimate"]
+    )
+    spread = shared_cuts.effective_horizon_spread(d, lights)
+    mixture = shared_cuts.window_mixture(lights, d["estimate"], spread)
+    if spread or mixture:
+        get_centroids(tree, lights)
         get_covariances(tree, lights)
-    return tree, records, timings
+    tree_buffers(request, nodes, leaves, dtype)  # (kept: the nodes' and leaves' copies)
+    vls = get_virtual_lights(tree, lights, nodes, leaves, dtype, d["estimate"], spread, mixture)
+    table_buffers(request.device, vls)
 
 
 def await_tree(ahead: Future | None, parts: dict) -> None:

@@ -16,11 +16,17 @@ Measured (1920×1080, seed 1 of clusters, windowed, glossy and far, best of 3, t
 images bit for bit; "before the shade pass" is the call's wall time less ``shade_s`` and
 ``download_s``): 2.07–2.42 s before → 1.30–1.95 s at 1e6 lights, 0.75–0.87 → 0.36–0.53 s at
 1e5 (with the leaner packing and normalizing of the same commit).
+
+A caller that knows which blocks a later call will need (auto, for the render it will most
+likely choose, while its pilot runs) prepares them ahead (:func:`prepare_ahead`): the
+next :class:`BlockPixelsJob` of that G-buffer object and those blocks takes them instead of
+starting its threads, once; :func:`discard_ahead` drops what no call took.
 """
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+import weakref
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,6 +101,48 @@ def sample_blocks(gbuffer, *, cut_block: int, vec: int, dtype, pack_pixels: bool
     return assembled(block_px, lists, samples, pixels, vec)
 
 
+#: Blocks prepared ahead (:func:`prepare_ahead`): the G-buffer's id to ``(weak reference
+#: to it, (block_px, vec, dtype, pack_pixels), future of its BlockPixels)``.
+AHEAD: dict[int, tuple[weakref.ref, tuple, Future]] = {}
+
+
+def _ahead_key(cut_block: int, vec: int, dtype, pack_pixels: bool) -> tuple:
+    return cut_block * tile_side(vec), vec, np.dtype(dtype).str, bool(pack_pixels)
+
+
+def prepare_ahead(pool, gbuffer, *, cut_block: int, vec: int, dtype, pack_pixels=True) -> None:
+    """Start :func:`sample_blocks` of ``gbuffer`` on ``pool`` (an executor) for the next
+    :class:`BlockPixelsJob` of this G-buffer object with these options to take; replaces
+    any earlier one of the same G-buffer."""
+    discard_ahead(gbuffer)
+    kw = dict(cut_block=cut_block, vec=vec, dtype=dtype, pack_pixels=pack_pixels)
+    future = pool.submit(sample_blocks, gbuffer, **kw)
+    AHEAD[id(gbuffer)] = (weakref.ref(gbuffer), _ahead_key(**kw), future)
+
+
+def take_ahead(gbuffer, *, cut_block: int, vec: int, dtype, pack_pixels: bool) -> Future | None:
+    """The future :func:`prepare_ahead` started for ``gbuffer`` with these options (it is
+    taken: a later call prepares its own), else None."""
+    got = AHEAD.get(id(gbuffer))
+    if got is None or got[0]() is not gbuffer:
+        return None
+    if got[1] != _ahead_key(cut_block, vec, dtype, pack_pixels):
+        return None
+    del AHEAD[id(gbuffer)]
+    return got[2]
+
+
+def discard_ahead(gbuffer) -> None:
+    """Drop what :func:`prepare_ahead` started for ``gbuffer`` and no call took: cancelled
+    if not started, else waited for (nothing keeps running after the caller returns)."""
+    got = AHEAD.pop(id(gbuffer), None)
+    if got is not None and not got[2].cancel():
+        try:
+            got[2].result()
+        except Exception:  # (no call takes it: what it raised concerns no one)
+            pass
+
+
 class BlockPixelsJob:
     """:func:`sample_blocks` started on two host threads (the lanes on one, the lists and
     their packing on the other); :meth:`result` waits for them. A context manager: leaving
@@ -104,9 +152,13 @@ class BlockPixelsJob:
         self._block_px = block_px = cut_block * tile_side(vec)
         self._vec = vec
         self._pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="manylights-pixels")
-        kw = dict(block_px=block_px, vec=vec, dtype=dtype)
-        self._samples = self._pool.submit(packed_samples, gbuffer, **kw)
-        self._lists = self._pool.submit(listed_pixels, gbuffer, **kw, pack=pack_pixels)
+        self._ahead = take_ahead(
+            gbuffer, cut_block=cut_block, vec=vec, dtype=dtype, pack_pixels=pack_pixels
+        )
+        if self._ahead is None:
+            kw = dict(block_px=block_px, vec=vec, dtype=dtype)
+            self._samples = self._pool.submit(packed_samples, gbuffer, **kw)
+            self._lists = self._pool.submit(listed_pixels, gbuffer, **kw, pack=pack_pixels)
 
     def submit(self, fn, /, *args):
         """Run ``fn(*args)`` on the job's threads too, after the pixels' work (a future)."""
@@ -114,6 +166,8 @@ class BlockPixelsJob:
 
     def result(self) -> BlockPixels:
         """The blocks (waits for both threads; re-raises what either raised)."""
+        if self._ahead is not None:
+            return self._ahead.result()
         lists, pixels = self._lists.result()
         return assembled(self._block_px, lists, self._samples.result(), pixels, self._vec)
 
@@ -122,3 +176,5 @@ class BlockPixelsJob:
 
     def __exit__(self, *exc) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
+        if self._ahead is not None and not self._ahead.cancel():
+            self._ahead.exception()  # (waits: nothing of this call runs on after it)

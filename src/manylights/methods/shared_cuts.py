@@ -69,7 +69,7 @@ from .tree_driver import (
     tree_buffers,
     tree_program,
 )
-from .virtual_lights import get_virtual_lights
+from .virtual_lights import get_virtual_lights, table_buffers
 
 #: ``stats`` of ``cut_block > 1, cut_reuse="sum"`` (in the lightcuts method's ``extra_stats``).
 SHARED_CUT_STATS = {
@@ -311,13 +311,7 @@ def run_blocks(
     per_launch = max(1, CUT_BUFFER_BYTES // (4 * cut_stride) // LOCAL_SIZE) * LOCAL_SIZE
     select_bufs = {**pixel_buffers(dc, smp), **tree_buffers(request, nodes, leaves, dt)}
     mats = select_bufs["materials"]
-    table = read_only(dc, vls.records, "the virtual lights", per_light=True)
-    extra = {"light_spread": (vls.spread, "spread"), "light_mixture": (vls.mixture, "mixtures")}
-    spread_table = {  # (the rows' other fields: spread, window mixtures)
-        k: read_only(dc, a, f"the virtual lights' {what}", per_light=True)
-        for k, (a, what) in extra.items()
-        if a is not None
-    }
+    table, spread_table = table_buffers(dc, vls)  # (spread_table: spread, window mixtures)
     # the shade pass: the blocks' cuts from the point tree, every other kind's leaves whole
     ranges = np.zeros((layout.LIGHT_KINDS, 2), np.int32)
     for kind in range(layout.LIGHT_KINDS):

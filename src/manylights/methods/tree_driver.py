@@ -14,7 +14,7 @@ import numpy as np
 import pyopencl as cl
 
 from ..device import layout
-from ..device.buffers import read_only
+from ..device.buffers import kept_read_only, read_only
 from ..device.kernel_interface import KernelInterface
 from ..lighttree_pack import get_packed
 from ..progress import progress_bar
@@ -164,8 +164,8 @@ def tree_buffers(request: ShadeRequest, nodes, leaves, dtype) -> dict:
     mats = layout.pack_materials(request.materials, request.ambient_light, dtype)
     return dict(
         materials=read_only(dc, mats),
-        nodes=read_only(dc, nodes, TREE, per_light=True),
-        leaves=read_only(dc, leaves, LEAVES, per_light=True),
+        nodes=kept_read_only(dc, nodes, TREE, per_light=True),
+        leaves=kept_read_only(dc, leaves, LEAVES, per_light=True),
     )
 
 

@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..device import layout
+from ..device.buffers import kept_read_only
 from ..lighttree_moments import get_centroids
 from ..lighttree_spread import get_covariances
 
@@ -159,3 +160,18 @@ def get_virtual_lights(
 
 
 _cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def table_buffers(dc, vls: VirtualLights) -> tuple:
+    """``(records, extra)``: the device copies of ``vls``'s records and, by the shade
+    kernel's argument name, of its other fields (``light_spread``, ``light_mixture``; those
+    it has), kept for as long as the cached table lives (:func:`get_virtual_lights`,
+    :func:`manylights.device.buffers.kept_read_only`)."""
+    table = kept_read_only(dc, vls.records, "the virtual lights", per_light=True)
+    fields = {"light_spread": (vls.spread, "spread"), "light_mixture": (vls.mixture, "mixtures")}
+    extra = {
+        k: kept_read_only(dc, a, f"the virtual lights' {what}", per_light=True)
+        for k, (a, what) in fields.items()
+        if a is not None
+    }
+    return table, extra
