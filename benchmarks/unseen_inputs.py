@@ -14,7 +14,8 @@ farwin     the windowed family, G-buffer, eye and lights moved by (6e4, 3e4, -7e
 
 For each variation, seed and method: the truth on a seeded sample of foreground pixels in
 float64, a warm-up call on lights of another seed, then one timed call; rel-RMSE, within
-2 %, the worst pixel, mean cut, the max_cut fraction and auto's choice::
+2 %, the worst pixel, mean cut, the max_cut fraction and auto's choice. Each timed call
+gets a fresh copy of the lights, so it builds its light tree::
 
     python benchmarks/unseen_inputs.py --seeds 1004 --lights 1e6
 """
@@ -30,6 +31,7 @@ import manylights as ml
 from manylights import metrics
 from manylights.bench import accuracy, scenes
 from manylights.pixels import select_pixels
+from stopping_rules import fresh  # (this folder)
 
 #: The family each variation starts from.
 BASES = {"pareto": "clusters", "vplwin": "vpl", "sheet": "clusters", "farwin": "windowed"}
@@ -80,8 +82,9 @@ def one(kind: str, seed: int, n: int, methods: list[str], sample: int) -> None:
     for method in methods:
         ml.shade(gb, other, scene.materials, method=method, progress=False, **kw)
         st: dict = {}
+        timed = fresh(lights)  # (a new object: its tree is built inside the call)
         t0 = time.perf_counter()
-        img = ml.shade(gb, lights, scene.materials, method=method, stats=st, progress=False, **kw)
+        img = ml.shade(gb, timed, scene.materials, method=method, stats=st, progress=False, **kw)
         wall = time.perf_counter() - t0
         got = np.asarray(img, np.float64).reshape(-1, 3)[pixels]
         per = metrics.per_pixel_rel_error(got, ref)
