@@ -30,7 +30,7 @@ import manylights as ml
 from heldout import scene_arguments  # (this folder)
 from manylights.bench import scenes
 from manylights.methods import auto
-from stopping_rules import fresh
+from stopping_rules import done_keys, fresh
 
 
 def timed(scene, lights, method: str, opts: dict) -> tuple[float, dict]:
@@ -78,9 +78,7 @@ def run(args) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "auto_overhead.jsonl"
-    done = set()
-    if path.exists():
-        done = {json.loads(x)["key"] for x in path.read_text().splitlines() if x.strip()}
+    done = done_keys(path)
     scenes.make_scene(args.families[0], (64, 36), 0)  # (starts the renderer)
     for n in args.lights:
         for fam in args.families:

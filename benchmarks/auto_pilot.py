@@ -23,7 +23,7 @@ from heldout import scene_arguments, truth  # (this folder)
 from heldout import shade as timed_shade
 from manylights import metrics
 from manylights.bench import scenes
-from stopping_rules import fresh
+from stopping_rules import done_keys, fresh
 
 
 def shade(scene, lights, method, opts, pixels, ref):
@@ -109,9 +109,7 @@ def run(args) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "auto_pilot.jsonl"
-    done = set()
-    if path.exists():
-        done = {json.loads(x)["key"] for x in path.read_text().splitlines() if x.strip()}
+    done = done_keys(path)
     for n in args.lights:
         for fam in args.families:
             for seed in args.seeds:

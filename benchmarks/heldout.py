@@ -31,7 +31,7 @@ import manylights as ml
 from manylights import metrics
 from manylights.bench import accuracy, families, scenes
 from manylights.pixels import select_pixels
-from stopping_rules import cpu_seconds, fresh  # (this folder)
+from stopping_rules import cpu_seconds, done_keys, fresh  # (this folder)
 
 
 def parse_call(text: str) -> tuple[str, dict]:
@@ -141,9 +141,7 @@ def run(args) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "heldout.jsonl"
-    done = set()
-    if path.exists():
-        done = {json.loads(x)["key"] for x in path.read_text().splitlines() if x.strip()}
+    done = done_keys(path)
     calls = [parse_call(c) for c in args.call]
     # (the first rasterization of a process starts the renderer: 1.5-2 s that a render
     # after it does not pay, as the warm-up calls keep the kernels' builds out)

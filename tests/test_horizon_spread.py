@@ -60,27 +60,9 @@ def test_horizon_terms_are_uniform_expectations(m, a):
         assert mean == max(m, 0.0) and lit == float(m > 0)
 
 
-PROBE = r"""
-#include "lights.h"
-__kernel void probe(__global const real *pos, __global const real *nrm, __global const int *mid,
-                    __global const real *materials, __global const real *records,
-                    __global const real *spread, const real d_min2, const int n_records,
-                    const int stride,
-                    __global real *wd_out, __global real *ws_out)
-{
-    const int base = get_global_id(0) * VEC;
-    int ids[VEC];
-    const surface_t p = load_surface(pos, nrm, mid, materials, stride, base, d_min2, ids);
-    const normal_quad_t q = normal_quad(&p);
-    for (int r = 0; r < n_records; ++r) {
-        realv wd, ws;
-        spread_weights(records + r * LIGHT_STRIDE, spread + r * SPREAD_ROW, &p, &q, 3, &wd,
-                       &ws);
-        VSTORE(wd, 0, wd_out + r * stride + base);
-        VSTORE(ws, 0, ws_out + r * stride + base);
-    }
-}
-"""
+#: The probe's per-record statement (and its setup): the kernel spread_weights.
+PROBE_CALL = "spread_weights(rec, extra + r * SPREAD_ROW, &p, &q, 3, &wd, &ws)"
+PROBE_SETUP = "const normal_quad_t q = normal_quad(&p);"
 
 
 @pytest.mark.parametrize("attenuation", ["none", "inverse_square", "windowed"])
@@ -105,8 +87,8 @@ def test_spread_weights_match_the_numpy_twin(attenuation, specular):
     )
     vls = virtual_lights(tree, lights, nodes, leaves, np.float64, "centroid", spread=True)
     table = vls.spread_records()
-    got = probe_weights(PROBE, "-DLIGHT_SPREAD=1", gb, lights, mats, vls.records, vls.spread,
-                        specular=specular)  # fmt: skip
+    got = probe_weights(PROBE_CALL, "-DLIGHT_SPREAD=1", gb, lights, mats, vls.records, vls.spread,
+                        specular=specular, setup=PROBE_SETUP)  # fmt: skip
     x, n, v, s = got.x, got.n, got.v, got.s
     want = spread_reference.spread_weights(
         x, n, v, s, table, attenuation=attenuation, d_min=lights.d_min, specular=specular

@@ -155,26 +155,8 @@ def test_mixtures_are_unbiased_with_less_variance(rng):
         assert np.any(mixed[:, :, k].std(axis=0) < 0.9 * single[:, :, k].std(axis=0))
 
 
-PROBE = r"""
-#include "lights.h"
-__kernel void probe(__global const real *pos, __global const real *nrm, __global const int *mid,
-                    __global const real *materials, __global const real *records,
-                    __global const real *mixture, const real d_min2, const int n_records,
-                    const int stride,
-                    __global real *wd_out, __global real *ws_out)
-{
-    const int base = get_global_id(0) * VEC;
-    int ids[VEC];
-    const surface_t p = load_surface(pos, nrm, mid, materials, stride, base, d_min2, ids);
-    for (int r = 0; r < n_records; ++r) {
-        realv wd, ws;
-        mixture_weights(records + r * LIGHT_STRIDE, mixture + r * MIXTURE_STRIDE, &p, 3, &wd,
-                        &ws);
-        VSTORE(wd, 0, wd_out + r * stride + base);
-        VSTORE(ws, 0, ws_out + r * stride + base);
-    }
-}
-"""
+#: The probe's per-record statement: the kernel mixture_weights.
+PROBE_CALL = "mixture_weights(rec, extra + r * MIXTURE_STRIDE, &p, 3, &wd, &ws)"
 
 
 @pytest.mark.parametrize("specular", ["blinn-phong", "phong", "none"])
@@ -191,7 +173,7 @@ def test_mixture_weights_match_the_numpy_twin(rng, specular):
     vls = virtual_lights(tree, lights, nodes, leaves, np.float64, "centroid", mixture=True)
     curvature = vls.mixture[:, layout.MIXTURE_CURVATURE_A]
     assert curvature.max() > 0.05
-    got = probe_weights(PROBE, "-DLIGHT_MIXTURE=1", gb, lights, mats, vls.records,
+    got = probe_weights(PROBE_CALL, "-DLIGHT_MIXTURE=1", gb, lights, mats, vls.records,
                         vls.mixture, specular=specular)  # fmt: skip
     x, n, v, s = got.x, got.n, got.v, got.s
     want = mixture_reference.mixture_weights(

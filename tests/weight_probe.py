@@ -31,13 +31,39 @@ class ProbedWeights(NamedTuple):
     s: np.ndarray
 
 
-def probe_weights(source, option, gb, lights, mats, records, extra, *, specular):
-    """Build ``source`` (a kernel ``probe(pos, nrm, mid, materials, records, extra, d_min2,
-    n_records, stride, wd_out, ws_out)``, VEC pixels a work-item) with the scene's general
+#: The probe kernel: per work-item (VEC pixels), the surface, then ``{setup}``, then for
+#: every record ``r`` (``rec``; its ``extra`` row) the statement ``{call}``, which sets
+#: ``wd`` and ``ws``; they are written to ``wd_out``, ``ws_out`` at row ``r``.
+PROBE_SOURCE = r"""
+#include "lights.h"
+__kernel void probe(__global const real *pos, __global const real *nrm, __global const int *mid,
+                    __global const real *materials, __global const real *records,
+                    __global const real *extra, const real d_min2, const int n_records,
+                    const int stride,
+                    __global real *wd_out, __global real *ws_out)
+{
+    const int base = get_global_id(0) * VEC;
+    int ids[VEC];
+    const surface_t p = load_surface(pos, nrm, mid, materials, stride, base, d_min2, ids);
+    {setup}
+    for (int r = 0; r < n_records; ++r) {
+        __global const real *rec = records + r * LIGHT_STRIDE;
+        realv wd, ws;
+        {call};
+        VSTORE(wd, 0, wd_out + r * stride + base);
+        VSTORE(ws, 0, ws_out + r * stride + base);
+    }
+}
+"""
+
+
+def probe_weights(call, option, gb, lights, mats, records, extra, *, specular, setup=""):
+    """Build :data:`PROBE_SOURCE` around ``call`` (and ``setup``) with the scene's general
     float32 options and ``option``, and run it over every pixel of ``gb`` in 4×4 tiles on
     ``records`` ``(k, LIGHT_STRIDE)`` and their ``extra`` rows."""
     dc = get_context()
     cfg = kernel_config(gb, lights, mats, precision="float32", specular=specular, specialize=False)
+    source = PROBE_SOURCE.replace("{setup}", setup).replace("{call}", call)
     prog = cl.Program(dc.context, source)
     with warnings.catch_warnings():  # (e.g. PoCL's float16 ABI notes without AVX-512)
         warnings.simplefilter("ignore", cl.CompilerWarning)
