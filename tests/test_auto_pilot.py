@@ -12,7 +12,7 @@ import pytest
 
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
-from manylights.methods import auto, auto_cost, auto_pilot, auto_signature, shared_cuts
+from manylights.methods import auto, auto_cost, auto_pilot, auto_signature, shared_cut_options
 from manylights.methods.protocol import REGISTRY, ShadeRequest, resolve_options
 
 W = auto_pilot.PILOT_WINDOW
@@ -186,7 +186,7 @@ def test_tree_ahead_builds_the_defaults_records_that_lightcuts_then_reuses():
     assert ahead.done() and ahead.exception() is None and parts["tree"] >= 0.0
     d = lightcuts.DEFAULTS
     _, _, times = get_packed(req.lights, req.gbuffer.eye, np.float32, seed=d["tree_seed"],
-                             strata=shared_cuts.effective_strata(d, req.lights),
+                             strata=shared_cut_options.effective_strata(d, req.lights),
                              estimate=d["estimate"])  # fmt: skip
     assert times["tree_cached"] and times["tree_build_s"] == 0.0
     # the records are the ones lightcuts packs: its render finds them cached

@@ -8,6 +8,7 @@ import pytest
 import manylights as ml
 from conftest import random_gbuffer, random_lights, random_materials
 from manylights import lighttree, lighttree_pack
+from manylights.methods.shared_cut_options import CUT_BLOCK, CUT_BLOCK_WINDOWED
 from manylights.methods.virtual_lights import virtual_lights
 from manylights.metrics import per_pixel_rel_error, rel_rmse
 from test_lightcuts import AMBIENT, DIFFUSE, GLOSSY, spread_lights
@@ -111,3 +112,23 @@ def test_bad_cut_block(rng, value):
     gb = random_gbuffer(rng, h=4, w=4)
     with pytest.raises(ValueError, match="cut_block must be an integer in"):
         ml.shade(gb, random_lights(rng, n=10), DIFFUSE, method="lightcuts", cut_block=value)
+
+
+@pytest.mark.parametrize("attenuation", ["inverse_square", "windowed"])
+def test_default_cut_block_follows_the_lights(rng, attenuation):
+    """cut_block=None (the default): blocks of 4×4 tiles, 6×6 for windowed lights' summed
+    cuts (shared_cut_options.CUT_BLOCK_WINDOWED); a cut_block given is used as given, and a
+    refined call keeps 4."""
+    gb = flat_scene(rng, h=40, w=52)
+    lights = random_lights(rng, n=50)
+    if attenuation == "windowed":
+        radius = rng.uniform(1, 3, len(lights))
+        lights = ml.Lights(
+            lights.position, lights.color, lights.intensity, attenuation="windowed", radius=radius
+        )
+    want = {"inverse_square": CUT_BLOCK, "windowed": CUT_BLOCK_WINDOWED}[attenuation]
+    for options, block in (({}, want), ({"cut_block": 3}, 3), ({"cut_reuse": "refine"}, 4)):
+        stats = {}
+        ml.shade(gb, lights, DIFFUSE, method="lightcuts", stats=stats, **options)
+        assert stats["cut_block"] == block
+        assert stats["block"] == (4 * block, 4 * block)  # float32 tiles of 4x4 pixels

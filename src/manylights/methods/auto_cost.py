@@ -59,7 +59,7 @@ import pyopencl as cl
 from ..io.files import write_json
 from ..pixels import foreground_index, select_pixels
 from ..records import Lights
-from . import shared_cuts
+from . import shared_cut_options
 from .light_lists import influence_radii
 from .protocol import ShadeRequest, run_method
 
@@ -257,9 +257,9 @@ def prior_virtual_per_member(options, lights) -> int:
     """Virtual lights a shared cut writes per member, before the pilot: ``2**strata``, or
     half that with a ``strata_threshold`` above 0 (the default), which writes most members
     a level shallower (measured 2.3-2.4 at strata 2 and 4.0 at strata 3, windowed; 1080p,
-    1e6 lights, tuning seeds: ``shared_cuts.STRATA_THRESHOLD``)."""
-    strata = shared_cuts.effective_strata(options, lights)
-    threshold = shared_cuts.effective_strata_threshold(options, lights)
+    1e6 lights, tuning seeds: ``shared_cut_options.STRATA_THRESHOLD``)."""
+    strata = shared_cut_options.effective_strata(options, lights)
+    threshold = shared_cut_options.effective_strata_threshold(options, lights)
     return 2 ** max(strata - 1, 0) if threshold > 0 else 2**strata
 
 
@@ -320,14 +320,15 @@ def work_units(method, options, measures, request, *, pixels: int, scale: float)
         return pixels * measures["mean_lights_per_pixel"] * K_LIST + lists * n_point * K_CULL
     if method == "lightcuts":
         cut = measures["cut_mean"]
-        if int(options["cut_block"]) == 1:
-            strata = shared_cuts.effective_strata(options, request.lights)
+        cut_block = shared_cut_options.effective_cut_block(options, request.lights)
+        if cut_block == 1:
+            strata = shared_cut_options.effective_strata(options, request.lights)
             return pixels * cut * (K_NODE + 2**strata)
         blocks = measures.get("tiles")
-        block_px = (int(options["cut_block"]) * math.isqrt(vec_of(request))) ** 2
+        block_px = (cut_block * math.isqrt(vec_of(request))) ** 2
         blocks = blocks * scale if blocks is not None else pixels / block_px
         select = blocks * vec_of(request) * cut * K_SELECT
-        spread = K_SPREAD if shared_cuts.effective_horizon_spread(options, lights) else 1.0
+        spread = K_SPREAD if shared_cut_options.effective_horizon_spread(options, lights) else 1.0
         return select + pixels * measures["virtual_lights_mean"] * K_LIST * spread
     if method == "stochastic":
         return pixels * int(options["samples"]) * max(measures["depth_mean"], 1.0) * K_STEP

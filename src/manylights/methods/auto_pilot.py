@@ -39,7 +39,7 @@ from ..lighttree_pack import get_packed
 from ..lighttree_spread import get_covariances
 from ..metrics import per_pixel_rel_error, rel_rmse
 from ..pixels import foreground_index, select_pixels, window_mosaic
-from . import lightcuts, shared_cuts
+from . import lightcuts, shared_cut_options
 from .auto_cost import TREE_METHODS
 from .block_pixels import prepare_ahead
 from .protocol import ShadeRequest, run_method
@@ -203,8 +203,9 @@ def tree_ahead(request: ShadeRequest, listed) -> Future | None:
         return None
     d = lightcuts.DEFAULTS
     cfg = request.kernel_config()
-    if d["cut_block"] > 1 and request.gbuffer.foreground.any():
-        prepare_ahead(TREE_POOL, request.gbuffer, cut_block=d["cut_block"], vec=cfg.vec,
+    cut_block = shared_cut_options.effective_cut_block(d, request.lights)
+    if cut_block > 1 and request.gbuffer.foreground.any():
+        prepare_ahead(TREE_POOL, request.gbuffer, cut_block=cut_block, vec=cfg.vec,
                       dtype=cfg.dtype)  # fmt: skip
     return TREE_POOL.submit(_build_ahead, request, cfg.dtype, d)
 
@@ -212,13 +213,13 @@ def tree_ahead(request: ShadeRequest, listed) -> Future | None:
 def _build_ahead(request: ShadeRequest, dtype, d: dict):
     """:func:`tree_ahead`'s tree work for the lightcuts defaults ``d``."""
     lights = request.lights
-    strata = shared_cuts.effective_strata(d, lights)
+    strata = shared_cut_options.effective_strata(d, lights)
     eye = request.gbuffer.eye
     tree, (nodes, leaves), _ = get_packed(
         lights, eye, dtype, seed=d["tree_seed"], strata=strata, estimate=d["estimate"]
     )
-    spread = shared_cuts.effective_horizon_spread(d, lights)
-    mixture = shared_cuts.window_mixture(lights, d["estimate"], spread)
+    spread = shared_cut_options.effective_horizon_spread(d, lights)
+    mixture = shared_cut_options.window_mixture(lights, d["estimate"], spread)
     if spread or mixture:
         get_centroids(tree, lights)
         get_covariances(tree, lights)

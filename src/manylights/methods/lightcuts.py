@@ -57,7 +57,7 @@ sample pixels of the block and summed at every pixel as virtual lights) the rule
 the sample pixels only; elsewhere the error is measured, not bounded.
 
 Defaults (``estimate="centroid"``, ``criterion="walter"``, ``error_threshold=0.03``,
-``cut_block=4``, ``strata=2``, ``max_cut=1000``), chosen with
+``cut_block=4`` (6 for windowed lights, below), ``strata=2``, ``max_cut=1000``), chosen with
 ``benchmarks/stopping_rules.py`` on the 8 scene families (:mod:`manylights.bench.families`,
 tuning seeds 0–1) at 1e6 lights on the 480×256 mosaic of the 1920×1080 frame (1024
 seeded pixels against float64), worst of the two seeds for
@@ -118,8 +118,10 @@ Options: ``error_threshold`` (0.03), ``max_cut`` (1000, at most :data:`MAX_CUT`;
 radius band, above),
 ``criterion``, ``estimate``, ``strata`` (0–4; ``None``: 2, or 3 for windowed lights'
 shared cuts of representatives; their centroids' windows are mixtures,
-:func:`~manylights.methods.shared_cuts.window_mixture`), ``tree_seed``
-(representatives), ``cut_block`` (4; 1: a cut per tile; at most :data:`MAX_CUT_BLOCK`),
+:func:`~manylights.methods.shared_cut_options.window_mixture`), ``tree_seed``
+(representatives), ``cut_block`` (``None``: 4, or 6 for windowed lights' summed shared
+cuts, :data:`~manylights.methods.shared_cut_options.CUT_BLOCK_WINDOWED`; 1: a cut per
+tile; at most :data:`MAX_CUT_BLOCK`),
 ``cut_reuse`` (``"sum"``: with ``cut_block > 1`` sum the block's cut; ``"refine"``: refine
 each tile from it), ``block_threshold`` (``cut_reuse="refine"`` only; ``None``: the
 target ``error_threshold``), ``strata_threshold`` (``cut_block > 1`` with
@@ -128,11 +130,11 @@ target ``error_threshold``), ``strata_threshold`` (``cut_block > 1`` with
 ``strata`` per halving below; 0: every member ``strata`` levels down; ``None``: 1.0 with
 ``horizon_spread`` (not for windowed lights), else 0.5, or 0 with ``criterion="hoeffding"``,
 whose range assumes every level and which refuses any other;
-:func:`~manylights.methods.shared_cuts.effective_strata_threshold`),
+:func:`~manylights.methods.shared_cut_options.effective_strata_threshold`),
 ``horizon_spread`` (shared cuts of centroids: shade each virtual light with its node's
 spread across the pixel's tangent plane, :mod:`manylights.lighttree_spread`; ``None``: on
 with ``estimate="centroid"``, not for windowed lights,
-:func:`~manylights.methods.shared_cuts.effective_horizon_spread`).
+:func:`~manylights.methods.shared_cut_options.effective_horizon_spread`).
 ``stats``: ``cut_mean``, ``cut_max``, ``cut_min`` (nodes per cut, averaged over foreground
 pixels), ``unmet_fraction``, ``rekeys_mean``, ``tiles`` (tiles or blocks with foreground),
 ``tile``, ``tree_build_s`` (0 when cached), ``tree_pack_s``, ``tree_cached``, ``build_s``,
@@ -151,14 +153,14 @@ from ..device.kernel_interface import SHADE_LIGHTCUTS
 from .option_types import Choice, Flag, Integer, Real
 from .protocol import Method, Preset, Shaded, ShadeRequest, register
 from .refined_cuts import CUT_REUSE, REFINE_STATS, refine_threshold, run_refined
-from .shared_cuts import (
-    SHARED_CUT_STATS,
+from .shared_cut_options import (
     check_shared_options,
+    effective_cut_block,
     effective_horizon_spread,
     effective_strata,
     effective_strata_threshold,
-    run_blocks,
 )
+from .shared_cuts import SHARED_CUT_STATS, run_blocks
 from .tree_driver import TREE_STATS, run_tiles
 
 #: Largest max_cut: the cut lives in the work-item's private memory (about 80 bytes per node,
@@ -175,7 +177,7 @@ DEFAULTS = {
     "criterion": "walter",
     "strata": None,
     "tree_seed": 0,
-    "cut_block": 4,
+    "cut_block": None,
     "estimate": "centroid",
     "cut_reuse": "sum",
     "block_threshold": None,
@@ -207,6 +209,7 @@ def run(
     """Shade with Lightcuts; see :mod:`manylights.methods.lightcuts`."""
     # option types and ranges: checked by the registry (option_types below)
     lights = request.lights
+    cut_block = effective_cut_block({"cut_block": cut_block, "cut_reuse": cut_reuse}, lights)
     n_roots = np.unique(lights.kind).size  # one tree per light kind
     if max_cut < n_roots and (cut_block == 1 or cut_reuse == "refine"):
         raise ValueError(
@@ -334,7 +337,7 @@ register(
             "criterion": Choice(tuple(CRITERIA)),
             "strata": Integer(0, lighttree.MAX_STRATA, optional=True),
             "tree_seed": Integer(0),
-            "cut_block": Integer(1, MAX_CUT_BLOCK),
+            "cut_block": Integer(1, MAX_CUT_BLOCK, optional=True),
             "cut_reuse": Choice(CUT_REUSE),
             "block_threshold": Real(0, 1, optional=True),
             "estimate": Choice(tuple(layout.ESTIMATES)),

@@ -16,7 +16,7 @@ block of ``cut_block × cut_block`` tiles shares one:
    node of val below ``t · ε · ‖E‖`` at every lane, whose box is farther from every lane
    than the diagonal of the lanes' bounding box, is written one level shallower per
    halving below, down to its two children; ``kernels/cut_refine.h`` ``write_levels``;
-   :data:`STRATA_THRESHOLD`);
+   :data:`~.shared_cut_options.STRATA_THRESHOLD`);
 2. *shade*: the brute-force kernel (``LIGHT_LIST=1``, every specialization) sums the
    block's virtual lights at every pixel of the block; lights of the other kinds
    (directional) are summed exactly, from the same table (the select pass uses the
@@ -61,6 +61,7 @@ from .block_pixels import BlockPixelsJob
 from .brute import enqueue_shade
 from .pixel_lists import download_lists
 from .protocol import ShadeRequest
+from .shared_cut_options import window_mixture
 from .tree_driver import (
     LOCAL_SIZE,
     pixel_buffers,
@@ -91,111 +92,6 @@ SELECT_STRATA = 0
 #: Newton steps of 1/d in the shade pass (real.h DISTANCE_STEPS): 2 leave relative errors
 #: < 1e-5 per virtual light, far below the estimate's own; the pass ran ~10 % faster.
 SHADE_DISTANCE_STEPS = 2
-#: The default ``strata_threshold`` (``None`` in the options), measured with
-#: benchmarks/strata_threshold.py (1920x1080, 1e6 lights, tuning seed 0, 1024 sample
-#: pixels against float64, lightcuts defaults otherwise): 0.5 wrote 0.74-0.75x the virtual
-#: lights per pixel of 0 (vpl, glossy, clusters, volume), for rel-RMSE 0.27-0.37 % ->
-#: 0.30-0.44 %, every scene 100 % within 2 %; the shade pass's time follows the count
-#: (0.9 ns per pixel and virtual light here, whatever the setting). Without the near-field
-#: guard it wrote 0.6x, but at 160x120 (blocks far larger in space) vpl went from 2.0 %
-#: to 4.2 % rel-RMSE (pixels up to 82 % off between the samples); with it, 160x120 keeps
-#: its errors (clusters/glossy/vpl/volume seeds 3-5: rel-RMSE within +0.0004, no new pixel
-#: over 5 %) at 0.9x the virtual lights. Down to one level, never none: before the guard,
-#: writing small nodes as themselves left 20-50 % outliers (1 in 300 pixels at 160x120).
-STRATA_THRESHOLD = 0.5
-#: ... and with ``horizon_spread`` (the default), whose virtual lights are better
-#: estimates where they straddle a pixel's horizon: 1.0, measured (1920x1080, 1e6 lights,
-#: 2048 sample pixels against float64; tuning seeds 0/1 of clusters, vpl, volume,
-#: directional, materials, windowed, far, glossy; clusters/far/directional 300): 0.67-0.80x
-#: the virtual lights of 0.5 for rel-RMSE +0.01-0.13 points (0.25-0.40 %), every scene
-#: 100 % within 2 %. Not for windowed lights: seed 0 went from 100 % to 99.9 % within 2 %
-#: (0.56 -> 0.70 %), held-out seed 401 to 98.9 % (0.92 %; 99.8 % at 0.5).
-STRATA_THRESHOLD_SPREAD = 1.0
-
-
-def effective_strata(options: dict, lights) -> int:
-    """The ``strata`` a lightcuts call with ``options`` (all of them, defaults included)
-    uses on ``lights``: the option, or by default 2, but 3 for windowed lights' shared
-    cuts (``cut_block > 1``, ``cut_reuse="sum"``) of representatives: one light's window
-    radius stands for a node, and deeper strata average more of them. Their centroids
-    (the default) take 2: with their window mixtures (:func:`window_mixture`) or the
-    spread; without, strata 2 was 97.95-99.9 % within 2 % (windowed_strata_s9.md)."""
-    if options["strata"] is not None:
-        return int(options["strata"])
-    shared = int(options["cut_block"]) > 1 and options["cut_reuse"] == "sum"
-    if shared and lights.attenuation == "windowed":
-        spread = effective_horizon_spread(options, lights)
-        return 2 if spread or window_mixture(lights, options["estimate"], spread) else 3
-    return 2
-
-
-def window_mixture(lights, estimate: str, spread: bool) -> bool:
-    """Whether shared cuts shade ``lights``' virtual lights with their window mixtures
-    (:func:`~.virtual_lights.mixture_fields`): windowed centroids without the spread; small
-    far members then go down to the node itself (``WRITE_MIN_LEVELS=0``: 0.86x the virtual
-    lights). 1920x1080, 1e6 lights, 2048 pixels, seeds 0 / 601 / 700 / 800: 100 / 99.95 /
-    99.7 / 100 % within 2 % (strata 2 without: 98.5 / 99.3 / 99.6 %); 1.17x s per light."""
-    return lights.attenuation == "windowed" and estimate == "centroid" and not spread
-
-
-def effective_strata_threshold(options: dict, lights) -> float:
-    """The ``strata_threshold`` a shared-cut call with ``options`` (all of them) uses on
-    ``lights``: the option, or by default :data:`STRATA_THRESHOLD_SPREAD` with
-    ``horizon_spread`` but for windowed lights, else :data:`STRATA_THRESHOLD`, and 0 with
-    ``criterion="hoeffding"`` (its range counts every member's strata)."""
-    if options["strata_threshold"] is not None:
-        return float(options["strata_threshold"])
-    if options["criterion"] == "hoeffding":
-        return 0.0
-    coarse = effective_horizon_spread(options, lights) and lights.attenuation != "windowed"
-    return STRATA_THRESHOLD_SPREAD if coarse else STRATA_THRESHOLD
-
-
-def check_shared_options(options: dict) -> None:
-    """ValueError for a shared-cut option given where it does not apply: ``options`` holds
-    the call's ``cut_block``, ``cut_reuse``, ``criterion``, ``estimate``,
-    ``strata_threshold`` and ``horizon_spread``."""
-    shared = int(options["cut_block"]) > 1 and options["cut_reuse"] == "sum"
-    got = f"got cut_block={options['cut_block']}, cut_reuse={options['cut_reuse']!r}"
-    threshold = options["strata_threshold"]
-    if threshold is not None and not shared:
-        raise ValueError(
-            f"strata_threshold={threshold!r} applies to shared cuts only (cut_block > 1 with "
-            f"cut_reuse='sum'; {got}): leave strata_threshold=None"
-        )
-    if threshold and options["criterion"] == "hoeffding":
-        raise ValueError(
-            f"strata_threshold={threshold!r} does not apply to criterion='hoeffding' "
-            "(its rule's range, the strata spread, assumes every member written `strata` "
-            "levels down): use strata_threshold=0 or None, or criterion='walter' or 'bound'"
-        )
-    if options["horizon_spread"] and (not shared or options["estimate"] != "centroid"):
-        raise ValueError(
-            "horizon_spread=True applies to shared cuts of node centroids only (cut_block > 1, "
-            f"cut_reuse='sum', estimate='centroid'; {got}, estimate={options['estimate']!r}): "
-            "leave horizon_spread=None"
-        )
-
-
-def effective_horizon_spread(options: dict, lights) -> bool:
-    """Whether a shared-cut call with ``options`` (all of them) shades the virtual lights of
-    ``lights`` with their nodes' spread (:mod:`manylights.lighttree_spread`): the option,
-    or by default with ``estimate="centroid"`` but for windowed lights
-    (:func:`effective_strata`: with it they would need strata 2 to gain, and miss on a
-    held-out seed). Measured
-    (benchmarks/results/heldout_1080p_s8.md: 1920x1080, 1e6 lights, 2048 sample pixels
-    against float64; clusters, far and directional seed 300, whose box tops a light
-    cluster straddles): at the same written levels (strata_threshold 1.0), within 2 % from
-    98.9 / 98.9 / 98.7 % to 100 %, rel-RMSE 0.35 -> 0.28 %, 0.32 -> 0.25 %, 0.52 -> 0.40 %,
-    the worst pixel 4.3 / 3.8 / 3.2 % -> 1.9 / 1.8 / 1.7 %. The shade pass costs
-    1.2-1.3x per virtual light with it (the horizon terms only for members the select
-    pass flags as straddling a sample pixel's plane or near the samples, about 30 % of
-    them, and there only in work-items where some lane's |N.(c - x)| is below the
-    record's spread bound; the spread fields in an array of their own, read for those
-    rows only: with 21-real rows in one array it cost 1.45x on windowed lights)."""
-    if options["horizon_spread"] is not None:
-        return bool(options["horizon_spread"])
-    return options["estimate"] == "centroid" and lights.attenuation != "windowed"
 
 
 def launch_select(request, select, bufs, stats, *, first, last, smp, vec, dtype, **arguments):
