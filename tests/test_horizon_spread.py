@@ -47,6 +47,21 @@ def test_node_covariances_are_weighted_covariances(rng):
     np.testing.assert_allclose(np.sort(cov_moved[:, :3].sum(1)), traces, rtol=1e-6, atol=1e-9)
 
 
+def test_node_variances_are_the_covariance_traces(rng):
+    """node_variances (one bottom-up sum) is the trace of node_covariances to 1e-9 of it,
+    0 for nodes without point-light intensity; get_variances gives the same, and the
+    covariances' trace once those are cached."""
+    lights = mixed_lights(rng, 300, directional=0.2)
+    tree = lighttree.build_tree(lights)
+    trace = lighttree_spread.node_covariances(tree, lights)[:, :3].sum(axis=1)
+    var = lighttree_spread.node_variances(tree, lights)
+    assert var.shape == (tree.n_internal,) and np.any(var == 0) and np.any(var > 0)
+    np.testing.assert_allclose(var, trace, rtol=1e-9, atol=1e-12 * trace.max())
+    np.testing.assert_allclose(lighttree_spread.get_variances(tree, lights), var, rtol=0)
+    lighttree_spread.get_covariances(tree, lights)
+    np.testing.assert_array_equal(lighttree_spread.get_variances(tree, lights), trace)
+
+
 @pytest.mark.parametrize("m", np.linspace(-2.0, 2.0, 9))
 @pytest.mark.parametrize("a", [0.0, 0.3, 1.0])
 def test_horizon_terms_are_uniform_expectations(m, a):

@@ -123,14 +123,28 @@ def sum_bottom_up(table: np.ndarray, columns: np.ndarray, levels: list[np.ndarra
             quantity[level] = quantity.take(ra) + quantity.take(rb)
 
 
+def leaf_weights(tree: LightTree, lights: Lights) -> np.ndarray:
+    """``(leaves,)`` float64: each leaf's scalar intensity ``w_i = I_i · Σ_channels C_i``,
+    in tree order (the colour sum taken before the gather: 1e6 lights in 0.02 s, where
+    ``lights.radiance`` gathered and summed took 0.1-0.2 s).
+
+    >>> import numpy as np, manylights as ml
+    >>> from manylights import lighttree
+    >>> lights = ml.Lights([[0, 0, 1, 1], [2, 0, 1, 1]], [[1, 1, 1], [1, 0, 0]], [1.0, 3.0])
+    >>> sorted(leaf_weights(lighttree.build_tree(lights), lights).tolist())
+    [3.0, 3.0]
+    """
+    colour_sum = np.asarray(lights.color, np.float64).sum(axis=1)
+    return (colour_sum * np.asarray(lights.intensity, np.float64)).take(tree.order)
+
+
 def node_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
     """The :class:`NodeCentroids` of ``tree`` over ``lights`` (see the module docstring)."""
     n = tree.n_internal
     order = tree.order
     # (np.take: 1.6x as fast as fancy indexing for these row gathers)
     pos = np.take(np.asarray(lights.position, np.float64), order, axis=0)[:, :3]
-    rgb = np.take(np.asarray(lights.radiance, np.float64), order, axis=0)
-    leaf_w = rgb.sum(axis=1)
+    leaf_w = leaf_weights(tree, lights)
     leaf_ir = (
         np.zeros(order.size) if lights.radius is None else 1.0 / np.asarray(lights.radius)[order]
     )
@@ -144,7 +158,8 @@ def node_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
     # along contiguous rows (row gathers of (k, 3) arrays took 3x as long)
     table = np.zeros((4, n + order.size))
     table[0, n:] = leaf_w
-    table[1:, n:] = (leaf_w[:, None] * leaf_pos).T
+    for a in range(3):  # (axis by axis: a transposed (leaves, 3) product took 0.09 s)
+        np.multiply(leaf_w, leaf_pos[:, a], out=table[1 + a, n:])
     any_directional = bool(np.any(directional))
     if any_directional:  # directional: the chosen light's direction
         pick = np.zeros((n + order.size, 3))
@@ -156,11 +171,12 @@ def node_centroids(tree: LightTree, lights: Lights) -> NodeCentroids:
             pa, pb = pick[columns[level, 0]], pick[columns[level, 1]]
             better_b = np.einsum("jk,kj->k", table[1:, level], pb - pa) > 0
             pick[level] = np.where(better_b[:, None], pb, pa)
-    w, wp = table[0, :n], table[1:, :n].T
+    w = table[0, :n]
     lit = w > 0
     safe = np.where(lit, w, 1.0)
-    centre = 0.5 * (tree.lo + tree.hi)
-    position = np.where(lit[:, None], wp / safe[:, None], centre)
+    position = np.ascontiguousarray((table[1:, :n] / safe).T)
+    if not lit.all():
+        position[~lit] = 0.5 * (tree.lo[~lit] + tree.hi[~lit])  # (the box centre)
     # (rounding: keep it in the box, where the bounds hold)
     position = np.clip(position, tree.lo, tree.hi)
     if any_directional:

@@ -36,7 +36,7 @@ import numpy as np
 
 from ..lighttree_moments import get_centroids
 from ..lighttree_pack import get_packed
-from ..lighttree_spread import get_covariances
+from ..lighttree_spread import get_covariances, get_variances
 from ..metrics import per_pixel_rel_error, rel_rmse
 from ..pixels import foreground_index, select_pixels, window_mosaic
 from . import lightcuts, shared_cut_options
@@ -222,7 +222,7 @@ def _build_ahead(request: ShadeRequest, dtype, d: dict):
     mixture = shared_cut_options.window_mixture(lights, d["estimate"], spread)
     if spread or mixture:
         get_centroids(tree, lights)
-        get_covariances(tree, lights)
+        (get_covariances if spread else get_variances)(tree, lights)
     tree_buffers(request, nodes, leaves, dtype)  # (kept: the nodes' and leaves' copies)
     vls = get_virtual_lights(tree, lights, nodes, leaves, dtype, d["estimate"], spread, mixture)
     table_buffers(request.device, vls)

@@ -55,7 +55,7 @@ from ..device import layout
 from ..device.buffers import output_planes, read_only
 from ..device.kernel_interface import SHADE_BRUTE, SHADE_LIGHTCUTS
 from ..lighttree_moments import get_centroids
-from ..lighttree_spread import get_covariances
+from ..lighttree_spread import get_covariances, get_variances
 from ..progress import progress_bar
 from .block_pixels import BlockPixelsJob
 from .brute import enqueue_shade
@@ -163,10 +163,11 @@ def run_blocks(
     covariances = []  # (their future: the table waits for it rather than computing again)
     with BlockPixelsJob(gbuffer, cut_block=cut_block, vec=vec, dtype=dt) as job:
 
-        def on_tree(tree):  # the covariances (spread, mixture) on a host thread meanwhile
+        def on_tree(tree):  # the covariances (spread; mixture: their traces) meanwhile
             if spread or mixture:
                 get_centroids(tree, lights)  # (the pack's too: computed once, here)
-                covariances.append(job.submit(get_covariances, tree, lights))
+                moments = get_covariances if spread else get_variances
+                covariances.append(job.submit(moments, tree, lights))
 
         cfg, tree, nodes, leaves, select, times = tree_program(
             request,

@@ -15,8 +15,8 @@ import numpy as np
 
 from ..device import layout
 from ..device.buffers import kept_read_only
-from ..lighttree_moments import get_centroids
-from ..lighttree_spread import get_covariances
+from ..lighttree_moments import get_centroids, leaf_weights
+from ..lighttree_spread import get_covariances, get_variances
 
 #: Largest ``4σ²/r²`` of a window mixture's second-order term (σ = 0.16 r): the expansion
 #: holds for nodes small against the radius; past it the term overshoots near the window's
@@ -109,14 +109,14 @@ def mixture_fields(tree, lights, leaf_inv_radius, dt) -> np.ndarray:
     leaf_ir = np.asarray(leaf_inv_radius, np.float64)
     out = np.zeros((n + leaf_ir.size, layout.MIXTURE_STRIDE), dt)
     out[n:, layout.MIXTURE_INV_RADIUS_B] = leaf_ir
-    leaf_w = np.asarray(lights.radiance, np.float64)[tree.order].sum(axis=1)
+    leaf_w = leaf_weights(tree, lights)
     node_w = tree.radiance.sum(axis=1)
     ref = tree.child
     w = np.where(ref >= 0, node_w[np.maximum(ref, 0)], leaf_w[-1 - np.minimum(ref, -1)])
     total = w.sum(axis=1)
     f = np.divide(w[:, 1], total, out=np.zeros(n), where=total > 0)
     ir_a, ir_b = child_inv_radius(tree, leaf_ir, 0), child_inv_radius(tree, leaf_ir, 1)
-    sigma2 = get_covariances(tree, lights)[:, :3].sum(axis=1) / 3
+    sigma2 = get_variances(tree, lights) / 3
     out[:n, layout.MIXTURE_INV_RADIUS_B] = ir_b
     out[:n, layout.MIXTURE_FRACTION_B] = f
     out[:n, layout.MIXTURE_CURVATURE_A] = np.minimum(4 * sigma2 * ir_a * ir_a, MAX_CURVATURE)
