@@ -71,7 +71,9 @@ def download_lists(dc, out_buf, comp_buf, lists: PixelLists, out: np.ndarray, *,
         dc, out_buf, comp_buf, lists.index.size, out.dtype, compensated=compensated
     )
     valid = lists.index >= 0
-    out[lists.index[valid]] = planes[:, valid].T
+    rows = lists.index[valid]
+    for c in range(3):  # (channel by channel: 0.1 s at 1920x1080, the (n, 3) rows 0.2 s)
+        out[rows, c] = planes[c][valid]
 
 
 def padded_to_groups(lists: PixelLists, vec: int, group: int) -> PixelLists:
