@@ -149,7 +149,7 @@ ML_INLINE realv add_ref(const int r, __global const real *nodes,
 #elif CRITERION == CRITERION_BOUND
     return min(max(u - l, ZERO), (realv)(VAL_MAX));
 #else
-    return min(walter_val(u, l), (realv)(VAL_MAX));
+    return min(walter_val(u, l, nd, p), (realv)(VAL_MAX));
 #endif
 }
 

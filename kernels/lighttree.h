@@ -225,31 +225,68 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
     *l = att_lo * ul;
 }
 
-/* CRITERION_WALTER's val of a node of bounds u >= l at a lane (cutnodes.h add_ref): U, and
- * STRADDLE_WEIGHT * U where l = 0 < u, i.e. where the node straddles the pixel's horizon
- * (the cosine's lower bound is 0). There max(0, N.L) is convex over the node, so the one
- * estimate at the centroid or representative is biased low, the same way at neighbouring
- * pixels, and such nodes are refined to eps / STRADDLE_WEIGHT. Measured (tuning seeds 0-3,
- * 1e6 lights, 480x256 mosaic): volume seed 2 from 97.9 % to 99.4 % of pixels within 2 %,
- * cuts +2-4 % on the other families, at weight 1.5. Weight 2.5 (1920x1080, 1e6 lights,
- * 2048 sample pixels): volume seed 100, whose flat top of a box was 2.1-2.4 % low on its
- * whole face, from 98.4 % to 99.9 % within 2 %, cuts +5 % (vpl seed 0), +2.5 % (glossy
- * seed 1), +5 % (volume 100); weight 4 gained nothing more. Not for windowed lights:
- * l = 0 there also where a window closes, which the radius bands (lighttree.py) already
- * handle, and the weight cost them 1.44x on the full frame. */
-#if ATTENUATION == ATTENUATION_WINDOWED
-ML_INLINE realv walter_val(const realv u, const realv l)
-{
-    (void)l;
-    return u;
-}
-#else
-#define STRADDLE_WEIGHT ((real)2.5f)
-ML_INLINE realv walter_val(const realv u, const realv l)
-{
-    return select(u, u * STRADDLE_WEIGHT, (l <= ZERO) & (u > ZERO));
-}
+/* CRITERION_WALTER's val of internal node nd of bounds u >= l at a lane (cutnodes.h
+ * add_ref): U, and STRADDLE_WEIGHT * U where l = 0 < u, i.e. where the node straddles the
+ * pixel's horizon (the cosine's lower bound is 0). There max(0, N.L) is convex over the
+ * node, so the one estimate at the centroid or representative is biased low, the same way
+ * at neighbouring pixels, and such nodes are refined to eps / STRADDLE_WEIGHT. Measured
+ * (tuning seeds 0-3, 1e6 lights, 480x256 mosaic): volume seed 2 from 97.9 % to 99.4 % of
+ * pixels within 2 %, cuts +2-4 % on the other families, at weight 1.5. Weight 2.5
+ * (1920x1080, 1e6 lights, 2048 sample pixels): volume seed 100, whose flat top of a box
+ * was 2.1-2.4 % low on its whole face, from 98.4 % to 99.9 % within 2 %, cuts +5 % (vpl
+ * seed 0), +2.5 % (glossy seed 1), +5 % (volume 100); weight 4 gained nothing more.
+ *
+ * Windowed lights: l = 0 also where a window closes, so the horizon is told from the box:
+ * box_plane_gap. With -D WINDOW_STRADDLE=1 (their summed shared cuts,
+ * methods/shared_cuts.py) such nodes get WINDOW_STRADDLE_WEIGHT * U and the others
+ * WINDOW_OPEN_WEIGHT * U: the rule of eps 2 eps for nodes wholly on one side and eps / 2
+ * across the horizon, where the window mixture's estimate (no horizon spread) was biased
+ * low (windowed seed 1100: -0.43 % over the image, 98.6 % of pixels within 2 %). Measured
+ * (1920x1080, 1e6 lights, 2048 sample pixels against float64, cut_block 6, tuning seeds
+ * 0 / 601 / 700 / 1100 / 1104; within 2 %, virtual lights per pixel): without, eps 3 %:
+ * 100 / 100 / 99.90 / 99.12 / 99.76 %, 2582 / 2371 / 2104 / 2314 / 2139; with (2, 1/2):
+ * 99.46 / 99.90 / 99.95 / 99.95 / 99.66 %, 2245 / 1973 / 1871 / 1975 / 1725; (2.5 / 3,
+ * 3 / 4): seed 1100 99.37 %; (1.25, 1 / 1.2, eps 4 % / 3.3 %): 2214 virtual lights on
+ * seed 1100 for 99.90 %. The plain weight (l = 0 < u) cost windowed lights 1.44x. */
+#ifndef WINDOW_STRADDLE
+#define WINDOW_STRADDLE 0
 #endif
+#define STRADDLE_WEIGHT ((real)2.5f)
+#define WINDOW_STRADDLE_WEIGHT ((real)2.0f)
+#define WINDOW_OPEN_WEIGHT ((real)0.5f)
+
+/* |N.(b - x)| - e for node nd's box of centre b and half extent e = |N|.h along N (h its
+ * half sizes): negative at the lanes whose tangent plane the box straddles. */
+ML_INLINE realv box_plane_gap(__global const real *nd, const surface_t *p)
+{
+    const real hx = (real)0.5f * (nd[NODE_HI] - nd[NODE_LO]),
+               hy = (real)0.5f * (nd[NODE_HI + 1] - nd[NODE_LO + 1]),
+               hz = (real)0.5f * (nd[NODE_HI + 2] - nd[NODE_LO + 2]);
+    const v3 b = {nd[NODE_LO] + hx - p->x.x, nd[NODE_LO + 1] + hy - p->x.y,
+                  nd[NODE_LO + 2] + hz - p->x.z};
+    const realv e = fabs(p->n.x) * hx + fabs(p->n.y) * hy + fabs(p->n.z) * hz;
+    return fabs(dot3(p->n, b)) - e;
+}
+
+ML_INLINE realv walter_val(const realv u, const realv l, __global const real *nd,
+                           const surface_t *p)
+{
+#if ATTENUATION == ATTENUATION_WINDOWED
+    (void)l;
+#if WINDOW_STRADDLE
+    return u * select((realv)(WINDOW_OPEN_WEIGHT), (realv)(WINDOW_STRADDLE_WEIGHT),
+                      (box_plane_gap(nd, p) < ZERO) & (u > ZERO));
+#else
+    (void)nd;
+    (void)p;
+    return u;
+#endif
+#else
+    (void)nd;
+    (void)p;
+    return select(u, u * STRADDLE_WEIGHT, (l <= ZERO) & (u > ZERO));
+#endif
+}
 
 /* How an inner node is estimated (-D ESTIMATE, layout.h codes):
  *  ESTIMATE_REPRESENTATIVE: its representative leaf's radiance times the node's ratio

@@ -31,11 +31,12 @@ class ProbedWeights(NamedTuple):
     s: np.ndarray
 
 
-#: The probe kernel: per work-item (VEC pixels), the surface, then ``{setup}``, then for
+#: The probe kernel (``{include}``: the header of the function probed): per work-item (VEC
+#: pixels), the surface, then ``{setup}``, then for
 #: every record ``r`` (``rec``; its ``extra`` row) the statement ``{call}``, which sets
 #: ``wd`` and ``ws``; they are written to ``wd_out``, ``ws_out`` at row ``r``.
 PROBE_SOURCE = r"""
-#include "lights.h"
+{include}
 __kernel void probe(__global const real *pos, __global const real *nrm, __global const int *mid,
                     __global const real *materials, __global const real *records,
                     __global const real *extra, const real d_min2, const int n_records,
@@ -57,13 +58,16 @@ __kernel void probe(__global const real *pos, __global const real *nrm, __global
 """
 
 
-def probe_weights(call, option, gb, lights, mats, records, extra, *, specular, setup=""):
-    """Build :data:`PROBE_SOURCE` around ``call`` (and ``setup``) with the scene's general
+def probe_weights(
+    call, option, gb, lights, mats, records, extra, *, specular, setup="", header="lights.h"
+):
+    """Build :data:`PROBE_SOURCE` around ``call`` (``setup``, ``header``) with the scene's general
     float32 options and ``option``, and run it over every pixel of ``gb`` in 4×4 tiles on
     ``records`` ``(k, LIGHT_STRIDE)`` and their ``extra`` rows."""
     dc = get_context()
     cfg = kernel_config(gb, lights, mats, precision="float32", specular=specular, specialize=False)
-    source = PROBE_SOURCE.replace("{setup}", setup).replace("{call}", call)
+    source = PROBE_SOURCE.replace("{include}", f'#include "{header}"')
+    source = source.replace("{setup}", setup).replace("{call}", call)
     prog = cl.Program(dc.context, source)
     with warnings.catch_warnings():  # (e.g. PoCL's float16 ABI notes without AVX-512)
         warnings.simplefilter("ignore", cl.CompilerWarning)

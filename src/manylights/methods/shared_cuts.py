@@ -180,6 +180,7 @@ def run_blocks(
                 f"-DWRITE_FINE={float(strata_threshold)!r}f",
                 f"-DWRITE_SPREAD={int(bool(horizon_spread))}",
                 f"-DWRITE_MIN_LEVELS={0 if mixture else 1}",
+                f"-DWINDOW_STRADDLE={int(mixture)}",
             ),
             tree_seed=tree_seed,
             strata=strata,
