@@ -236,24 +236,22 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
  * was 2.1-2.4 % low on its whole face, from 98.4 % to 99.9 % within 2 %, cuts +5 % (vpl
  * seed 0), +2.5 % (glossy seed 1), +5 % (volume 100); weight 4 gained nothing more.
  *
- * Windowed lights: l = 0 also where a window closes, so the horizon is told from the box:
- * box_plane_gap. With -D WINDOW_STRADDLE=1 (their summed shared cuts,
- * methods/shared_cuts.py) such nodes get WINDOW_STRADDLE_WEIGHT * U and the others
- * WINDOW_OPEN_WEIGHT * U: the rule of eps 2 eps for nodes wholly on one side and eps / 2
- * across the horizon, where the window mixture's estimate (no horizon spread) was biased
- * low (windowed seed 1100: -0.43 % over the image, 98.6 % of pixels within 2 %). Measured
- * (1920x1080, 1e6 lights, 2048 sample pixels against float64, cut_block 6, tuning seeds
- * 0 / 601 / 700 / 1100 / 1104; within 2 %, virtual lights per pixel): without, eps 3 %:
- * 100 / 100 / 99.90 / 99.12 / 99.76 %, 2582 / 2371 / 2104 / 2314 / 2139; with (2, 1/2):
- * 99.46 / 99.90 / 99.95 / 99.95 / 99.66 %, 2245 / 1973 / 1871 / 1975 / 1725; (2.5 / 3,
- * 3 / 4): seed 1100 99.37 %; (1.25, 1 / 1.2, eps 4 % / 3.3 %): 2214 virtual lights on
- * seed 1100 for 99.90 %. The plain weight (l = 0 < u) cost windowed lights 1.44x. */
+ * Windowed lights: l = 0 also where a window closes (the plain weight cost them 1.44x), so
+ * with -D WINDOW_STRADDLE=1 (their summed shared cuts, methods/shared_cuts.py) the horizon
+ * is told from the box instead (box_plane_gap): STRADDLE_WEIGHT * U where the node's box
+ * straddles the pixel's tangent plane. The window mixture's estimate has no horizon spread
+ * and was biased low there (seed 1100: -0.43 % over the image, 98.6 % within 2 %).
+ * Measured (1920x1080, 1e6 lights, 2048 sample pixels against float64, cut_block 6, eps
+ * 3 %, seeds 0 / 601 / 700 / 1100 / 1104 / 1108 / 1109; within 2 %, virtual lights per
+ * pixel): without, 100 / 100 / 99.90 / 99.12 / 99.76 / 100 / 98.68 %, 2582 / 2371 / 2104 /
+ * 2314 / 2139 / 2410 / 2189; with, 100 / 100 / 100 / 100 / 100 / 100 / 99.17 %, 2815 /
+ * 2513 / 2297 / 2499 / 2235 / 2571 / 2329 (1.04-1.09x). Refining the others less to pay
+ * for it failed: eps 6 % off the horizon and 1.5 % across it gave 98.68 % on seed 1108
+ * (held out until then), 4 % and 1.5 % 98.88 % on 1109. */
 #ifndef WINDOW_STRADDLE
 #define WINDOW_STRADDLE 0
 #endif
 #define STRADDLE_WEIGHT ((real)2.5f)
-#define WINDOW_STRADDLE_WEIGHT ((real)2.0f)
-#define WINDOW_OPEN_WEIGHT ((real)0.5f)
 
 /* |N.(b - x)| - e for node nd's box of centre b and half extent e = |N|.h along N (h its
  * half sizes): negative at the lanes whose tangent plane the box straddles. */
@@ -274,8 +272,7 @@ ML_INLINE realv walter_val(const realv u, const realv l, __global const real *nd
 #if ATTENUATION == ATTENUATION_WINDOWED
     (void)l;
 #if WINDOW_STRADDLE
-    return u * select((realv)(WINDOW_OPEN_WEIGHT), (realv)(WINDOW_STRADDLE_WEIGHT),
-                      (box_plane_gap(nd, p) < ZERO) & (u > ZERO));
+    return select(u, u * STRADDLE_WEIGHT, (box_plane_gap(nd, p) < ZERO) & (u > ZERO));
 #else
     (void)nd;
     (void)p;

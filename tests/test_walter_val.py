@@ -35,15 +35,15 @@ def floor_and_boxes(eye):
 @pytest.mark.parametrize(
     ("attenuation", "option", "above", "across"),
     [
-        ("windowed", "-DWINDOW_STRADDLE=1", 0.5, 2.0),  # shared cuts of window mixtures
+        ("windowed", "-DWINDOW_STRADDLE=1", 1.0, 2.5),  # shared cuts of window mixtures
         ("windowed", "-DWINDOW_STRADDLE=0", 1.0, 1.0),
         ("inverse_square", "-DWINDOW_STRADDLE=1", 2.5, 2.5),  # l = 0 < u: STRADDLE_WEIGHT
     ],
 )
 def test_walter_val_weights(rng, attenuation, option, above, across):
-    """Windowed lights with WINDOW_STRADDLE: U/2 for a box wholly above every pixel's
-    tangent plane, 2U for one across it, 0 where U = 0; without it U; other lights
-    STRADDLE_WEIGHT · U wherever L = 0 < U, the box aside."""
+    """Windowed lights with WINDOW_STRADDLE: U for a box wholly above every pixel's
+    tangent plane, STRADDLE_WEIGHT · U (2.5 U) for one across it, 0 where U = 0; without
+    it U; other lights STRADDLE_WEIGHT · U wherever L = 0 < U, the box aside."""
     eye = np.array([0.9, -2.0, 3.0])
     gb, nodes = floor_and_boxes(eye)
     lights = random_lights(rng, n=4, attenuation=attenuation, directional=0.0)

@@ -30,8 +30,8 @@ Stopping rules (``criterion``), per pixel, ``E`` its estimate (RGB norm, ambient
 ``"walter"`` (default)
     the paper's rule: every inner cut node has ``U <= ε · ‖E‖``, and ``2.5 · U <= ε · ‖E‖``
     where the node straddles the pixel's horizon (``L = 0``; windowed lights' summed shared
-    cuts: ``2 · U`` where its box straddles the tangent plane, ``U / 2`` elsewhere;
-    ``kernels/lighttree.h`` ``walter_val``). Guarantees nothing per pixel (the sum of the
+    cuts: where its box straddles the pixel's tangent plane; ``kernels/lighttree.h``
+    ``walter_val``). Guarantees nothing per pixel (the sum of the
     nodes' errors is not bounded); its error is measured (table).
 ``"bound"``
     ``Σ (U − L) <= ε' · ‖E‖``. **Deterministic**, per pixel, for either estimate:
