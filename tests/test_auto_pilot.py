@@ -60,6 +60,26 @@ def test_truth_pixels_spread_over_every_window():
     assert np.all(np.abs(first - share / 2) <= 1.5)
 
 
+@pytest.mark.parametrize(
+    ("attenuation", "precision", "edge"),
+    [("inverse_square", "float32", 16), ("windowed", "float32", 24), ("windowed", "float64", 16)],
+)
+def test_pilot_windows_hold_whole_default_blocks(attenuation, precision, edge):
+    """The pilot's windows are 16x16, or the lightcuts default's block where larger
+    (windowed lights: 6x6 tiles of 4x4 in float32; float64's 2x2 tiles give 12 < 16), as
+    many as pilot_pixels makes 16x16 windows, and the truth pixels' windows are those
+    windows: 2 truth pixels in each of 64 on a plane."""
+    req = plane_request(attenuation=attenuation)
+    req = req.derive(precision=precision) if precision != "float32" else req
+    assert auto_pilot.pilot_window(req) == edge
+    pilot = auto_pilot.make_pilot(req, pilot_pixels=64 * W * W, truth_pixels=128, seed=3,
+                                  precision=precision)  # fmt: skip
+    assert pilot.request.gbuffer.shape == (8 * edge, 8 * edge)
+    assert sorted(windows_of(pilot)) == [2] * 64
+    rows, cols = np.divmod(pilot.pick, 8 * edge)
+    np.testing.assert_array_equal(pilot.window, (rows // edge) * 8 + cols // edge)
+
+
 def fake_pilot(windows: int, per_window: int) -> auto_pilot.Pilot:
     n = windows * per_window
     pilot = auto_pilot.Pilot(None, 1.0, False, np.arange(n), np.repeat(np.arange(windows),

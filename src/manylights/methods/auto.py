@@ -7,8 +7,8 @@ How it chooses (:func:`choose`; the model is :mod:`.auto_cost`):
    pixel-light; measured once, kept in memory and on disk) predicts brute force's time
    (foreground pixels × lights). If it is under what a pilot would cost (the truth pixels
    and :data:`.auto_cost.PILOT_RUNS` candidates' runs), brute force is chosen, no pilot.
-2. Otherwise a *pilot* (:mod:`.auto_pilot`): about ``pilot_pixels`` pixels in
-   full-resolution windows of :data:`.auto_pilot.PILOT_WINDOW` pixels spread over the
+2. Otherwise a *pilot* (:mod:`.auto_pilot`): about ``pilot_pixels`` pixels in 16-pixel
+   windows (24 for windowed lights' blocks, as many: :func:`.auto_pilot.pilot_window`) over the
    image (so tiles and shared-cut blocks keep their size;
    :func:`manylights.pixels.window_mosaic`) and ``truth_pixels`` of its foreground
    pixels, a systematic sample spread over every window, shaded by brute force (float64,

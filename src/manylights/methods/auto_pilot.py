@@ -43,11 +43,12 @@ from . import lightcuts, shared_cut_options
 from .auto_cost import TREE_METHODS
 from .block_pixels import prepare_ahead
 from .protocol import ShadeRequest, run_method
-from .tree_driver import tree_buffers
+from .tree_driver import tile_side, tree_buffers
 from .virtual_lights import get_virtual_lights, table_buffers
 
 #: Edge of the pilot's windows in pixels: a multiple of every screen tile and block the
-#: methods use by default (4x4 tiles, 16x16 shared-cut blocks), so they see full-size ones.
+#: methods use by default (4x4 tiles, 16x16 shared-cut blocks), so they see full-size ones;
+#: larger where the lightcuts default's blocks are (:func:`pilot_window`).
 PILOT_WINDOW = 16
 #: Truth pixels are shaded in this many stages (the first decides the clear cases).
 STAGES = 2
@@ -95,20 +96,38 @@ class Pilot:
         return float(np.sqrt(np.mean(np.sum(self.truth**2, axis=1))))
 
 
+def pilot_window(request: ShadeRequest) -> int:
+    """Edge of the pilot's windows for ``request``: :data:`PILOT_WINDOW`, or the lightcuts
+    default's blocks where larger (windowed lights': 24x24 pixels in float32), so that the
+    render auto most likely chooses sees whole blocks. With 16-pixel windows each of those
+    blocks took parts of up to four windows far apart in the image, and its cut was theirs
+    together: windowed seed 1110's pilot measured 2058 nodes and 7326 virtual lights a
+    pixel for the default against the render's 1105 and 2697, predicted 34.7 s for an 11 s
+    render, and its runs took 2.3 s."""
+    side = tile_side(request.kernel_config().vec)
+    block = shared_cut_options.effective_cut_block(lightcuts.DEFAULTS, request.lights) * side
+    return max(PILOT_WINDOW, block)
+
+
 def make_pilot(request, *, pilot_pixels, truth_pixels, seed, precision) -> Pilot | None:
     """The pilot of ``request`` (None if its windows hold no foreground pixel)."""
-    mosaic, scale = window_mosaic(request.gbuffer, int(pilot_pixels), PILOT_WINDOW)
+    edge = pilot_window(request)
+    # (pilot_pixels counts PILOT_WINDOW-sized windows: larger ones keep their number, which
+    # the bound resamples; 24-pixel windows in 16384 pixels were 28, and seed 1106's bound
+    # 0.64 % against 0.41 % with 64)
+    pixels = int(pilot_pixels) * edge * edge // (PILOT_WINDOW * PILOT_WINDOW)
+    mosaic, scale = window_mosaic(request.gbuffer, pixels, edge)
     whole = mosaic is request.gbuffer
     fg = foreground_index(mosaic)
     if fg.size == 0:
         return None
     h, w = mosaic.shape
-    if whole:  # (not a mosaic: 16x16 cells of the image stand for its windows)
-        gx = -(-w // PILOT_WINDOW)
+    if whole:  # (not a mosaic: cells of the window's size stand for its windows)
+        gx = -(-w // edge)
     else:
-        gx = w // PILOT_WINDOW
+        gx = w // edge
     rows, cols = np.divmod(fg, w)
-    win = (rows // PILOT_WINDOW) * gx + cols // PILOT_WINDOW
+    win = (rows // edge) * gx + cols // edge
     rng = np.random.default_rng(seed)
     # window order, a seeded order within each window, then every k-th from a seeded start
     order = np.lexsort((rng.random(fg.size), win))
