@@ -30,7 +30,7 @@ import manylights as ml
 from heldout import scene_arguments  # (this folder)
 from manylights.bench import scenes
 from manylights.methods import auto
-from stopping_rules import done_keys, fresh
+from stopping_rules import append, done_keys, fresh, pending_scenes
 
 
 def timed(scene, lights, method: str, opts: dict) -> tuple[float, dict]:
@@ -80,22 +80,16 @@ def run(args) -> None:
     path = out / "auto_overhead.jsonl"
     done = done_keys(path)
     scenes.make_scene(args.families[0], (64, 36), 0)  # (starts the renderer)
-    for n in args.lights:
-        for fam in args.families:
-            for seed in args.seeds:
-                key = f"{fam}/{seed}/{n}"
-                if key in done:
-                    continue
-                row = {"key": key, **one(fam, seed, n, args.rounds)}
-                with path.open("a") as f:
-                    f.write(json.dumps(row, default=str) + "\n")
-                print(
-                    f"{key}: auto {min(row['auto_s']):.2f} s, {row['chosen']['method']} "
-                    f"{row['chosen']['options'] or 'default'} alone {min(row['alone_s']):.2f} s: "
-                    f"{row['extra_best_s']:+.2f} s ({row['extra_best']:+.0%}), median "
-                    f"{row['extra_median_s']:+.2f} s; load {row['load']:.1f}",
-                    flush=True,
-                )
+    for key, fam, seed, n in pending_scenes(done, args.lights, args.families, args.seeds):
+        row = {"key": key, **one(fam, seed, n, args.rounds)}
+        append(path, row)
+        print(
+            f"{key}: auto {min(row['auto_s']):.2f} s, {row['chosen']['method']} "
+            f"{row['chosen']['options'] or 'default'} alone {min(row['alone_s']):.2f} s: "
+            f"{row['extra_best_s']:+.2f} s ({row['extra_best']:+.0%}), median "
+            f"{row['extra_median_s']:+.2f} s; load {row['load']:.1f}",
+            flush=True,
+        )
 
 
 def report(args) -> None:

@@ -23,7 +23,7 @@ from heldout import scene_arguments, truth  # (this folder)
 from heldout import shade as timed_shade
 from manylights import metrics
 from manylights.bench import scenes
-from stopping_rules import done_keys, fresh
+from stopping_rules import append, done_keys, fresh, pending_scenes
 
 
 def shade(scene, lights, method, opts, pixels, ref):
@@ -110,21 +110,15 @@ def run(args) -> None:
     out.mkdir(parents=True, exist_ok=True)
     path = out / "auto_pilot.jsonl"
     done = done_keys(path)
-    for n in args.lights:
-        for fam in args.families:
-            for seed in args.seeds:
-                key = f"{fam}/{seed}/{n}"
-                if key in done:
-                    continue
-                row = {"key": key, **one(fam, seed, n, args.sample, args.baseline)}
-                with path.open("a") as f:
-                    f.write(json.dumps(row, default=str) + "\n")
-                a = row["auto"]
-                print(
-                    f"{key}: auto {a['wall_s']:.2f} s (cpu {a['cpu_s']:.2f}) {a['rel_rmse']:.2%} "
-                    f"overhead {a['overhead_s']:.2f} -> {a['chosen']} load {row['load']:.1f}",
-                    flush=True,
-                )
+    for key, fam, seed, n in pending_scenes(done, args.lights, args.families, args.seeds):
+        row = {"key": key, **one(fam, seed, n, args.sample, args.baseline)}
+        append(path, row)
+        a = row["auto"]
+        print(
+            f"{key}: auto {a['wall_s']:.2f} s (cpu {a['cpu_s']:.2f}) {a['rel_rmse']:.2%} "
+            f"overhead {a['overhead_s']:.2f} -> {a['chosen']} load {row['load']:.1f}",
+            flush=True,
+        )
 
 
 def _f(x, fmt) -> str:

@@ -31,7 +31,7 @@ import manylights as ml
 from manylights import metrics
 from manylights.bench import accuracy, families, scenes
 from manylights.pixels import select_pixels
-from stopping_rules import cpu_seconds, done_keys, fresh  # (this folder)
+from stopping_rules import append, cpu_seconds, done_keys, fresh  # (this folder)
 
 
 def parse_call(text: str) -> tuple[str, dict]:
@@ -185,8 +185,7 @@ def run(args) -> None:
                         load=os.getloadavg()[0],
                         **summary(method, st),
                     )
-                    with path.open("a") as f:
-                        f.write(json.dumps(row, default=str) + "\n")
+                    append(path, row)
                     print(
                         f"{key}: {wall:.2f} s (+raster {raster_s:.1f}) rel {row['rel_rmse']:.2%} "
                         f"w2 {row['within_2pct']:.3f} cut {row.get('cut_mean', 0):.0f} "

@@ -241,8 +241,20 @@ def done_keys(path: Path) -> set[str]:
 
 
 def append(path: Path, row: dict) -> None:
+    """Add ``row`` to the JSON-lines file ``path`` (values JSON lacks, as their str)."""
     with path.open("a") as f:
-        f.write(json.dumps(row) + "\n")
+        f.write(json.dumps(row, default=str) + "\n")
+
+
+def pending_scenes(done: set[str], lights, families, seeds):
+    """``(key, family, seed, n)`` of each scene not yet in ``done`` (:func:`done_keys`),
+    light counts outermost, ``key = "family/seed/n"``."""
+    for n in lights:
+        for fam in families:
+            for seed in seeds:
+                key = f"{fam}/{seed}/{n}"
+                if key not in done:
+                    yield key, fam, seed, n
 
 
 def scene_rows(args, mode: str, family: str, seed: int, resolution, n: int, settings):
