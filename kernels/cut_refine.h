@@ -186,7 +186,7 @@ ML_INLINE int lane_straddle(__global const real *nodes, const int r, const surfa
                   (real)0.5f * (lo[2] + hi[2]) - p->x.z};
     const realv e = (real)0.5f * (fabs(p->n.x) * (hi[0] - lo[0]) + fabs(p->n.y) * (hi[1] - lo[1]) +
                                   fabs(p->n.z) * (hi[2] - lo[2]));
-    return any((fabs(dot3(p->n, b)) < e) & (p->active != ZERO));
+    return any_lane((fabs(dot3(p->n, b)) < e) & (p->active != ZERO));
 }
 
 /* Reference r leaves the refinement for good: with WRITE_CUT it is written to the cut,
@@ -227,7 +227,7 @@ ML_INLINE void cut_add(cut_t *c, const int r, __global const real *nodes,
                        const int keyed, int *reps, realv *wds, realv *wss)
 {
     realv v = select(ZERO, add_ref(r, TREE_ARGS, p, &c->t, reps, wds, wss), p->active != ZERO);
-    if (r >= 0 && any(v > ZERO)) {
+    if (r >= 0 && any_lane(v > ZERO)) {
         queue_push(&c->q, r, v, keyed ? hmax(v * w) : 0);
         KAHAN(c->s2, c->cs2, SUM_TERM(v));
     } else {
@@ -281,11 +281,11 @@ ML_INLINE void refine_cut(cut_t *c, __global const real *nodes, __global const r
          * recomputed value, and before every stop. */
         const realv limit = sum_limit(tol, min(e, (realv)(E_CLAMP)));
         realv need = lanes_over(c->s2 - c->cs2, limit, active);
-        if (!any(need != ZERO) || any(c->s2 - c->cs2 < c->s2_fresh * (real)0x1p-10f)) {
+        if (!any_lane(need != ZERO) || any_lane(c->s2 - c->cs2 < c->s2_fresh * (real)0x1p-10f)) {
             cut_resum(c);
             need = lanes_over(c->s2_fresh, limit, active);
         }
-        if (!any(need != ZERO))
+        if (!any_lane(need != ZERO))
             break;
 #else
         const realv need = active;
@@ -293,7 +293,7 @@ ML_INLINE void refine_cut(cut_t *c, __global const real *nodes, __global const r
         real lo, hi;
         key_drift(e, w, &lo, &hi);
         /* (re-keying costs the cut's size: at most once per size / 4 refinements) */
-        if (first || ((any(need != refining) || lo < 1 / REKEY || hi > REKEY) &&
+        if (first || ((any_lane(need != refining) || lo < 1 / REKEY || hi > REKEY) &&
                       4 * since_rekey >= c->q.size)) {
             since_rekey = 0;
             refining = need;

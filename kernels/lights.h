@@ -169,12 +169,12 @@ ML_INLINE int point_reaches(__global const real *rec, __global const real *ext,
 #if ATTENUATION == ATTENUATION_WINDOWED && LIGHT_MIXTURE
     /* (a mixture reaches as far as its larger radius) */
     const real inv_r = fmin(rec[LIGHT_INV_RADIUS], mix[MIXTURE_INV_RADIUS_B]);
-    return any((dot3(p->n, t) > (realv)(below)) & (dot3(t, t) * (inv_r * inv_r) < ONE));
+    return any_lane((dot3(p->n, t) > (realv)(below)) & (dot3(t, t) * (inv_r * inv_r) < ONE));
 #elif ATTENUATION == ATTENUATION_WINDOWED
     const real inv_r = rec[LIGHT_INV_RADIUS];
-    return any((dot3(p->n, t) > (realv)(below)) & (dot3(t, t) * (inv_r * inv_r) < ONE));
+    return any_lane((dot3(p->n, t) > (realv)(below)) & (dot3(t, t) * (inv_r * inv_r) < ONE));
 #else
-    return any(dot3(p->n, t) > (realv)(below));
+    return any_lane(dot3(p->n, t) > (realv)(below));
 #endif
 }
 
@@ -268,7 +268,7 @@ ML_INLINE void spread_weights(__global const real *rec, __global const real *ext
     const realv inv_d = fast_rsqrt(d2, steps);
     const realv m = dot3(p->n, t);
     realv u, mean;
-    if (any(fabs(m) < (realv)(SPREAD_FIELD(ext, LIGHT_SPREAD_MAX)))) {
+    if (any_lane(fabs(m) < (realv)(SPREAD_FIELD(ext, LIGHT_SPREAD_MAX)))) {
         spread_horizon(ext, p, q, m, &u, &mean);
     } else {
         u = select(ZERO, ONE, m > ZERO);

@@ -35,6 +35,44 @@ typedef struct {
 
 inline realv dot3(v3 a, v3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
+/* A comparison of realv values: -1 (every bit) in the lanes where it holds, 0 elsewhere. */
+#if REAL_DOUBLE
+#define MASK_SCALAR long
+#else
+#define MASK_SCALAR int
+#endif
+typedef ML_CAT(MASK_SCALAR, VEC) maskv;
+
+/* any(m) and all(m) of a comparison m, as a tree of vector ORs (ANDs) down to two lanes.
+ * PoCL's any() and all() test the lanes one pair at a time: on AVX2, 16 lanes took about
+ * 45 instructions and 8 branches, a tenth of the list shade pass's loop over lights. */
+#if VEC == 16
+#define MASK_HALVES(m, op)                                                                 \
+    const ML_CAT(MASK_SCALAR, 8) h8_ = (m).lo op (m).hi;                                   \
+    const ML_CAT(MASK_SCALAR, 4) h4_ = h8_.lo op h8_.hi;                                   \
+    const ML_CAT(MASK_SCALAR, 2) h2_ = h4_.lo op h4_.hi;
+#elif VEC == 8
+#define MASK_HALVES(m, op)                                                                 \
+    const ML_CAT(MASK_SCALAR, 4) h4_ = (m).lo op (m).hi;                                   \
+    const ML_CAT(MASK_SCALAR, 2) h2_ = h4_.lo op h4_.hi;
+#elif VEC == 4
+#define MASK_HALVES(m, op) const ML_CAT(MASK_SCALAR, 2) h2_ = (m).lo op (m).hi;
+#elif VEC == 2
+#define MASK_HALVES(m, op) const ML_CAT(MASK_SCALAR, 2) h2_ = (m);
+#else
+#error "VEC must be 2, 4, 8 or 16"
+#endif
+ML_INLINE int any_lane(const maskv m)
+{
+    MASK_HALVES(m, |)
+    return (h2_.x | h2_.y) < 0;
+}
+ML_INLINE int all_lanes(const maskv m)
+{
+    MASK_HALVES(m, &)
+    return (h2_.x & h2_.y) < 0;
+}
+
 /* Kahan step (Kahan 1965): sum += term, c carrying the rounding error lost so far
  * (negated). Needs a compiler that does not reassociate: no -cl-fast-relaxed-math. */
 #define KAHAN(sum, c, term)                                                                \

@@ -173,7 +173,7 @@ __kernel void shade_stochastic(__global const real *restrict position, /* 3 plan
             const realv v = max(u_root[i] - l_root[i], ZERO);
             if (roots[i] < 0)
                 add_leaf(-1 - roots[i], leaves, &p, ONE, &cr, &cg, &cb);
-            else if (any(u_root[i] > ZERO))
+            else if (any_lane(u_root[i] > ZERO))
                 queue_push(&q, roots[i], v, hmax(v * w));
         }
         while (q.size > 0 && cut < samples) {
@@ -190,7 +190,7 @@ __kernel void shade_stochastic(__global const real *restrict position, /* 3 plan
                 ref_bounds(ch, TREE_ARGS_UPPER, &p, &u, &l);
                 u = select(ZERO, min(u, (realv)(1e30f)), active != ZERO);
                 const realv v = max(u - l, ZERO);
-                if (any(u > ZERO))
+                if (any_lane(u > ZERO))
                     queue_push(&q, ch, v, hmax(v * w));
             }
             cut++;

@@ -96,13 +96,13 @@ inline realv integer_power(realv x, realv s)
     /* s holds integers. A work-item whose lanes share one s (one material: most of them)
      * takes the scalar loop; the others, bit b of s picks the factor x^(2^b). */
     const real s0 = s.s0;
-    if (all(s == (realv)(s0)))
+    if (all_lanes(s == (realv)(s0)))
         return uniform_power(x, (int)s0);
     realv result = ONE;
     realv bits = s;
     for (int b = 0; b < SHININESS_BITS; ++b) {
         /* (the lanes of a work-item mostly share a material: stop at its highest bit) */
-        if (!any(bits > ZERO))
+        if (!any_lane(bits > ZERO))
             break;
         realv high = floor(bits * (real)0.5);
         result = select(result, result * x, bits - 2 * high > ZERO);
@@ -115,7 +115,7 @@ inline realv integer_power(realv x, realv s)
 #elif SPEC_POWER == SPEC_POWER_TABLE
     /* (one material's work-item: the scalar loop for its s alone, not every constant) */
     const real s0 = s.s0;
-    if (all(s == (realv)(s0)))
+    if (all_lanes(s == (realv)(s0)))
         return uniform_power(x, (int)s0);
     realv result = ZERO;
     POWER_CASE(0)
@@ -199,12 +199,12 @@ inline realv fractional_power(realv x, realv f)
 #if SHININESS_FRACTION == SHININESS_FRACTION_NONE
     return ONE;
 #else
-    if (!any(f > ZERO))
+    if (!any_lane(f > ZERO))
         return ONE;
 #if SHININESS_FRACTION == SHININESS_FRACTION_HALF
     return select(ONE, sqrt(x), f > ZERO);
 #else
-    if (all(f == (realv)(0.5f)))
+    if (all_lanes(f == (realv)(0.5f)))
         return sqrt(x); /* (a work-item of one material with a half: as FRACTION_HALF) */
 #if REAL_DOUBLE
     /* log2(0) = -inf: exp2(-inf) = 0 = 0^f for f > 0 */
