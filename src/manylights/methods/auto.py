@@ -19,7 +19,9 @@ How it chooses (:func:`choose`; the model is :mod:`.auto_cost`):
    relative are scaled by the pilot's RMS radiance) — are taken in the order of their
    *prior* predicted time (work measures before the pilot: a cut at ``max_cut``, …; ties by
    method name, then preset order; a light list's prior, which samples influence radii, only
-   where its cull alone does not rule it out). A candidate runs on the pilot (once) only if
+   where its cull alone does not rule it out; once a shared-cut lightcuts setting has run,
+   its siblings' priors are scaled by its predicted-to-prior ratio:
+   :func:`.auto_queue.rescale_siblings`). A candidate runs on the pilot (once) only if
    its prior time plus the run's own cost is under the best predicted time found so far
    (brute force's at first), the pilot's predicted cost stays within its budget
    (:data:`.auto_cost.OVERHEAD_SHARE` of that best, at least
@@ -49,11 +51,9 @@ import heapq
 import time
 from collections import OrderedDict
 
-import numpy as np
-
-from ..pixels import foreground_index
 from . import auto_cost as cost
 from .auto_pilot import await_tree, judge, make_pilot, meets, tree_ahead, verdict
+from .auto_queue import candidate_prior, candidate_queue, rescale_siblings
 from .auto_signature import fingerprint, signature, signature_later
 from .block_pixels import discard_ahead
 from .option_types import Integer, Real
@@ -68,8 +68,6 @@ from .protocol import (
     run_method,
 )
 
-#: Pilot pixels whose positions estimate light-list lengths before the pilot.
-LIST_SAMPLE = 64
 #: The parts of auto's choice timed in ``overhead_parts`` (besides signature and other).
 PARTS = ("calibration", "pilot", "truth", "priors", "runs", "tree", "scoring")
 
@@ -232,7 +230,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
     t0 = clock()
     ctx = dict(request=request, on_pilot=on_pilot, level=level, seed=seed, pixels=fg_pixels,
                scale=scale, s=s, radii={})  # fmt: skip
-    queue = _queue(listed, ctx)
+    queue = candidate_queue(listed, ctx)
     parts["priors"] = clock() - t0
 
     tried, tree_built, whole = [], False, {}
@@ -245,7 +243,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
                 item = (prior_s, name, index, opts, full, {"bound": True}, None)
             else:
                 t0 = clock()
-                item = _prior(name, opts, full, index, ctx)
+                item = candidate_prior(name, opts, full, index, ctx)
                 parts["priors"] += clock() - t0
             heapq.heappush(queue, item)
             continue
@@ -297,6 +295,7 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
         err = judge(pilot, img, max_error, seed)
         parts["scoring"] += clock() - t0 - (pilot.truth_s - truth_before)
         entry.update(predicted_s=float(units * s), **err, measures=measured)
+        queue = rescale_siblings(queue, name, full, prior_s, entry["predicted_s"])
         run.append((name, full, entry["rel_rmse"]))
         if pilot.whole:
             whole[len(tried) - 1] = Shaded(img, stats)
@@ -317,49 +316,6 @@ def choose(request, *, max_error, pilot_pixels, truth_pixels, seed, calibration=
                 "pilot": True, "pilot_shape": on_pilot.gbuffer.shape, "pilot_scale": scale,
                 "truth_pixels": pilot.shaded, "candidates": tried}  # fmt: skip
     return decision, whole.get(run_index), parts
-
-
-def _options(preset, level):
-    opts = dict(preset.options)
-    for k in preset.relative:
-        opts[k] = opts[k] * max(level, 1e-30)
-    return opts
-
-
-def _queue(listed, ctx) -> list:
-    """The candidates as a heap of ``(prior_s, name, index, opts, full, prior, refusal)``;
-    light-list methods enter with a lower bound (their cull; ``prior`` None): their prior,
-    which samples influence radii, is computed only if the bound does not rule them out."""
-    queue = []
-    for index, (name, preset) in enumerate(listed):
-        opts = _options(preset, ctx["level"])
-        full = resolve_options(REGISTRY[name], opts)
-        if name in cost.LIST_METHODS:
-            bound = cost.work_units(name, full, {"mean_lights_per_pixel": 0.0}, ctx["request"],
-                                    pixels=ctx["pixels"], scale=ctx["scale"])  # fmt: skip
-            queue.append((float(bound * ctx["s"]), name, index, opts, full, None, None))
-        else:
-            queue.append(_prior(name, opts, full, index, ctx))
-    heapq.heapify(queue)
-    return queue
-
-
-def _prior(name, opts, full, index, ctx):
-    """A candidate's heap item with its prior (or its refusal)."""
-    on_pilot = ctx["on_pilot"]
-    if name in cost.LIST_METHODS and "xyz" not in ctx:  # pixels estimate list lengths
-        fg = foreground_index(on_pilot.gbuffer)
-        rng = np.random.default_rng(ctx["seed"] + 1)
-        pick = np.sort(rng.choice(fg, min(LIST_SAMPLE, fg.size), replace=False))
-        ctx["xyz"] = on_pilot.gbuffer.position.reshape(-1, 3)[pick].astype(np.float64)
-    try:
-        prior = cost.prior_measures(name, full, on_pilot, sample_xyz=ctx.get("xyz"),
-                                    radii=ctx["radii"])  # fmt: skip
-    except ValueError as exc:  # the method refuses these lights before any run
-        return (np.inf, name, index, opts, full, {}, str(exc))
-    units = cost.work_units(name, full, prior, ctx["request"], pixels=ctx["pixels"],
-                            scale=ctx["scale"])  # fmt: skip
-    return (float(units * ctx["s"]), name, index, opts, full, prior, None)
 
 
 def _skip_reason(name, full, prior_s, eval_s, spent, best_s, run, max_error) -> str:
