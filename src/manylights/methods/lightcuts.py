@@ -115,22 +115,20 @@ pixels within 2 % to 0.62–0.72 % and ≥ 99.8 %, for cuts 1.2–1.3× as large
 753–813 nodes) and 1.3× the CPU seconds of the call; other light sets are unchanged (the
 same trees, bit for bit).
 
-Options: ``error_threshold`` (0.03), ``max_cut`` (1000, at most :data:`MAX_CUT`; per
-radius band, above),
-``criterion``, ``estimate``, ``strata`` (0–4; ``None``: 2, or 3 for windowed lights'
-shared cuts of representatives; their centroids' windows are mixtures,
+Options: ``error_threshold`` (0.03), ``max_cut`` (1000, at most :data:`MAX_CUT`; per radius
+band, above), ``criterion``, ``estimate``, ``strata`` (0–4; ``None``: 2, or 3 for windowed
+lights' shared cuts of representatives; their centroids' windows are mixtures,
 :func:`~manylights.methods.shared_cut_options.window_mixture`), ``tree_seed``
 (representatives), ``cut_block`` (``None``: 4, or 6 for windowed lights' summed shared
-cuts, :data:`~manylights.methods.shared_cut_options.CUT_BLOCK_WINDOWED`; 1: a cut per
-tile; at most :data:`MAX_CUT_BLOCK`),
-``cut_reuse`` (``"sum"``: with ``cut_block > 1`` sum the block's cut; ``"refine"``: refine
-each tile from it), ``block_threshold`` (``cut_reuse="refine"`` only; ``None``: the
-target ``error_threshold``), ``strata_threshold`` (``cut_block > 1`` with
-``cut_reuse="sum"``: a member of the block's cut whose val is below
-``strata_threshold · ε · ‖E‖`` at every sample pixel is written one level shallower than
-``strata`` per halving below; 0: every member ``strata`` levels down; ``None``: 1.0 with
-``horizon_spread`` (not for windowed lights), else 0.5, or 0 with ``criterion="hoeffding"``,
-whose range assumes every level and which refuses any other;
+cuts, :data:`~manylights.methods.shared_cut_options.CUT_BLOCK_WINDOWED`; 1: a cut per tile;
+at most :data:`MAX_CUT_BLOCK`), ``cut_reuse`` (``"sum"``: with ``cut_block > 1`` sum the
+block's cut; ``"refine"``: refine each tile from it), ``block_threshold``
+(``cut_reuse="refine"`` only; ``None``: the target ``error_threshold``),
+``strata_threshold`` (``cut_block > 1`` with ``cut_reuse="sum"``: a member of the block's
+cut whose val is below ``strata_threshold · ε · ‖E‖`` at every sample pixel is written one
+level shallower than ``strata`` per halving below; 0: every member ``strata`` levels down;
+``None``: 1.0 with ``horizon_spread`` (not for windowed lights), else 0.5, or 0 with
+``criterion="hoeffding"``, whose range assumes every level and which refuses any other;
 :func:`~manylights.methods.shared_cut_options.effective_strata_threshold`),
 ``horizon_spread`` (shared cuts of centroids: shade each virtual light with its node's
 spread across the pixel's tangent plane, :mod:`manylights.lighttree_spread`; ``None``: on
@@ -149,6 +147,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import lighttree
+from ..conventions import ATTENUATIONS
 from ..device import layout
 from ..device.kernel_interface import SHADE_LIGHTCUTS
 from .option_types import Choice, Flag, Integer, Real
@@ -353,15 +352,16 @@ register(
         stats=STATS,
         extra_stats=EXTRA_STATS,
         presets=(
-            # auto (which orders them by its cost model; equal predictions keep this order):
-            # issue 12's fastest settings within 1 % first (Walter's rule, shared cuts, node
-            # centroids: the default and two finer ones), then the bounded ones
+            # auto (ordered by its cost model; equal predictions keep this order): issue 12's
+            # fastest settings within 1 % first (Walter's rule, shared cuts, centroids: the
+            # default, then finer; strata_threshold 0.5 is windowed's default), then bounded
             *(
-                Preset({**o}, ("auto",), stated_error=False)
-                for o in (
-                    {},  # the default
-                    {"error_threshold": 0.02},
-                    {"error_threshold": 0.02, "strata": 3},
+                Preset({**o}, ("auto",), stated_error=False, attenuations=a)
+                for o, a in (
+                    ({}, ATTENUATIONS),  # the default
+                    ({"strata_threshold": 0.5}, ("none", "inverse_square")),
+                    ({"error_threshold": 0.02}, ATTENUATIONS),
+                    ({"error_threshold": 0.02, "strata": 3}, ATTENUATIONS),
                 )
             ),
             Preset({**PER_TILE_HOEFFDING, "error_threshold": 0.05, "cut_block": 4}, ("auto",)),
