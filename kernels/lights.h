@@ -71,7 +71,7 @@ ML_INLINE light_sample_t point_direction(const v3 t, const surface_t *p, const i
     s.l.x = t.x * *inv_d;
     s.l.y = t.y * *inv_d;
     s.l.z = t.z * *inv_d;
-    s.n_dot_l = select(ZERO, dot3(p->n, s.l), *d2 > ZERO);
+    s.n_dot_l = select(ZERO, dot3(p->n, t) * *inv_d, *d2 > ZERO);
     return s;
 }
 ML_INLINE light_sample_t point_light_at(const v3 t, const real inv_r, const surface_t *p,
@@ -169,10 +169,10 @@ ML_INLINE int point_reaches(__global const real *rec, __global const real *ext,
 #if ATTENUATION == ATTENUATION_WINDOWED && LIGHT_MIXTURE
     /* (a mixture reaches as far as its larger radius) */
     const real inv_r = fmin(rec[LIGHT_INV_RADIUS], mix[MIXTURE_INV_RADIUS_B]);
-    return any_lane((dot3(p->n, t) > (realv)(below)) & (dot3(t, t) * (inv_r * inv_r) < ONE));
+    return any_lane(fmin(dot3(p->n, t) - below, ONE - dot3(t, t) * (inv_r * inv_r)) > ZERO);
 #elif ATTENUATION == ATTENUATION_WINDOWED
     const real inv_r = rec[LIGHT_INV_RADIUS];
-    return any_lane((dot3(p->n, t) > (realv)(below)) & (dot3(t, t) * (inv_r * inv_r) < ONE));
+    return any_lane(fmin(dot3(p->n, t) - below, ONE - dot3(t, t) * (inv_r * inv_r)) > ZERO);
 #else
     return any_lane(dot3(p->n, t) > (realv)(below));
 #endif

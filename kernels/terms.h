@@ -308,9 +308,9 @@ inline realv attenuation_windowed(realv d2, realv inv_d, real inv_radius, real d
 inline realv window_second_order(realv d2, real inv_radius, real curvature)
 {
     realv q = d2 * (inv_radius * inv_radius);
-    realv window = clamp(ONE - q * q, ZERO, ONE);
-    realv term = select(ZERO, curvature * q * ((real)5 * q * q - ONE), q < ONE);
-    return fmax(window * window + term, ZERO);
+    realv window = fmax(ONE - q * q, ZERO); /* (q >= 0: at most 1) */
+    realv term = select(ZERO, q * ((real)5 * q * q - ONE), q < ONE);
+    return fmax(curvature * term + window * window, ZERO);
 }
 
 /* The attenuation selected by -D ATTENUATION (directional lights never attenuate). */
