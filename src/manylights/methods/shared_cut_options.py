@@ -23,7 +23,9 @@ STRATA_THRESHOLD = 0.5
 #: directional, materials, windowed, far, glossy; clusters/far/directional 300): 0.67-0.80x
 #: the virtual lights of 0.5 for rel-RMSE +0.01-0.13 points (0.25-0.40 %), every scene
 #: 100 % within 2 %. Not for windowed lights: seed 0 went from 100 % to 99.9 % within 2 %
-#: (0.56 -> 0.70 %), held-out seed 401 to 98.9 % (0.92 %; 99.8 % at 0.5).
+#: (0.56 -> 0.70 %), held-out seed 401 to 98.9 % (0.92 %; 99.8 % at 0.5). Held-out volume
+#: seed 1204 misses with it (96.9 % within 2 %; 99.85 % at 0.5, for 1.29x the virtual
+#: lights): auto's ladder has 0.5 (``benchmarks/results/heldout_1080p_s14.md``).
 STRATA_THRESHOLD_SPREAD = 1.0
 
 
