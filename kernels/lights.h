@@ -166,12 +166,13 @@ ML_INLINE int point_reaches(__global const real *rec, __global const real *ext,
 #else
     const real below = 0;
 #endif
-#if ATTENUATION == ATTENUATION_WINDOWED && LIGHT_MIXTURE
+#if ATTENUATION == ATTENUATION_WINDOWED
+#if LIGHT_MIXTURE
     /* (a mixture reaches as far as its larger radius) */
     const real inv_r = fmin(rec[LIGHT_INV_RADIUS], mix[MIXTURE_INV_RADIUS_B]);
-    return any_lane(fmin(dot3(p->n, t) - below, ONE - dot3(t, t) * (inv_r * inv_r)) > ZERO);
-#elif ATTENUATION == ATTENUATION_WINDOWED
+#else
     const real inv_r = rec[LIGHT_INV_RADIUS];
+#endif
     return any_lane(fmin(dot3(p->n, t) - below, ONE - dot3(t, t) * (inv_r * inv_r)) > ZERO);
 #else
     return any_lane(dot3(p->n, t) > (realv)(below));
