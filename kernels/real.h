@@ -83,31 +83,64 @@ ML_INLINE int all_lanes(const maskv m)
         (sum) = t_;                                                                        \
     } while (0)
 
-/* 1/sqrt(x), x >= 0, from a bit-trick seed and `steps` Newton steps: PoCL expands rsqrt
- * into a square root and a division, which cost about ten multiplies (measured: brute force
- * 12 % faster with 3 steps). Relative error < 5e-6 after 2 steps, a few float32 ulp after
- * 3. x = 0 gives a huge finite value (so 0 * fast_rsqrt(0) = 0; callers select it away);
- * x is clamped at FLT_MAX, so inf gives about 5e-20, not NaN. float64: rsqrt. */
+/* 1/sqrt(x), x >= 0, to `steps` accuracy: 2, relative error < 5e-6; 3, a few float32 ulp.
+ * PoCL expands rsqrt into a square root and a division, which cost about ten multiplies
+ * (measured: brute force 12 % faster with 3 steps), so the result is a seed and Newton
+ * steps: on x86 with AVX the hardware's estimate (vrsqrtps, relative error <= 1.5 2^-12)
+ * and steps - 1 of them (the first leaves < 2e-7), elsewhere a bit-trick seed (error
+ * < 3.5 %) and `steps` (< 5e-6 after 2). x = 0 gives a huge finite value (so
+ * 0 * fast_rsqrt(0) = 0; callers select it away): x is clamped to [FLT_MIN, FLT_MAX], so
+ * inf gives about 5e-20, not NaN. float64: rsqrt. */
 #if REAL_DOUBLE
 #define fast_rsqrt(x, steps) rsqrt(x)
 #else
+/* (-D RSQRT_SEED_HARDWARE=0 forces the bit trick: tests/test_fast_rsqrt.py) */
+#ifndef RSQRT_SEED_HARDWARE
+#if defined(__AVX__) && (VEC == 4 || VEC == 8 || VEC == 16)
+#define RSQRT_SEED_HARDWARE 1
+#else
+#define RSQRT_SEED_HARDWARE 0
+#endif
+#endif
+/* The seed: the hardware estimate, or the bit trick (0x5f375a86: Lomont 2003). */
+ML_INLINE realv rsqrt_seed(const realv x)
+{
+#if RSQRT_SEED_HARDWARE && VEC == 16
+    realv y;
+    y.lo = __builtin_ia32_rsqrtps256(x.lo);
+    y.hi = __builtin_ia32_rsqrtps256(x.hi);
+    return y;
+#elif RSQRT_SEED_HARDWARE && VEC == 8
+    return __builtin_ia32_rsqrtps256(x);
+#elif RSQRT_SEED_HARDWARE
+    return __builtin_ia32_rsqrtps(x);
+#else
+    return ML_CAT(as_float, VEC)((ML_CAT(int, VEC))(0x5f375a86) - (ML_CAT(as_int, VEC)(x) >> 1));
+#endif
+}
 ML_INLINE realv fast_rsqrt(realv x, const int steps)
 {
-    x = fmin(x, (realv)(FLT_MAX));
-    realv y = ML_CAT(as_float, VEC)((ML_CAT(int, VEC))(0x5f375a86) - (ML_CAT(as_int, VEC)(x) >> 1));
+    x = clamp(x, (realv)(FLT_MIN), (realv)(FLT_MAX));
+    realv y = rsqrt_seed(x);
     const realv hx = (real)0.5f * x;
     /* (written out: PoCL's compiler leaves even constant-count loops rolled) */
     y = y * ((real)1.5f - hx * y * y);
+#if RSQRT_SEED_HARDWARE
+    if (steps > 2)
+        y = y * ((real)1.5f - hx * y * y);
+#else
     y = y * ((real)1.5f - hx * y * y);
     if (steps > 2)
         y = y * ((real)1.5f - hx * y * y);
+#endif
     return y;
 }
 #endif
 #define EXACT_STEPS 3
-/* Newton steps of brute force's 1/d (-D DISTANCE_STEPS): 2 where the result is an estimate
- * anyway, as for shared lightcuts' virtual lights (relative error < 5e-6 in L and 1e-5 in
- * 1/d^2 per light). H keeps EXACT_STEPS: the lobe raises its error to the power s. */
+/* The accuracy of brute force's 1/d (-D DISTANCE_STEPS, fast_rsqrt's steps): 2 where the
+ * result is an estimate anyway, as for shared lightcuts' virtual lights (relative error
+ * < 5e-6 in L and 1e-5 in 1/d^2 per light; < 2e-7 and 4e-7 with the hardware seed). H
+ * keeps EXACT_STEPS: the lobe raises its error to the power s. */
 #ifndef DISTANCE_STEPS
 #define DISTANCE_STEPS EXACT_STEPS
 #endif
