@@ -11,7 +11,12 @@ from conftest import random_gbuffer, random_lights, random_materials
 from manylights import lighttree, lighttree_pack, mixture_reference
 from manylights.device import layout
 from manylights.lighttree_spread import get_covariances
-from manylights.methods.virtual_lights import MAX_CURVATURE, virtual_lights
+from manylights.methods.virtual_lights import (
+    MAX_CURVATURE,
+    RADIUS_SPREAD,
+    radius_points,
+    virtual_lights,
+)
 from weight_probe import probe_weights
 
 
@@ -73,86 +78,89 @@ def test_capped_curvature_keeps_large_clusters_no_worse(sigma):
     assert 4 * sigma**2 > MAX_CURVATURE
 
 
-def test_mixture_fields_follow_the_tree(rng):
-    """Each internal row: 1/r of its children's representatives (the record's the first
-    child's, the row's the second's), the second child's intensity share and 4 sigma^2/r^2
-    per radius, at most MAX_CURVATURE (reached by some); leaf rows a single light's (f = 0,
-    no curvature)."""
+def leaves_of(tree, ref) -> list[int]:
+    """The leaves (tree order) under reference ``ref``."""
+    if ref < 0:
+        return [-1 - ref]
+    return [*leaves_of(tree, int(tree.child[ref, 0])), *leaves_of(tree, int(tree.child[ref, 1]))]
+
+
+def test_mixture_fields_are_the_nodes_radius_points(rng):
+    """Each internal row: 1/r at exp(mu -+ k s) of its lights' intensity-weighted log radii
+    (the record's the smaller radius, the row's the larger), within the node's radii, f =
+    1/2 and 4 sigma^2/r^2 per radius, at most MAX_CURVATURE (reached by some); leaf rows a
+    single light's (f = 0, no curvature)."""
     lights = windowed_lights(rng)
     eye = np.array([0.0, -4.0, 1.0])
     tree = lighttree.build_tree(lights, seed=2)
     nodes, leaves = lighttree_pack.packed_nodes(tree, lights, eye, np.float64, estimate="centroid")
     vls = virtual_lights(tree, lights, nodes, leaves, np.float64, "centroid", mixture=True)
     n = tree.n_internal
-    leaf_ir = 1.0 / lights.radius[tree.order]
+    radius = lights.radius[tree.order]
     leaf_w = lights.radiance[tree.order].sum(axis=1)
-
-    def rep_ir(ref):
-        return leaf_ir[tree.rep[ref]] if ref >= 0 else leaf_ir[-1 - ref]
-
-    def weight(ref):
-        return tree.radiance[ref].sum() if ref >= 0 else leaf_w[-1 - ref]
-
     sigma2 = get_covariances(tree, lights)[:, :3].sum(axis=1) / 3
     mix, rec = vls.mixture, vls.records
     for q in range(n):
-        a, b = tree.child[q]
-        assert rec[q, layout.LIGHT_INV_RADIUS] == pytest.approx(rep_ir(a), rel=1e-12)
-        assert mix[q, layout.MIXTURE_INV_RADIUS_B] == pytest.approx(rep_ir(b), rel=1e-12)
-        f = weight(b) / (weight(a) + weight(b))
-        assert mix[q, layout.MIXTURE_FRACTION_B] == pytest.approx(f, rel=1e-12)
-        kappa = np.minimum(4 * sigma2[q] * np.array([rep_ir(a), rep_ir(b)]) ** 2, MAX_CURVATURE)
+        under = leaves_of(tree, q)
+        w, log_r = leaf_w[under], np.log(radius[under])
+        mu = (w * log_r).sum() / w.sum()
+        s = np.sqrt(max((w * log_r**2).sum() / w.sum() - mu * mu, 0.0))
+        r = np.clip(np.exp(mu + RADIUS_SPREAD * s * np.array([-1.0, 1.0])),
+                    radius[under].min(), radius[under].max())  # fmt: skip
+        assert rec[q, layout.LIGHT_INV_RADIUS] == pytest.approx(1 / r[0], rel=1e-9)
+        assert mix[q, layout.MIXTURE_INV_RADIUS_B] == pytest.approx(1 / r[1], rel=1e-9)
+        assert mix[q, layout.MIXTURE_FRACTION_B] == 0.5
+        kappa = np.minimum(4 * sigma2[q] / r**2, MAX_CURVATURE)
         got = mix[q, [layout.MIXTURE_CURVATURE_A, layout.MIXTURE_CURVATURE_B]]
-        np.testing.assert_allclose(got, kappa, rtol=1e-12)
+        np.testing.assert_allclose(got, kappa, rtol=1e-9)
     assert mix[:n, layout.MIXTURE_CURVATURE_A].max() == MAX_CURVATURE
-    np.testing.assert_allclose(mix[n:, layout.MIXTURE_INV_RADIUS_B], leaf_ir, rtol=1e-12)
+    np.testing.assert_allclose(mix[n:, layout.MIXTURE_INV_RADIUS_B], 1 / radius, rtol=1e-12)
     assert not mix[n:, layout.MIXTURE_FRACTION_B :].any()
     with pytest.raises(ValueError, match="mixture=True is for windowed lights' centroids"):
         virtual_lights(tree, lights, nodes, leaves, np.float64, "centroid", True, True)
 
 
-def test_mixtures_are_unbiased_with_less_variance(rng):
-    """Over 48 tree seeds, a node's mixture window (no curvature) averages to its lights'
-    intensity-weighted window, sum_l w_l W(d, r_l) / w, as its representative's does (the
-    tree picks leaf l with probability w_l / w): within 4 standard errors; and its spread
-    over the seeds is smaller, at every distance, for the root and its children."""
+def test_radius_points_of_one_radius_are_it(rng):
+    """Lights of one radius: both points are that radius, so the mixture is their window."""
+    some = windowed_lights(rng, n=64)
+    lights = ml.Lights(some.position, some.color, some.intensity, attenuation="windowed",
+                       radius=np.full(64, 2.5), d_min=0.05)  # fmt: skip
+    tree = lighttree.build_tree(lights)
+    inv_a, inv_b = radius_points(tree, lights, np.full(64, 0.4))
+    np.testing.assert_allclose(inv_a, 0.4, rtol=1e-12)
+    np.testing.assert_allclose(inv_b, 0.4, rtol=1e-12)
+
+
+def test_mixtures_are_nearer_the_nodes_window_than_representatives(rng):
+    """A node's mixture window (no curvature) against its lights' intensity-weighted window,
+    sum_l w_l W(d, r_l) / w, at distances across the window's reach: over the root and its
+    children, at most a third of the RMS error of the node's random representative over 48
+    tree seeds (the tree picks leaf l with probability w_l / w), summed over distances."""
     lights = windowed_lights(rng, n=300)
-    d2 = np.array([0.25, 1.0, 4.0, 9.0, 16.0])
+    d2 = np.linspace(0.05, 36.0, 60)
     w_leaf = lights.radiance.sum(axis=1)
     first = lighttree.build_tree(lights, seed=0)
     probe = [first.roots[0], *[int(c) for c in first.child[first.roots[0]] if c >= 0]]
-
-    def leaves_of(tree, ref):
-        if ref < 0:
-            return [-1 - ref]
-        return [
-            *leaves_of(tree, int(tree.child[ref, 0])),
-            *leaves_of(tree, int(tree.child[ref, 1])),
-        ]
-
-    mixed, single = [], []
+    nodes, leaves = lighttree_pack.packed_nodes(first, lights, np.zeros(3), np.float64,
+                                                estimate="centroid")  # fmt: skip
+    vls = virtual_lights(first, lights, nodes, leaves, np.float64, "centroid", mixture=True)
+    rec, mix = vls.records[probe], vls.mixture[probe]
+    wa = mixture_reference.window_factor(d2[:, None], rec[:, layout.LIGHT_INV_RADIUS])
+    wb = mixture_reference.window_factor(d2[:, None], mix[:, layout.MIXTURE_INV_RADIUS_B])
+    mixed = wa + mix[:, layout.MIXTURE_FRACTION_B] * (wb - wa)
+    single = []
     for seed in range(48):
         tree = lighttree.build_tree(lights, seed=seed)
         assert np.array_equal(tree.child, first.child)  # (the seed draws representatives only)
-        nodes, leaves = lighttree_pack.packed_nodes(tree, lights, np.zeros(3), np.float64,
-                                                    estimate="centroid")  # fmt: skip
-        vls = virtual_lights(tree, lights, nodes, leaves, np.float64, "centroid", mixture=True)
-        rec, mix = vls.records[probe], vls.mixture[probe]
-        wa = mixture_reference.window_factor(d2[:, None], rec[:, layout.LIGHT_INV_RADIUS])
-        wb = mixture_reference.window_factor(d2[:, None], mix[:, layout.MIXTURE_INV_RADIUS_B])
-        mixed.append(wa + mix[:, layout.MIXTURE_FRACTION_B] * (wb - wa))
         rep_ir = 1.0 / lights.radius[tree.order[tree.rep[probe]]]
         single.append(mixture_reference.window_factor(d2[:, None], rep_ir))
-    mixed, single = np.array(mixed), np.array(single)
+    single = np.array(single)
     for k, q in enumerate(probe):
         light = first.order[leaves_of(first, q)]
         w = w_leaf[light] / w_leaf[light].sum()
         want = mixture_reference.window_factor(d2[:, None], 1.0 / lights.radius[light]) @ w
-        for got in (mixed[:, :, k], single[:, :, k]):
-            err = 4 * got.std(axis=0) / np.sqrt(got.shape[0]) + 1e-12
-            assert np.all(np.abs(got.mean(axis=0) - want) <= err)
-        assert np.all(mixed[:, :, k].std(axis=0) <= single[:, :, k].std(axis=0) + 1e-15)
-        assert np.any(mixed[:, :, k].std(axis=0) < 0.9 * single[:, :, k].std(axis=0))
+        rep_rms = np.sqrt(((single[:, :, k] - want) ** 2).mean(axis=0))
+        assert np.abs(mixed[:, k] - want).sum() <= rep_rms.sum() / 3
 
 
 #: The probe's per-record statement: the kernel mixture_weights.

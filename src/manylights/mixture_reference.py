@@ -4,12 +4,12 @@
 A virtual light standing for a light-tree node of windowed lights sits at the node's
 centroid ``c`` with the node's summed radiance. The window of one light,
 ``W = clamp(1 − q², 0, 1)²`` with ``q = d²/r²`` (Karis 2013), cuts it off at its own
-radius, so the node needs a radius, and every deterministic choice was biased (+5 … +11 %,
-``benchmarks/results/heldout_1080p_s10.md``): the tree's representative, drawn with
-probability proportional to intensity, is unbiased, but one draw per node is noisy. Its
-expectation one level down is exact: the first child's representative's radius ``r_a``
-with probability ``1 − f``, the second's ``r_b`` with ``f`` (the second child's share
-of the node's intensity), so the row shades the mixture ``(1 − f) W(r_a) + f W(r_b)``.
+radius, so the node needs a radius. One radius per node was biased (+5 … +11 %,
+``benchmarks/results/heldout_1080p_s10.md``), and the tree's representative's (drawn with
+probability proportional to intensity: unbiased) noisy. The row shades the mixture
+``(1 − f) W(r_a) + f W(r_b)``: for internal nodes ``f = 1/2`` and ``r_a``, ``r_b`` the
+two points of a quadrature of the node's intensity-weighted log-radius distribution
+(:func:`manylights.methods.virtual_lights.radius_points`).
 
 Lights spread about ``c`` see a window averaged over their offsets, and ``W`` is convex
 near its edge, so the centroid alone comes out low. To second order, with the isotropic

@@ -15,7 +15,13 @@ import numpy as np
 
 from ..device import layout
 from ..device.buffers import kept_read_only
-from ..lighttree_moments import get_centroids, leaf_weights
+from ..lighttree_moments import (
+    child_columns,
+    get_centroids,
+    leaf_weights,
+    levels_bottom_up,
+    sum_bottom_up,
+)
 from ..lighttree_spread import get_covariances, get_variances
 
 #: Largest ``4σ²/r²`` of a window mixture's second-order term (σ = 0.16 r): the expansion
@@ -23,6 +29,10 @@ from ..lighttree_spread import get_covariances, get_variances
 #: edge (a Gaussian cluster of σ = 0.3 r at d = 0.9 r: +93 % with it, −71 % without, −25 %
 #: capped; tests/test_window_mixture.py). Nodes that big are mostly refined anyway.
 MAX_CURVATURE = 0.1
+#: A windowed node's two radii lie this many standard deviations of its lights' log radii
+#: either side of their mean (:func:`radius_points`): √3/2, the quartiles of a log-uniform
+#: distribution (the bench's radii within a radius band).
+RADIUS_SPREAD = 0.866
 
 
 class VirtualLights(NamedTuple):
@@ -56,8 +66,8 @@ def virtual_lights(
     the node's position covariance (:mod:`manylights.lighttree_spread`), its box relative
     to the centroid and a bound on its spread across any plane (all 0 for leaves).
     ``mixture`` (windowed centroids only, not with ``spread``): each internal row's window
-    as the mixture of its children's representatives' (:func:`mixture_fields`), its
-    ``LIGHT_INV_RADIUS`` the first child's.
+    as the mixture of two radii of its lights' (:func:`mixture_fields`), its
+    ``LIGHT_INV_RADIUS`` the smaller's.
     """
     if mixture and (spread or estimate != "centroid" or lights.attenuation != "windowed"):
         raise ValueError(
@@ -79,46 +89,71 @@ def virtual_lights(
     table[tree.n_internal :] = leaves
     mix = None
     if mixture:
-        mix = mixture_fields(tree, lights, leaves[:, layout.LIGHT_INV_RADIUS], dt)
-        inner[:, layout.LIGHT_INV_RADIUS] = child_inv_radius(
-            tree, leaves[:, layout.LIGHT_INV_RADIUS], 0
-        )
+        leaf_ir = leaves[:, layout.LIGHT_INV_RADIUS]
+        mix = mixture_fields(tree, lights, leaf_ir, dt)
+        inner[:, layout.LIGHT_INV_RADIUS] = radius_points(tree, lights, leaf_ir)[0]
     return VirtualLights(table, spread_fields(tree, lights, n_rows, dt) if spread else None, mix)
 
 
-def child_inv_radius(tree, leaf_inv_radius, side: int) -> np.ndarray:
-    """``(n_internal,)``: ``1/r`` of each internal node's child ``side``'s representative
-    (a leaf child: its own), from the leaves' ``leaf_inv_radius`` (tree order)."""
-    ref = tree.child[:, side]
-    leaf = np.where(ref >= 0, tree.rep[np.maximum(ref, 0)], -1 - np.minimum(ref, -1))
-    return leaf_inv_radius[leaf]
+def radius_points(tree, lights, leaf_inv_radius) -> tuple[np.ndarray, np.ndarray]:
+    """``(inv_a, inv_b)``, each ``(n_internal,)``: ``1/r`` at ``exp(μ ∓ k s)``, ``μ`` and
+    ``s`` the intensity-weighted mean and standard deviation of the log radii of each
+    internal node's lights, ``k`` = :data:`RADIUS_SPREAD`, kept within the node's radii
+    (a node without intensity: its centroid's radius, twice).
+
+    >>> import numpy as np, manylights as ml
+    >>> from manylights import lighttree
+    >>> lights = ml.Lights([[0, 0, 1, 1], [1, 0, 1, 1]], np.ones((2, 3)), [1.0, 1.0],
+    ...                    attenuation="windowed", radius=[1.0, 4.0])
+    >>> tree = lighttree.build_tree(lights)
+    >>> a, b = radius_points(tree, lights, 1.0 / lights.radius[tree.order])
+    >>> (1 / a).round(3).tolist(), (1 / b).round(3).tolist()  # exp(log 2 ∓ 0.866 log 2)
+    ([1.097], [3.646])
+    """
+    n = tree.n_internal
+    leaf_ir = np.asarray(leaf_inv_radius, np.float64)
+    log_r = -np.log(leaf_ir)
+    leaf_w = leaf_weights(tree, lights)
+    table = np.zeros((2, n + leaf_ir.size))
+    np.multiply(leaf_w, log_r, out=table[0, n:])
+    np.multiply(table[0, n:], log_r, out=table[1, n:])
+    sum_bottom_up(table, child_columns(tree), levels_bottom_up(tree))
+    w = get_centroids(tree, lights).weight
+    lit = w > 0
+    safe = np.where(lit, w, 1.0)
+    mean = table[0, :n] / safe
+    spread = RADIUS_SPREAD * np.sqrt(np.maximum(table[1, :n] / safe - mean * mean, 0.0))
+    fallback = get_centroids(tree, lights).inv_radius
+    inv = [np.where(lit, np.exp(-(mean + sign * spread)), fallback) for sign in (-1.0, 1.0)]
+    return tuple(np.clip(v, tree.min_inv_radius, tree.max_inv_radius) for v in inv)
 
 
 def mixture_fields(tree, lights, leaf_inv_radius, dt) -> np.ndarray:
     """``(n_internal + leaves, MIXTURE_STRIDE)``: each row's window mixture
     (``kernels/layout.h`` MIXTURE_*, ``kernels/lights.h`` ``mixture_weights``).
 
-    Internal node ``q`` with children ``a``, ``b``: its representative is ``a``'s with
-    probability ``w_a / w`` (the intensities the tree picks by), else ``b``'s, so its window
-    at its centroid, ``W(d, r_rep)``, has the expectation ``(1 − f) W(d, r_a) + f W(d, r_b)``
-    given the children's representatives, ``f = w_b / w``: the row holds ``1/r_b`` and
-    ``f`` (the record ``1/r_a``), and ``4 σ² / r²`` per radius for the second-order term
-    over the node's spread, ``σ² = tr C / 3`` (:mod:`manylights.lighttree_spread`), at most
-    :data:`MAX_CURVATURE`. A leaf's row: its own ``1/r``, ``f = 0``, no curvature."""
+    Internal node ``q``: its lights' window at its centroid, ``Σ w_i W(d, r_i) / Σ w_i``
+    over their radii, is taken as ``(W(d, r_a) + W(d, r_b)) / 2`` at the two radii of
+    :func:`radius_points` (a two-point quadrature of the node's log-radius distribution):
+    the row holds ``1/r_b`` and ``f = 1/2`` (the record ``1/r_a``), and ``4 σ² / r²`` per
+    radius for the second-order term over the node's spread, ``σ² = tr C / 3``
+    (:mod:`manylights.lighttree_spread`), at most :data:`MAX_CURVATURE`. A leaf's row: its
+    own ``1/r``, ``f = 0``, no curvature.
+
+    Why not the children's representatives' radii with the second child's intensity share
+    (unbiased over the tree's random choice, the mixture before): on windowed seeds 0 and
+    1206 (1920×1080, 1e6 lights, 256 pixels, 8 % of their virtual lights against the sum
+    over each node's lights in float64) the quadrature halved the summed absolute error of
+    the virtual lights (specular 0.15 → 0.07–0.09 of the specular light, diffuse 0.13–0.15
+    → 0.06–0.07); :data:`RADIUS_SPREAD` is the best of 0.674, 0.866 and 1 there."""
     n = tree.n_internal
     leaf_ir = np.asarray(leaf_inv_radius, np.float64)
     out = np.zeros((n + leaf_ir.size, layout.MIXTURE_STRIDE), dt)
     out[n:, layout.MIXTURE_INV_RADIUS_B] = leaf_ir
-    leaf_w = leaf_weights(tree, lights)
-    node_w = tree.radiance.sum(axis=1)
-    ref = tree.child
-    w = np.where(ref >= 0, node_w[np.maximum(ref, 0)], leaf_w[-1 - np.minimum(ref, -1)])
-    total = w.sum(axis=1)
-    f = np.divide(w[:, 1], total, out=np.zeros(n), where=total > 0)
-    ir_a, ir_b = child_inv_radius(tree, leaf_ir, 0), child_inv_radius(tree, leaf_ir, 1)
+    ir_a, ir_b = radius_points(tree, lights, leaf_ir)
     sigma2 = get_variances(tree, lights) / 3
     out[:n, layout.MIXTURE_INV_RADIUS_B] = ir_b
-    out[:n, layout.MIXTURE_FRACTION_B] = f
+    out[:n, layout.MIXTURE_FRACTION_B] = 0.5
     out[:n, layout.MIXTURE_CURVATURE_A] = np.minimum(4 * sigma2 * ir_a * ir_a, MAX_CURVATURE)
     out[:n, layout.MIXTURE_CURVATURE_B] = np.minimum(4 * sigma2 * ir_b * ir_b, MAX_CURVATURE)
     return out
