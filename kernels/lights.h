@@ -291,10 +291,10 @@ ML_INLINE void spread_weights(__global const real *rec, __global const real *ext
 /* The weights (wd, ws) of a windowed record with its mixture row `mix` (layout.h
  * MIXTURE_*): the point light at the record's position whose window is
  *     (1 - f) W2(d, r_a, kappa_a) + f W2(d, r_b, kappa_b),
- * W2 = window_second_order (terms.h), in both weights. Over the tree's random choice of
- * representatives this is the node's expected window at its centroid one level further
- * down than the representative's alone (unbiased, less variance), to second order in
- * the spread of the node's lights (mixture_reference.py mixture_weights is its twin). */
+ * W2 = window_second_order (terms.h), in both weights: the node's lights' window at its
+ * centroid taken at two of their radii (f = 1/2: a quadrature of their log radii,
+ * methods/virtual_lights.py radius_points), to second order in the spread of the node's
+ * lights (mixture_reference.py mixture_weights is its twin). */
 ML_INLINE void mixture_weights(__global const real *rec, __global const real *mix,
                                const surface_t *p, const int steps, realv *wd, realv *ws)
 {

@@ -86,7 +86,7 @@ def test_virtual_lights_fall_with_the_threshold(rng):
 def test_defaults_per_attenuation(rng, attenuation):
     """strata 2 (windowed lights: with their window mixtures; shared cuts of representatives
     3); strata_threshold 1.0 with the horizon spread (the default for centroids but for
-    windowed lights), else 0.5."""
+    windowed lights), 0.75 with window mixtures (windowed centroids), else 0.5."""
     gb = random_gbuffer(rng, h=16, w=16)
     lights = spread_lights(rng, 2000)
     if attenuation == "windowed":
@@ -96,7 +96,7 @@ def test_defaults_per_attenuation(rng, attenuation):
         )  # fmt: skip
     mats = random_materials(rng)
     _, st = shade(gb, lights, mats)
-    assert st["strata_threshold"] == (0.5 if attenuation == "windowed" else 1.0)
+    assert st["strata_threshold"] == (0.75 if attenuation == "windowed" else 1.0)
     assert st["horizon_spread"] is (attenuation != "windowed")
     assert st["strata"] == 2
     assert st["window_mixture"] is (attenuation == "windowed")
@@ -105,8 +105,9 @@ def test_defaults_per_attenuation(rng, attenuation):
     _, st_rep = shade(gb, lights, mats, estimate="representative")
     assert st_rep["strata"] == (3 if attenuation == "windowed" else 2)
     assert st_rep["window_mixture"] is False
+    assert st_rep["strata_threshold"] == 0.5
     _, st_plain = shade(gb, lights, mats, horizon_spread=False)
-    assert st_plain["strata_threshold"] == 0.5
+    assert st_plain["strata_threshold"] == (0.75 if attenuation == "windowed" else 0.5)
     st_tile = {}
     ml.shade(gb, lights, mats, method="lightcuts", cut_block=1, stats=st_tile)
     assert st_tile["strata"] == 2 and "strata_threshold" not in st_tile

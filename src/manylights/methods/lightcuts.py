@@ -127,9 +127,9 @@ block's cut; ``"refine"``: refine each tile from it), ``block_threshold``
 ``strata_threshold`` (``cut_block > 1`` with ``cut_reuse="sum"``: a member of the block's
 cut whose val is below ``strata_threshold · ε · ‖E‖`` at every sample pixel is written one
 level shallower than ``strata`` per halving below; 0: every member ``strata`` levels down;
-``None``: 1.0 with ``horizon_spread`` (not for windowed lights), else 0.5, or 0 with
-``criterion="hoeffding"``, whose range assumes every level and which refuses any other;
-:func:`~manylights.methods.shared_cut_options.effective_strata_threshold`),
+``None``: 1.0 with ``horizon_spread`` (not for windowed lights), 0.75 with window mixtures,
+else 0.5, or 0 with ``criterion="hoeffding"``, whose range assumes every level and which
+refuses any other; :func:`~.shared_cut_options.effective_strata_threshold`),
 ``horizon_spread`` (shared cuts of centroids: shade each virtual light with its node's
 spread across the pixel's tangent plane, :mod:`manylights.lighttree_spread`; ``None``: on
 with ``estimate="centroid"``, not for windowed lights,
@@ -354,12 +354,12 @@ register(
         presets=(
             # auto (ordered by its cost model; equal predictions keep this order): issue 12's
             # fastest settings within 1 % first (Walter's rule, shared cuts, centroids: the
-            # default, then finer; strata_threshold 0.5 is windowed's default), then bounded
+            # default, then finer), then bounded
             *(
                 Preset({**o}, ("auto",), stated_error=False, attenuations=a)
                 for o, a in (
                     ({}, ATTENUATIONS),  # the default
-                    ({"strata_threshold": 0.5}, ("none", "inverse_square")),
+                    ({"strata_threshold": 0.5}, ATTENUATIONS),
                     ({"error_threshold": 0.02}, ATTENUATIONS),
                     ({"error_threshold": 0.02, "strata": 3}, ATTENUATIONS),
                 )

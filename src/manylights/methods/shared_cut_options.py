@@ -27,6 +27,15 @@ STRATA_THRESHOLD = 0.5
 #: seed 1204 misses with it (96.9 % within 2 %; 99.85 % at 0.5, for 1.29x the virtual
 #: lights): auto's ladder has 0.5 (``benchmarks/results/heldout_1080p_s14.md``).
 STRATA_THRESHOLD_SPREAD = 1.0
+#: ... and with window mixtures (windowed lights' centroids): 0.75. Measured with the
+#: mixtures' quadrature radii (:func:`~.virtual_lights.radius_points`; 1920x1080, 1e6
+#: lights, 1024 sample pixels against float64, windowed seeds 401 / 1100 / 700; rel-RMSE,
+#: within 2 %, virtual lights per pixel): 0.5: 0.41 / 0.53 / 0.37 %, 100 %, 2322 / 2499 /
+#: 2297; 0.75: 0.50 / 0.63 / 0.45 %, 99.9 / 100 / 100 %, 0.84-0.87x; 1.0: 0.61 / 0.72 /
+#: 0.51 %, 99.71 / 99.61 / 100 %, 0.75-0.80x (seeds 1206 / 0 / 601 / 1 at 1.0: 0.48-0.63 %,
+#: 100 %; shade call 0.85x). With the children's representatives' radii before, 1.0 took
+#: seed 401 to 98.9 % (0.5 was the default).
+STRATA_THRESHOLD_WINDOWED = 0.75
 
 
 #: Tiles per block side of shared cuts by default (``cut_block=None``) ...
@@ -91,13 +100,17 @@ def window_mixture(lights, estimate: str, spread: bool) -> bool:
 def effective_strata_threshold(options: dict, lights) -> float:
     """The ``strata_threshold`` a shared-cut call with ``options`` (all of them) uses on
     ``lights``: the option, or by default :data:`STRATA_THRESHOLD_SPREAD` with
-    ``horizon_spread`` but for windowed lights, else :data:`STRATA_THRESHOLD`, and 0 with
-    ``criterion="hoeffding"`` (its range counts every member's strata)."""
+    ``horizon_spread`` but for windowed lights, :data:`STRATA_THRESHOLD_WINDOWED` with
+    window mixtures, else :data:`STRATA_THRESHOLD`, and 0 with ``criterion="hoeffding"``
+    (its range counts every member's strata)."""
     if options["strata_threshold"] is not None:
         return float(options["strata_threshold"])
     if options["criterion"] == "hoeffding":
         return 0.0
-    coarse = effective_horizon_spread(options, lights) and lights.attenuation != "windowed"
+    spread = effective_horizon_spread(options, lights)
+    if window_mixture(lights, options["estimate"], spread):
+        return STRATA_THRESHOLD_WINDOWED
+    coarse = spread and lights.attenuation != "windowed"
     return STRATA_THRESHOLD_SPREAD if coarse else STRATA_THRESHOLD
 
 
