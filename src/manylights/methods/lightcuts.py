@@ -147,7 +147,6 @@ from __future__ import annotations
 import numpy as np
 
 from .. import lighttree
-from ..conventions import ATTENUATIONS
 from ..device import layout
 from ..device.kernel_interface import SHADE_LIGHTCUTS
 from .option_types import Choice, Flag, Integer, Real
@@ -356,12 +355,12 @@ register(
             # fastest settings within 1 % first (Walter's rule, shared cuts, centroids: the
             # default, then finer), then bounded
             *(
-                Preset({**o}, ("auto",), stated_error=False, attenuations=a)
-                for o, a in (
-                    ({}, ATTENUATIONS),  # the default
-                    ({"strata_threshold": 0.5}, ATTENUATIONS),
-                    ({"error_threshold": 0.02}, ATTENUATIONS),
-                    ({"error_threshold": 0.02, "strata": 3}, ATTENUATIONS),
+                Preset({**o}, ("auto",), stated_error=False)
+                for o in (
+                    {},  # the default
+                    {"strata_threshold": 0.5},
+                    {"error_threshold": 0.02},
+                    {"error_threshold": 0.02, "strata": 3},
                 )
             ),
             Preset({**PER_TILE_HOEFFDING, "error_threshold": 0.05, "cut_block": 4}, ("auto",)),
