@@ -90,8 +90,9 @@ def virtual_lights(
     mix = None
     if mixture:
         leaf_ir = leaves[:, layout.LIGHT_INV_RADIUS]
-        mix = mixture_fields(tree, lights, leaf_ir, dt)
-        inner[:, layout.LIGHT_INV_RADIUS] = radius_points(tree, lights, leaf_ir)[0]
+        radii = radius_points(tree, lights, leaf_ir)
+        mix = mixture_fields(tree, lights, leaf_ir, dt, radii)
+        inner[:, layout.LIGHT_INV_RADIUS] = radii[0]
     return VirtualLights(table, spread_fields(tree, lights, n_rows, dt) if spread else None, mix)
 
 
@@ -108,7 +109,7 @@ def radius_points(tree, lights, leaf_inv_radius) -> tuple[np.ndarray, np.ndarray
     >>> tree = lighttree.build_tree(lights)
     >>> a, b = radius_points(tree, lights, 1.0 / lights.radius[tree.order])
     >>> (1 / a).round(3).tolist(), (1 / b).round(3).tolist()  # exp(log 2 ∓ 0.866 log 2)
-    ([1.097], [3.646])
+    ([1.097], [3.645])
     """
     n = tree.n_internal
     leaf_ir = np.asarray(leaf_inv_radius, np.float64)
@@ -118,19 +119,20 @@ def radius_points(tree, lights, leaf_inv_radius) -> tuple[np.ndarray, np.ndarray
     np.multiply(leaf_w, log_r, out=table[0, n:])
     np.multiply(table[0, n:], log_r, out=table[1, n:])
     sum_bottom_up(table, child_columns(tree), levels_bottom_up(tree))
-    w = get_centroids(tree, lights).weight
-    lit = w > 0
-    safe = np.where(lit, w, 1.0)
+    centroids = get_centroids(tree, lights)
+    lit = centroids.weight > 0
+    safe = np.where(lit, centroids.weight, 1.0)
     mean = table[0, :n] / safe
     spread = RADIUS_SPREAD * np.sqrt(np.maximum(table[1, :n] / safe - mean * mean, 0.0))
-    fallback = get_centroids(tree, lights).inv_radius
-    inv = [np.where(lit, np.exp(-(mean + sign * spread)), fallback) for sign in (-1.0, 1.0)]
+    inv = [np.where(lit, np.exp(-(mean + sign * spread)), centroids.inv_radius)
+           for sign in (-1.0, 1.0)]  # fmt: skip
     return tuple(np.clip(v, tree.min_inv_radius, tree.max_inv_radius) for v in inv)
 
 
-def mixture_fields(tree, lights, leaf_inv_radius, dt) -> np.ndarray:
+def mixture_fields(tree, lights, leaf_inv_radius, dt, radii) -> np.ndarray:
     """``(n_internal + leaves, MIXTURE_STRIDE)``: each row's window mixture
-    (``kernels/layout.h`` MIXTURE_*, ``kernels/lights.h`` ``mixture_weights``).
+    (``kernels/layout.h`` MIXTURE_*, ``kernels/lights.h`` ``mixture_weights``) at the
+    internal nodes' ``radii``, :func:`radius_points`' ``(inv_a, inv_b)``.
 
     Internal node ``q``: its lights' window at its centroid, ``Σ w_i W(d, r_i) / Σ w_i``
     over their radii, is taken as ``(W(d, r_a) + W(d, r_b)) / 2`` at the two radii of
@@ -150,7 +152,7 @@ def mixture_fields(tree, lights, leaf_inv_radius, dt) -> np.ndarray:
     leaf_ir = np.asarray(leaf_inv_radius, np.float64)
     out = np.zeros((n + leaf_ir.size, layout.MIXTURE_STRIDE), dt)
     out[n:, layout.MIXTURE_INV_RADIUS_B] = leaf_ir
-    ir_a, ir_b = radius_points(tree, lights, leaf_ir)
+    ir_a, ir_b = radii
     sigma2 = get_variances(tree, lights) / 3
     out[:n, layout.MIXTURE_INV_RADIUS_B] = ir_b
     out[:n, layout.MIXTURE_FRACTION_B] = 0.5
