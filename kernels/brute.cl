@@ -19,6 +19,10 @@
  * list_offsets[2 list], list_offsets[2 list + 1]; that kind's light_ranges entry is
  * ignored. Other kinds are never culled.
  *
+ * Per light, the loop takes every term but the specular lobe's power (diffuse_sums); the
+ * powers of up to LOBE_BLOCK lights are taken after it (specular_sums), in a loop that
+ * keeps little else in registers.
+ *
  * Summation: per pixel, lights are summed naively in blocks of SUM_BLOCK; with
  * SUM_COMPENSATED the block sums are added Kahan-style (Kahan 1965) into the running
  * total, and across launches into `out` with its compensation plane `comp` (the host
@@ -66,57 +70,109 @@ ML_INLINE void add_block(sums_t *t, const realv r, const realv g, const realv b)
 #endif
 }
 
+/* The terms (lights.h) of lights [c0, c1) of `kind` at the lanes: their diffuse weights
+ * summed into (dr, dg, db) per channel, their specular terms that are not gated off at
+ * every lane kept in lobe_cos, lobe_gain, lobe_row [0 .. *n) for specular_sums. Lights
+ * are indexed through light_index for LIST_KIND in LIGHT_LIST builds. */
+ML_INLINE void diffuse_sums(const int kind, __global const real *lights,
+                            __global const real *light_spread,
+                            __global const real *light_mixture, const int c0, const int c1,
+                            __global const int *light_index, const surface_t *p,
+                            const normal_quad_t *q, realv *dr, realv *dg, realv *db,
+                            realv *lobe_cos, realv *lobe_gain, int *lobe_row, int *n)
+{
+    const int listed = LIGHT_LIST && kind == LIST_KIND;
+    for (int i = c0; i < c1; ++i) {
+        int row = listed ? light_index[i] : i;
+        /* (LIGHT_SPREAD: a listed row < 0 is ~row, to be shaded with its spread) */
+        const int spread = LIGHT_SPREAD && row < 0;
+        row = spread ? ~row : row;
+        __global const real *rec = lights + row * LIGHT_RECORD_STRIDE;
+        __global const real *ext = light_spread + row * SPREAD_ROW;
+        __global const real *mix = light_mixture + row * MIXTURE_STRIDE;
+        if (listed && !point_reaches(rec, ext, mix, p, spread))
+            continue;
+        light_terms_t w;
+#if LIGHT_MIXTURE
+        if (listed) {
+            w = mixture_terms(rec, mix, p, DISTANCE_STEPS);
+        } else
+#endif
+#if LIGHT_SPREAD
+        if (kind == LIGHT_KIND_POINT && spread) {
+            w = spread_terms(rec, ext, p, q, DISTANCE_STEPS);
+        } else
+#endif
+        {
+            const light_sample_t s = record_sample(kind, rec, p, DISTANCE_STEPS);
+            w = sample_terms(&s, p);
+        }
+        *dr += w.wd * rec[LIGHT_R];
+        *dg += w.wd * rec[LIGHT_G];
+        *db += w.wd * rec[LIGHT_B];
+#if SPECULAR != SPECULAR_NONE
+        lobe_cos[*n] = w.cos;
+        lobe_gain[*n] = w.gain;
+        lobe_row[*n] = row;
+        *n += any_lane(w.gain > ZERO);
+#endif
+    }
+}
+
+/* The specular weights ws = gain * max(0, cos)^s of diffuse_sums' kept terms, summed
+ * into (sr, sg, sb) per channel in their lights' order. */
+ML_INLINE void specular_sums(__global const real *lights, const realv *lobe_cos,
+                             const realv *lobe_gain, const int *lobe_row, const int n,
+                             const surface_t *p, realv *sr, realv *sg, realv *sb)
+{
+    for (int k = 0; k < n; ++k) {
+        const realv ws = lobe_gain[k] * planned_power(lobe_cos[k], &p->power);
+        __global const real *rec = lights + lobe_row[k] * LIGHT_RECORD_STRIDE;
+        *sr += ws * rec[LIGHT_R];
+        *sg += ws * rec[LIGHT_G];
+        *sb += ws * rec[LIGHT_B];
+    }
+}
+
+/* Lights of a block whose specular powers are taken together (specular_sums), after the
+ * loop over their other terms (diffuse_sums). With the power inside that loop, PoCL's
+ * build called it out of line and every live vector spilled around the call (inlined
+ * there, it ran slower still). Measured (glossy family, seed 1400, 1920x1080, two
+ * interleaved rounds), with the power plan of terms.h: brute force with 1000 lights 0.52 /
+ * 0.65 -> 0.69 / 0.87 G pixel-lights/s; lightcuts' list pass at 1e5 lights 3.18 / 2.57 s
+ * -> 2.13 / 1.86 s; the same images, bit for bit. */
+#ifndef LOBE_BLOCK
+#define LOBE_BLOCK 32
+#endif
+
 /* Sum lights [first, first + count) of `kind` (a constant where it is called, so each
- * kind's loop is compiled apart) into t, in blocks of SUM_BLOCK. Lights are indexed
- * through light_index for LIST_KIND in LIGHT_LIST builds. Per light, its weights
+ * kind's loop is compiled apart) into t, in blocks of SUM_BLOCK, each in chunks of
+ * LOBE_BLOCK: the chunk's diffuse terms, then its specular powers. Per light, its weights
  * (lights.h) are accumulated per channel: the material colours Cd, Cs are constant over
- * lights, so they multiply the block sums once (sum I*wd and sum I*ws), not every light. */
+ * lights, so they multiply the block sums once (sum I*wd and sum I*ws), not every light;
+ * each sum adds its lights in their order. */
 ML_INLINE void sum_lights(const int kind, __global const real *lights,
                           __global const real *light_spread,
                           __global const real *light_mixture, const int first,
                           const int count, __global const int *light_index,
                           const surface_t *p, sums_t *t)
 {
-    const int listed = LIGHT_LIST && kind == LIST_KIND;
+    normal_quad_t q; /* (LIGHT_SPREAD's, once per work-item) */
 #if LIGHT_SPREAD
-    const normal_quad_t q = normal_quad(p);
+    q = normal_quad(p);
 #endif
+    realv lobe_cos[LOBE_BLOCK], lobe_gain[LOBE_BLOCK];
+    int lobe_row[LOBE_BLOCK];
     for (int b0 = first; b0 < first + count; b0 += SUM_BLOCK) {
         const int b1 = min(b0 + SUM_BLOCK, first + count);
         realv dr = ZERO, dg = ZERO, db = ZERO, sr = ZERO, sg = ZERO, sb = ZERO;
-        for (int i = b0; i < b1; ++i) {
-            int row = listed ? light_index[i] : i;
-            /* (LIGHT_SPREAD: a listed row < 0 is ~row, to be shaded with its spread) */
-            const int spread = LIGHT_SPREAD && row < 0;
-            row = spread ? ~row : row;
-            __global const real *rec = lights + row * LIGHT_RECORD_STRIDE;
-            __global const real *ext = light_spread + row * SPREAD_ROW;
-            __global const real *mix = light_mixture + row * MIXTURE_STRIDE;
-            if (listed && !point_reaches(rec, ext, mix, p, spread))
-                continue;
-            realv wd, ws;
-#if LIGHT_MIXTURE
-            if (listed) {
-                mixture_weights(rec, mix, p, DISTANCE_STEPS, &wd, &ws);
-            } else
-#endif
-#if LIGHT_SPREAD
-            if (kind == LIGHT_KIND_POINT && spread) {
-                spread_weights(rec, ext, p, &q, DISTANCE_STEPS, &wd, &ws);
-            } else
-#endif
-            {
-                const light_sample_t s = record_sample(kind, rec, p, DISTANCE_STEPS);
-                wd = diffuse_weight(&s);
-                ws = specular_weight(&s, p);
-            }
-            dr += wd * rec[LIGHT_R];
-            dg += wd * rec[LIGHT_G];
-            db += wd * rec[LIGHT_B];
+        for (int c0 = b0; c0 < b1; c0 += LOBE_BLOCK) {
+            int n = 0;
+            diffuse_sums(kind, lights, light_spread, light_mixture, c0, min(c0 + LOBE_BLOCK, b1),
+                         light_index, p, &q, &dr, &dg, &db, lobe_cos, lobe_gain, lobe_row,
+                         &n);
 #if SPECULAR != SPECULAR_NONE
-            sr += ws * rec[LIGHT_R];
-            sg += ws * rec[LIGHT_G];
-            sb += ws * rec[LIGHT_B];
+            specular_sums(lights, lobe_cos, lobe_gain, lobe_row, n, p, &sr, &sg, &sb);
 #endif
         }
         add_block(t, p->cd_r * dr + p->cs_r * sr, p->cd_g * dg + p->cs_g * sg,

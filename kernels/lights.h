@@ -4,7 +4,9 @@
  *     wd = att * max(0, N.L),   ws = att * [N.L > 0] * lobe,
  * so a light of radiance I*C adds I*C * (Cd * wd + Cs * ws). Brute force (brute.cl) and
  * every light-tree kernel (lighttree.h, for leaves and node representatives) evaluate
- * lights only through these.
+ * lights only through these, or through light_terms_t, the same weights with the lobe's
+ * power still to take (sample_terms, spread_terms, mixture_terms: brute.cl takes a block
+ * of lights' powers together).
  *
  * Needs -D LIGHT_KINDS_USED (bit k: kind k present; default all): a kernel dispatching on
  * a run-time kind compiles only the kinds the scene has. */
@@ -188,13 +190,39 @@ ML_INLINE realv diffuse_weight(const light_sample_t *s)
     return s->att * diffuse_lambert(s->n_dot_l);
 }
 
+/* A light's unit-radiance weights with the specular lobe's power still to take:
+ * wd, and ws = gain * spec_power(cos, s) (terms_specular), gain 0 where the light adds no
+ * specular (SPECULAR_NONE: everywhere). Kernels that sum many lights take the powers of a
+ * block of them apart from the rest of the light loop (brute.cl sum_lights). */
+typedef struct {
+    realv wd, gain, cos;
+} light_terms_t;
+
+/* ws = gain * max(0, cos)^s. */
+ML_INLINE realv terms_specular(const light_terms_t *w, const surface_t *p)
+{
+    return w->gain * planned_power(w->cos, &p->power);
+}
+
+/* A sample's terms: wd = diffuse_weight, gain = att * [N.L > 0] * the lobe's gate. */
+ML_INLINE light_terms_t sample_terms(const light_sample_t *s, const surface_t *p)
+{
+    light_terms_t w;
+    w.wd = diffuse_weight(s);
+    const lobe_arg_t a = specular_lobe_arg(p->n, s->l, p->v, s->n_dot_l);
+    w.gain = s->att * select(ZERO, a.gate, s->n_dot_l > ZERO);
+    w.cos = a.cos;
+    return w;
+}
+
 /* ws = att * [N.L > 0] * lobe (the lobe selected by -D SPECULAR; 0 for SPECULAR_NONE). */
 ML_INLINE realv specular_weight(const light_sample_t *s, const surface_t *p)
 {
 #if SPECULAR == SPECULAR_NONE
     return ZERO;
 #else
-    return s->att * specular(p->n, s->l, p->v, s->n_dot_l, p->s);
+    const light_terms_t w = sample_terms(s, p);
+    return terms_specular(&w, p);
 #endif
 }
 
@@ -252,17 +280,18 @@ ML_INLINE void spread_horizon(__global const real *ext, const surface_t *p,
     *mean = horizon_mean(m, a, *u);
 }
 
-/* The weights (wd, ws) of a spread record (LIGHT_SPREAD): the cluster of lights it stands
- * for at its centroid c, with the horizon terms of spread_horizon:
+/* The weights (wd, ws) of a spread record (LIGHT_SPREAD; spread_terms: with ws as
+ * gain = att * u * gate and the lobe's cosine): the cluster of lights it stands for at its
+ * centroid c, with the horizon terms of spread_horizon:
  *     wd = att * mean / d,   ws = att * u * lobe,
  * t = c - x, d = |t|, L = t / d, m = N.t. Its spread a never exceeds LIGHT_SPREAD_MAX
  * (at any normal), and where |m| >= a the terms are the plain [m > 0] and max(0, m):
  * a work-item whose lanes all have |m| >= LIGHT_SPREAD_MAX takes those (most records
  * are far from every lane beside their size; single lights, LIGHT_SPREAD_MAX = 0,
  * always), and so gets diffuse_weight and specular_weight's values. */
-ML_INLINE void spread_weights(__global const real *rec, __global const real *ext,
-                              const surface_t *p, const normal_quad_t *q, const int steps,
-                              realv *wd, realv *ws)
+ML_INLINE light_terms_t spread_terms(__global const real *rec, __global const real *ext,
+                                     const surface_t *p, const normal_quad_t *q,
+                                     const int steps)
 {
     const v3 t = {rec[LIGHT_X] - p->x.x, rec[LIGHT_Y] - p->x.y, rec[LIGHT_Z] - p->x.z};
     const realv d2 = dot3(t, t);
@@ -278,25 +307,34 @@ ML_INLINE void spread_weights(__global const real *rec, __global const real *ext
     /* (a light at the shaded point adds nothing, as in point_light_at) */
     const realv att =
         select(ZERO, attenuation(d2, inv_d, rec[LIGHT_INV_RADIUS], p->d_min2), d2 > ZERO);
-    *wd = att * (mean * inv_d);
-#if SPECULAR == SPECULAR_NONE
-    *ws = ZERO;
-#else
+    light_terms_t w;
+    w.wd = att * (mean * inv_d);
     const v3 l = {t.x * inv_d, t.y * inv_d, t.z * inv_d};
-    *ws = att * u * specular_lobe(p->n, l, p->v, m * inv_d, p->s);
-#endif
+    const lobe_arg_t a = specular_lobe_arg(p->n, l, p->v, m * inv_d);
+    w.gain = att * u * a.gate;
+    w.cos = a.cos;
+    return w;
+}
+ML_INLINE void spread_weights(__global const real *rec, __global const real *ext,
+                              const surface_t *p, const normal_quad_t *q, const int steps,
+                              realv *wd, realv *ws)
+{
+    const light_terms_t w = spread_terms(rec, ext, p, q, steps);
+    *wd = w.wd;
+    *ws = terms_specular(&w, p);
 }
 
 #if LIGHT_MIXTURE
 /* The weights (wd, ws) of a windowed record with its mixture row `mix` (layout.h
- * MIXTURE_*): the point light at the record's position whose window is
+ * MIXTURE_*; mixture_terms: as sample_terms): the point light at the record's position
+ * whose window is
  *     (1 - f) W2(d, r_a, kappa_a) + f W2(d, r_b, kappa_b),
  * W2 = window_second_order (terms.h), in both weights: the node's lights' window at its
  * centroid taken at two of their radii (f = 1/2: a quadrature of their log radii,
  * methods/virtual_lights.py radius_points), to second order in the spread of the node's
  * lights (mixture_reference.py mixture_weights is its twin). */
-ML_INLINE void mixture_weights(__global const real *rec, __global const real *mix,
-                               const surface_t *p, const int steps, realv *wd, realv *ws)
+ML_INLINE light_terms_t mixture_terms(__global const real *rec, __global const real *mix,
+                                      const surface_t *p, const int steps)
 {
     const v3 t = {rec[LIGHT_X] - p->x.x, rec[LIGHT_Y] - p->x.y, rec[LIGHT_Z] - p->x.z};
     realv d2, inv_d;
@@ -305,8 +343,14 @@ ML_INLINE void mixture_weights(__global const real *rec, __global const real *mi
     const realv wb = window_second_order(d2, mix[MIXTURE_INV_RADIUS_B], mix[MIXTURE_CURVATURE_B]);
     const realv window = wa + mix[MIXTURE_FRACTION_B] * (wb - wa);
     s.att = window * attenuation_inverse_square(d2, inv_d, p->d_min2);
-    *wd = diffuse_weight(&s);
-    *ws = specular_weight(&s, p);
+    return sample_terms(&s, p);
+}
+ML_INLINE void mixture_weights(__global const real *rec, __global const real *mix,
+                               const surface_t *p, const int steps, realv *wd, realv *ws)
+{
+    const light_terms_t w = mixture_terms(rec, mix, p, steps);
+    *wd = w.wd;
+    *ws = terms_specular(&w, p);
 }
 #endif
 

@@ -218,7 +218,7 @@ ML_INLINE void node_bounds(__global const real *lo, __global const real *hi,
     realv nh_hi, nh_lo;
     cone_cos_range(rv, a, ct, st, all, &nh_hi, &nh_lo);
 #endif
-    uh += (hr * p->cs_r + hg * p->cs_g + hb * p->cs_b) * spec_power(nh_hi, p->s);
+    uh += (hr * p->cs_r + hg * p->cs_g + hb * p->cs_b) * planned_power(nh_hi, &p->power);
 #endif
     /* [N.L > 0] gates both terms: no light of the node is lit when cos_hi = 0. */
     *u = select(att_hi * uh, ZERO, cos_hi <= ZERO);

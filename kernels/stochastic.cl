@@ -103,7 +103,7 @@ ML_INLINE realv importance(__global const real *lo, __global const real *hi,
 #if SPECULAR != SPECULAR_NONE
     v3 h = {c.x * inv_d + p->v.x, c.y * inv_d + p->v.y, c.z * inv_d + p->v.z};
     const realv nh = dot3(p->n, h) * fast_rsqrt(max(dot3(h, h), (realv)(REAL_TINY)), BOUND_STEPS);
-    const realv lobe = max(spec_power(max(nh, ZERO), p->s), (realv)(LOBE_FLOOR));
+    const realv lobe = max(planned_power(max(nh, ZERO), &p->power), (realv)(LOBE_FLOOR));
     imp += (rad[0] * p->cs_r + rad[1] * p->cs_g + rad[2] * p->cs_b) * lobe;
 #endif
     return select(att * imp, ZERO, lin <= ZERO);

@@ -6,6 +6,7 @@
 
 #include "layout.h"
 #include "real.h"
+#include "terms.h"
 
 /* -D POSITION_SPLIT=1 (brute force only, kernel_config.py): positions come as high + low
  * parts (6 position planes, layout.h), x_lo holds the low parts, and point lights subtract
@@ -21,6 +22,7 @@ typedef struct {
     v3 x_lo;                            /* low parts of the positions: x + x_lo */
 #endif
     realv cd_r, cd_g, cd_b, cs_r, cs_g, cs_b, s; /* Cd, Cs, shininess */
+    power_plan_t power;                 /* s taken apart for the powers (terms.h) */
     realv amb_r, amb_g, amb_b;          /* the ambient term Ca * A */
     realv active;                       /* 1 on lanes with a material and a non-zero normal */
     int any_active;
@@ -59,6 +61,15 @@ ML_INLINE surface_t load_surface(__global const real *position, __global const r
         act[k] = on ? 1 : 0;
         any_active |= on;
     }
+    /* Inactive lanes (N = 0: every light's terms are gated off there) take an active
+     * lane's shininess, so that a work-item of one material shares one exponent with its
+     * background and padding lanes (power_plan's scalar paths). */
+    int first = 0;
+    while (first < VEC - 1 && act[first] == 0)
+        ++first;
+    for (int k = 0; k < VEC; ++k)
+        m[MATERIAL_SHININESS][k] = act[k] != 0 ? m[MATERIAL_SHININESS][k]
+                                               : m[MATERIAL_SHININESS][first];
     surface_t p;
     p.amb_r = VLOAD(0, m[MATERIAL_AMBIENT_R]);
     p.amb_g = VLOAD(0, m[MATERIAL_AMBIENT_G]);
@@ -70,6 +81,7 @@ ML_INLINE surface_t load_surface(__global const real *position, __global const r
     p.cs_g = VLOAD(0, m[MATERIAL_SPECULAR_G]);
     p.cs_b = VLOAD(0, m[MATERIAL_SPECULAR_B]);
     p.s = VLOAD(0, m[MATERIAL_SHININESS]);
+    p.power = power_plan(p.s);
     p.active = VLOAD(0, act);
     p.any_active = any_active;
     p.d_min2 = d_min2;

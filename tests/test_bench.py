@@ -218,7 +218,7 @@ def test_subset_interval_covers_the_full_image_value():
 
 
 def kernel_power_multiplies(n: int) -> int:
-    """Multiplies ``power_by_squaring(x, n)`` (kernels/terms.h) executes, by running its
+    """Multiplies ``power_by_squaring(x, n)`` (kernels/power.h) executes, by running its
     steps: bit b multiplies the result by x^(2^b) (the first such is ``ONE * x``, folded by
     the compiler), and x is squared while higher bits remain."""
     result_is_one, count = True, 0

@@ -1,4 +1,4 @@
-"""Fast paths of the shininess power (kernels/terms.h).
+"""Fast paths of the shininess power (kernels/power.h).
 
 * ``uniform_power``: a work-item whose lanes share one integer exponent takes a scalar
   square-and-multiply loop in the "binary" and "table" builds. Its products are those of

@@ -1,4 +1,4 @@
-"""Non-integer shininess as x^floor(s) · x^f (kernels/terms.h SHININESS_FRACTION).
+"""Non-integer shininess as x^floor(s) · x^f (kernels/power.h SHININESS_FRACTION).
 
 The term itself is checked against float64 ``pow`` lane by lane (x at 0, near 0, near 1,
 at 1; s with halves, other fractions and s < 1; work-items with and without fractional

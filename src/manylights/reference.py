@@ -1,9 +1,9 @@
 """The float64 NumPy reference: ground truth for every kernel and every test.
 
 Written for clarity and bounded memory (pixels × lights in chunks), not for speed.
-Each term is a small function named exactly like its twin in ``kernels/terms.h``,
-so a failing comparison points at one term. The model is documented in
-:mod:`manylights.conventions`.
+Each term is a small function named exactly like its twin in ``kernels/terms.h`` (the
+power: ``power.h``), so a failing comparison points at one term. The model is documented
+in :mod:`manylights.conventions`.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def diffuse_lambert(n_dot_l: np.ndarray) -> np.ndarray:
 def spec_power(x: np.ndarray, s: np.ndarray) -> np.ndarray:
     """``max(0, x)^s`` with ``pow(0, 0) = 1``.
 
-    The kernels may evaluate it as ``x^floor(s) · x^(s − floor(s))`` (``kernels/terms.h``,
+    The kernels may evaluate it as ``x^floor(s) · x^(s − floor(s))`` (``kernels/power.h``,
     ``SHININESS_FRACTION``): the same value, which float64 ``power`` gives to ~1e-16.
     """
     with np.errstate(divide="ignore"):

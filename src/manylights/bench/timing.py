@@ -62,7 +62,7 @@ FLOPS_BLINN_CONST32_POINT = 52
 def power_flops(
     spec_power: str, shininess: int = 0, table: tuple[int, ...] = (), bits: int = 0
 ) -> int:
-    """Flops of ``spec_power`` in ``kernels/terms.h`` (see the module docstring)."""
+    """Flops of ``spec_power`` in ``kernels/power.h`` (see the module docstring)."""
     if spec_power == "constant":
         s = int(shininess)
         return 0 if s <= 1 else int(math.floor(math.log2(s))) + bin(s).count("1") - 1

@@ -25,7 +25,11 @@ Numeric choices kept in every float32 build (their error, measured against float
 * Integer powers: a work-item whose 16 lanes share one exponent (one material) takes a
   scalar square-and-multiply loop, bitwise equal to the vector paths
   (``tests/test_shininess_fast.py``). Measured (materials family, seed 0, 960×540 × 1e6):
-  shading CPU 0.51× the "binary" loop's.
+  shading CPU 0.51× the "binary" loop's. Which path, and the split ``s = n + f``, are
+  decided once per work-item (``kernels/power.h`` ``power_plan``; its lanes without a
+  lit pixel take a lit lane's exponent), and brute force takes a block of lights' powers
+  after their other terms (``kernels/brute.cl``): 1.3× the pixel-lights per second on
+  the glossy family, the same images bit for bit.
 * Positions split into float32 high + low parts (``POSITION_SPLIT``, brute force only,
   where :func:`needs_position_split`): ``p − x`` exact where p and x are close. Measured
   (families at seeds 0–1, 320×240 × 256 lights, against float64): rel-RMSE far 5.9e-6 /
@@ -55,9 +59,9 @@ FLOAT32_VEC = 16
 #: one plain running sum (the comparison for the compensated default).
 NAIVE_SUM_BLOCK = 1 << 24
 
-#: Ways to raise to the shininess, by -D SPEC_POWER code (see kernels/terms.h).
+#: Ways to raise to the shininess, by -D SPEC_POWER code (see kernels/power.h).
 SPEC_POWER_CODES = {"pow": 0, "exp2_log2": 1, "binary": 2, "constant": 3, "table": 4}
-#: Fractional parts of the shininess, by -D SHININESS_FRACTION code (kernels/terms.h):
+#: Fractional parts of the shininess, by -D SHININESS_FRACTION code (kernels/power.h):
 #: "none" (every s an integer), "half" (every fractional part 0 or 1/2: a square root),
 #: "any" (exp2(f·log2 x) on the lanes with a fractional part f).
 SHININESS_FRACTION_CODES = {"none": 0, "half": 1, "any": 2}
@@ -180,7 +184,10 @@ def fractional_workitems(gbuffer: GBuffer, materials: Materials, vec: int, dtype
 
 def used_materials(gbuffer: GBuffer) -> np.ndarray:
     """Sorted material ids that some pixel shows."""
-    ids = np.unique(gbuffer.material_id)
+    ids = gbuffer.material_id.reshape(-1)
+    if ids.size and ids.max() < 1 << 16:  # (a count: 10x faster than np.unique's sort)
+        return np.flatnonzero(np.bincount(ids + 1)[1:]).astype(ids.dtype)
+    ids = np.unique(ids)
     return ids[ids >= 0]
 
 
