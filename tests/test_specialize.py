@@ -7,7 +7,7 @@ import pytest
 
 import manylights as ml
 from conftest import assert_specialized_matches, random_gbuffer, random_lights
-from manylights.device.kernel_config import kernel_config
+from manylights.device.kernel_config import kernel_config, used_materials
 from manylights.metrics import rel_rmse
 
 
@@ -79,6 +79,21 @@ def test_unused_materials_do_not_shape_the_kernel(rng):
     lights = random_lights(rng, n=10)
     cfg = kernel_config(gb, lights, mats, precision="float32", specular="blinn-phong")
     assert (cfg.spec_power, cfg.shininess) == ("constant", 16)
+
+
+@pytest.mark.parametrize("high", [7, 1 << 16, np.iinfo(np.int32).max])
+def test_used_materials_are_the_ids_shown(rng, high):
+    """The sorted ids some pixel shows, background (-1) left out: counted below 2**16,
+    sorted above (both ways the same ids as np.unique)."""
+    ids = rng.integers(-1, 8, size=(30, 40)).astype(np.int32)
+    ids[3, 4] = high
+    gb = ml.GBuffer(np.zeros((30, 40, 3)), np.zeros((30, 40, 3)), ids, eye=(0, 0, 1))
+    want = np.unique(ids)
+    np.testing.assert_array_equal(used_materials(gb), want[want >= 0])
+    none = ml.GBuffer(
+        np.zeros((2, 2, 3)), np.zeros((2, 2, 3)), -np.ones((2, 2), int), eye=(0, 0, 1)
+    )
+    assert used_materials(none).size == 0
 
 
 def test_background_only_image(rng):

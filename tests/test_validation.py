@@ -48,6 +48,24 @@ def test_gbuffer_allows_nan_at_background():
     assert ml.GBuffer(pos, N, ids, EYE).foreground.sum() == 5
 
 
+@pytest.mark.parametrize(
+    ("component", "want"),
+    [((3e38, 3e38, 3e38), True), ((np.inf, -np.inf, 0), False), ((1, np.nan, 1), False)],
+)
+def test_gbuffer_finite_check_at_foreground(component, want):
+    """The check sums a pixel's components first: a finite pixel whose sum overflows is
+    accepted, inf - inf and NaN are not; the same values at background pixels pass."""
+    pos = np.tile(np.float32(component), (2, 3, 1))
+    ids = IDS.copy()
+    if want:
+        assert ml.GBuffer(pos, N, ids, EYE).position.max() == np.float32(3e38)
+    else:
+        with pytest.raises(ValueError, match="position contains NaN or Inf at foreground"):
+            ml.GBuffer(pos, N, ids, EYE)
+    ids[:] = -1
+    assert ml.GBuffer(pos, N, ids, EYE).foreground.sum() == 0
+
+
 def test_gbuffer_accepts_fortran_order_and_copies():
     gb = ml.GBuffer(np.asfortranarray(P), N, np.asfortranarray(IDS), EYE)
     assert gb.position.flags.c_contiguous and not gb.position.flags.writeable

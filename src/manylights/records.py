@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .conventions import ATTENUATIONS, check_choice
-from .validation import as_float_array
+from .validation import all_finite_at, as_float_array
 
 
 class GBuffer:
@@ -58,8 +58,7 @@ class GBuffer:
                 raise ValueError(
                     f"{name} must have shape {(h, w, 3)} to match material_id, got {a.shape}"
                 )
-            fg = a[ids >= 0]
-            if not np.all(np.isfinite(fg)):
+            if not all_finite_at(a, ids >= 0):
                 raise ValueError(f"{name} contains NaN or Inf at foreground pixels")
             arrays[name] = np.array(a, order="C", copy=True)  # owned (see Lights)
         self._position = arrays["position"]

@@ -48,3 +48,14 @@ def as_float_array(
 def as_rgb(name: str, value: object, *, nonnegative: bool = True) -> np.ndarray:
     """A length-3 float64 colour."""
     return as_float_array(name, value, (3,), nonnegative=nonnegative)
+
+
+def all_finite_at(a: np.ndarray, mask: np.ndarray) -> bool:
+    """Whether ``a`` ``(H, W, 3)`` is finite wherever ``mask`` ``(H, W)`` holds. (A pixel's
+    component sum is non-finite where a component is, or where it overflows: only those
+    pixels are checked one by one; masking every foreground pixel copies the array, 0.1 s
+    at 1920x1080.)"""
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = a[..., 0] + a[..., 1] + a[..., 2]
+    suspect = mask & ~np.isfinite(total)
+    return not suspect.any() or bool(np.isfinite(a[suspect]).all())
