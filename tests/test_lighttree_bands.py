@@ -121,7 +121,9 @@ def test_max_cut_counts_per_band(rng):
     ml.shade(gb, windowed_lights(rng, 300, 20.0), mats, method="lightcuts", stats=st)
     assert st["max_cut"] == 2000
     ml.shade(gb, windowed_lights(rng, 300, 5.0), mats, method="lightcuts", stats=st)
-    assert st["max_cut"] == 1000
+    assert st["max_cut"] == 2000  # (one band: summed shared cuts' default)
+    ml.shade(gb, windowed_lights(rng, 300, 5.0), mats, method="lightcuts", cut_block=1, stats=st)
+    assert st["max_cut"] == 1000  # (per-tile cuts' default)
     ml.shade(gb, windowed_lights(rng, 300, 100.0), mats, method="lightcuts", max_cut=3000,
              stats=st)  # fmt: skip
     assert st["max_cut"] == 4096  # (lightcuts.MAX_CUT, the queue's capacity)

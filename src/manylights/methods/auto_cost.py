@@ -249,7 +249,8 @@ def vec_of(request: ShadeRequest) -> int:
 #: about them at 1e5 (265-528) and above them at 1e6 (344-677), where the choice between
 #: tree settings is made on the pilot. A cut at max_cut (the prior before) made lightcuts
 #: look 4x brute force at 1e3 lights and 12 s at 1e4 (windowed; it ran in 3.3 s), so auto
-#: never tried it there and chose brute force or a light list, 1.7-2.4x slower.
+#: never tried it there and chose brute force or a light list, 1.7-2.4x slower. (The cap
+#: stays 1000 where max_cut is left to its default, 2000 for shared cuts since session 16.)
 PRIOR_CUT = 2.0
 
 
@@ -269,7 +270,8 @@ def prior_measures(method, options, request, *, sample_xyz=None, radii=None) -> 
     lights = request.lights
     n = len(lights)
     if method == "lightcuts":
-        cut = min(int(options["max_cut"]), n, int(PRIOR_CUT * math.sqrt(n)))
+        cap = options["max_cut"] or shared_cut_options.DEFAULT_MAX_CUT  # (see PRIOR_CUT)
+        cut = min(int(cap), n, int(PRIOR_CUT * math.sqrt(n)))
         virtual = min(cut * prior_virtual_per_member(options, lights), n)
         return {"cut_mean": cut, "virtual_lights_mean": virtual}
     if method == "stochastic":

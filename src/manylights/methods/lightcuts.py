@@ -58,7 +58,8 @@ sample pixels of the block and summed at every pixel as virtual lights) the rule
 the sample pixels only; elsewhere the error is measured, not bounded.
 
 Defaults (``estimate="centroid"``, ``criterion="walter"``, ``error_threshold=0.03``,
-``cut_block=4`` (6 for windowed lights, below), ``strata=2``, ``max_cut=1000``), chosen with
+``cut_block=4`` (6 for windowed lights, below), ``strata=2``, ``max_cut=1000``; since then
+2000 for summed shared cuts, below), chosen with
 ``benchmarks/stopping_rules.py`` on the 8 scene families (:mod:`manylights.bench.families`,
 tuning seeds 0–1) at 1e6 lights on the 480×256 mosaic of the 1920×1080 frame (1024
 seeded pixels against float64), worst of the two seeds for
@@ -115,10 +116,11 @@ pixels within 2 % to 0.62–0.72 % and ≥ 99.8 %, for cuts 1.2–1.3× as large
 753–813 nodes) and 1.3× the CPU seconds of the call; other light sets are unchanged (the
 same trees, bit for bit).
 
-Options: ``error_threshold`` (0.03), ``max_cut`` (1000, at most :data:`MAX_CUT`; per radius
-band, above), ``criterion``, ``estimate``, ``strata`` (0–4; ``None``: 2, or 3 for windowed
-lights' shared cuts of representatives; their centroids' windows are mixtures,
-:func:`~manylights.methods.shared_cut_options.window_mixture`), ``tree_seed``
+Options: ``error_threshold`` (0.03), ``max_cut`` (``None``: 2000 for summed shared cuts of a
+tree in one radius band, else 1000, :func:`~.shared_cut_options.effective_max_cut`; per
+band, above; at most :data:`MAX_CUT` in all), ``criterion``, ``estimate``, ``strata`` (0–4;
+``None``: 2, or 3 for windowed lights' shared cuts of representatives; their centroids'
+windows are mixtures, :func:`~.shared_cut_options.window_mixture`), ``tree_seed``
 (representatives), ``cut_block`` (``None``: 4, or 6 for windowed lights' summed shared
 cuts, :data:`~manylights.methods.shared_cut_options.CUT_BLOCK_WINDOWED`; 1: a cut per tile;
 at most :data:`MAX_CUT_BLOCK`), ``cut_reuse`` (``"sum"``: with ``cut_block > 1`` sum the
@@ -156,6 +158,7 @@ from .shared_cut_options import (
     check_shared_options,
     effective_cut_block,
     effective_horizon_spread,
+    effective_max_cut,
     effective_strata,
     effective_strata_threshold,
 )
@@ -172,7 +175,7 @@ MAX_CUT_BLOCK = 64
 #: The default options (chosen from benchmarks/stopping_rules.py: see the docstring).
 DEFAULTS = {
     "error_threshold": 0.03,
-    "max_cut": 1000,
+    "max_cut": None,
     "criterion": "walter",
     "strata": None,
     "tree_seed": 0,
@@ -210,7 +213,7 @@ def run(
     lights = request.lights
     cut_block = effective_cut_block({"cut_block": cut_block, "cut_reuse": cut_reuse}, lights)
     n_roots = np.unique(lights.kind).size  # one tree per light kind
-    if max_cut < n_roots and (cut_block == 1 or cut_reuse == "refine"):
+    if max_cut is not None and max_cut < n_roots and (cut_block == 1 or cut_reuse == "refine"):
         raise ValueError(
             f"max_cut={max_cut} is less than {n_roots}, the number of light trees (point and "
             "directional lights have one each): use max_cut >= 2"
@@ -225,9 +228,7 @@ def run(
     }
     check_shared_options(shared)
     strata = effective_strata({**shared, "strata": strata}, lights)
-    # a tree split into radius bands (lighttree.radius_band) is refined in space once per
-    # band: max_cut counts per band (up to MAX_CUT in all)
-    max_cut = max(int(max_cut), min(int(max_cut) * lighttree.radius_bands(lights), MAX_CUT))
+    max_cut = min(effective_max_cut({**shared, "max_cut": max_cut}, lights), MAX_CUT)
     options = (
         f"-DMAX_CUT={int(max_cut)}",
         f"-DCRITERION={CRITERIA[criterion]}",
@@ -308,7 +309,7 @@ STATS = {
     "unmet_fraction": "foreground pixels whose cut stopped at max_cut",
     "rekeys_mean": "re-keyings of the refinement queue per tile",
     "virtual_lights_mean": "virtual lights summed per pixel (0 with cut_block=1)",
-    "max_cut": "the max_cut option",
+    "max_cut": "the cut's capacity (the max_cut option or its default, per radius band)",
     "error_threshold": "the error_threshold option",
     "criterion": "the criterion option",
     "strata": "the strata option",
@@ -332,7 +333,7 @@ register(
         options=DEFAULTS,
         option_types={
             "error_threshold": Real(0, 1),
-            "max_cut": Integer(1, MAX_CUT),
+            "max_cut": Integer(1, MAX_CUT, optional=True),
             "criterion": Choice(tuple(CRITERIA)),
             "strata": Integer(0, lighttree.MAX_STRATA, optional=True),
             "tree_seed": Integer(0),

@@ -5,6 +5,8 @@ measured; the figures are beside it."""
 
 from __future__ import annotations
 
+from .. import lighttree
+
 #: The default ``strata_threshold`` (``None`` in the options), measured with
 #: benchmarks/strata_threshold.py (1920x1080, 1e6 lights, tuning seed 0, 1024 sample
 #: pixels against float64, lightcuts defaults otherwise): 0.5 wrote 0.74-0.75x the virtual
@@ -52,6 +54,32 @@ CUT_BLOCK = 4
 #: Not for the other families: glossy and vpl seed 601 spent 1.3x in the shade pass at
 #: cut_block 6 (``benchmarks/results/heldout_1080p_s13.md``).
 CUT_BLOCK_WINDOWED = 6
+
+
+#: ``max_cut`` by default (``None``) per tile, for refined cuts and per radius band ...
+DEFAULT_MAX_CUT = 1000
+#: ... and for summed shared cuts of a tree in one radius band: 2000. At 1000, 4-16 % of
+#: the blocks stopped there at 1e6 lights (vpl, glossy and materials 11-16 %). Measured
+#: (1920x1080, 1e6 lights, 512 sample pixels against float64; the 8 families at tuning
+#: seed 1401, vpl and glossy at 1400; ``benchmarks/results/max_cut_s16.jsonl``): 0.0-0.7 %
+#: at 2000, mean cuts 1.02-1.09x as large, rel-RMSE the same or lower (0.27-0.42 %), every
+#: scene 100 % within 2 %, the call's time within the box's noise of it (0.87-1.28x, one
+#: call each). Radius-banded trees (windowed lights) keep 1000 per band: their blocks stop
+#: there on 0-2 %, and at 2000 per band (4096 in all) windowed seed 1401 took 1.5x as long.
+DEFAULT_MAX_CUT_SHARED = 2000
+
+
+def effective_max_cut(options: dict, lights) -> int:
+    """The cut's capacity a lightcuts call with ``options`` (all of them) has on
+    ``lights``, before the queue's limit: the option per radius band
+    (:func:`manylights.lighttree.radius_bands`), by default :data:`DEFAULT_MAX_CUT_SHARED`
+    for summed shared cuts of a tree in one band, else :data:`DEFAULT_MAX_CUT`."""
+    bands = lighttree.radius_bands(lights)
+    per_band = options["max_cut"]
+    if per_band is None:
+        shared = shares_cuts(options) and bands == 1
+        per_band = DEFAULT_MAX_CUT_SHARED if shared else DEFAULT_MAX_CUT
+    return int(per_band) * bands
 
 
 def shares_cuts(options: dict) -> bool:
