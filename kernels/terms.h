@@ -13,7 +13,9 @@ inline realv diffuse_lambert(realv n_dot_l) { return fmax(n_dot_l, ZERO); }
 
 /* A specular lobe as its cosine and a gate (0 or 1): lobe = gate * spec_power(cos, s), so
  * that a kernel summing many lights can raise their cosines to the power apart from the
- * rest of its light loop (brute.cl sum_lights). */
+ * rest of its light loop (brute.cl sum_lights). The kernels take every lobe this way
+ * (lights.h sample_terms, through specular_lobe_arg); lobe_blinn_phong, specular_phong and
+ * the rest state the whole terms, the twins of reference.py's. */
 typedef struct {
     realv cos, gate;
 } lobe_arg_t;
@@ -147,30 +149,6 @@ inline lobe_arg_t specular_lobe_arg(v3 n, v3 l, v3 v, realv n_dot_l)
     lobe_arg_t a;
     a.cos = a.gate = ZERO;
     return a;
-#endif
-}
-
-/* The specular lobe selected by -D SPECULAR, without its [N.L > 0] gate. */
-inline realv specular_lobe(v3 n, v3 l, v3 v, realv n_dot_l, realv s)
-{
-#if SPECULAR == SPECULAR_BLINN_PHONG
-    return lobe_blinn_phong(n, l, v, s);
-#elif SPECULAR == SPECULAR_PHONG
-    return lobe_phong(n, l, v, n_dot_l, s);
-#else
-    return ZERO;
-#endif
-}
-
-/* The specular lobe selected by -D SPECULAR. */
-inline realv specular(v3 n, v3 l, v3 v, realv n_dot_l, realv s)
-{
-#if SPECULAR == SPECULAR_BLINN_PHONG
-    return specular_blinn_phong(n, l, v, n_dot_l, s);
-#elif SPECULAR == SPECULAR_PHONG
-    return specular_phong(n, l, v, n_dot_l, s);
-#else
-    return ZERO;
 #endif
 }
 
